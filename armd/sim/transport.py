@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import contextlib
 import heapq
-import math
 import os
 import select
 import termios
@@ -36,25 +35,22 @@ TERMIOS_RATES = {getattr(termios, f"B{rate}"): rate for rate in BAUD_RATES.value
 """termios speed constant -> bit/s, for the Dynamixel rates a pty can carry."""
 OSPEED = 5
 """Index of the output speed in ``termios.tcgetattr``'s list."""
-POLL_AFTER_REPLY_S = 0.0003
-"""After a reply the thread polls without sleeping this long, since a host's next packet
-usually follows at once; waking from a sleep would delay it by the scheduler's latency."""
 
 
 class PtyBus:
     """Serves ``bus`` on a new pty until ``stop``; usable as a context manager.
 
-    ``poll_after_reply`` makes the thread poll briefly after each reply instead of sleeping;
-    use it only when the bus has a process of its own (in the SDK's process the polling thread
-    would take the GIL from the SDK just when it has a reply to parse). ``follow_host_baud`` runs
-    the bus at the baud rate the host sets on the pty, so servos at another rate hear noise.
+    ``follow_host_baud`` runs the bus at the baud rate the host sets on the pty, so servos at
+    another rate hear noise.
+
+    Between packets the thread sleeps in ``select``, leaving its CPU to the kernel thread that
+    carries pty bytes (polling for 0.3 ms after each reply bought no throughput in alternating
+    runs of bench/bus_bench.py, and cost a CPU).
     """
 
-    def __init__(self, bus: SimBus, *, wire_timing: bool = False, poll_after_reply: bool = False,
-                 follow_host_baud: bool = True) -> None:
+    def __init__(self, bus: SimBus, *, wire_timing: bool = False, follow_host_baud: bool = True) -> None:
         self.bus = bus
         self.wire_timing = wire_timing
-        self.poll_after_reply = poll_after_reply
         self.follow_host_baud = follow_host_baud
         self.byte_time = BITS_PER_BYTE / bus.options.baudrate
         self._master = -1
@@ -128,7 +124,6 @@ class PtyBus:
         wire_free = 0.0
         realtime = not self.bus.clock.stepped
         next_tick = time.monotonic() + IDLE_TICK_S
-        poll_until = -math.inf
         while not self._stopping.is_set():
             now = time.monotonic()
             timeout = next_tick - now if realtime else IDLE_TICK_S * 20
@@ -137,9 +132,7 @@ class PtyBus:
             deadline = reader.deadline()
             if deadline is not None:
                 timeout = min(timeout, deadline - now)
-            if now < poll_until:
-                ready, _, _ = select.select([self._master], [], [], 0.0)
-            elif timeout > SPIN_S or not outbox:
+            if timeout > SPIN_S or not outbox:
                 ready, _, _ = select.select([self._master, self._wake_r], [], [],
                                             max(0.0, timeout - (SPIN_S if outbox else 0.0)))
             else:
@@ -159,11 +152,12 @@ class PtyBus:
                     heapq.heappush(outbox, (at + reply.late, sequence, reply.data))
                     sequence += 1
                 wire_free = at
-            if realtime and now >= next_tick:
+            if frames:  # handling them brought the physics up to date
+                next_tick = now + IDLE_TICK_S
+            if realtime and now >= next_tick and not outbox:  # never hold back a reply for physics
                 self.bus.update()
                 next_tick = now + IDLE_TICK_S
-            if self._emit_due(outbox) and self.poll_after_reply:
-                poll_until = time.monotonic() + POLL_AFTER_REPLY_S
+            self._emit_due(outbox)
 
     def _follow_host_baud(self) -> None:
         """Run the bus at the baud rate the host set on the pty, so servos at another rate hear noise."""
@@ -174,12 +168,8 @@ class PtyBus:
             self.bus.options.baudrate = rate
             self.byte_time = BITS_PER_BYTE / rate
 
-    def _emit_due(self, outbox: list[tuple[float, int, bytes]]) -> bool:
-        """Write every reply whose time has come, spinning briefly for one that is almost due.
-
-        Returns whether anything was written.
-        """
-        written = False
+    def _emit_due(self, outbox: list[tuple[float, int, bytes]]) -> None:
+        """Write every reply whose time has come, spinning briefly for one that is almost due."""
         while outbox:
             wait = outbox[0][0] - time.monotonic()
             if wait > SPIN_S:
@@ -188,5 +178,3 @@ class PtyBus:
                 wait = outbox[0][0] - time.monotonic()
             _, _, data = heapq.heappop(outbox)
             os.write(self._master, data)
-            written = True
-        return written
