@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import pytest
 from dynamixel_sdk import COMM_RX_CORRUPT, COMM_SUCCESS
+from hypothesis import given
+from hypothesis import strategies as st
 
+from armd.hal import sdk
 from armd.hal.sdk import ArmdPacketHandler, ArmdPortHandler, Timing
 
 WRITE = 0x03
@@ -52,6 +57,17 @@ def test_transmit_without_a_pattern_is_the_sdks_packet() -> None:
     assert " ".join(f"{b:02X}" for b in port.sent) == expected
 
 
+@given(st.lists(st.sampled_from([0x00, 0x42, 0xFD, 0xFF]), max_size=12))
+def test_transmit_is_the_sdks_stuffing_of_any_data(data: list[int]) -> None:
+    """Skipping the stuffing pass when no FF FF FD is present changes no byte."""
+    handler, port = ArmdPacketHandler(), RecordingPort()
+    handler.txPacket(port, write_packet(data))
+    expected = handler.addStuffing(write_packet(data))
+    expected[:4] = [0xFF, 0xFF, 0xFD, 0x00]
+    crc = handler.updateCRC(0, expected, len(expected) - 2)
+    assert port.sent == [*expected[:-2], crc & 0xFF, crc >> 8]
+
+
 def test_packet_timeout_is_wire_time_plus_latency_return_delays_and_margin() -> None:
     port = ArmdPortHandler("/dev/null", Timing(margin_s=0.003, latency_s=0.001))
     port.tx_time_per_byte = 0.01  # ms per byte at 1 Mbps
@@ -63,6 +79,74 @@ def test_packet_timeout_is_wire_time_plus_latency_return_delays_and_margin() -> 
     port.return_delay_s = 0.0002
     port.setPacketTimeout(100)
     assert port.packet_timeout == pytest.approx(1.0 + 2 * 1.0 + 6 * 0.2 + 3.0)
+
+
+class SilentSerial:
+    """A serial port that takes every write and never has anything to read."""
+
+    def write(self, data: bytes) -> int:
+        """Accept all of ``data``."""
+        return len(data)
+
+    def read(self, length: int) -> bytes:
+        """Nothing is waiting."""
+        return b""
+
+    def fileno(self) -> int:
+        """Any descriptor: the sdk module's select is replaced in these tests."""
+        return 0
+
+
+class FakeClock:
+    """time.monotonic for the sdk module, advanced by the waits it records instead of by real time."""
+
+    def __init__(self, now: float) -> None:
+        self.now = now
+        self.waits: list[float] = []
+
+    def monotonic(self) -> float:
+        """The fake present."""
+        return self.now
+
+    def select(self, rlist: list[int], wlist: list[int], xlist: list[int], timeout: float) -> tuple[list, list, list]:
+        """Wait ``timeout`` with nothing arriving; a poll (timeout 0) costs 50 µs of fake time."""
+        self.waits.append(timeout)
+        self.now += timeout or 50e-6
+        return [], [], []
+
+
+def silent_port(monkeypatch: pytest.MonkeyPatch, clock: FakeClock) -> ArmdPortHandler:
+    """An ArmdPortHandler at 1 Mbps on a silent line, on ``clock``'s time."""
+    monkeypatch.setattr(sdk, "time", SimpleNamespace(monotonic=clock.monotonic))
+    monkeypatch.setattr(sdk, "select", SimpleNamespace(select=clock.select))
+    port = ArmdPortHandler("/dev/null", Timing(margin_s=0.003, latency_s=0.001, poll_s=0.0003))
+    port.ser = SilentSerial()
+    port.byte_time_s, port.tx_time_per_byte = 1e-5, 0.01
+    port.replies, port.return_delay_s = 2, 0.0001
+    return port
+
+
+def test_a_reply_is_due_after_queued_instructions_latency_return_delays_and_its_bytes(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    port = silent_port(monkeypatch, FakeClock(10.0))
+    port.writePort(bytes(44))  # a sync write
+    port.writePort(bytes(20))  # the sync read behind it
+    port.setPacketTimeout(182)
+    assert port.wire_free_s == pytest.approx(10.0 + 64e-5)
+    assert port.reply_due_s == pytest.approx(10.0 + 64e-5 + 0.001 + 2 * 0.0001 + 182e-5)
+
+
+def test_waiting_sleeps_until_near_the_due_time_polls_around_it_then_sleeps_to_the_deadline(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    clock = FakeClock(10.0)
+    port = silent_port(monkeypatch, clock)
+    port.setPacketTimeout(100)
+    due, deadline = port.reply_due_s, (port.packet_start_time + port.packet_timeout) / 1000.0
+    assert port.readPort(11) == b""
+    polls = clock.waits[1:-1]
+    assert clock.waits[0] == pytest.approx(due - 0.0003 - 10.0)  # asleep until just before the reply is due
+    assert polls and set(polls) == {0.0} and len(polls) == pytest.approx(0.0006 / 50e-6, abs=1)
+    assert clock.now == pytest.approx(deadline)  # then asleep again until the deadline
 
 
 class ReplyPort(RecordingPort):

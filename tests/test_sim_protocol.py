@@ -29,6 +29,21 @@ def test_crc16_check_value_and_known_packets() -> None:
     assert build_status(1, 0) == bytes.fromhex("ff ff fd 00 01 04 00 55 00 a1 0c")
 
 
+def bitwise_crc16(data: bytes, crc: int = 0) -> int:
+    """CRC-16/UMTS one bit at a time: the definition the table-driven crc16 must agree with."""
+    for byte in data:
+        crc ^= byte << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x8005) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
+    return crc
+
+
+@given(st.binary(max_size=64), st.integers(0, 0xFFFF))
+def test_crc16_two_bytes_at_a_time_is_the_bitwise_crc(data: bytes, start: int) -> None:
+    assert crc16(data, start) == bitwise_crc16(data, start)
+    assert crc16(list(data), start) == bitwise_crc16(data, start)
+
+
 def test_sdk_reference_packets() -> None:
     write = build_instruction(1, Instruction.WRITE, bytes([116, 0, 0, 8, 0, 0]))
     assert write == bytes.fromhex("ff ff fd 00 01 09 00 03 74 00 00 08 00 00 42 89")

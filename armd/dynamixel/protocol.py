@@ -13,6 +13,7 @@ with the running CRC of everything before it (DYNAMIXEL.md §1.7).
 
 from __future__ import annotations
 
+from array import array
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from enum import IntEnum
@@ -86,26 +87,50 @@ CLEAR_MULTI_TURN = bytes([0x01, 0x44, 0x58, 0x4C, 0x22])
 """The parameters of Clear that reset the multi-turn position count."""
 
 
-def _crc_table() -> tuple[int, ...]:
+CRC_POLYNOMIAL = 0x8005
+CRC_TOP_BIT = 0x8000
+CRC_MASK = 0xFFFF
+
+
+def _crc_byte_table() -> tuple[int, ...]:
     """The 256-entry lookup table of CRC-16/UMTS (polynomial 0x8005, MSB first)."""
-    polynomial = 0x8005
     table = []
     for byte in range(256):
         crc = byte << 8
         for _ in range(8):
-            crc = ((crc << 1) ^ polynomial) if crc & 0x8000 else (crc << 1)
-        table.append(crc & 0xFFFF)
+            crc = ((crc << 1) ^ CRC_POLYNOMIAL) if crc & CRC_TOP_BIT else (crc << 1)
+        table.append(crc & CRC_MASK)
     return tuple(table)
 
 
-_CRC_TABLE = _crc_table()
+def _crc_word_table(byte_table: tuple[int, ...]) -> array:
+    """The 65536-entry table that advances the CRC by two bytes at a time.
+
+    Shifting a 16-bit word w into a 16-bit register r leaves a value that depends on r ^ w
+    alone, so crc' = table[crc ^ w]: the byte step applied to w's high byte, then its low byte.
+    """
+    table = array("H")
+    for high in range(256):
+        after_high = byte_table[high]
+        shifted, index = (after_high << 8) & CRC_MASK, after_high >> 8
+        table.extend([shifted ^ byte_table[index ^ low] for low in range(256)])
+    return table
 
 
-def crc16(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
-    """CRC-16/UMTS of ``data``, continuing from ``crc`` (0 starts a packet)."""
-    table = _CRC_TABLE
-    for byte in data:
-        crc = ((crc << 8) ^ table[((crc >> 8) ^ byte) & 0xFF]) & 0xFFFF
+_CRC_BYTE_TABLE = _crc_byte_table()
+_CRC_WORD_TABLE = _crc_word_table(_CRC_BYTE_TABLE)
+
+
+def crc16(data: Sequence[int], crc: int = 0) -> int:
+    """CRC-16/UMTS of ``data`` (bytes or a list of byte values), continuing from ``crc`` (0 starts a packet).
+
+    Two bytes per table lookup, which halves the Python work on the bus's hot path.
+    """
+    pairs = iter(data)
+    for high, low in zip(pairs, pairs, strict=False):  # an odd last byte is left in ``pairs``
+        crc = _CRC_WORD_TABLE[crc ^ (high << 8 | low)]
+    if len(data) % 2:
+        crc = ((crc << 8) & CRC_MASK) ^ _CRC_BYTE_TABLE[(crc >> 8) ^ data[-1]]
     return crc
 
 

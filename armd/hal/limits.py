@@ -39,12 +39,11 @@ def clamp_goals(
     goals = np.asarray(q, dtype=float)
     if goals.shape != (len(names),):
         raise InvalidCommandError(f"expected {len(names)} joint goals ({', '.join(names)}), got shape {goals.shape}")
-    bad = [f"{name}={value}" for name, value in zip(names, goals, strict=True) if not math.isfinite(value)]
-    if bad:
+    if not np.isfinite(goals).all():
+        bad = [f"{name}={value}" for name, value in zip(names, goals, strict=True) if not math.isfinite(value)]
         raise InvalidCommandError("refusing non-finite joint goal(s): " + ", ".join(bad))
-    low = np.where(np.isfinite(present), np.minimum(lower, present), lower)
-    high = np.where(np.isfinite(present), np.maximum(upper, present), upper)
-    return np.clip(goals, low, high)
+    # fmin/fmax ignore NaN: a joint whose present position is unknown keeps its plain range
+    return np.minimum(np.maximum(goals, np.fmin(lower, present)), np.fmax(upper, present))
 
 
 def clamp_scalar(value: float, lower: float, upper: float, present: float, name: str) -> float:

@@ -5,7 +5,8 @@ What it fixes in the SDK (DYNAMIXEL.md §1.3, §1.6):
   servo costs ~34 ms; here the timeout is the wire time of the reply plus the adapter's real
   latency (``Timing``) and a small margin;
 - busy-polling: with ``timeout=0`` the SDK spins a core while it waits; here a read with
-  nothing to read blocks in ``select`` until data or the packet deadline;
+  nothing to read sleeps in ``select`` until data or the packet deadline, polling only
+  briefly around the time the reply is due;
 - ``is_using``: left True when an exception escapes mid-packet, which makes every later call
   fail with "port is in use"; here it is reset after every call;
 - transmit stuffing: ``txPacket`` drops ``addStuffing``'s result; here the stuffed packet is sent;
@@ -20,6 +21,7 @@ Every call takes the link's lock: all bus access goes through one owner, whichev
 from __future__ import annotations
 
 import errno
+import math
 import os
 import select
 import termios
@@ -42,8 +44,8 @@ from dynamixel_sdk import (
 )
 from dynamixel_sdk.protocol2_packet_handler import (
     PKT_ERROR,
-    PKT_HEADER0,
     PKT_ID,
+    PKT_INSTRUCTION,
     PKT_LENGTH_H,
     PKT_LENGTH_L,
     PKT_PARAMETER0,
@@ -51,6 +53,7 @@ from dynamixel_sdk.protocol2_packet_handler import (
 )
 
 from armd.dynamixel.control_table import RETURN_DELAY_UNIT_S
+from armd.dynamixel.protocol import CRC_SIZE, build_instruction, crc16, fast_reply_length
 from armd.hal.faults import (
     ERROR_NUMBER_MASK,
     BusFault,
@@ -67,7 +70,6 @@ from armd.hal.faults import (
 
 T = TypeVar("T")
 
-HEADER_BYTES = (0xFF, 0xFF, 0xFD, 0x00)
 PACKET_PREFIX_SIZE = PKT_LENGTH_H + 1
 """Header, reserved, id and the two LEN bytes: the bytes LEN does not count."""
 STATUS_OVERHEAD = 4
@@ -79,9 +81,6 @@ BITS_PER_BYTE = 10
 MS_PER_S = 1000.0
 USB_LATENCY_SYSFS = "/sys/bus/usb-serial/devices/{name}/latency_timer"
 SLOW_LATENCY_MS = 2
-CRC_POLYNOMIAL = 0x8005
-CRC_TOP_BIT = 0x8000
-"""Protocol 2.0's CRC-16 (CRC-16/UMTS: MSB first, initial value 0, no final XOR)."""
 DEVICE_GONE = (OSError, serial.SerialException, termios.error)
 """What pyserial raises when the adapter vanishes (termios.error from tcflush is none of the others)."""
 FACTORY_RETURN_DELAY_S = 250 * RETURN_DELAY_UNIT_S
@@ -97,7 +96,8 @@ class Timing:
     the servos' Return Delay Time once per expected reply + ``margin_s`` (the instruction's
     own transmit time, servo turnaround, host scheduling). ``retries`` bounds the extra attempts
     of a unicast read or write; ``quiet_s`` is the silence that ends the draining of stray bytes
-    after a failure.
+    after a failure. ``poll_s``: from this long before a reply is due until this long after,
+    the HAL polls the port instead of sleeping (see ``ArmdPortHandler.readPort``).
     """
 
     margin_s: float = 0.004
@@ -105,6 +105,7 @@ class Timing:
     retries: int = 2
     quiet_s: float = 0.002
     drain_max_s: float = 0.05
+    poll_s: float = 0.0003
 
 
 @dataclass(frozen=True)
@@ -150,13 +151,21 @@ def latency_advice(port_name: str, latency_ms: int) -> str:
 
 
 class ArmdPortHandler(PortHandler):
-    """PortHandler opened exclusively, with computed packet timeouts, a monotonic clock and blocking waits."""
+    """PortHandler opened exclusively, with computed packet timeouts, a monotonic clock and timed waits.
+
+    It keeps its own estimate of the bus: ``wire_free_s``, when the bytes written so far will
+    have left the adapter, and ``reply_due_s``, when the awaited reply's last byte should be
+    back (both on the monotonic clock, in seconds).
+    """
 
     def __init__(self, port_name: str, timing: Timing) -> None:
         super().__init__(port_name)
         self.timing = timing
         self.replies = 1
         self.return_delay_s = FACTORY_RETURN_DELAY_S
+        self.byte_time_s = 0.0
+        self.wire_free_s = 0.0
+        self.reply_due_s = -math.inf
 
     def setupPort(self, cflag_baud: int) -> bool:
         """Open the device exclusively; a PortError that says what to do when it cannot be opened."""
@@ -171,6 +180,7 @@ class ArmdPortHandler(PortHandler):
         self.is_open = True
         self.ser.reset_input_buffer()
         self.tx_time_per_byte = MS_PER_S / self.baudrate * BITS_PER_BYTE
+        self.byte_time_s = BITS_PER_BYTE / self.baudrate
         return True
 
     def closePort(self) -> None:
@@ -180,29 +190,55 @@ class ArmdPortHandler(PortHandler):
         self.is_open = False
 
     def setPacketTimeout(self, packet_length: int) -> None:
-        """Deadline for ``packet_length`` reply bytes: their wire time, latency, return delays and margin."""
+        """Deadline for ``packet_length`` reply bytes: their wire time, latency, return delays and margin.
+
+        The reply is due once the instructions still on the wire, the return delays and the
+        reply's own bytes have passed, plus the adapter's latency.
+        """
         self.packet_start_time = self.getCurrentTime()
         self.packet_timeout = self.tx_time_per_byte * packet_length + self._overhead_ms()
+        self.reply_due_s = (max(self.packet_start_time / MS_PER_S, self.wire_free_s) + self.timing.latency_s
+                            + self.replies * self.return_delay_s + packet_length * self.byte_time_s)
 
     def setPacketTimeoutMillis(self, msec: float) -> None:
-        """As the SDK: an explicit deadline in ms (broadcast ping uses it)."""
+        """As the SDK: an explicit deadline in ms (broadcast ping uses it); no reply time is estimated."""
         self.packet_start_time = self.getCurrentTime()
         self.packet_timeout = msec
+        self.reply_due_s = -math.inf
+
+    def writePort(self, packet: bytes | list[int]) -> int:
+        """Write ``packet`` and advance ``wire_free_s`` by its time on the wire."""
+        written = int(super().writePort(packet))
+        self.wire_free_s = max(time.monotonic(), self.wire_free_s) + written * self.byte_time_s
+        return written
 
     def getCurrentTime(self) -> float:
         """Milliseconds on the monotonic clock (the SDK uses wall-clock time, which can jump)."""
         return time.monotonic() * MS_PER_S
 
     def readPort(self, length: int) -> bytes:
-        """Up to ``length`` bytes; when none are waiting, block until some arrive or the deadline passes."""
+        """Up to ``length`` bytes; when none are waiting, wait until some arrive or the deadline passes.
+
+        The wait sleeps in ``select``, except within ``timing.poll_s`` of the time the reply is
+        due, where it polls: a process woken from sleep by the reply starts late and then runs
+        slowly for a while. Polling only near the due time keeps part of the gain of polling
+        throughout for a fraction of its CPU (README, Benchmarks, has the measured figures).
+        """
         data = self.ser.read(length)
         if data:
             return data
-        remaining_ms = self.packet_start_time + self.packet_timeout - self.getCurrentTime()
-        if remaining_ms > 0:
-            select.select([self.ser.fileno()], [], [], remaining_ms / MS_PER_S)
-            data = self.ser.read(length)
-        return data
+        fd = self.ser.fileno()
+        deadline = (self.packet_start_time + self.packet_timeout) / MS_PER_S
+        poll_from = self.reply_due_s - self.timing.poll_s
+        poll_until = self.reply_due_s + self.timing.poll_s
+        while (now := time.monotonic()) < deadline:
+            if poll_from <= now < poll_until:
+                timeout = 0.0
+            else:
+                timeout = min(poll_from if now < poll_from else deadline, deadline) - now
+            if select.select([fd], [], [], timeout)[0]:
+                return self.ser.read(length)
+        return b""
 
     def _overhead_ms(self) -> float:
         """Latency, margin, and the servos' Return Delay Time once per expected reply."""
@@ -227,46 +263,28 @@ def port_open_error(port_name: str, exc: serial.SerialException) -> Exception:
     return PortLostError(f"cannot open {port_name}: {exc}")
 
 
-def _crc_table(polynomial: int) -> tuple[int, ...]:
-    """The MSB-first CRC-16 lookup table of ``polynomial`` (CRC-16/UMTS for 0x8005, as the SDK's)."""
-    table = []
-    for byte in range(256):
-        crc = byte << 8
-        for _ in range(8):
-            crc = (crc << 1) ^ polynomial if crc & CRC_TOP_BIT else crc << 1
-        table.append(crc & 0xFFFF)
-    return tuple(table)
-
-
-CRC_TABLE = _crc_table(CRC_POLYNOMIAL)
-
-
 class ArmdPacketHandler(Protocol2PacketHandler):
     """Protocol2PacketHandler whose transmit really stuffs, and whose reads check length and error first."""
 
     def updateCRC(self, crc_accum: int, data_blk_ptr: list[int], data_blk_size: int) -> int:
-        """The SDK's CRC-16, with its table built once (the SDK rebuilds a 256-entry list per call)."""
-        table = CRC_TABLE
-        for byte in data_blk_ptr[:data_blk_size]:
-            crc_accum = ((crc_accum << 8) ^ table[((crc_accum >> 8) ^ byte) & 0xFF]) & 0xFFFF
-        return crc_accum
+        """The SDK's CRC-16, by the codec armd shares with its simulator (the SDK rebuilds its table per call)."""
+        return crc16(data_blk_ptr[:data_blk_size], crc_accum)
 
     def txPacket(self, port: PortHandler, txpacket: list[int]) -> int:
-        """Send ``txpacket`` stuffed (the SDK computes the stuffing, then drops it)."""
+        """Send ``txpacket`` stuffed (the SDK computes the stuffing, then drops it), encoded by armd's codec."""
         if port.is_using:
             return super().txPacket(port, txpacket)  # reports COMM_PORT_BUSY as the SDK does
-        port.is_using = True
-        packet = self.addStuffing(list(txpacket))
-        total = (packet[PKT_LENGTH_L] | packet[PKT_LENGTH_H] << 8) + PACKET_PREFIX_SIZE
+        total = (txpacket[PKT_LENGTH_L] | txpacket[PKT_LENGTH_H] << 8) + PACKET_PREFIX_SIZE
         if total > TXPACKET_MAX_LEN:
+            return COMM_TX_ERROR
+        port.is_using = True
+        packet = build_instruction(txpacket[PKT_ID], txpacket[PKT_INSTRUCTION],
+                                   bytes(txpacket[PKT_PARAMETER0 : total - CRC_SIZE]))
+        if len(packet) > TXPACKET_MAX_LEN:  # stuffing made it too long
             port.is_using = False
             return COMM_TX_ERROR
-        packet[PKT_HEADER0 : PKT_HEADER0 + len(HEADER_BYTES)] = HEADER_BYTES
-        crc = self.updateCRC(0, packet, total - 2)
-        packet[total - 2] = crc & 0xFF
-        packet[total - 1] = crc >> 8
         port.clearPort()
-        if port.writePort(packet[:total]) != total:
+        if port.writePort(packet) != len(packet):
             port.is_using = False
             return COMM_TX_FAIL
         return COMM_SUCCESS
@@ -456,6 +474,7 @@ class SdkLink:
         result = self.packet.syncReadTx(self.port, address, size, ids, len(ids), True)
         if result == COMM_SUCCESS:
             length = (size + FAST_SLOT_OVERHEAD) * len(ids)
+            self.port.setPacketTimeout(PACKET_PREFIX_SIZE + fast_reply_length([size] * len(ids)))
             raw, result, _error = self.packet.fastSyncReadRx(self.port, BROADCAST_ID, length)
         fault = classify(result, 0, None, doing)
         if fault is None:
