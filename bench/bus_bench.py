@@ -5,13 +5,16 @@ One cycle = sync write of Goal Position + (fast) sync read of Present Position, 
 measures the software path alone, on emulates the bytes' time at the baud rate. The
 wire-limited rate counts the exact packets of a cycle at 10 bits per byte.
 
-    /work/venv/bin/python bench/bus_bench.py [--seconds 3] [--hal]
+    /work/venv/bin/python bench/bus_bench.py [--seconds 3] [--repeat 3] [--hal]
 
 ``--hal`` adds the HAL's own cycle (read_state + write_positions, bench/hal_bench.py).
 
 Every cycle is timed. Printed: the overall rate, the rate at the median cycle time, and at the
 5th-percentile cycle time (what the path does when nothing else takes the CPU: on a shared
-machine other processes only ever make cycles slower).
+machine other processes only ever make cycles slower). Each configuration runs ``--repeat``
+times, each with a fresh simulator; the row is the run with the median overall rate, and the
+range of the overall share over all runs is printed beside it, since on a virtual machine two
+runs of the same code differ by a few per cent.
 """
 
 from __future__ import annotations
@@ -20,7 +23,9 @@ import argparse
 import os
 import statistics
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar
 
 from dynamixel_sdk import COMM_SUCCESS, GroupSyncRead, GroupSyncWrite, PacketHandler, PortHandler
 
@@ -42,6 +47,7 @@ FAST_REPLY_BYTES = 8 + SERVOS * (DATA_BYTES + 4)
 XM = table_for("XM430-W350")
 SDK_CPUS, SIM_CPUS = ({0}, {1}) if len(os.sched_getaffinity(0)) > 1 else (None, None)
 """The SDK busy-polls: keep it and the simulator on different CPUs when there are two."""
+Run = TypeVar("Run")
 
 
 def bench_spec(baudrate: int) -> ArmSpec:
@@ -107,31 +113,44 @@ def measure(baudrate: int, fast: bool, wire_timing: bool, seconds: float) -> Mea
                        1.0 / percentiles[0], failed)
 
 
+def median_run(runs: list[Run], rate: Callable[[Run], float]) -> Run:
+    """The run whose ``rate`` is the median of ``runs`` (the upper one of an even count)."""
+    return sorted(runs, key=rate)[len(runs) // 2]
+
+
+def share_range(shares: list[float]) -> str:
+    """The lowest and highest of ``shares`` (fractions of the wire-limited rate), e.g. '87-90%'."""
+    return f"{min(shares):.0%}-{max(shares):.0%}".replace("%-", "-")
+
+
 def main() -> None:
     """Print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=3.0, help="per configuration")
+    parser.add_argument("--seconds", type=float, default=3.0, help="per run")
+    parser.add_argument("--repeat", type=int, default=3, help="runs per configuration")
     parser.add_argument("--hal", action="store_true", help="then the HAL cycle table (bench/hal_bench.py)")
     args = parser.parse_args()
     if SDK_CPUS:
         os.sched_setaffinity(0, SDK_CPUS)
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     print(f"{'baud':>9} {'read':>5} {'wire':>5} {'wire-limited/s':>14} {'overall/s':>10} "
-          f"{'median/s':>9} {'p5/s':>6} {'overall':>8} {'median':>7} {'p5':>5} {'failed':>6}")
+          f"{'median/s':>9} {'p5/s':>6} {'overall':>8} {'range':>8} {'median':>7} {'p5':>5} {'failed':>6}")
     for baudrate in BAUDS:
         for fast in (False, True):
             limit = wire_limited_hz(baudrate, fast)
             for wire_timing in (False, True):
-                m = measure(baudrate, fast, wire_timing, args.seconds)
+                runs = [measure(baudrate, fast, wire_timing, args.seconds) for _ in range(args.repeat)]
+                m = median_run(runs, lambda run: run.overall)
                 print(f"{baudrate:>9} {'fast' if fast else 'sync':>5} "
                       f"{'on' if wire_timing else 'off':>5} {limit:>14.0f} {m.overall:>10.0f} "
                       f"{m.median:>9.0f} {m.fastest:>6.0f} {m.overall / limit:>8.0%} "
-                      f"{m.median / limit:>7.0%} {m.fastest / limit:>5.0%} {m.failed:>6}",
+                      f"{share_range([run.overall / limit for run in runs]):>8} "
+                      f"{m.median / limit:>7.0%} {m.fastest / limit:>5.0%} {sum(r.failed for r in runs):>6}",
                       flush=True)
     if args.hal:
         from hal_bench import print_table
 
-        print_table(BAUDS, args.seconds)
+        print_table(BAUDS, args.seconds, args.repeat)
 
 
 if __name__ == "__main__":

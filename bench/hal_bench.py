@@ -7,11 +7,12 @@ the HAL actually put on the wire (instructions and replies, including the period
 hardware-error status read) at 10 bits per byte, with Return Delay Time 0 as configure() sets
 it. CPU is the HAL process's own time per cycle.
 
-    /work/venv/bin/python bench/hal_bench.py [--seconds 3] [--baud 1000000 ...]
+    /work/venv/bin/python bench/hal_bench.py [--seconds 3] [--repeat 3] [--baud 1000000 ...]
 
 Also printed by ``bench/bus_bench.py --hal``. Every cycle is timed, as in bus_bench: the overall
 rate, the rate at the median cycle time and at the 5th-percentile cycle time (what the path does
-when nothing else takes the CPU: on a shared machine other processes only make cycles slower).
+when nothing else takes the CPU: on a shared machine other processes only make cycles slower),
+for the run with the median overall rate out of ``--repeat``, with the range over all runs.
 """
 
 from __future__ import annotations
@@ -23,7 +24,17 @@ import statistics
 import time
 
 import numpy as np
-from bus_bench import BAUDS, BITS_PER_BYTE, FASTEST_PERCENTILE_OF, SDK_CPUS, SERVOS, SIM_CPUS, bench_spec
+from bus_bench import (
+    BAUDS,
+    BITS_PER_BYTE,
+    FASTEST_PERCENTILE_OF,
+    SDK_CPUS,
+    SERVOS,
+    SIM_CPUS,
+    bench_spec,
+    median_run,
+    share_range,
+)
 
 from armd.hal.dynamixel import DynamixelBus
 from armd.sim.process import start_sim_bus
@@ -88,29 +99,33 @@ def measure(baudrate: int, seconds: float) -> dict[str, float]:
     }
 
 
-def print_table(bauds: tuple[int, ...], seconds: float) -> None:
-    """One row per baud rate."""
+def print_table(bauds: tuple[int, ...], seconds: float, repeat: int) -> None:
+    """One row per baud rate: the median of ``repeat`` runs."""
     print(f"{'HAL baud':>9} {'read':>5} {'bytes':>6} {'wire-limited/s':>14} {'overall/s':>10} {'median/s':>9} "
-          f"{'p5/s':>6} {'overall':>8} {'median':>7} {'p5':>5} {'CPU/cycle':>10} {'failed':>6}")
+          f"{'p5/s':>6} {'overall':>8} {'range':>8} {'median':>7} {'p5':>5} {'CPU/cycle':>10} {'failed':>6}")
     for baudrate in bauds:
-        m = measure(baudrate, seconds)
+        runs = [measure(baudrate, seconds) for _ in range(repeat)]
+        m = median_run(runs, lambda run: run["overall"] / run["limit"])
         limit = m["limit"]
+        spread = share_range([run["overall"] / run["limit"] for run in runs])
         print(f"{baudrate:>9} {'fast' if m['fast'] else 'sync':>5} {m['bytes']:>6.1f} {limit:>14.0f} "
               f"{m['overall']:>10.0f} {m['median']:>9.0f} {m['fastest']:>6.0f} {m['overall'] / limit:>8.0%} "
-              f"{m['median'] / limit:>7.0%} {m['fastest'] / limit:>5.0%} {m['cpu_us']:>7.0f} us {m['failed']:>6.0f}",
+              f"{spread:>8} {m['median'] / limit:>7.0%} {m['fastest'] / limit:>5.0%} {m['cpu_us']:>7.0f} us "
+              f"{sum(run['failed'] for run in runs):>6.0f}",
               flush=True)
 
 
 def main() -> None:
     """Print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=3.0, help="per baud rate")
+    parser.add_argument("--seconds", type=float, default=3.0, help="per run")
+    parser.add_argument("--repeat", type=int, default=3, help="runs per baud rate")
     parser.add_argument("--baud", type=int, nargs="+", default=list(BAUDS), help="baud rates")
     args = parser.parse_args()
     if SDK_CPUS:
         os.sched_setaffinity(0, SDK_CPUS)
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
-    print_table(tuple(args.baud), args.seconds)
+    print_table(tuple(args.baud), args.seconds, args.repeat)
 
 
 if __name__ == "__main__":
