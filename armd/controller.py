@@ -20,7 +20,7 @@ import numpy as np
 
 from armd.arm import Arm
 from armd.errors import TorqueOffError, UnreachableError
-from armd.faults import latched_error
+from armd.faults import latched_error, only_estop
 from armd.hal.bus import ServoBus
 from armd.loop import GRIPPER_TOLERANCE, ControlLoop, Published
 from armd.motion import CallRequest, GripperRequest, Motion, MoveRequest, PathRequest, StopRequest
@@ -382,15 +382,20 @@ class Controller:
         }
 
     def stop(self, *, estop: bool = False) -> None:
-        """Stop: decelerate within the acceleration limits and hold (estop: hold at once). Returns at once."""
+        """Stop: decelerate within the acceleration limits and hold. Returns at once.
+
+        ``estop``: hold at once where the joints are (or torque off, per fault_policy) and latch
+        an "estop" fault, released by ``torque(True)`` or ``clear_faults``.
+        """
         self._loop.requests.put(StopRequest(estop=bool(estop)))
         self._wake.set()
 
     def torque(self, enable: bool) -> None:
-        """Torque on (goal = present: no jump; refused while a fault is latched) or off (the arm goes limp)."""
+        """Torque on (goal = present: no jump; releases an e-stop, refused while another fault is latched)
+        or off (the arm goes limp)."""
         if enable:
             published = self._current()
-            if published.faults:
+            if published.faults and not only_estop(published.faults):
                 raise latched_error(published.faults)
             if not published.torque:
                 self._check_holdable(published)

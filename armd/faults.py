@@ -17,7 +17,9 @@ from armd.hal.bus import BusState
 from armd.hal.faults import describe_hardware_error
 from armd.spec import ArmSpec, ControllerSpec, ServoSpec
 
-FAULT_REASONS = ("missing", "comm", "hardware_error", "overheating", "voltage", "following_error")
+FAULT_REASONS = ("missing", "comm", "hardware_error", "overheating", "voltage", "following_error", "estop")
+ESTOP = "estop"
+"""The reason of the fault an emergency stop latches; enabling torque again releases it."""
 
 # Rated input voltage ranges [V] of the models armd knows (e-Manual specifications).
 MODEL_INPUT_VOLTAGE = {
@@ -42,10 +44,21 @@ class Fault:
         return {"joint": self.joint, "servo_id": self.servo_id, "reason": self.reason, "message": self.message}
 
 
+def estop_fault() -> Fault:
+    """The fault ``stop(estop=True)`` latches, so that no motion follows an emergency stop by itself."""
+    return Fault(ESTOP, "emergency stop: motion is refused until torque is enabled again (torque on)")
+
+
+def only_estop(faults: Any) -> bool:
+    """Whether every latched fault is an emergency stop (which torque-on releases)."""
+    return bool(faults) and all(f.reason == ESTOP for f in faults)
+
+
 def latched_error(faults: Any) -> FaultLatchedError:
     """The error refusing a command while faults are latched; data carries them all."""
+    remedy = "enable torque (torque on) to resume" if only_estop(faults) else "clear_faults first"
     return FaultLatchedError(
-        f"a fault is latched ({faults[0].message}); clear_faults first", {"faults": [f.as_dict() for f in faults]}
+        f"a fault is latched ({faults[0].message}); {remedy}", {"faults": [f.as_dict() for f in faults]}
     )
 
 

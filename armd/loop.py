@@ -1,6 +1,7 @@
 """The control loop's state machine: what runs in the loop thread, one ``step()`` per cycle.
 
-States: disabled (torque off) → holding → moving → holding; fault (latched until ``clear_faults``).
+States: disabled (torque off) → holding → moving → holding; fault (latched until ``clear_faults``;
+an emergency stop is a fault that enabling torque again also releases).
 Every cycle reads the servos, runs the fault checks, takes queued requests, advances the active
 trajectory, writes the setpoints and publishes a snapshot for other threads. Only this object
 touches the bus; ``armd.controller.Controller`` is its thread-safe front.
@@ -21,7 +22,7 @@ import numpy as np
 
 from armd.arm import Arm
 from armd.errors import BusError, TorqueOffError
-from armd.faults import Fault, FaultMonitor, latched_error
+from armd.faults import Fault, FaultMonitor, estop_fault, latched_error, only_estop
 from armd.hal.bus import BusState, ServoBus
 from armd.motion import CallRequest, GripperRequest, Motion, MoveRequest, PathRequest, StopRequest
 from armd.spec import ControllerSpec
@@ -243,7 +244,13 @@ class ControlLoop:
             self._motion = None
 
     def _stop(self, request: StopRequest) -> None:
-        """Decelerate within the full acceleration limits (or hold at once with estop); the gripper holds."""
+        """Decelerate within the full acceleration limits; the gripper holds.
+
+        An estop instead latches a fault at once: the joints hold where they are measured (or
+        torque goes off, per ``fault_policy``), and no motion is accepted until torque is enabled
+        again or the faults are cleared (DAEMON.md §5: an e-stop is latched, and resetting it does
+        not restart motion).
+        """
         self._parking = False
         self._interrupt_motion(request.reason)
         if self._gripper_motion is not None:
@@ -251,11 +258,10 @@ class ControlLoop:
             self._gripper_motion = None
             if self._bus_state is not None and self._bus_state.gripper is not None and self._torque:
                 self._bus.write_gripper(self._bus_state.gripper)
-        if self._trajectory is None or self._setpoint is None:
-            return
         if request.estop:
-            self._hold(self._setpoint)
-            self._mode = "holding" if not self._faults else "fault"
+            self._latch([estop_fault()])
+            return
+        if self._trajectory is None or self._setpoint is None:
             return
         self._set_trajectory(plan_stop(self._setpoint, self._velocity, self._full_acceleration))
 
@@ -407,7 +413,11 @@ class ControlLoop:
             self.changed.notify_all()
 
     def torque_on(self) -> None:
-        """Torque on (goal = present) unless a fault is latched; run in the loop thread."""
+        """Torque on (goal = present) unless a fault is latched; releases an emergency stop. Loop thread only."""
+        if only_estop(self._faults):
+            self._faults.clear()
+            self._mode = "holding" if self._torque else "disabled"
+            self._version += 1
         if self._faults:
             raise latched_error(self._faults)
         self._last_command = self._clock()

@@ -149,17 +149,68 @@ def test_stop_decelerates_from_the_next_cycle_within_the_acceleration_limit() ->
     assert not np.allclose(writes[-1], GOAL)  # stopped short
 
 
-def test_estop_holds_at_once() -> None:
-    controller, bus, clock = make(torque=True)
-    controller.move_joints(GOAL, speed=1.0)
+def estopped(settings: ControllerSpec | None = None):
+    """A controller e-stopped 30 cycles into a move to GOAL: (controller, bus, clock, the interrupted motion)."""
+    controller, bus, clock = make(settings, torque=True)
+    motion = controller.move_joints(GOAL, speed=1.0)
     run(controller, clock, 30)
     controller.stop(estop=True)
     run(controller, clock, 1)
+    return controller, bus, clock, motion
+
+
+def test_estop_holds_at_once_where_the_joints_are_and_latches() -> None:
+    controller, bus, clock, motion = estopped()
     held = bus.writes[-1]
-    assert np.array_equal(held, bus.writes[-2])
     run(controller, clock, 10)
     assert all(np.array_equal(w, held) for w in bus.writes[-10:])
-    assert controller.state()["state"] == "holding"
+    assert not np.allclose(held, GOAL)
+    with pytest.raises(MotionInterrupted) as caught:
+        motion.wait(0)
+    assert caught.value.data["reason"] == "stop"
+    state = controller.state()
+    assert state["state"] == "fault" and state["torque"]
+    assert [f["reason"] for f in state["faults"]] == ["estop"]
+    with pytest.raises(FaultLatchedError, match="torque on"):
+        controller.move_joints(ARM.rest)  # no motion follows an e-stop by itself
+
+
+def test_torque_on_releases_an_estop_without_moving_then_motion_works() -> None:
+    controller, bus, clock, _ = estopped()
+    held = bus.writes[-1]
+    controller.torque(True)
+    run(controller, clock, 5)
+    state = controller.state()
+    assert state["state"] == "holding" and state["faults"] == []
+    assert all(np.array_equal(w, held) for w in bus.writes[-5:])  # the release itself moves nothing
+    motion = controller.move_joints(GOAL, speed=1.0)
+    run_until_done(controller, clock, motion)
+    assert np.array_equal(bus.writes[-1], GOAL)
+
+
+def test_torque_on_does_not_release_an_estop_latched_with_another_fault() -> None:
+    controller, bus, clock, _ = estopped()
+    bus.hardware_error[7] = 0x04
+    run(controller, clock, 2)
+    with pytest.raises(FaultLatchedError, match="clear_faults"):
+        controller.torque(True)
+    assert {f["reason"] for f in controller.state()["faults"]} == {"estop", "hardware_error"}
+
+
+def test_estop_with_the_torque_off_fault_policy_drops_torque_and_torque_on_restores_it() -> None:
+    controller, bus, clock, _ = estopped(ControllerSpec(fault_policy="torque_off"))
+    assert ("torque", False) in bus.calls and controller.state()["state"] == "fault"
+    controller.torque(True)
+    run(controller, clock, 2)
+    assert controller.state()["state"] == "holding" and controller.state()["torque"]
+
+
+def test_estop_of_an_idle_arm_latches_too() -> None:
+    controller, _, clock = make(torque=True)
+    run(controller, clock, 2)
+    controller.stop(estop=True)
+    run(controller, clock, 1)
+    assert controller.state()["state"] == "fault"
 
 
 def test_preemption_blends_without_a_velocity_jump() -> None:

@@ -105,6 +105,18 @@ def test_stop_from_a_second_client_mid_move(wx250s: Service) -> None:
         assert abs(stopper.state()["q"][0] - far[0]) > 0.05  # it stopped short of the goal
 
 
+def test_estop_latches_until_torque_on(wx250s: Service) -> None:
+    assert wx250s.cli("home", "--speed", "1").returncode == 0
+    stopped = wx250s.cli("stop", "--estop")
+    assert stopped.returncode == 0 and "latched" in stopped.stdout
+    refused = wx250s.cli("home")
+    assert refused.returncode == 1 and "torque on" in refused.stderr
+    with wx250s.client() as client:
+        assert [f["reason"] for f in client.state()["faults"]] == ["estop"]
+    assert wx250s.cli("torque", "on").returncode == 0
+    assert wx250s.cli("home", "--speed", "1").returncode == 0
+
+
 def test_two_subscribers_while_a_third_commands(wx250s: Service) -> None:
     watchers = [wx250s.client(), wx250s.client()]
     for watcher in watchers:

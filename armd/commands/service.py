@@ -61,7 +61,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _add_motion_options(home)
 
     stop = _verb(subparsers, "stop", run_stop)
-    stop.add_argument("--estop", action="store_true", help="emergency stop: hold where it is at once, without braking")
+    stop.add_argument("--estop", action="store_true",
+                      help="emergency stop: hold where it is at once, refuse motion until `armd torque on`")
 
     state = _verb(subparsers, "state", run_state)
     state.add_argument("--watch", action="store_true", help="refresh until Ctrl-C")
@@ -314,7 +315,8 @@ def _simple(args: argparse.Namespace, call: Callable[[ArmClient], dict[str, Any]
 
 def run_stop(args: argparse.Namespace) -> int:
     """Stop any motion."""
-    return _simple(args, lambda c: c.stop(estop=args.estop), "emergency stop" if args.estop else "stopped")
+    message = "emergency stop, latched: `armd torque on` to resume" if args.estop else "stopped"
+    return _simple(args, lambda c: c.stop(estop=args.estop), message)
 
 
 def run_torque(args: argparse.Namespace) -> int:
