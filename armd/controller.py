@@ -404,7 +404,10 @@ class Controller:
             self._call(self._loop.torque_off)
 
     def clear_faults(self) -> None:
-        """Reboot the faulted servos, re-apply their configuration, re-read them; the arm is left disabled."""
+        """Reboot the faulted servos, re-apply their configuration, re-read them; the arm is left disabled.
+
+        An emergency stop alone is only released, and the arm keeps holding.
+        """
         self._call(self._loop.clear_faults, timeout=CALL_TIMEOUT * 2)
 
     def state(self) -> dict:

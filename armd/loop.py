@@ -359,7 +359,13 @@ class ControlLoop:
             self._hold(np.where(np.isfinite(measured), measured, self._setpoint))
 
     def clear_faults(self) -> None:
-        """Reboot faulted servos, torque off, re-apply the configuration, re-read: disabled. Loop thread only."""
+        """Reboot faulted servos, torque off, re-apply the configuration, re-read: disabled. Loop thread only.
+
+        An emergency stop alone is only released: the arm keeps holding (or stays limp) as it is,
+        since turning torque off would drop an arm that has no brakes.
+        """
+        if only_estop(self._faults):
+            self._release_estop()
         if not self._faults:
             return
         ids = sorted({f.servo_id for f in self._faults if f.servo_id is not None})
@@ -372,6 +378,12 @@ class ControlLoop:
         self._faults.clear()
         self._monitor.reset()
         self._mode = "disabled"
+        self._version += 1
+
+    def _release_estop(self) -> None:
+        """Unlatch an emergency stop (the only fault latched): hold, or stay disabled; nothing moves."""
+        self._faults.clear()
+        self._mode = "holding" if self._torque else "disabled"
         self._version += 1
 
     def _start_gripper(self, request: GripperRequest, now: float) -> None:
@@ -415,9 +427,7 @@ class ControlLoop:
     def torque_on(self) -> None:
         """Torque on (goal = present) unless a fault is latched; releases an emergency stop. Loop thread only."""
         if only_estop(self._faults):
-            self._faults.clear()
-            self._mode = "holding" if self._torque else "disabled"
-            self._version += 1
+            self._release_estop()
         if self._faults:
             raise latched_error(self._faults)
         self._last_command = self._clock()

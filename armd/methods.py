@@ -152,7 +152,7 @@ class Methods:
         return {"torque": enable}
 
     async def _clear_faults(self, params: Any, session: Session) -> Any:
-        """`clear_faults`: reboot faulted servos; the arm is left disabled."""
+        """`clear_faults`: reboot faulted servos; the arm is left disabled (an e-stop alone: as it was)."""
         P.no_params("clear_faults", params)
         await self._plan(self.controller.clear_faults)
         return {"cleared": True}

@@ -188,6 +188,17 @@ def test_torque_on_releases_an_estop_without_moving_then_motion_works() -> None:
     assert np.array_equal(bus.writes[-1], GOAL)
 
 
+def test_clear_faults_after_an_estop_releases_it_and_keeps_holding() -> None:
+    controller, bus, clock, _ = estopped()
+    held = bus.writes[-1]
+    controller.clear_faults()
+    run(controller, clock, 3)
+    state = controller.state()
+    assert state["state"] == "holding" and state["torque"] and state["faults"] == []
+    assert ("torque", False) not in bus.calls  # an arm without brakes is not dropped
+    assert all(np.array_equal(w, held) for w in bus.writes[-3:])
+
+
 def test_torque_on_does_not_release_an_estop_latched_with_another_fault() -> None:
     controller, bus, clock, _ = estopped()
     bus.hardware_error[7] = 0x04

@@ -117,6 +117,16 @@ def test_estop_latches_until_torque_on(wx250s: Service) -> None:
     assert wx250s.cli("home", "--speed", "1").returncode == 0
 
 
+def test_clear_after_an_estop_keeps_the_arm_holding(wx250s: Service) -> None:
+    assert wx250s.cli("home", "--speed", "1").returncode == 0
+    assert wx250s.cli("stop", "--estop").returncode == 0
+    cleared = wx250s.cli("clear")
+    assert cleared.returncode == 0 and "holds where it is" in cleared.stdout
+    with wx250s.client() as client:
+        state = client.state()
+    assert state["torque"] and state["faults"] == [] and state["state"] == "holding"
+
+
 def test_two_subscribers_while_a_third_commands(wx250s: Service) -> None:
     watchers = [wx250s.client(), wx250s.client()]
     for watcher in watchers:

@@ -325,8 +325,20 @@ def run_torque(args: argparse.Namespace) -> int:
 
 
 def run_clear(args: argparse.Namespace) -> int:
-    """Clear latched faults."""
-    return _simple(args, lambda c: c.clear_faults(), "faults cleared; the arm is disabled (`armd torque on`)")
+    """Clear latched faults; say whether the arm is left disabled or still holds (after an e-stop)."""
+
+    def run(client: ArmClient) -> int:
+        """Clear, then report what state that left."""
+        result = client.clear_faults()
+        if args.json:
+            print_json(result)
+        elif client.state()["torque"]:
+            print("faults cleared; the arm holds where it is")
+        else:
+            print("faults cleared; the arm is disabled (`armd torque on`)")
+        return EXIT_OK
+
+    return _guarded(args, run, stops=False)
 
 
 def run_state(args: argparse.Namespace) -> int:
