@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import heapq
+import math
 import os
 import select
 import termios
@@ -35,22 +36,27 @@ TERMIOS_RATES = {getattr(termios, f"B{rate}"): rate for rate in BAUD_RATES.value
 """termios speed constant -> bit/s, for the Dynamixel rates a pty can carry."""
 OSPEED = 5
 """Index of the output speed in ``termios.tcgetattr``'s list."""
+POLL_AFTER_REPLY_S = 0.0003
+"""After a reply the thread polls without sleeping this long, since a host's next packet
+usually follows at once; waking from a sleep would delay it by the scheduler's latency
+(alternating runs of bench/bus_bench.py: the same at 1 Mbps, a few per cent faster with wire
+timing off and at 4 Mbps)."""
 
 
 class PtyBus:
     """Serves ``bus`` on a new pty until ``stop``; usable as a context manager.
 
-    ``follow_host_baud`` runs the bus at the baud rate the host sets on the pty, so servos at
-    another rate hear noise.
-
-    Between packets the thread sleeps in ``select``, leaving its CPU to the kernel thread that
-    carries pty bytes (polling for 0.3 ms after each reply bought no throughput in alternating
-    runs of bench/bus_bench.py, and cost a CPU).
+    ``poll_after_reply`` makes the thread poll briefly after each reply instead of sleeping;
+    use it only when the bus has a process of its own (in the SDK's process the polling thread
+    would take the GIL from the SDK just when it has a reply to parse). ``follow_host_baud`` runs
+    the bus at the baud rate the host sets on the pty, so servos at another rate hear noise.
     """
 
-    def __init__(self, bus: SimBus, *, wire_timing: bool = False, follow_host_baud: bool = True) -> None:
+    def __init__(self, bus: SimBus, *, wire_timing: bool = False, poll_after_reply: bool = False,
+                 follow_host_baud: bool = True) -> None:
         self.bus = bus
         self.wire_timing = wire_timing
+        self.poll_after_reply = poll_after_reply
         self.follow_host_baud = follow_host_baud
         self.byte_time = BITS_PER_BYTE / bus.options.baudrate
         self._master = -1
@@ -124,6 +130,7 @@ class PtyBus:
         wire_free = 0.0
         realtime = not self.bus.clock.stepped
         next_tick = time.monotonic() + IDLE_TICK_S
+        poll_until = -math.inf
         while not self._stopping.is_set():
             now = time.monotonic()
             timeout = next_tick - now if realtime else IDLE_TICK_S * 20
@@ -132,7 +139,9 @@ class PtyBus:
             deadline = reader.deadline()
             if deadline is not None:
                 timeout = min(timeout, deadline - now)
-            if timeout > SPIN_S or not outbox:
+            if now < poll_until:
+                ready, _, _ = select.select([self._master], [], [], 0.0)
+            elif timeout > SPIN_S or not outbox:
                 ready, _, _ = select.select([self._master, self._wake_r], [], [],
                                             max(0.0, timeout - (SPIN_S if outbox else 0.0)))
             else:
@@ -157,7 +166,8 @@ class PtyBus:
             if realtime and now >= next_tick and not outbox:  # never hold back a reply for physics
                 self.bus.update()
                 next_tick = now + IDLE_TICK_S
-            self._emit_due(outbox)
+            if self._emit_due(outbox) and self.poll_after_reply:
+                poll_until = time.monotonic() + POLL_AFTER_REPLY_S
 
     def _follow_host_baud(self) -> None:
         """Run the bus at the baud rate the host set on the pty, so servos at another rate hear noise."""
@@ -168,8 +178,12 @@ class PtyBus:
             self.bus.options.baudrate = rate
             self.byte_time = BITS_PER_BYTE / rate
 
-    def _emit_due(self, outbox: list[tuple[float, int, bytes]]) -> None:
-        """Write every reply whose time has come, spinning briefly for one that is almost due."""
+    def _emit_due(self, outbox: list[tuple[float, int, bytes]]) -> bool:
+        """Write every reply whose time has come, spinning briefly for one that is almost due.
+
+        Returns whether anything was written.
+        """
+        written = False
         while outbox:
             wait = outbox[0][0] - time.monotonic()
             if wait > SPIN_S:
@@ -178,3 +192,5 @@ class PtyBus:
                 wait = outbox[0][0] - time.monotonic()
             _, _, data = heapq.heappop(outbox)
             os.write(self._master, data)
+            written = True
+        return written
