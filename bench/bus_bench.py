@@ -27,6 +27,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TypeVar
 
+from cpus import HOST_CPUS, SIM_CPUS
 from dynamixel_sdk import COMM_SUCCESS, GroupSyncRead, GroupSyncWrite, PacketHandler, PortHandler
 
 from armd.dynamixel.control_table import table_for
@@ -45,8 +46,6 @@ SYNC_READ_BYTES = 14 + SERVOS
 STATUS_BYTES = 11 + DATA_BYTES
 FAST_REPLY_BYTES = 8 + SERVOS * (DATA_BYTES + 4)
 XM = table_for("XM430-W350")
-SDK_CPUS, SIM_CPUS = ({0}, {1}) if len(os.sched_getaffinity(0)) > 1 else (None, None)
-"""The SDK busy-polls: keep it and the simulator on different CPUs when there are two."""
 Run = TypeVar("Run")
 
 
@@ -130,8 +129,8 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3, help="runs per configuration")
     parser.add_argument("--hal", action="store_true", help="then the HAL cycle table (bench/hal_bench.py)")
     args = parser.parse_args()
-    if SDK_CPUS:
-        os.sched_setaffinity(0, SDK_CPUS)
+    if HOST_CPUS:
+        os.sched_setaffinity(0, HOST_CPUS)
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     print(f"{'baud':>9} {'read':>5} {'wire':>5} {'wire-limited/s':>14} {'overall/s':>10} "
           f"{'median/s':>9} {'p5/s':>6} {'overall':>8} {'range':>8} {'median':>7} {'p5':>5} {'failed':>6}")

@@ -28,13 +28,12 @@ from bus_bench import (
     BAUDS,
     BITS_PER_BYTE,
     FASTEST_PERCENTILE_OF,
-    SDK_CPUS,
     SERVOS,
-    SIM_CPUS,
     bench_spec,
     median_run,
     share_range,
 )
+from cpus import HOST_CPUS, SIM_CPUS
 
 from armd.hal.dynamixel import DynamixelBus
 from armd.sim.process import start_sim_bus
@@ -122,8 +121,8 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3, help="runs per baud rate")
     parser.add_argument("--baud", type=int, nargs="+", default=list(BAUDS), help="baud rates")
     args = parser.parse_args()
-    if SDK_CPUS:
-        os.sched_setaffinity(0, SDK_CPUS)
+    if HOST_CPUS:
+        os.sched_setaffinity(0, HOST_CPUS)
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     print_table(tuple(args.baud), args.seconds, args.repeat)
 
