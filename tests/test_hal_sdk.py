@@ -149,6 +149,24 @@ def test_waiting_sleeps_until_near_the_due_time_polls_around_it_then_sleeps_to_t
     assert clock.now == pytest.approx(deadline)  # then asleep again until the deadline
 
 
+def test_a_reply_that_arrives_early_ends_the_sleep_at_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    clock = FakeClock(10.0)
+    port = silent_port(monkeypatch, clock)
+    port.setPacketTimeout(100)
+    arrived: list[bytes] = []
+
+    def select_with_data(rlist: list[int], wlist: list[int], xlist: list[int], timeout: float):
+        clock.waits.append(timeout)
+        clock.now += 1e-4  # the reply comes 0.1 ms into a sleep meant to last longer
+        arrived.append(b"\xff\xff\xfd")
+        return rlist, [], []
+
+    monkeypatch.setattr(sdk, "select", SimpleNamespace(select=select_with_data))
+    port.ser.read = lambda length: arrived.pop() if arrived else b""
+    assert port.readPort(11) == b"\xff\xff\xfd"
+    assert len(clock.waits) == 1 and clock.waits[0] > 1e-4  # one sleep, cut short by the data
+
+
 class ReplyPort(RecordingPort):
     """A port whose next reads return one canned status packet."""
 
