@@ -46,7 +46,7 @@ class Fault:
 
 def estop_fault() -> Fault:
     """The fault ``stop(estop=True)`` latches, so that no motion follows an emergency stop by itself."""
-    return Fault(ESTOP, "emergency stop: motion is refused until torque is enabled again (torque on)")
+    return Fault(ESTOP, "emergency stop")
 
 
 def only_estop(faults: Any) -> bool:

@@ -152,6 +152,18 @@ def test_state_table_shows_servos_and_faults() -> None:
     table = state_table(["shoulder", "elbow"], state)
     assert "+90.00" in table and "41" in table and "12.1" in table
     assert "elbow (servo 2): missing: no reply" in table
+    assert "`armd clear`" in table
+
+
+def test_state_table_shows_an_estop_as_the_arms_fault_released_by_torque_on() -> None:
+    state = {
+        "state": "fault", "q": [0.0, 0.0], "q_goal": [0.0, 0.0], "tool_position": [0.1, 0.0, 0.2], "torque": True,
+        "faults": [{"joint": None, "servo_id": None, "reason": "estop", "message": "emergency stop"}],
+        "servos": [], "loop_hz": 100.0, "loop_jitter_ms": 0.1,
+    }  # fmt: skip
+    table = state_table(["shoulder", "elbow"], state)
+    assert "arm: estop: emergency stop" in table and "None" not in table
+    assert "`armd torque on` to resume" in table
 
 
 def test_progress_bar_shows_elapsed_and_remaining(capsys: pytest.CaptureFixture[str]) -> None:

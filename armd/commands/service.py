@@ -413,12 +413,24 @@ def state_table(names: list[str], state: dict[str, Any]) -> str:
             f"{_hardware_error(servo.get('hardware_error'))}"
         )
     faults = state.get("faults") or []
-    lines += ["", "faults: none" if not faults else "faults (`armd clear` to reboot the servos):"]
-    for fault in faults:
-        lines.append(
-            f"  {fault.get('joint')} (servo {fault.get('servo_id')}): {fault.get('reason')}: {fault.get('message')}"
-        )
+    lines += ["", _faults_heading(faults)]
+    lines += [f"  {_fault_line(fault)}" for fault in faults]
     return "\n".join(lines)
+
+
+def _faults_heading(faults: list[dict[str, Any]]) -> str:
+    """The line above the faults: none, or what releases them (torque on for an e-stop alone)."""
+    if not faults:
+        return "faults: none"
+    if all(fault.get("reason") == "estop" for fault in faults):  # the socket API's reason for an e-stop
+        return "faults (`armd torque on` to resume):"
+    return "faults (`armd clear` to reboot the servos):"
+
+
+def _fault_line(fault: dict[str, Any]) -> str:
+    """One fault: where (joint and servo, or the whole arm), its reason and its sentence."""
+    where = "arm" if fault.get("servo_id") is None else f"{fault.get('joint')} (servo {fault.get('servo_id')})"
+    return f"{where}: {fault.get('reason')}: {fault.get('message')}"
 
 
 def run_serve(args: argparse.Namespace) -> int:
