@@ -5,7 +5,7 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import pytest
-from dynamixel_sdk import COMM_RX_CORRUPT, COMM_SUCCESS
+from dynamixel_sdk import COMM_RX_CORRUPT, COMM_SUCCESS, COMM_TX_ERROR
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -66,6 +66,17 @@ def test_transmit_is_the_sdks_stuffing_of_any_data(data: list[int]) -> None:
     expected[:4] = [0xFF, 0xFF, 0xFD, 0x00]
     crc = handler.updateCRC(0, expected, len(expected) - 2)
     assert port.sent == [*expected[:-2], crc & 0xFF, crc >> 8]
+
+
+@pytest.mark.parametrize("data", [
+    [0] * 1005 + [0xFF, 0xFF, 0xFD] * 2,  # 1023 bytes, 1025 stuffed: over the SDK's 1 KiB
+    [0xFF, 0xFF, 0xFD] * 333,  # 1011 bytes, LEN 1337 stuffed: over the protocol's limit
+])
+def test_a_packet_that_stuffing_makes_too_long_is_refused_not_raised(data: list[int]) -> None:
+    handler, port = ArmdPacketHandler(), RecordingPort()
+    assert len(write_packet(data)) <= 1024
+    assert handler.txPacket(port, write_packet(data)) == COMM_TX_ERROR
+    assert port.sent == [] and not port.is_using
 
 
 def test_packet_timeout_is_wire_time_plus_latency_return_delays_and_margin() -> None:

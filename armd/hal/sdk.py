@@ -278,9 +278,12 @@ class ArmdPacketHandler(Protocol2PacketHandler):
         if total > TXPACKET_MAX_LEN:
             return COMM_TX_ERROR
         port.is_using = True
-        packet = build_instruction(txpacket[PKT_ID], txpacket[PKT_INSTRUCTION],
-                                   bytes(txpacket[PKT_PARAMETER0 : total - CRC_SIZE]))
-        if len(packet) > TXPACKET_MAX_LEN:  # stuffing made it too long
+        try:
+            packet = build_instruction(txpacket[PKT_ID], txpacket[PKT_INSTRUCTION],
+                                       bytes(txpacket[PKT_PARAMETER0 : total - CRC_SIZE]))
+        except ValueError:  # stuffing took LEN over the protocol's limit
+            packet = b""
+        if not packet or len(packet) > TXPACKET_MAX_LEN:  # stuffing made it too long
             port.is_using = False
             return COMM_TX_ERROR
         port.clearPort()
