@@ -477,6 +477,8 @@ class SdkLink:
         result = self.packet.syncReadTx(self.port, address, size, ids, len(ids), True)
         if result == COMM_SUCCESS:
             length = (size + FAST_SLOT_OVERHEAD) * len(ids)
+            # syncReadTx timed a plain sync read's replies; the combined reply is shorter, and its
+            # exact length is what tells readPort when to start polling
             self.port.setPacketTimeout(PACKET_PREFIX_SIZE + fast_reply_length([size] * len(ids)))
             raw, result, _error = self.packet.fastSyncReadRx(self.port, BROADCAST_ID, length)
         fault = classify(result, 0, None, doing)
