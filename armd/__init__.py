@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from armd.arm import Arm, load_arm
-    from armd.transforms import matrix_to_rpy, rpy_to_matrix
+    from armd.kinematics.transforms import matrix_to_rpy, rpy_to_matrix
 
 __version__ = "0.1.0"
 __all__ = ["Arm", "load_arm", "matrix_to_rpy", "rpy_to_matrix"]
@@ -19,8 +19,8 @@ __all__ = ["Arm", "load_arm", "matrix_to_rpy", "rpy_to_matrix"]
 _HOMES = {
     "Arm": "armd.arm",
     "load_arm": "armd.arm",
-    "matrix_to_rpy": "armd.transforms",
-    "rpy_to_matrix": "armd.transforms",
+    "matrix_to_rpy": "armd.kinematics.transforms",
+    "rpy_to_matrix": "armd.kinematics.transforms",
 }
 
 

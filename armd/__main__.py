@@ -2,6 +2,6 @@
 
 import sys
 
-from armd.cli import main
+from armd.cli.main import main
 
 sys.exit(main())

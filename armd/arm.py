@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from armd.kinematics import Chain
+from armd.kinematics.chain import Chain
 from armd.spec import ArmSpec
 
 if TYPE_CHECKING:
@@ -106,9 +106,9 @@ def load_arm(path: str | Path | None = None, *, base: str | None = None, tip: st
     if path is not None and str(path).lower().endswith(".urdf"):
         if base is None or tip is None:
             raise ValueError("a .urdf needs base= and tip= link names to choose the chain")
-        from armd.urdf import load_urdf
+        from armd.description.urdf_reader import load_urdf
 
         return Arm(load_urdf(path, base=base, tip=tip))
-    from armd.config import load_spec, resolve_config
+    from armd.description.yaml_reader import load_spec, resolve_config
 
     return Arm(load_spec(resolve_config(None if path is None else str(path))))

@@ -24,9 +24,9 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from armd import jsonrpc
 from armd.errors import ArmdError, FaultLatchedError, MotionError, MotionInterrupted, TorqueOffError, UnreachableError
-from armd.paths import client_socket
+from armd.rpc import jsonrpc
+from armd.rpc.socket_paths import client_socket
 
 READ_CHUNK = 65536
 APPLICATION_ERRORS: dict[int, type[MotionError]] = {

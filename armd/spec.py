@@ -1,6 +1,6 @@
 """The validated arm description: frozen dataclasses in SI units (m, rad, s), made by ``config``.
 
-Nothing here reads files or validates; ``armd.config`` builds these from YAML (and ``armd.urdf``
+Nothing here reads files or validates; ``armd.description`` builds these from YAML (and
 from URDF) and guarantees the invariants stated on each class.
 """
 

@@ -27,7 +27,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from armd import Arm, load_arm
-from armd.config import bundled_configs
+from armd.description.yaml_reader import bundled_configs
 from armd.ik import METHODS
 
 SLOW_METHODS = ("jt", "ccd", "scipy")  # references: they get --n-slow targets

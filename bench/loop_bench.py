@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from armd import load_arm
 from armd.arm import Arm
-from armd.controller import Controller
+from armd.control.controller import Controller
 from armd.hal.dynamixel import DynamixelBus
 from armd.sim.process import start_sim_bus
 from armd.spec import ControllerSpec

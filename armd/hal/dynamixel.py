@@ -18,7 +18,7 @@ later still can be taken for the same servo's reply to a later request of the sa
 servos are not late by more than the timeout's margin once Return Delay Time and the USB latency
 timer are counted, which they are.
 
-Safety (see ``armd.hal.limits`` and ``armd.hal.plan``): every goal is clamped here; configure()
+Safety (see ``armd.hal.limits`` and ``armd.hal.servo_setup``): every goal is clamped here; configure()
 never toggles torque; torque-on first sets Goal Position = Present Position and refuses a joint
 the servo would not be allowed to hold.
 """
@@ -31,6 +31,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from armd.dynamixel.blocks import CONFIG_FIRST, CONFIG_LAST, BlockDecoder, block_span, register_value
 from armd.dynamixel.control_table import (
     RETURN_DELAY_UNIT_S,
     TICKS_PER_TURN,
@@ -47,9 +48,7 @@ from armd.dynamixel.units import (
     units_to_load,
 )
 from armd.errors import BusError
-from armd.hal.blocks import CONFIG_FIRST, CONFIG_LAST, BlockDecoder, block_span, register_value
-from armd.hal.bus import BusState, ConfigureReport, ScanEntry, ServoReading
-from armd.hal.faults import (
+from armd.hal.bus_errors import (
     BusFault,
     HardwareAlert,
     ServoTimeout,
@@ -57,10 +56,11 @@ from armd.hal.faults import (
     describe_hardware_error,
     is_alert,
 )
+from armd.hal.interface import BusState, ConfigureReport, ScanEntry, ServoReading
 from armd.hal.limits import clamp_goals, clamp_scalar
-from armd.hal.plan import EEPROM_ORDER, GRIPPER, PRIMARY, SHADOW, ServoPlan, build_plans
 from armd.hal.scan import scan_link
 from armd.hal.sdk import MS_PER_S, SLOW_LATENCY_MS, SdkLink, SlotResult, Timing, latency_advice, usb_latency_ms
+from armd.hal.servo_setup import EEPROM_ORDER, GRIPPER, PRIMARY, SHADOW, ServoPlan, build_plans
 from armd.spec import ArmSpec
 
 STATE_FIRST, STATE_LAST = "Moving", "Present Temperature"

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 from armd.dynamixel.control_table import baud_register_value, model_name, table_for
 from armd.errors import BusError
-from armd.hal.faults import BusFault, ServoTimeout
+from armd.hal.bus_errors import BusFault, ServoTimeout
 from armd.hal.sdk import SdkLink, Timing
 
 FACTORY_ID = 1

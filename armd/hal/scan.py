@@ -11,10 +11,10 @@ from collections.abc import Iterable
 
 from dynamixel_sdk import PortHandler
 
+from armd.dynamixel.blocks import CONFIG_FIRST, CONFIG_LAST, block_span, register_value
 from armd.dynamixel.control_table import BAUD_RATES, model_name, table_for
-from armd.hal.blocks import CONFIG_FIRST, CONFIG_LAST, block_span, register_value
-from armd.hal.bus import ScanEntry
-from armd.hal.faults import BusFault
+from armd.hal.bus_errors import BusFault
+from armd.hal.interface import ScanEntry
 from armd.hal.sdk import SdkLink, Timing
 
 

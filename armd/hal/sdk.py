@@ -54,7 +54,7 @@ from dynamixel_sdk.protocol2_packet_handler import (
 
 from armd.dynamixel.control_table import RETURN_DELAY_UNIT_S
 from armd.dynamixel.protocol import CRC_SIZE, build_instruction, crc16, fast_reply_length
-from armd.hal.faults import (
+from armd.hal.bus_errors import (
     ERROR_NUMBER_MASK,
     BusFault,
     CorruptReply,

@@ -46,7 +46,7 @@ from armd.ik.rotations import (
     times_transposed,
 )
 from armd.ik.target import POSE, POSITION, Target
-from armd.kinematics import Chain
+from armd.kinematics.chain import Chain
 from armd.spec import IKSettings
 
 LIMIT_GAIN = 100.0  # G: a joint at its limit (v = m) costs as much as being 10·m away from q_ref

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from armd.transforms import rotation_log
+from armd.kinematics.transforms import rotation_log
 
 _SMALL_ANGLE = 1e-9  # below this the rotation log is its first-order term
 _NEAR_PI = math.pi - 1e-4  # above this the rotation log takes the symmetric-part route

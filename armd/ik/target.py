@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from armd.kinematics.transforms import rpy_to_matrix
 from armd.spec import IKSettings
-from armd.transforms import rpy_to_matrix
 
 POSITION, POSE, AXIS = "position", "pose", "axis"
 ROTATION_TOLERANCE = 1e-6  # how far from orthonormal a given 3×3 may be and still count as a rotation

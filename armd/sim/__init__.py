@@ -7,6 +7,6 @@
   of the calling process; with a stepped clock, ``bus.advance(seconds)`` moves time, so tests
   are deterministic.
 - ``servo.SimServo`` is one servo (register rules and physical model, see its docstring);
-  ``bus.SimBus`` routes packets; ``codec`` frames bytes; ``faults`` names what can break;
-  ``command.sim_bus_main`` is the body of ``armd sim-bus``.
+  ``bus.SimBus`` routes packets; ``codec`` frames bytes; ``injection`` names what can break;
+  ``power_up`` builds an arm's servos as found at power-up.
 """

@@ -39,7 +39,7 @@ from armd.dynamixel.protocol import (
 )
 from armd.sim.clock import SimClock
 from armd.sim.codec import CorruptPacket, Frame, InstructionPacket
-from armd.sim.faults import ALL, FaultCommand, ServoFaults, apply_fault, hardware_error_bits
+from armd.sim.injection import ALL, FaultCommand, ServoFaults, apply_fault, hardware_error_bits
 from armd.sim.servo import SimServo
 
 LEVEL_PING_ONLY, LEVEL_READS, LEVEL_ALL = 0, 1, 2

@@ -22,10 +22,10 @@ from pathlib import Path
 from types import TracebackType
 
 import armd
-from armd.sim.arm import build_servos
 from armd.sim.bus import BusOptions, SimBus
 from armd.sim.clock import SimClock
-from armd.sim.faults import ALL, ClearCommand, FaultCommand
+from armd.sim.injection import ALL, ClearCommand, FaultCommand
+from armd.sim.power_up import build_servos
 from armd.sim.transport import PtyBus
 from armd.spec import ArmSpec
 

@@ -58,7 +58,7 @@ from armd.dynamixel.control_table import (
 )
 from armd.dynamixel.protocol import ErrorNumber, FactoryResetOption
 from armd.dynamixel.units import AMPS_PER_CURRENT_UNIT, VELOCITY_UNIT_RPM
-from armd.sim.faults import ServoFaults
+from armd.sim.injection import ServoFaults
 
 TICKS_PER_S_PER_VELOCITY_UNIT = VELOCITY_UNIT_RPM * TICKS_PER_TURN / 60.0
 ACCEL_UNIT_REV_PER_MIN2 = 214.577

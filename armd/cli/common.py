@@ -1,0 +1,78 @@
+"""What every verb shares: the --config and --json options, and printing results and errors."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from armd.spec import ArmSpec
+
+INVALID_PARAMS = -32602
+
+# Exit codes of every verb (DESIGN.md's contract).
+EXIT_OK = 0
+EXIT_FAILURE = 1
+EXIT_USAGE = 2
+EXIT_UNREACHABLE = 3
+EXIT_CLOSEST = 4
+EXIT_INTERRUPTED = 130
+
+
+def add_config_option(parser: argparse.ArgumentParser) -> None:
+    """--config: a path or a bundled name; else $ARMD_CONFIG, /etc/armd/arm.yaml, the bundled default."""
+    parser.add_argument(
+        "--config",
+        metavar="F",
+        help="arm config: a path or a bundled name (default: $ARMD_CONFIG, /etc/armd/arm.yaml, the bundled 6-DOF arm)",
+    )
+
+
+def add_json_option(parser: argparse.ArgumentParser) -> None:
+    """--json: one JSON object on stdout instead of the human output."""
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+
+
+def print_json(value: Any) -> None:
+    """One compact JSON object on stdout, flushed (scripts read it at once)."""
+    sys.stdout.write(json.dumps(value) + "\n")
+    sys.stdout.flush()
+
+
+def report_error(args: argparse.Namespace, message: str, code: int, data: Any = None) -> None:
+    """The contract's error object on stdout with --json; otherwise the message on stderr."""
+    if getattr(args, "json", False):
+        print_json({"error": {"code": code, "message": message, "data": data}})
+    else:
+        sys.stderr.write(f"armd: {message}\n")
+
+
+def finite_float(text: str) -> float:
+    """argparse type: a finite number; an angle may carry a ``deg`` suffix (``-90deg``)."""
+    stripped = text.strip().lower()
+    scale = 1.0
+    if stripped.endswith("deg"):
+        stripped, scale = stripped[:-3].strip(), math.pi / 180.0
+    try:
+        value = float(stripped)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
+    return value * scale
+
+
+def load_config(args: argparse.Namespace) -> ArmSpec | None:
+    """The spec that ``args.config`` names (or the resolution chain), or None after reporting every problem."""
+    from armd.description.yaml_reader import load_spec, resolve_config
+    from armd.errors import ConfigError
+
+    try:
+        return load_spec(resolve_config(args.config))
+    except ConfigError as exc:
+        message = f"{exc}\n{len(exc.problems)} problem(s) found."
+        report_error(args, message, INVALID_PARAMS, {"problems": exc.problems})
+        return None

@@ -1,0 +1,147 @@
+"""Offline verbs, no service and no motion: ``fk``, ``ik`` and ``check``."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from typing import Any
+
+from armd.cli.common import (
+    EXIT_OK,
+    EXIT_UNREACHABLE,
+    EXIT_USAGE,
+    INVALID_PARAMS,
+    add_config_option,
+    add_json_option,
+    finite_float,
+    load_config,
+    print_json,
+    report_error,
+)
+
+UNREACHABLE = -32001
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the fk, ik and check verbs."""
+    fk = subparsers.add_parser(
+        "fk", help="tool pose of joint angles", description="Print the tool pose of joint angles."
+    )
+    fk.add_argument("q", nargs="+", type=finite_float, metavar="Q", help="joint angles [rad, or with --deg]")
+    fk.add_argument("--deg", action="store_true", help="angles are in degrees")
+    add_config_option(fk)
+    add_json_option(fk)
+    fk.set_defaults(func=run_fk)
+
+    ik = subparsers.add_parser(
+        "ik", help="joint angles that reach a point", description="Solve the IK for a target; nothing moves."
+    )
+    add_position_arguments(ik)
+    add_orientation_options(ik)
+    ik.add_argument("--seed", nargs="+", type=finite_float, metavar="Q", help="start from these joint angles [rad]")
+    ik.add_argument("--method", default="lm", choices=("lm", "jt", "ccd", "scipy"), help="solver (default lm)")
+    add_config_option(ik)
+    add_json_option(ik)
+    ik.set_defaults(func=run_ik)
+
+    check = subparsers.add_parser("check", help="validate a config", description="Validate a config and summarise it.")
+    check.add_argument("config", metavar="CONFIG", help="a path or a bundled name")
+    check.set_defaults(func=run_check)
+
+
+def add_position_arguments(parser: argparse.ArgumentParser) -> None:
+    """The X Y Z positionals of a target [m] (shared with `reach`); ``target_of`` reads them back."""
+    for coordinate in "xyz":
+        parser.add_argument(coordinate, type=finite_float, metavar=coordinate.upper(), help=f"tool {coordinate} [m]")
+
+
+def target_of(args: argparse.Namespace) -> list[float]:
+    """The target position [m] given by ``add_position_arguments``."""
+    return [args.x, args.y, args.z]
+
+
+def add_orientation_options(parser: argparse.ArgumentParser) -> None:
+    """The mutually exclusive --rpy / --axis / --point-down target options (shared with `reach`)."""
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--rpy", nargs=3, type=finite_float, metavar=("R", "P", "Y"), help="tool orientation [rad]")
+    group.add_argument("--axis", nargs=3, type=finite_float, metavar=("X", "Y", "Z"), help="approach direction")
+    group.add_argument("--point-down", action="store_true", help="approach axis straight down, (0, 0, -1)")
+
+
+def run_fk(args: argparse.Namespace) -> int:
+    """Print the tool pose for the given joint angles."""
+    import numpy as np
+
+    from armd.arm import Arm
+    from armd.kinematics.transforms import matrix_to_rpy
+
+    spec = load_config(args)
+    if spec is None:
+        return EXIT_USAGE
+    arm = Arm(spec)
+    q = np.radians(args.q) if args.deg else np.array(args.q)
+    if q.shape != (arm.dof,):
+        report_error(args, f"{arm.spec.name} has {arm.dof} joints, got {q.size} angles", INVALID_PARAMS)
+        return EXIT_USAGE
+    pose = arm.fk(q)
+    rpy = matrix_to_rpy(pose[:3, :3])
+    if args.json:
+        print_json({"position": pose[:3, 3].tolist(), "rotation": pose[:3, :3].tolist(), "rpy": list(rpy)})
+    else:
+        x, y, z = pose[:3, 3]
+        print(f"position  x {x:+.4f}  y {y:+.4f}  z {z:+.4f}  m")
+        print("rpy       " + "  ".join(f"{math.degrees(a):+.2f}" for a in rpy) + "  deg")
+    return EXIT_OK
+
+
+def run_ik(args: argparse.Namespace) -> int:
+    """Solve and print the joint angles; exit 3 when the target is out of reach."""
+    from armd.arm import Arm
+    from armd.kinematics.transforms import rpy_to_matrix
+
+    spec = load_config(args)
+    if spec is None:
+        return EXIT_USAGE
+    arm = Arm(spec)
+    rotation = rpy_to_matrix(*args.rpy) if args.rpy else None
+    axis = (0.0, 0.0, -1.0) if args.point_down else args.axis
+    try:
+        result = arm.ik(target_of(args), rotation, axis=axis, seed=args.seed, method=args.method)
+    except ValueError as exc:
+        report_error(args, str(exc), INVALID_PARAMS)
+        return EXIT_USAGE
+    if args.json:
+        print_json(
+            {
+                "q": result.q.tolist(),
+                "success": bool(result.success),
+                "position_error": float(result.position_error),
+                "rotation_error": float(result.rotation_error),
+                "iterations": int(result.iterations),
+            }
+        )
+    else:
+        print(joint_table(arm.joint_names, result.q))
+        verdict = "reached" if result.success else "UNREACHABLE: closest pose found"
+        print(
+            f"{verdict}: position error {result.position_error * 1000:.3f} mm, "
+            f"rotation error {math.degrees(result.rotation_error):.3f} deg, {result.iterations} iterations"
+        )
+    return EXIT_OK if result.success else EXIT_UNREACHABLE
+
+
+def joint_table(names: tuple[str, ...], q: Any) -> str:
+    """Joint names and angles in degrees, one per line."""
+    width = max(len(n) for n in names)
+    return "\n".join(f"{name:<{width}}  {math.degrees(a):+9.3f} deg" for name, a in zip(names, q, strict=True))
+
+
+def run_check(args: argparse.Namespace) -> int:
+    """Print the summary of a valid config, or every problem found (exit 2)."""
+    from armd.cli.check import summarize
+
+    spec = load_config(args)
+    if spec is None:
+        return EXIT_USAGE
+    print(summarize(spec))
+    return EXIT_OK

@@ -1,0 +1,440 @@
+"""Verbs that talk to the service: reach, joints, home, stop, state, torque, clear, gripper; and serve.
+
+Importing this module imports neither numpy nor scipy (the client is standard library only), so
+these verbs start fast; ``serve`` and ``reach --sim`` import the service's modules when they run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from collections.abc import Callable
+from typing import Any
+
+from armd.cli.common import (
+    EXIT_CLOSEST,
+    EXIT_FAILURE,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_UNREACHABLE,
+    EXIT_USAGE,
+    INVALID_PARAMS,
+    add_config_option,
+    add_json_option,
+    finite_float,
+    print_json,
+    report_error,
+)
+from armd.cli.main import VERBS
+from armd.cli.offline import add_orientation_options, add_position_arguments, joint_table, target_of
+from armd.client import ArmClient, RequestError, ServiceUnavailable
+from armd.errors import ArmdError, ConfigError, MotionError, UnreachableError
+
+INTERNAL_ERROR = -32603
+SERVICE_ERROR = -32000  # the --json code for failures outside the protocol (no service, bus error)
+PROGRESS_HZ = 10.0
+WATCH_HZ = 4.0
+BAR_WIDTH = 24
+MM_PER_M = 1000.0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the service verbs."""
+    reach = _verb(subparsers, "reach", run_reach)
+    add_position_arguments(reach)
+    add_orientation_options(reach)
+    _add_motion_options(reach)
+    reach.add_argument("--linear", action="store_true", help="move the tool along a straight line")
+    reach.add_argument("--closest", action="store_true", help="if out of reach, go to the closest pose (exit 4)")
+    reach.add_argument("--sim", action="store_true", help="run a private service on a simulated arm, then exit")
+    add_config_option(reach)
+
+    joints = _verb(subparsers, "joints", run_joints)
+    joints.add_argument("q", nargs="+", type=finite_float, metavar="Q", help="joint angles [rad, or with --deg]")
+    joints.add_argument("--deg", action="store_true", help="angles are in degrees")
+    _add_motion_options(joints)
+
+    home = _verb(subparsers, "home", run_home)
+    home.add_argument("pose", nargs="?", metavar="NAME", help="a pose named in the config (default: rest)")
+    _add_motion_options(home)
+
+    stop = _verb(subparsers, "stop", run_stop)
+    stop.add_argument("--estop", action="store_true",
+                      help="emergency stop: hold where it is at once, refuse motion until `armd torque on`")
+
+    state = _verb(subparsers, "state", run_state)
+    state.add_argument("--watch", action="store_true", help="refresh until Ctrl-C")
+
+    torque = _verb(subparsers, "torque", run_torque)
+    torque.add_argument("enable", choices=("on", "off"), help="off drops an unsupported arm (no brakes)")
+
+    _verb(subparsers, "clear", run_clear)
+
+    gripper = _verb(subparsers, "gripper", run_gripper)
+    gripper.add_argument("action", metavar="open|close|WIDTH", help="open, close, or a width [m]")
+    gripper.add_argument("--no-wait", action="store_true", help="return once the motion has started")
+
+    serve = subparsers.add_parser("serve", help=VERBS["serve"][1], description="Run the armd service (foreground).")
+    source = serve.add_mutually_exclusive_group()
+    source.add_argument("--sim", action="store_true", help="serve a simulated arm (a simulated bus process)")
+    source.add_argument("--port", metavar="DEVICE", help="serial device, overriding the config's bus.port")
+    serve.add_argument("--socket", metavar="PATH", help="socket path (default: $ARMD_SOCKET, $RUNTIME_DIRECTORY, ...)")
+    add_config_option(serve)
+    serve.set_defaults(func=run_serve)
+
+
+def _verb(
+    subparsers: argparse._SubParsersAction, name: str, run: Callable[[argparse.Namespace], int]
+) -> argparse.ArgumentParser:
+    """A verb that talks to the service (its summary from the VERBS table); --socket and --json come with it."""
+    summary = VERBS[name][1]
+    parser = subparsers.add_parser(name, help=summary, description=summary[0].upper() + summary[1:] + ".")
+    parser.add_argument("--socket", metavar="PATH", help="service socket (default: $ARMD_SOCKET, /run/armd/armd.sock)")
+    add_json_option(parser)
+    parser.set_defaults(func=run)
+    return parser
+
+
+def _add_motion_options(parser: argparse.ArgumentParser) -> None:
+    """--speed and --no-wait, shared by the motion verbs."""
+    parser.add_argument("--speed", type=finite_float, metavar="S", help="fraction of the configured limits, (0, 1]")
+    parser.add_argument("--no-wait", action="store_true", help="return once the motion has started")
+
+
+# -- running a verb against the service --------------------------------------------------------
+
+
+def _guarded(args: argparse.Namespace, action: Callable[[ArmClient], int], *, stops: bool) -> int:
+    """Connect, run ``action``, and turn every failure into its message and exit code.
+
+    With ``stops``, Ctrl-C sends ``stop`` (on a fresh connection) before exiting 130.
+    """
+    socket_path = args.socket
+    try:
+        with ArmClient(args.socket) as client:
+            socket_path = str(client.path)
+            try:
+                return action(client)
+            except KeyboardInterrupt:
+                if stops:
+                    _stop_after_interrupt(socket_path)
+                return EXIT_INTERRUPTED
+    except ServiceUnavailable as exc:
+        report_error(args, str(exc), SERVICE_ERROR, {"tried": exc.tried})
+        return EXIT_FAILURE
+    except UnreachableError as exc:
+        distance = exc.data.get("closest_distance")
+        message = str(exc)
+        if isinstance(distance, (int, float)):
+            message = (
+                f"out of reach: the closest pose found is {distance * MM_PER_M:.1f} mm from the target; nothing moved"
+            )
+        report_error(args, message, exc.code, exc.data)
+        return EXIT_UNREACHABLE
+    except MotionError as exc:
+        report_error(args, str(exc), exc.code, exc.data)
+        return EXIT_FAILURE
+    except RequestError as exc:
+        report_error(args, str(exc), exc.code, exc.data)
+        return EXIT_FAILURE if exc.code == INTERNAL_ERROR else EXIT_USAGE
+
+
+def _stop_after_interrupt(socket_path: str) -> None:
+    """Ctrl-C: stop the arm through a new connection (the interrupted one may be mid-read)."""
+    try:
+        with ArmClient(socket_path) as client:
+            client.stop()
+        sys.stderr.write("\narmd: interrupted: sent stop\n")
+    except ArmdError as exc:
+        sys.stderr.write(f"\narmd: interrupted, and sending stop failed: {exc}\n")
+
+
+def _started(args: argparse.Namespace, result: dict[str, Any]) -> int:
+    """What --no-wait prints."""
+    if args.json:
+        print_json(result)
+    else:
+        print("moving (not waiting for the motion to finish)")
+    return EXIT_OK
+
+
+def run_reach(args: argparse.Namespace) -> int:
+    """Reach a point through the running service, or (``--sim``) through a private simulated one."""
+    if args.sim:
+        from armd.service.daemon import local_sim_service
+
+        try:
+            with local_sim_service(args.config) as socket_path:
+                args.socket = str(socket_path)
+                return _guarded(args, lambda client: _reach(args, client), stops=True)
+        except ConfigError as exc:
+            report_error(args, str(exc), INVALID_PARAMS)
+            return EXIT_USAGE
+        except ArmdError as exc:
+            report_error(args, str(exc), SERVICE_ERROR)
+            return EXIT_FAILURE
+    return _guarded(args, lambda client: _reach(args, client), stops=True)
+
+
+def _reach(args: argparse.Namespace, client: ArmClient) -> int:
+    """The reach itself: progress on a terminal, then the joints, the measured pose and the exit code."""
+    target = target_of(args)
+    axis = (0.0, 0.0, -1.0) if args.point_down else args.axis
+    wait = not args.no_wait
+    progress = Progress(target) if wait and not args.json and sys.stderr.isatty() else None
+    if progress is not None:
+        client.subscribe(PROGRESS_HZ, progress.update)
+    try:
+        result = client.reach(
+            target, rpy=args.rpy, axis=axis, speed=args.speed, linear=args.linear,
+            allow_closest=args.closest, wait=wait,
+        )  # fmt: skip
+    finally:
+        if progress is not None:
+            progress.clear()
+    if not wait:
+        return _started(args, result)
+    if args.json:
+        print_json(result)
+    else:
+        names = client.config()["joint_names"]
+        print(joint_table(tuple(names), result["q"]))
+        measured = result.get("measured_position")
+        if measured is not None:
+            x, y, z = measured
+            print(f"tool at  x {x:+.4f}  y {y:+.4f}  z {z:+.4f} m; error {result['measured_error'] * MM_PER_M:.2f} mm")
+        if not result.get("reached", True):
+            print(f"target out of reach: moved to the closest pose, {result['position_error'] * MM_PER_M:.1f} mm off")
+    return EXIT_OK if result.get("reached", True) else EXIT_CLOSEST
+
+
+class Progress:
+    """The one-line progress bar on a terminal: elapsed time and the tool's remaining distance."""
+
+    def __init__(self, target: list[float]) -> None:
+        self._target = target
+        self._start = time.monotonic()
+        self._initial: float | None = None
+
+    def update(self, state: dict[str, Any]) -> None:
+        """Redraw the bar from a state notification."""
+        position = state.get("tool_position")
+        if not position:
+            return
+        remaining = math.dist(position, self._target)
+        if self._initial is None:
+            self._initial = max(remaining, 1e-9)
+        done = min(max(1.0 - remaining / self._initial, 0.0), 1.0)
+        filled = round(done * BAR_WIDTH)
+        bar = "#" * filled + "." * (BAR_WIDTH - filled)
+        elapsed = time.monotonic() - self._start
+        sys.stderr.write(f"\r[{bar}] {elapsed:5.1f} s  {remaining * MM_PER_M:7.1f} mm to go")
+        sys.stderr.flush()
+
+    def clear(self) -> None:
+        """Erase the bar before the result is printed."""
+        if self._initial is not None:
+            sys.stderr.write("\r\x1b[K")
+            sys.stderr.flush()
+
+
+def _motion_result(args: argparse.Namespace, client: ArmClient, result: dict[str, Any], wait: bool) -> int:
+    """Print a finished motion's result (joints in degrees when it has them)."""
+    if not wait:
+        return _started(args, result)
+    if args.json:
+        print_json(result)
+    elif "q" in result:
+        print(joint_table(tuple(client.config()["joint_names"]), result["q"]))
+    elif result.get("measured_width") is not None:
+        held = " (holding an object)" if result.get("holding") else ""
+        print(f"gripper at {result['measured_width'] * MM_PER_M:.1f} mm{held}")
+    else:
+        print("done")
+    return EXIT_OK
+
+
+def run_joints(args: argparse.Namespace) -> int:
+    """Move to joint angles."""
+    q = [math.radians(a) for a in args.q] if args.deg else list(args.q)
+
+    def move(client: ArmClient) -> int:
+        """Send the motion and print its result."""
+        result = client.move_joints(q, speed=args.speed, wait=not args.no_wait)
+        return _motion_result(args, client, result, not args.no_wait)
+
+    return _guarded(args, move, stops=True)
+
+
+def run_home(args: argparse.Namespace) -> int:
+    """Move to the rest pose or a named pose."""
+
+    def move(client: ArmClient) -> int:
+        """Send the motion and print its result."""
+        result = client.home(args.pose, speed=args.speed, wait=not args.no_wait)
+        return _motion_result(args, client, result, not args.no_wait)
+
+    return _guarded(args, move, stops=True)
+
+
+def run_gripper(args: argparse.Namespace) -> int:
+    """Open, close, or set the gripper's width."""
+    if args.action in ("open", "close"):
+        action, width = args.action, None
+    else:
+        try:
+            action, width = None, finite_float(args.action)
+        except argparse.ArgumentTypeError:
+            report_error(args, f"gripper: expected open, close or a width [m], got {args.action!r}", INVALID_PARAMS)
+            return EXIT_USAGE
+
+    def move(client: ArmClient) -> int:
+        """Send the motion and print its result."""
+        result = client.gripper(action, width=width, wait=not args.no_wait)
+        return _motion_result(args, client, result, not args.no_wait)
+
+    return _guarded(args, move, stops=True)
+
+
+def _simple(args: argparse.Namespace, call: Callable[[ArmClient], dict[str, Any]], message: str) -> int:
+    """A verb with a one-line outcome."""
+
+    def run(client: ArmClient) -> int:
+        """Send the call and print its outcome."""
+        result = call(client)
+        if args.json:
+            print_json(result)
+        else:
+            print(message)
+        return EXIT_OK
+
+    return _guarded(args, run, stops=False)
+
+
+def run_stop(args: argparse.Namespace) -> int:
+    """Stop any motion."""
+    message = "emergency stop, latched: `armd torque on` to resume" if args.estop else "stopped"
+    return _simple(args, lambda c: c.stop(estop=args.estop), message)
+
+
+def run_torque(args: argparse.Namespace) -> int:
+    """Torque on or off."""
+    return _simple(args, lambda c: c.torque(args.enable == "on"), f"torque {args.enable}")
+
+
+def run_clear(args: argparse.Namespace) -> int:
+    """Clear latched faults; say whether the arm is left disabled or still holds (after an e-stop)."""
+
+    def run(client: ArmClient) -> int:
+        """Clear, then report what state that left."""
+        result = client.clear_faults()
+        if args.json:
+            print_json(result)
+        elif client.state()["torque"]:
+            print("faults cleared; the arm holds where it is")
+        else:
+            print("faults cleared; the arm is disabled (`armd torque on`)")
+        return EXIT_OK
+
+    return _guarded(args, run, stops=False)
+
+
+def run_state(args: argparse.Namespace) -> int:
+    """Print the state table once, or refresh it with --watch until Ctrl-C (which then exits 0)."""
+
+    def show(client: ArmClient) -> int:
+        """Print the table once, or on every notification with --watch."""
+        if args.json and not args.watch:
+            print_json(client.state())
+            return EXIT_OK
+        names = client.config()["joint_names"]
+        if not args.watch:
+            print(state_table(names, client.state()))
+            return EXIT_OK
+        clear = "\x1b[H\x1b[J" if sys.stdout.isatty() else ""
+        client.subscribe(WATCH_HZ)
+        try:
+            for state in client.states():
+                if args.json:
+                    print_json(state)
+                else:
+                    sys.stdout.write(clear + state_table(names, state) + "\n")
+                    sys.stdout.flush()
+        except KeyboardInterrupt:
+            return EXIT_OK
+        return EXIT_OK
+
+    return _guarded(args, show, stops=False)
+
+
+MISSING = "—"
+
+
+def _number(value: Any, fmt: str, width: int) -> str:
+    """value formatted in a column of ``width``, or a dash when the service does not know it."""
+    return f"{MISSING:>{width}}" if value is None else f"{format(value, fmt):>{width}}"
+
+
+def _deg(value: Any) -> str:
+    """An angle [rad] in degrees, in an 8-wide column."""
+    return _number(None if value is None else math.degrees(value), "+.2f", 8)
+
+
+def _hardware_error(bits: Any) -> str:
+    """The Hardware Error Status byte as the servo reports it, or "none"."""
+    return "none" if not bits else f"0x{int(bits):02x}"
+
+
+def state_table(names: list[str], state: dict[str, Any]) -> str:
+    """The `armd state` table: state, torque, loop rate; joints (deg) and goals; servos; faults."""
+    width = max(len(n) for n in [*names, "joint"])
+    lines = [
+        f"state {state['state']}   torque {'on' if state.get('torque') else 'off'}   "
+        f"loop {_number(state.get('loop_hz'), '.1f', 0)} Hz "
+        f"(jitter {_number(state.get('loop_jitter_ms'), '.2f', 0)} ms)",
+        "",
+        f"{'joint':<{width}}  {'angle°':>8}  {'goal°':>8}",
+    ]
+    goals = state.get("q_goal") or [None] * len(names)
+    for name, angle, goal in zip(names, state.get("q") or [None] * len(names), goals, strict=False):
+        lines.append(f"{name:<{width}}  {_deg(angle)}  {_deg(goal)}")
+    if state.get("tool_position"):
+        x, y, z = state["tool_position"]
+        lines.append(f"tool at  x {x:+.4f}  y {y:+.4f}  z {z:+.4f} m")
+    if state.get("gripper_width") is not None:
+        lines.append(f"gripper  {state['gripper_width'] * MM_PER_M:.1f} mm")
+    lines += ["", f"{'servo':>5}  {'joint':<{width}}  {'temp °C':>7}  {'volt V':>6}  {'current A':>9}  hardware error"]
+    for servo in state.get("servos", []):
+        lines.append(
+            f"{servo['id']:>5}  {servo.get('joint') or '':<{width}}  {_number(servo.get('temperature'), '.0f', 7)}  "
+            f"{_number(servo.get('voltage'), '.1f', 6)}  {_number(servo.get('current'), '.3f', 9)}  "
+            f"{_hardware_error(servo.get('hardware_error'))}"
+        )
+    faults = state.get("faults") or []
+    lines += ["", _faults_heading(faults)]
+    lines += [f"  {_fault_line(fault)}" for fault in faults]
+    return "\n".join(lines)
+
+
+def _faults_heading(faults: list[dict[str, Any]]) -> str:
+    """The line above the faults: none, or what releases them (torque on for an e-stop alone)."""
+    if not faults:
+        return "faults: none"
+    if all(fault.get("reason") == "estop" for fault in faults):  # the socket API's reason for an e-stop
+        return "faults (`armd torque on` to resume):"
+    return "faults (`armd clear` to reboot the servos):"
+
+
+def _fault_line(fault: dict[str, Any]) -> str:
+    """One fault: where (joint and servo, or the whole arm), its reason and its sentence."""
+    where = "arm" if fault.get("servo_id") is None else f"{fault.get('joint')} (servo {fault.get('servo_id')})"
+    return f"{where}: {fault.get('reason')}: {fault.get('message')}"
+
+
+def run_serve(args: argparse.Namespace) -> int:
+    """The long-running service (see armd.service.daemon)."""
+    from armd.service.daemon import serve
+
+    return serve(config=args.config, sim=args.sim, port=args.port, socket=args.socket)

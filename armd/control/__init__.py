@@ -1,0 +1,1 @@
+"""Control: the controller's thread-safe front, the control loop (the one state machine), faults, requests."""

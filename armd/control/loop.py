@@ -1,0 +1,435 @@
+"""The control loop's state machine: what runs in the loop thread, one ``step()`` per cycle.
+
+States: disabled (torque off) → holding → moving → holding; fault (latched until ``clear_faults``;
+an emergency stop is a fault that enabling torque again also releases).
+Every cycle reads the servos, runs the fault checks, takes queued requests, advances the active
+trajectory, writes the setpoints and publishes a snapshot for other threads. Only this object
+touches the bus; ``armd.control.controller.Controller`` is its thread-safe front.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import queue
+import threading
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from armd.arm import Arm
+from armd.control.faults import Fault, FaultMonitor, estop_fault, latched_error, only_estop
+from armd.control.requests import CallRequest, GripperRequest, Motion, MoveRequest, PathRequest, StopRequest
+from armd.errors import BusError, TorqueOffError
+from armd.hal.interface import BusState, ServoBus
+from armd.motion.line import full_acceleration, plan_joint_move, plan_stop, scaled_limits
+from armd.spec import ControllerSpec
+
+log = logging.getLogger(__name__)
+
+LATE_CYCLE_STEPS = 2  # a late cycle advances the trajectory by at most this many periods: a stall slows, never jumps
+TIMING_WINDOW = 200  # cycles over which loop_hz and loop_jitter_ms are measured
+GRIPPER_TOLERANCE = 0.005  # the gripper has arrived within this of its goal (about 3 ticks) [rad]
+GRIPPER_STALL_TIME = 0.3  # a gripper that has not moved for this long is holding something [s]
+GRIPPER_STALL_MOTION = 0.005  # ... where "not moved" means less than this [rad]
+GRIPPER_TIMEOUT = 5.0  # a gripper move ends after this at the latest [s]
+
+
+@dataclass(frozen=True)
+class Published:
+    """What the loop publishes after each cycle for other threads to read (one atomic reference)."""
+
+    mode: str
+    torque: bool
+    version: int
+    setpoint: np.ndarray | None
+    q_goal: np.ndarray | None
+    faults: tuple[Fault, ...]
+    bus_state: BusState | None
+
+
+def _closed() -> None:
+    """What a bus call queued after the last cycle runs: an error saying so."""
+    raise RuntimeError("the controller is closed")
+
+
+class ControlLoop:
+    """The loop-thread half of the controller: the bus's one user, the state machine and the fault latch."""
+
+    def __init__(self, arm: Arm, bus: ServoBus, settings: ControllerSpec, clock: Callable[[], float]) -> None:
+        self._arm = arm
+        self._bus = bus
+        self.settings = settings
+        self._clock = clock
+        self._period = 1.0 / settings.rate_hz
+        self._monitor = FaultMonitor(arm.spec, settings)
+        self.requests: queue.SimpleQueue = queue.SimpleQueue()
+        self.listeners: list[Callable[[], None]] = []
+        self.changed = threading.Condition()
+        self.cycle_starts: deque[float] = deque(maxlen=TIMING_WINDOW)
+        self.published: Published | None = None
+        self._full_acceleration = full_acceleration(arm)
+        self._lower, self._upper = arm.lower, arm.upper
+        self._mode = "disabled"
+        self._torque = False
+        self._version = 0
+        self._setpoint: np.ndarray | None = None
+        self._velocity = np.zeros(arm.dof)
+        self._q_goal: np.ndarray | None = None
+        self._trajectory: Any = None
+        self._trajectory_elapsed = 0.0  # how far along the active trajectory the setpoint is [s]
+        self._setpoint_time = 0.0  # when the current setpoint was sampled [s, loop clock]
+        self._motion: Motion | None = None
+        self._settle_start: float | None = None
+        self._parking = False
+        self._gripper_motion: Motion | None = None
+        self._gripper_goal: float | None = None
+        self._gripper_watch: tuple[float, float] = (0.0, math.nan)  # (since, angle) for stall detection
+        self._gripper_start = 0.0
+        self._faults: list[Fault] = []
+        self._bus_state: BusState | None = None
+        self._last_command = 0.0
+
+    def begin(self) -> None:
+        """Read the bus once: every servo holding → hold where they are, else disabled. Never moves."""
+        state = self._bus.read_state()
+        self._bus_state = state
+        holding = state.all_ok and all(r.torque for r in state.servos) and bool(np.all(np.isfinite(state.positions)))
+        if holding:
+            self._torque = True
+            self._mode = "holding"
+            self._setpoint = state.positions.copy()
+        now = self._clock()
+        self._last_command = now
+        self._setpoint_time = now
+        self.publish()
+
+    def shutdown(self) -> None:
+        """After the last cycle: end every motion still active or queued, so no caller waits forever."""
+        self._interrupt_motion("stop")
+        if self._gripper_motion is not None:
+            self._gripper_motion.interrupt("stop")
+            self._gripper_motion = None
+        while True:
+            try:
+                request = self.requests.get_nowait()
+            except queue.Empty:
+                return
+            if isinstance(request, CallRequest):
+                request.function = _closed
+                request.run()
+            elif not isinstance(request, StopRequest):
+                request.motion.interrupt("stop")
+
+    def internal_error(self, error: Exception) -> None:
+        """A cycle raised (a bug in the motion path): stop and latch it, never die silently."""
+        log.error("control loop cycle failed", exc_info=error)
+        self._latch([Fault("comm", f"control loop error: {error!r}")])
+
+    def step(self) -> None:
+        """One control cycle: read, check faults, take requests, advance the trajectory, write, publish."""
+        now = self._clock()
+        self.cycle_starts.append(now)
+        try:
+            state = self._bus.read_state()
+        except BusError as error:
+            self._latch(self._monitor.bus_failed(error))
+        else:
+            self._bus_state = state
+            watched = self._setpoint if self._torque and self._mode != "fault" else None
+            self._latch(self._monitor.check(state, watched, now))
+        self._take_requests(now)
+        self._advance(now)
+        self._write()
+        self.publish()
+        for listener in self.listeners:
+            try:
+                listener()
+            except Exception:  # a listener's failure is its own; the arm keeps its loop
+                log.exception("tick listener %r failed", listener)
+
+    def _take_requests(self, now: float) -> None:
+        """Handle every queued request, in order."""
+        while True:
+            try:
+                request = self.requests.get_nowait()
+            except queue.Empty:
+                return
+            if isinstance(request, StopRequest):
+                self._stop(request)
+            elif isinstance(request, CallRequest):
+                request.run()
+            else:
+                self._last_command = now
+                self._parking = False
+                self._accept(request, now)
+
+    def _accept(self, request: MoveRequest | PathRequest | GripperRequest, now: float) -> None:
+        """Start a motion request, or fail its motion with the reason it cannot start."""
+        motion = request.motion
+        try:
+            self._check_can_move()
+            if isinstance(request, PathRequest) and request.version != self._version:
+                motion.interrupt("preempted")  # something moved the arm since it was planned
+                return
+            if not self._torque:
+                self._enable()
+        except Exception as error:
+            motion.fail(error)
+            return
+        if isinstance(request, GripperRequest):
+            self._start_gripper(request, now)
+            return
+        if isinstance(request, MoveRequest):
+            trajectory = plan_joint_move(
+                self._setpoint,
+                request.goal,
+                request.velocity,
+                request.acceleration,
+                self._velocity,
+                brake_limit=self._full_acceleration,
+                lower=self._lower,
+                upper=self._upper,
+            )
+        else:
+            trajectory = request.trajectory
+        self._interrupt_motion("preempted")
+        self._set_trajectory(trajectory)
+        self._motion = motion
+        self._q_goal = trajectory.goal.copy()
+
+    def _check_can_move(self) -> None:
+        """Raise if a fault is latched, or torque is off and must be enabled explicitly."""
+        if self._faults:
+            raise latched_error(self._faults)
+        if not self._torque and self.settings.torque_explicit:
+            raise TorqueOffError("torque is off and the config says it must be enabled explicitly (torque on)")
+
+    def _enable(self) -> None:
+        """Torque on with goal = present, then hold at the freshly measured positions (never a jump)."""
+        self._bus.torque(True)
+        state = self._bus.read_state()
+        self._bus_state = state
+        if not np.all(np.isfinite(state.positions)):
+            silent = [r.joint for r in state.servos if not r.ok]
+            raise BusError(f"torque on: no position from {', '.join(silent)}")
+        self._torque = True
+        self._hold(state.positions)
+        self._setpoint_time = self._clock()
+        self._mode = "holding"
+
+    def _hold(self, q: np.ndarray) -> None:
+        """Hold at q with no trajectory."""
+        self._setpoint = np.array(q, dtype=float)
+        self._velocity = np.zeros(self._arm.dof)
+        self._trajectory = None
+        self._settle_start = None
+        self._version += 1
+
+    def _set_trajectory(self, trajectory: Any) -> None:
+        """Follow ``trajectory``, which starts at the current setpoint (so it joins in without a jump)."""
+        self._trajectory = trajectory
+        self._trajectory_elapsed = 0.0
+        self._settle_start = None
+        self._mode = "moving"
+        self._version += 1
+
+    def _interrupt_motion(self, reason: str) -> None:
+        """Fail the active arm motion (if any) as interrupted."""
+        if self._motion is not None:
+            self._motion.interrupt(reason)
+            self._motion = None
+
+    def _stop(self, request: StopRequest) -> None:
+        """Decelerate within the full acceleration limits; the gripper holds.
+
+        An estop instead latches a fault at once: the joints hold where they are measured (or
+        torque goes off, per ``fault_policy``), and no motion is accepted until torque is enabled
+        again or the faults are cleared (DAEMON.md §5: an e-stop is latched, and resetting it does
+        not restart motion).
+        """
+        self._parking = False
+        self._interrupt_motion(request.reason)
+        if self._gripper_motion is not None:
+            self._gripper_motion.interrupt(request.reason)
+            self._gripper_motion = None
+            if self._bus_state is not None and self._bus_state.gripper is not None and self._torque:
+                self._bus.write_gripper(self._bus_state.gripper)
+        if request.estop:
+            self._latch([estop_fault()])
+            return
+        if self._trajectory is None or self._setpoint is None:
+            return
+        self._set_trajectory(plan_stop(self._setpoint, self._velocity, self._full_acceleration))
+
+    def _advance(self, now: float) -> None:
+        """Park when idle, advance the trajectory, settle and complete motions, watch the gripper."""
+        idle = self.settings.idle_timeout
+        if idle is not None and self._mode == "holding" and now - self._last_command >= idle:
+            self._park(now)
+        if self._trajectory is not None:
+            self._trajectory_elapsed += min(now - self._setpoint_time, self._period * LATE_CYCLE_STEPS)
+            self._setpoint, self._velocity = self._trajectory.sample(self._trajectory_elapsed)
+            if self._trajectory_elapsed >= self._trajectory.duration:
+                self._settle(now)
+        self._setpoint_time = now
+        if self._gripper_motion is not None:
+            self._watch_gripper(now)
+
+    def _settle(self, now: float) -> None:
+        """At the end of a trajectory: complete its motion once the servos are close or the settle time is up."""
+        if self._settle_start is None:  # the goal is written this cycle: judge the servos from the next one on
+            self._settle_start = now
+            return
+        measured = self._bus_state.positions if self._bus_state is not None else self._setpoint
+        close = bool(np.all(np.abs(measured - self._setpoint) <= self.settings.settle_tolerance))
+        if self._motion is not None and not close and now - self._settle_start < self.settings.settle_timeout:
+            return
+        self._trajectory = None
+        self._velocity = np.zeros(self._arm.dof)
+        self._mode = "holding"
+        self._version += 1
+        self._last_command = now
+        if self._motion is not None:
+            self._motion.complete(np.array(measured, dtype=float))
+            self._motion = None
+        if self._parking:
+            self._parking = False
+            self.torque_off()
+
+    def _park(self, now: float) -> None:
+        """Idle timeout: move to the rest pose, then torque off (against overheating held servos)."""
+        self._last_command = now
+        if not self._arm.spec.rest:
+            self.torque_off()
+            return
+        velocity, acceleration = scaled_limits(self._arm, self.settings.speed)
+        trajectory = plan_joint_move(self._setpoint, self._arm.rest, velocity, acceleration)
+        self._set_trajectory(trajectory)
+        self._q_goal = trajectory.goal.copy()
+        self._parking = True
+
+    def torque_off(self) -> None:
+        """Torque off every servo: the arm goes limp (disabled, or still fault when one is latched)."""
+        self._interrupt_motion("stop")
+        self._bus.torque(False)
+        self._torque = False
+        self._trajectory = None
+        self._setpoint = None
+        self._velocity = np.zeros(self._arm.dof)
+        self._mode = "fault" if self._faults else "disabled"
+        self._version += 1
+
+    def _write(self) -> None:
+        """Send the setpoints while torque is on (also in hold: it keeps the servos' bus watchdog fed)."""
+        if not self._torque or self._setpoint is None:
+            return
+        try:
+            self._bus.write_positions(self._setpoint)
+        except BusError as error:  # the next read meets the same port; its failures are what count
+            log.warning("writing setpoints failed: %s", error)
+
+    def _latch(self, faults: list[Fault]) -> None:
+        """Latch new faults: stop motion, then hold the healthy joints where they are, or torque off, per config."""
+        known = {(f.servo_id, f.reason) for f in self._faults}
+        new = [f for f in faults if (f.servo_id, f.reason) not in known]
+        if not new:
+            return
+        first = not self._faults
+        self._faults.extend(new)
+        if not first:
+            return
+        self._interrupt_motion("fault")
+        if self._gripper_motion is not None:
+            self._gripper_motion.interrupt("fault")
+            self._gripper_motion = None
+        self._parking = False
+        self._mode = "fault"
+        if self._torque and self.settings.fault_policy == "torque_off":
+            try:
+                self.torque_off()
+            except BusError:  # the servos that still answer were told; the others cannot be
+                self._torque, self._setpoint, self._trajectory = False, None, None
+            return
+        if self._setpoint is not None:
+            measured = self._bus_state.positions if self._bus_state is not None else self._setpoint
+            self._hold(np.where(np.isfinite(measured), measured, self._setpoint))
+
+    def clear_faults(self) -> None:
+        """Reboot faulted servos, torque off, re-apply the configuration, re-read: disabled. Loop thread only.
+
+        An emergency stop alone is only released: the arm keeps holding (or stays limp) as it is,
+        since turning torque off would drop an arm that has no brakes.
+        """
+        if only_estop(self._faults):
+            self._release_estop()
+        if not self._faults:
+            return
+        ids = sorted({f.servo_id for f in self._faults if f.servo_id is not None})
+        self._torque, self._setpoint, self._trajectory = False, None, None  # disabled, even if a step below fails
+        self._bus.torque(False)
+        if ids:
+            self._bus.reboot(ids)
+        self._bus.configure()
+        self._bus_state = self._bus.read_state()
+        self._faults.clear()
+        self._monitor.reset()
+        self._mode = "disabled"
+        self._version += 1
+
+    def _release_estop(self) -> None:
+        """Unlatch an emergency stop (the only fault latched): hold, or stay disabled; nothing moves."""
+        self._faults.clear()
+        self._mode = "holding" if self._torque else "disabled"
+        self._version += 1
+
+    def _start_gripper(self, request: GripperRequest, now: float) -> None:
+        """Command the gripper servo and start watching it arrive (or stall on an object)."""
+        if self._gripper_motion is not None:
+            self._gripper_motion.interrupt("preempted")
+        self._gripper_goal = self._bus.write_gripper(request.angle)
+        self._gripper_motion = request.motion
+        self._gripper_start = now
+        self._gripper_watch = (now, math.nan)
+
+    def _watch_gripper(self, now: float) -> None:
+        """Complete the gripper motion when it arrives, stalls (holding an object) or times out."""
+        angle = self._bus_state.gripper if self._bus_state is not None else None
+        if angle is None or self._gripper_goal is None:
+            return
+        since, reference = self._gripper_watch
+        if not abs(angle - reference) <= GRIPPER_STALL_MOTION:
+            self._gripper_watch = (now, angle)
+            since = now
+        arrived = abs(angle - self._gripper_goal) <= GRIPPER_TOLERANCE
+        stalled = now - since >= GRIPPER_STALL_TIME
+        if arrived or stalled or now - self._gripper_start >= GRIPPER_TIMEOUT:
+            self._gripper_motion.complete(np.array([angle]))
+            self._gripper_motion = None
+
+    def publish(self) -> None:
+        """Publish this cycle's state for other threads and wake anyone waiting on a change."""
+        self.published = Published(
+            mode=self._mode,
+            torque=self._torque,
+            version=self._version,
+            setpoint=None if self._setpoint is None else self._setpoint.copy(),
+            q_goal=self._q_goal,
+            faults=tuple(self._faults),
+            bus_state=self._bus_state,
+        )
+        with self.changed:
+            self.changed.notify_all()
+
+    def torque_on(self) -> None:
+        """Torque on (goal = present) unless a fault is latched; releases an emergency stop. Loop thread only."""
+        if only_estop(self._faults):
+            self._release_estop()
+        if self._faults:
+            raise latched_error(self._faults)
+        self._last_command = self._clock()
+        if not self._torque:
+            self._enable()

@@ -1,0 +1,1 @@
+"""Motion planning in time: synchronised joint profiles, stops, and straight Cartesian lines."""

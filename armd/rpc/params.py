@@ -1,0 +1,209 @@
+"""Validation of socket-method params: types, lengths, finite numbers, ranges; each error names the param.
+
+Every failure raises ``RPCError(-32602)`` with the message ``"<param>: <what is wrong>"`` and
+``data = {"param": "<param>"}``, before anything reaches the controller.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from armd.rpc.jsonrpc import INVALID_PARAMS, RPCError
+
+MAX_SUBSCRIBE_HZ = 100.0
+GRIPPER_ACTIONS = ("open", "close")
+
+
+def invalid(param: str, message: str) -> RPCError:
+    """The -32602 error for one param."""
+    return RPCError(INVALID_PARAMS, f"{param}: {message}", {"param": param})
+
+
+class Params:
+    """Reads named params one by one, checking each; ``finish()`` refuses any left unread."""
+
+    def __init__(self, method: str, params: Any) -> None:
+        if params is None or params == []:
+            params = {}
+        if not isinstance(params, dict):
+            raise RPCError(INVALID_PARAMS, f"params: {method} takes named params (an object)", {"param": "params"})
+        self._params = params
+        self._read: set[str] = set()
+
+    def has(self, name: str) -> bool:
+        """Whether the param was given (null counts as not given)."""
+        return self._params.get(name) is not None
+
+    def _take(self, name: str) -> Any:
+        """The raw value of a param, marking it as read."""
+        self._read.add(name)
+        return self._params.get(name)
+
+    def number(self, name: str, *, required: bool = False) -> float | None:
+        """A finite number (not a boolean)."""
+        value = self._take(name)
+        if value is None:
+            if required:
+                raise invalid(name, "is required")
+            return None
+        return finite(name, value)
+
+    def vector(self, name: str, length: int, *, required: bool = False) -> list[float] | None:
+        """An array of exactly ``length`` finite numbers."""
+        value = self._take(name)
+        if value is None:
+            if required:
+                raise invalid(name, f"is required (an array of {length} numbers)")
+            return None
+        return numbers(name, value, length)
+
+    def matrix(self, name: str, rows: int, cols: int) -> list[list[float]] | None:
+        """A rows × cols array of arrays of finite numbers."""
+        value = self._take(name)
+        if value is None:
+            return None
+        if not isinstance(value, list) or len(value) != rows:
+            raise invalid(name, f"must be a {rows}x{cols} array of arrays of numbers")
+        return [numbers(f"{name}[{i}]", row, cols) for i, row in enumerate(value)]
+
+    def boolean(self, name: str, default: bool | None = None, *, required: bool = False) -> bool | None:
+        """true or false."""
+        value = self._take(name)
+        if value is None:
+            if required:
+                raise invalid(name, "is required (true or false)")
+            return default
+        if not isinstance(value, bool):
+            raise invalid(name, f"must be true or false, got {value!r}")
+        return value
+
+    def string(self, name: str, choices: tuple[str, ...] | None = None) -> str | None:
+        """A string, one of ``choices`` when given."""
+        value = self._take(name)
+        if value is None:
+            return None
+        if not isinstance(value, str):
+            raise invalid(name, f"must be a string, got {value!r}")
+        if choices is not None and value not in choices:
+            raise invalid(name, f"must be one of {', '.join(choices)}; got {value!r}")
+        return value
+
+    def speed(self) -> float | None:
+        """``speed``: a fraction of the configured limits, in (0, 1]."""
+        value = self.number("speed")
+        if value is not None and not 0.0 < value <= 1.0:
+            raise invalid("speed", f"must be in (0, 1], got {value}")
+        return value
+
+    def finish(self) -> None:
+        """Refuse params this method does not take."""
+        unknown = sorted(set(self._params) - self._read)
+        if unknown:
+            raise invalid(unknown[0], "unknown param")
+
+
+def finite(name: str, value: Any) -> float:
+    """value as a float if it is a finite JSON number; overflowing literals (1e400) are refused."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise invalid(name, f"must be a number, got {value!r}")
+    try:
+        number = float(value)
+    except OverflowError:
+        number = math.inf
+    if not math.isfinite(number):
+        raise invalid(name, "must be a finite number (this one overflows a float)")
+    return number
+
+
+def numbers(name: str, value: Any, length: int) -> list[float]:
+    """An array of exactly ``length`` finite numbers, each checked by ``finite``."""
+    if not isinstance(value, list):
+        raise invalid(name, f"must be an array of {length} numbers, got {value!r}")
+    if len(value) != length:
+        raise invalid(name, f"must have {length} numbers, got {len(value)}")
+    return [finite(f"{name}[{i}]", item) for i, item in enumerate(value)]
+
+
+def reach_params(params: Any) -> tuple[dict[str, Any], bool]:
+    """``reach``: (keyword arguments for Controller.reach, wait). ``rpy`` is passed on as ``rpy``."""
+    p = Params("reach", params)
+    kwargs: dict[str, Any] = {"position": p.vector("position", 3, required=True)}
+    given = [name for name in ("rpy", "rotation", "axis") if p.has(name)]
+    if len(given) > 1:
+        raise invalid(given[1], f"give only one of rpy, rotation and axis (got {' and '.join(given)})")
+    kwargs["rpy"] = p.vector("rpy", 3)
+    kwargs["rotation"] = p.matrix("rotation", 3, 3)
+    kwargs["axis"] = p.vector("axis", 3)
+    if kwargs["axis"] is not None and not any(kwargs["axis"]):
+        raise invalid("axis", "must not be the zero vector")
+    kwargs["speed"] = p.speed()
+    kwargs["linear"] = p.boolean("linear", False)
+    kwargs["allow_closest"] = p.boolean("allow_closest", False)
+    wait = p.boolean("wait", True)
+    p.finish()
+    return kwargs, bool(wait)
+
+
+def move_joints_params(params: Any, dof: int) -> tuple[dict[str, Any], bool]:
+    """``move_joints``: (keyword arguments for Controller.move_joints, wait); q must have ``dof`` angles."""
+    p = Params("move_joints", params)
+    kwargs = {"q": p.vector("q", dof, required=True), "speed": p.speed()}
+    wait = p.boolean("wait", True)
+    p.finish()
+    return kwargs, bool(wait)
+
+
+def home_params(params: Any) -> tuple[dict[str, Any], bool]:
+    """``home``: (keyword arguments for Controller.home, wait); ``pose`` None is the rest pose."""
+    p = Params("home", params)
+    kwargs = {"pose": p.string("pose"), "speed": p.speed()}
+    wait = p.boolean("wait", True)
+    p.finish()
+    return kwargs, bool(wait)
+
+
+def gripper_params(params: Any) -> tuple[dict[str, Any], bool]:
+    """``gripper``: exactly one of ``action`` (open | close) or ``width`` [m] ≥ 0; and wait."""
+    p = Params("gripper", params)
+    action = p.string("action", GRIPPER_ACTIONS)
+    width = p.number("width")
+    if (action is None) == (width is None):
+        raise invalid("action", "give exactly one of action (open | close) and width [m]")
+    if width is not None and width < 0.0:
+        raise invalid("width", f"must be >= 0 m, got {width}")
+    wait = p.boolean("wait", True)
+    p.finish()
+    return {"action": action, "width": width}, bool(wait)
+
+
+def stop_params(params: Any) -> bool:
+    """``stop``: whether it is an emergency stop."""
+    p = Params("stop", params)
+    estop = p.boolean("estop", False)
+    p.finish()
+    return bool(estop)
+
+
+def torque_params(params: Any) -> bool:
+    """``torque``: enable (required boolean)."""
+    p = Params("torque", params)
+    enable = p.boolean("enable", required=True)
+    p.finish()
+    return bool(enable)
+
+
+def subscribe_params(params: Any) -> float:
+    """``subscribe``: rate_hz in (0, MAX_SUBSCRIBE_HZ]."""
+    p = Params("subscribe", params)
+    rate = p.number("rate_hz", required=True)
+    p.finish()
+    assert rate is not None
+    if not 0.0 < rate <= MAX_SUBSCRIBE_HZ:
+        raise invalid("rate_hz", f"must be in (0, {MAX_SUBSCRIBE_HZ:g}] Hz, got {rate}")
+    return rate
+
+
+def no_params(method: str, params: Any) -> None:
+    """Methods that take none: absent, {} or [] only."""
+    Params(method, params).finish()

@@ -1,0 +1,1 @@
+"""The long-running service: the daemon's life cycle, systemd notification, exit codes."""

@@ -1,0 +1,239 @@
+"""The service verbs of the CLI against a fake controller: output, --json, exit codes, Ctrl-C, start-up imports."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from armd.cli.main import main
+from armd.cli.service import Progress, state_table
+from armd.client import ArmClient, InvalidParams, MethodNotFound, ServiceUnavailable
+from armd.errors import FaultLatchedError, MotionInterrupted, UnreachableError
+from armd.rpc.api import Methods
+from armd.rpc.server import ServerThread
+from tests.support.chains import planar_two_link
+from tests.support.fake_controller import FakeController
+from tests.support.service_process import wait_for
+
+REPO = Path(__file__).resolve().parents[2]
+PROCESS_TIMEOUT_S = 60.0
+
+
+@pytest.fixture
+def fake() -> FakeController:
+    return FakeController(planar_two_link())
+
+
+@pytest.fixture
+def socket_path(fake: FakeController) -> Iterator[str]:
+    with tempfile.TemporaryDirectory(prefix="armd-", dir="/tmp") as directory:
+        path = Path(directory) / "armd.sock"
+        methods = Methods(fake)
+        with ServerThread(methods, path):
+            yield str(path)
+        methods.close()
+
+
+def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_service_verbs_import_neither_numpy_nor_scipy() -> None:
+    probe = (
+        "import sys, armd.cli.main, armd.cli.service, armd.client\n"
+        "armd.cli.main.build_parser('state')\n"
+        "print(sorted(m for m in ('numpy', 'scipy') if m in sys.modules))"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, cwd=REPO, timeout=PROCESS_TIMEOUT_S, check=True
+    )
+    assert result.stdout.strip() == "[]"
+
+
+def test_no_service_is_one_sentence_naming_the_socket(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    missing = tmp_path / "nobody.sock"
+    code, out, err = run(capsys, "state", "--socket", str(missing))
+    assert code == 1 and out == ""
+    assert str(missing) in err and "armd serve" in err and err.count(". ") == 0
+    code, out, _ = run(capsys, "stop", "--socket", str(missing), "--json")
+    error = json.loads(out)["error"]
+    assert code == 1 and set(error) == {"code", "message", "data"} and error["data"] == {"tried": [str(missing)]}
+
+
+def test_default_socket_paths_are_named_when_none_exists(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.delenv("ARMD_SOCKET", raising=False)
+    monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path))
+    monkeypatch.setattr("armd.rpc.socket_paths.SYSTEM_SOCKET", tmp_path / "system" / "armd.sock")
+    code, _, err = run(capsys, "state")
+    assert code == 1 and f"{tmp_path}/system/armd.sock or {tmp_path}/armd.sock" in err
+
+
+def test_reach_prints_joints_and_measured_error(capsys: pytest.CaptureFixture[str], socket_path: str) -> None:
+    code, out, _ = run(capsys, "reach", "0.3", "0.1", "0", "--socket", socket_path)
+    assert code == 0
+    assert "shoulder" in out and "elbow" in out and "+5.730 deg" in out  # 0.1 rad
+    assert "error 0.20 mm" in out
+
+
+def test_reach_json_is_the_result(capsys: pytest.CaptureFixture[str], socket_path: str, fake: FakeController) -> None:
+    code, out, _ = run(capsys, "reach", "0.3", "0.1", "0", "--point-down", "--speed", "0.5", "--json", "--socket",
+                       socket_path)  # fmt: skip
+    assert code == 0 and json.loads(out)["reached"] is True
+    _, kwargs = fake.calls[-1]
+    assert kwargs["axis"] == [0.0, 0.0, -1.0] and kwargs["speed"] == 0.5
+
+
+def test_unreachable_exits_3_saying_nothing_moved(capsys: pytest.CaptureFixture[str], socket_path: str) -> None:
+    code, out, err = run(capsys, "reach", "0.9", "0", "0", "--socket", socket_path)
+    assert code == 3 and "100.0 mm" in err and "nothing moved" in err
+    code, out, _ = run(capsys, "reach", "0.9", "0", "0", "--socket", socket_path, "--json")
+    error = json.loads(out)["error"]
+    assert code == 3 and error["code"] == -32001 and error["data"]["closest_distance"] == pytest.approx(0.1)
+
+
+def test_closest_exits_4(capsys: pytest.CaptureFixture[str], socket_path: str) -> None:
+    code, out, _ = run(capsys, "reach", "0.9", "0", "0", "--closest", "--socket", socket_path)
+    assert code == 4 and "closest pose" in out
+
+
+def test_bad_params_exit_2_and_faults_exit_1(
+    capsys: pytest.CaptureFixture[str], socket_path: str, fake: FakeController
+) -> None:
+    code, _, err = run(capsys, "joints", "0", "0", "0", "--socket", socket_path)
+    assert code == 2 and "q:" in err
+    code, _, err = run(capsys, "joints", "0", "200", "--deg", "--socket", socket_path)
+    assert code == 2 and "elbow" in err
+    fake.fault = [{"joint": "elbow", "servo_id": 2, "reason": "missing", "message": "servo 2 did not answer"}]
+    code, out, _ = run(capsys, "home", "--socket", socket_path, "--json")
+    assert code == 1 and json.loads(out)["error"]["code"] == -32002
+    code, out, _ = run(capsys, "clear", "--socket", socket_path)
+    assert code == 0 and "cleared" in out
+
+
+def test_simple_verbs(capsys: pytest.CaptureFixture[str], socket_path: str, fake: FakeController) -> None:
+    assert run(capsys, "torque", "off", "--socket", socket_path)[:2] == (0, "torque off\n")
+    assert run(capsys, "stop", "--estop", "--socket", socket_path)[0] == 0
+    assert run(capsys, "joints", "0.1", "0.2", "--socket", socket_path)[0] == 0
+    assert run(capsys, "home", "--socket", socket_path, "--no-wait")[0] == 0
+    code, _, err = run(capsys, "gripper", "open", "--socket", socket_path)
+    assert code == 2 and "no gripper" in err
+    assert [name for name, _ in fake.calls] == ["torque", "stop", "move_joints", "home"]
+    assert fake.calls[1][1] == {"estop": True}
+
+
+def test_state_table(capsys: pytest.CaptureFixture[str], socket_path: str) -> None:
+    code, out, _ = run(capsys, "state", "--socket", socket_path)
+    assert code == 0
+    assert "state holding" in out and "loop 100.0 Hz" in out and "faults: none" in out
+    code, out, _ = run(capsys, "state", "--socket", socket_path, "--json")
+    assert json.loads(out)["state"] == "holding"
+
+
+def test_state_table_shows_servos_and_faults() -> None:
+    state = {
+        "state": "fault", "q": [0.0, math.pi / 2], "q_goal": [0.0, None], "tool_position": [0.1, 0.0, 0.2],
+        "torque": True, "faults": [{"joint": "elbow", "servo_id": 2, "reason": "missing", "message": "no reply"}],
+        "servos": [{"id": 2, "temperature": 41.0, "voltage": 12.1, "current": None, "hardware_error": 0}],
+        "loop_hz": 99.5, "loop_jitter_ms": 0.3,
+    }  # fmt: skip
+    table = state_table(["shoulder", "elbow"], state)
+    assert "+90.00" in table and "41" in table and "12.1" in table
+    assert "elbow (servo 2): missing: no reply" in table
+    assert "`armd clear`" in table
+
+
+def test_state_table_shows_an_estop_as_the_arms_fault_released_by_torque_on() -> None:
+    state = {
+        "state": "fault", "q": [0.0, 0.0], "q_goal": [0.0, 0.0], "tool_position": [0.1, 0.0, 0.2], "torque": True,
+        "faults": [{"joint": None, "servo_id": None, "reason": "estop", "message": "emergency stop"}],
+        "servos": [], "loop_hz": 100.0, "loop_jitter_ms": 0.1,
+    }  # fmt: skip
+    table = state_table(["shoulder", "elbow"], state)
+    assert "arm: estop: emergency stop" in table and "None" not in table
+    assert "`armd torque on` to resume" in table
+
+
+def test_progress_bar_shows_elapsed_and_remaining(capsys: pytest.CaptureFixture[str]) -> None:
+    progress = Progress([0.0, 0.0, 0.1])
+    progress.update({"tool_position": [0.0, 0.0, 0.3]})
+    progress.update({"tool_position": [0.0, 0.0, 0.2]})
+    progress.clear()
+    err = capsys.readouterr().err
+    assert "200.0 mm to go" in err and "100.0 mm to go" in err and "############" in err
+
+
+def test_client_raises_one_class_per_code(socket_path: str, fake: FakeController) -> None:
+    with ArmClient(socket_path) as client:
+        with pytest.raises(UnreachableError) as unreachable:
+            client.reach([0.9, 0, 0])
+        assert unreachable.value.data["closest_distance"] == pytest.approx(0.1)
+        with pytest.raises(InvalidParams) as invalid:
+            client.move_joints([0.0, 9.0])
+        assert invalid.value.data == {"param": "q"}
+        with pytest.raises(MethodNotFound):
+            client.gripper("open")
+        fake.fault = [{"joint": "elbow", "servo_id": 2, "reason": "missing", "message": "gone"}]
+        with pytest.raises(FaultLatchedError):
+            client.home()
+        fake.fault = None
+        fake.hold = True
+        assert client.reach([0.2, 0, 0], wait=False) == {"started": True}
+        client.stop()
+    with pytest.raises(ServiceUnavailable):
+        ArmClient(socket_path + ".missing")
+
+
+def test_client_threads_share_a_connection(socket_path: str, fake: FakeController) -> None:
+    import threading
+
+    fake.hold = True
+    with ArmClient(socket_path) as client:
+        outcome: list[BaseException] = []
+
+        def reach() -> None:
+            try:
+                client.reach([0.3, 0, 0])
+            except MotionInterrupted as exc:
+                outcome.append(exc)
+
+        thread = threading.Thread(target=reach)
+        thread.start()
+        wait_for(lambda: fake.pending)
+        assert client.state()["moving"] is True  # answered while the reach is pending on this connection
+        client.stop()
+        thread.join(PROCESS_TIMEOUT_S)
+        assert outcome and outcome[0].data == {"reason": "stop"}
+
+
+def test_subscribed_states_arrive(socket_path: str) -> None:
+    with ArmClient(socket_path) as client:
+        client.subscribe(50)
+        states = client.states(timeout=PROCESS_TIMEOUT_S)
+        assert [next(states)["state"] for _ in range(3)] == ["holding"] * 3
+
+
+def test_ctrl_c_during_reach_sends_stop_and_exits_130(socket_path: str, fake: FakeController) -> None:
+    fake.hold = True
+    process = subprocess.Popen(
+        [sys.executable, "-m", "armd", "reach", "0.3", "0.1", "0", "--socket", socket_path],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env={**os.environ, "PYTHONPATH": str(REPO)},
+    )  # fmt: skip
+    wait_for(lambda: fake.pending)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=PROCESS_TIMEOUT_S)
+    assert process.returncode == 130, err
+    assert ("stop", {"estop": False}) in fake.calls and "sent stop" in err

@@ -1,0 +1,485 @@
+"""Controller logic on an in-memory bus, stepped by hand: states, start-up, moves, stops, preemption, faults."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from armd import load_arm
+from armd.control.controller import Controller
+from armd.control.requests import Motion
+from armd.errors import FaultLatchedError, MotionInterrupted, TorqueOffError, UnreachableError
+from armd.motion.line import full_acceleration, scaled_limits
+from armd.spec import ControllerSpec
+from tests.support.fake_bus import FakeBus, FakeClock
+
+ARM = load_arm("wx250s")
+PERIOD = 0.01  # the default 100 Hz
+GOAL = np.array([0.4, -0.2, 0.3, 0.2, 0.5, -0.3])
+SLACK = 1e-9
+
+
+def make(settings: ControllerSpec | None = None, *, torque: bool = False, positions=None):
+    """A started, manually stepped controller on a fake bus, with its clock."""
+    clock = FakeClock()
+    bus = FakeBus(ARM.spec, positions, torque=torque)
+    controller = Controller(ARM, bus, settings or ControllerSpec(), clock=clock)
+    controller.start(thread=False)
+    return controller, bus, clock
+
+
+def run(controller: Controller, clock: FakeClock, cycles: int) -> None:
+    """Step the loop ``cycles`` times, one period apart."""
+    for _ in range(cycles):
+        clock.advance(PERIOD)
+        controller.step()
+
+
+def run_until_done(controller: Controller, clock: FakeClock, motion, limit: int = 2000) -> int:
+    """Step until ``motion`` is done; returns how many cycles it took."""
+    for n in range(limit):
+        if motion.done:
+            return n
+        run(controller, clock, 1)
+    raise AssertionError(f"motion not done after {limit} cycles")
+
+
+def test_start_with_torque_off_stays_disabled_and_writes_nothing() -> None:
+    controller, bus, clock = make()
+    run(controller, clock, 20)
+    assert controller.state()["state"] == "disabled"
+    assert bus.writes == [] and ("torque", True) not in bus.calls
+
+
+def test_start_with_servos_holding_holds_where_they_are() -> None:
+    where = np.array([0.3, 0.1, -0.2, 1.0, -0.5, 2.0])
+    controller, bus, clock = make(torque=True, positions=where)
+    run(controller, clock, 3)
+    assert controller.state()["state"] == "holding"
+    assert np.array_equal(bus.writes[0], where)
+    assert all(np.array_equal(w, where) for w in bus.writes)
+
+
+def test_move_from_disabled_enables_torque_and_starts_from_the_measured_pose() -> None:
+    where = np.array([0.3, 0.1, -0.2, 1.0, -0.5, 2.0])
+    controller, bus, clock = make(positions=where)
+    motion = controller.move_joints(GOAL, speed=1.0)
+    run_until_done(controller, clock, motion)
+    assert bus.calls.index(("torque", True)) >= 0
+    first_step = np.abs(bus.writes[0] - where)
+    velocity, _ = scaled_limits(ARM, 1.0)
+    assert np.all(first_step <= velocity * PERIOD + SLACK)
+    result = motion.wait(0)
+    np.testing.assert_allclose(result["measured_q"], GOAL, atol=1e-12)
+    assert controller.state()["state"] == "holding"
+    json.dumps(controller.state())
+
+
+def test_moves_respect_velocity_and_acceleration_limits_per_cycle() -> None:
+    controller, bus, clock = make(torque=True)
+    speed = 0.7
+    motion = controller.move_joints(GOAL, speed=speed)
+    run_until_done(controller, clock, motion)
+    writes = np.array(bus.writes)
+    velocity, acceleration = scaled_limits(ARM, speed)
+    steps = np.diff(writes, axis=0) / PERIOD
+    assert np.all(np.abs(steps) <= velocity + SLACK)
+    assert np.all(np.abs(np.diff(steps, axis=0)) / PERIOD <= acceleration * 1.001 + 1e-6)
+    assert np.all(writes >= ARM.lower) and np.all(writes <= ARM.upper)
+    assert np.array_equal(writes[-1], GOAL)
+
+
+def test_torque_explicit_refuses_motion_on_a_disabled_arm_at_once() -> None:
+    controller, _bus, clock = make(ControllerSpec(torque_explicit=True))
+    with pytest.raises(TorqueOffError):
+        controller.move_joints(GOAL)
+    controller.torque(True)
+    motion = controller.move_joints(GOAL)
+    run_until_done(controller, clock, motion)
+    assert motion.wait(0)["q"] == pytest.approx(list(GOAL))
+
+
+@pytest.mark.parametrize(
+    ("call", "message"),
+    [
+        (lambda c: c.move_joints([0, 0, 2.5, 0, 0, 0]), "q: joint elbow 2.5 rad is outside"),
+        (lambda c: c.move_joints([0, 0, 0]), "q: expected 6 numbers"),
+        (lambda c: c.move_joints([0, 0, float("nan"), 0, 0, 0]), "q: contains NaN"),
+        (lambda c: c.move_joints(GOAL, speed=1.5), "speed: must be in (0, 1]"),
+        (lambda c: c.move_joints(GOAL, speed=0), "speed: must be in (0, 1]"),
+        (lambda c: c.home("nowhere"), "pose: unknown pose 'nowhere'"),
+        (lambda c: c.gripper(action="squeeze"), "action: must be open or close"),
+        (lambda c: c.gripper(width=0.5), "width: must be a number in [0.03, 0.074]"),
+        (lambda c: c.gripper(), "action, width: give exactly one"),
+        (lambda c: c.reach([0.3, 0.0]), "position: expected 3 numbers"),
+        (lambda c: c.reach([0.3, 0, 0.2], rotation=np.eye(3), axis=[0, 0, -1]), "rotation, axis: give at most one"),
+        (lambda c: c.reach([0.3, 0, 0.2], rotation=np.ones((3, 3))), "rotation: expected a 3×3 rotation"),
+    ],
+)
+def test_bad_parameters_are_refused_naming_the_parameter(call, message: str) -> None:
+    controller, bus, clock = make(torque=True)
+    with pytest.raises(ValueError, match=None) as caught:
+        call(controller)
+    assert message in str(caught.value)
+    run(controller, clock, 3)
+    assert all(np.array_equal(w, ARM.rest) for w in bus.writes)  # nothing moved
+
+
+def test_stop_decelerates_from_the_next_cycle_within_the_acceleration_limit() -> None:
+    controller, bus, clock = make(torque=True)
+    motion = controller.move_joints(GOAL, speed=1.0)
+    run(controller, clock, 30)
+    before = (bus.writes[-1] - bus.writes[-2]) / PERIOD
+    controller.stop()
+    run(controller, clock, 1)  # obeyed within one period
+    after = (bus.writes[-1] - bus.writes[-2]) / PERIOD
+    assert np.linalg.norm(after) < np.linalg.norm(before)
+    with pytest.raises(MotionInterrupted) as caught:
+        motion.wait(0)
+    assert caught.value.data["reason"] == "stop"
+    run(controller, clock, 200)
+    assert controller.state()["state"] == "holding"
+    writes = np.array(bus.writes)
+    steps = np.diff(writes, axis=0) / PERIOD
+    assert np.all(np.abs(np.diff(steps, axis=0)) / PERIOD <= full_acceleration(ARM) * 1.001 + 1e-6)
+    assert np.array_equal(writes[-1], writes[-2])  # holding still
+    assert not np.allclose(writes[-1], GOAL)  # stopped short
+
+
+def estopped(settings: ControllerSpec | None = None):
+    """A controller e-stopped 30 cycles into a move to GOAL: (controller, bus, clock, the interrupted motion)."""
+    controller, bus, clock = make(settings, torque=True)
+    motion = controller.move_joints(GOAL, speed=1.0)
+    run(controller, clock, 30)
+    controller.stop(estop=True)
+    run(controller, clock, 1)
+    return controller, bus, clock, motion
+
+
+def test_estop_holds_at_once_where_the_joints_are_and_latches() -> None:
+    controller, bus, clock, motion = estopped()
+    held = bus.writes[-1]
+    run(controller, clock, 10)
+    assert all(np.array_equal(w, held) for w in bus.writes[-10:])
+    assert not np.allclose(held, GOAL)
+    with pytest.raises(MotionInterrupted) as caught:
+        motion.wait(0)
+    assert caught.value.data["reason"] == "stop"
+    state = controller.state()
+    assert state["state"] == "fault" and state["torque"]
+    assert [f["reason"] for f in state["faults"]] == ["estop"]
+    with pytest.raises(FaultLatchedError, match="torque on"):
+        controller.move_joints(ARM.rest)  # no motion follows an e-stop by itself
+
+
+def test_torque_on_releases_an_estop_without_moving_then_motion_works() -> None:
+    controller, bus, clock, _ = estopped()
+    held = bus.writes[-1]
+    controller.torque(True)
+    run(controller, clock, 5)
+    state = controller.state()
+    assert state["state"] == "holding" and state["faults"] == []
+    assert all(np.array_equal(w, held) for w in bus.writes[-5:])  # the release itself moves nothing
+    motion = controller.move_joints(GOAL, speed=1.0)
+    run_until_done(controller, clock, motion)
+    assert np.array_equal(bus.writes[-1], GOAL)
+
+
+def test_clear_faults_after_an_estop_releases_it_and_keeps_holding() -> None:
+    controller, bus, clock, _ = estopped()
+    held = bus.writes[-1]
+    controller.clear_faults()
+    run(controller, clock, 3)
+    state = controller.state()
+    assert state["state"] == "holding" and state["torque"] and state["faults"] == []
+    assert ("torque", False) not in bus.calls  # an arm without brakes is not dropped
+    assert all(np.array_equal(w, held) for w in bus.writes[-3:])
+
+
+def test_torque_on_does_not_release_an_estop_latched_with_another_fault() -> None:
+    controller, bus, clock, _ = estopped()
+    bus.hardware_error[7] = 0x04
+    run(controller, clock, 2)
+    with pytest.raises(FaultLatchedError, match="clear_faults"):
+        controller.torque(True)
+    assert {f["reason"] for f in controller.state()["faults"]} == {"estop", "hardware_error"}
+
+
+def test_estop_with_the_torque_off_fault_policy_drops_torque_and_torque_on_restores_it() -> None:
+    controller, bus, clock, _ = estopped(ControllerSpec(fault_policy="torque_off"))
+    assert ("torque", False) in bus.calls and controller.state()["state"] == "fault"
+    controller.torque(True)
+    run(controller, clock, 2)
+    assert controller.state()["state"] == "holding" and controller.state()["torque"]
+
+
+def test_estop_of_an_idle_arm_latches_too() -> None:
+    controller, _, clock = make(torque=True)
+    run(controller, clock, 2)
+    controller.stop(estop=True)
+    run(controller, clock, 1)
+    assert controller.state()["state"] == "fault"
+
+
+def test_preemption_blends_without_a_velocity_jump() -> None:
+    controller, bus, clock = make(torque=True)
+    first = controller.move_joints(GOAL, speed=1.0)
+    run(controller, clock, 40)
+    other = np.array([-0.4, 0.2, -0.1, -0.3, 0.0, 0.4])
+    second = controller.move_joints(other, speed=1.0)
+    run_until_done(controller, clock, second)
+    with pytest.raises(MotionInterrupted) as caught:
+        first.wait(0)
+    assert caught.value.data["reason"] == "preempted"
+    steps = np.diff(np.array(bus.writes), axis=0) / PERIOD
+    assert np.all(np.abs(np.diff(steps, axis=0)) / PERIOD <= full_acceleration(ARM) * 1.001 + 1e-6)
+    assert np.array_equal(bus.writes[-1], other)
+
+
+def inject_missing(bus: FakeBus) -> None:
+    bus.silent.add(4)
+
+
+def inject_hardware(bus: FakeBus) -> None:
+    bus.hardware_error[7] = 0x20
+
+
+def inject_heat(bus: FakeBus) -> None:
+    bus.temperature[1] = 85.0
+
+
+def inject_voltage(bus: FakeBus) -> None:
+    bus.voltage[8] = 5.0
+
+
+def inject_stuck(bus: FakeBus) -> None:
+    bus.stuck.add(0)
+
+
+def inject_bus_failure(bus: FakeBus) -> None:
+    bus.read_fails = True
+
+
+@pytest.mark.parametrize(
+    ("inject", "reason", "servo_id"),
+    [
+        (inject_missing, "missing", 4),
+        (inject_hardware, "hardware_error", 7),
+        (inject_heat, "overheating", 1),
+        (inject_voltage, "voltage", 8),
+        (inject_stuck, "following_error", 1),
+        (inject_bus_failure, "comm", None),
+    ],
+    ids=["missing", "hardware_error", "overheating", "voltage", "following_error", "comm"],
+)
+def test_each_fault_latches_stops_motion_and_refuses_more(inject, reason: str, servo_id: int | None) -> None:
+    controller, bus, clock = make(torque=True)
+    motion = controller.move_joints(GOAL, speed=0.5)
+    run(controller, clock, 20)
+    inject(bus)
+    run(controller, clock, 120)
+    state = controller.state()
+    assert state["state"] == "fault"
+    assert [(f["reason"], f["servo_id"]) for f in state["faults"]][:1] == [(reason, servo_id)]
+    assert state["faults"][0]["message"]
+    with pytest.raises(MotionInterrupted) as caught:
+        motion.wait(0)
+    assert caught.value.data["reason"] == "fault"
+    held = bus.writes[-1]
+    run(controller, clock, 10)
+    assert all(np.array_equal(w, held) for w in bus.writes[-10:])  # no further motion
+    with pytest.raises(FaultLatchedError) as refused:
+        controller.move_joints(ARM.rest)
+    assert refused.value.data["faults"][0]["reason"] == reason
+    with pytest.raises(FaultLatchedError):
+        controller.torque(True)
+    json.dumps(state)
+
+
+def test_clear_faults_reboots_the_faulted_servo_leaves_disabled_and_motion_works_again() -> None:
+    controller, bus, clock = make(torque=True)
+    bus.hardware_error[7] = 0x04
+    run(controller, clock, 2)
+    assert controller.state()["faults"][0]["reason"] == "hardware_error"
+    controller.clear_faults()
+    assert ("reboot", (7,)) in bus.calls and ("configure",) in bus.calls
+    state = controller.state()
+    assert state["state"] == "disabled" and not state["torque"] and state["faults"] == []
+    motion = controller.move_joints(GOAL, speed=1.0)
+    run_until_done(controller, clock, motion)
+    assert np.array_equal(bus.writes[-1], GOAL)
+
+
+def test_a_fault_that_persists_latches_again_after_clear() -> None:
+    controller, bus, clock = make(torque=True)
+    bus.silent.add(6)
+    run(controller, clock, 10)
+    controller.clear_faults()
+    run(controller, clock, 10)
+    assert controller.state()["faults"][0]["reason"] == "missing"
+
+
+def test_torque_off_fault_policy_drops_torque() -> None:
+    controller, bus, clock = make(ControllerSpec(fault_policy="torque_off"), torque=True)
+    bus.temperature[2] = 90.0
+    run(controller, clock, 2)
+    state = controller.state()
+    assert state["state"] == "fault" and not state["torque"] and not bus.torque_on
+
+
+def test_idle_timeout_parks_at_rest_then_turns_torque_off() -> None:
+    controller, bus, clock = make(ControllerSpec(idle_timeout=1.0), torque=True)
+    motion = controller.move_joints(GOAL, speed=1.0)
+    run_until_done(controller, clock, motion)
+    run(controller, clock, 50)
+    assert bus.torque_on  # not idle long enough yet
+    run(controller, clock, 600)
+    assert not bus.torque_on and controller.state()["state"] == "disabled"
+    np.testing.assert_allclose(bus.writes[-1], ARM.rest, atol=1e-12)
+
+
+def test_no_idle_timeout_by_default() -> None:
+    controller, bus, clock = make(torque=True)
+    run(controller, clock, 1000)
+    assert bus.torque_on and controller.state()["state"] == "holding"
+
+
+def test_gripper_closes_on_an_object_and_reports_holding() -> None:
+    controller, bus, clock = make(torque=True)
+    bus.gripper_block = -0.2  # fingers stop on an object at this angle, short of closed (-0.378)
+    motion = controller.gripper(action="close")
+    run_until_done(controller, clock, motion)
+    result = motion.wait(0)
+    assert result["holding"] and result["measured_angle"] == pytest.approx(-0.2)
+    opened = controller.gripper(width=0.074)
+    run_until_done(controller, clock, opened)
+    assert not opened.wait(0)["holding"]
+    assert opened.wait(0)["measured_width"] == pytest.approx(0.074)
+
+
+def test_home_goes_to_the_rest_pose_and_named_poses() -> None:
+    controller, bus, clock = make(torque=True, positions=np.zeros(6))
+    motion = controller.home("sleep")
+    run_until_done(controller, clock, motion)
+    np.testing.assert_allclose(bus.writes[-1], ARM.spec.poses["sleep"])
+    motion = controller.home()
+    run_until_done(controller, clock, motion)
+    np.testing.assert_allclose(bus.writes[-1], ARM.rest)
+
+
+def test_tick_listeners_run_every_cycle_and_state_reports_loop_timing() -> None:
+    controller, _bus, clock = make(torque=True)
+    ticks = []
+    controller.add_tick_listener(lambda: ticks.append(1))
+    run(controller, clock, 25)
+    assert len(ticks) == 25
+    state = controller.state()
+    assert state["loop_hz"] == pytest.approx(100.0)
+    assert state["loop_jitter_ms"] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_close_with_hold_leaves_torque_on_and_closes_the_bus() -> None:
+    controller, bus, _clock = make(torque=True)
+    controller.close("hold")
+    assert bus.torque_on and bus.closed
+
+
+def test_the_loop_thread_runs_a_move_and_closes_parking() -> None:
+    spec = dataclasses.replace(ARM.spec)
+    bus = FakeBus(spec, torque=True)
+    controller = Controller(ARM, bus)
+    controller.start()
+    try:
+        near = ARM.rest + 0.05
+        controller.move_joints(near, speed=1.0).wait(timeout=10.0)
+        assert np.allclose(bus.positions, near)
+    finally:
+        controller.close("park", timeout=10.0)
+    assert not bus.torque_on and bus.closed
+    np.testing.assert_allclose(bus.positions, ARM.rest, atol=1e-12)
+
+
+def test_reach_reports_the_solver_and_the_measured_pose() -> None:
+    controller, _bus, clock = make(torque=True)
+    target = ARM.fk(GOAL)[:3, 3]
+    motion = controller.reach(target, speed=1.0)
+    run_until_done(controller, clock, motion)
+    result = motion.wait(0)
+    assert result["reached"] and result["position_error"] <= 1e-4 and result["rotation_error"] == 0.0
+    assert result["measured_error"] <= 1e-4
+    np.testing.assert_allclose(result["measured_position"], target, atol=1e-4)
+    json.dumps(result)
+
+
+def test_unreachable_reach_refuses_with_the_closest_distance_and_nothing_moves() -> None:
+    controller, bus, clock = make(torque=True)
+    with pytest.raises(UnreachableError) as caught:
+        controller.reach([1.5, 0.0, 0.3])
+    assert caught.value.data["closest_distance"] > 0.5 and len(caught.value.data["q"]) == ARM.dof
+    run(controller, clock, 5)
+    assert all(np.array_equal(w, ARM.rest) for w in bus.writes)
+
+
+def test_allow_closest_moves_to_the_closest_pose_and_says_not_reached() -> None:
+    controller, _bus, clock = make(torque=True)
+    motion = controller.reach([1.5, 0.0, 0.3], allow_closest=True, speed=1.0)
+    run_until_done(controller, clock, motion)
+    result = motion.wait(0)
+    assert not result["reached"]
+    assert result["measured_error"] == pytest.approx(result["position_error"], abs=1e-6)
+
+
+def test_point_down_reach_points_the_tool_down() -> None:
+    controller, _bus, clock = make(torque=True)
+    motion = controller.reach([0.3, 0.0, 0.1], axis=[0, 0, -1], speed=1.0)
+    run_until_done(controller, clock, motion)
+    q = np.array(motion.wait(0)["q"])
+    approach = ARM.fk(q)[:3, :3] @ ARM.chain.approach
+    np.testing.assert_allclose(approach, [0, 0, -1], atol=1e-3)
+
+
+def test_linear_reach_from_holding_follows_the_segment() -> None:
+    controller, bus, clock = make(torque=True)
+    start = ARM.fk(ARM.rest)[:3, 3]
+    target = start + np.array([0.05, -0.04, 0.03])
+    motion = controller.reach(target, linear=True, speed=1.0)
+    run_until_done(controller, clock, motion)
+    assert motion.wait(0)["measured_error"] <= 1e-4
+    tool = ARM.fk(np.array(bus.writes))[:, :3, 3]
+    direction = (target - start) / np.linalg.norm(target - start)
+    off_line = (tool - start) - np.outer((tool - start) @ direction, direction)
+    assert np.max(np.linalg.norm(off_line, axis=1)) <= 0.001
+
+
+def test_torque_on_is_refused_naming_a_joint_left_outside_its_range() -> None:
+    outside = np.array(ARM.rest)
+    outside[2] = ARM.upper[2] + 0.2  # the elbow, pushed past its limit by hand while limp
+    controller, bus, _clock = make(positions=outside)
+    with pytest.raises(TorqueOffError, match=r"joint elbow is at [0-9.]+ rad, outside its range"):
+        controller.move_joints(ARM.rest)
+    with pytest.raises(TorqueOffError, match="joint elbow"):
+        controller.torque(True)
+    assert not bus.torque_on
+
+
+def test_close_ends_motions_still_queued_so_no_caller_waits_forever() -> None:
+    controller, _bus, _clock = make(torque=True)
+    queued = controller.move_joints(GOAL)
+    controller.close("hold")
+    with pytest.raises(MotionInterrupted) as caught:
+        queued.wait(0)
+    assert caught.value.data["reason"] == "stop"
+
+
+def test_a_motion_finishes_once() -> None:
+    motion = Motion("move_joints", lambda measured: {"measured_q": list(measured)})
+    seen = []
+    motion.add_done_callback(seen.append)
+    motion.complete(np.array([1.0]))
+    motion.interrupt("stop")  # too late: ignored
+    assert motion.wait(0) == {"measured_q": [1.0]} and seen == [motion]
+    motion.add_done_callback(seen.append)  # already done: called at once
+    assert seen == [motion, motion]

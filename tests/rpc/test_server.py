@@ -1,0 +1,280 @@
+"""The socket server against a fake controller: framing, codes, concurrency, subscriptions, socket files."""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import socket
+import stat
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from armd.rpc.api import Methods
+from armd.rpc.server import MAX_MESSAGE_BYTES, MAX_PENDING_REQUESTS, ServerThread, SocketInUseError, bind_socket
+from tests.support.chains import planar_two_link
+from tests.support.fake_controller import FakeController
+from tests.support.line_client import MALFORMED, LineClient
+from tests.support.service_process import wait_for
+
+
+@pytest.fixture
+def socket_dir() -> Iterator[Path]:
+    with tempfile.TemporaryDirectory(prefix="armd-", dir="/tmp") as directory:
+        yield Path(directory)
+
+
+@pytest.fixture
+def fake() -> FakeController:
+    return FakeController(planar_two_link())
+
+
+@pytest.fixture
+def service(socket_dir: Path, fake: FakeController) -> Iterator[Path]:
+    path = socket_dir / "armd.sock"
+    methods = Methods(fake)
+    with ServerThread(methods, path):
+        yield path
+    methods.close()
+
+
+@pytest.fixture
+def client(service: Path) -> Iterator[LineClient]:
+    line_client = LineClient(service)
+    yield line_client
+    line_client.close()
+
+
+def error_code(reply: dict[str, Any]) -> int:
+    assert "error" in reply, reply
+    return reply["error"]["code"]
+
+
+def test_state_round_trip(client: LineClient) -> None:
+    reply = client.call("state")
+    assert reply["jsonrpc"] == "2.0"
+    assert reply["result"]["state"] == "holding"
+
+
+FAKE_ONLY = {
+    "no-gripper": (b'{"jsonrpc": "2.0", "method": "gripper", "params": {"action": "open"}, "id": 1}', -32601),
+    "unreachable": (b'{"jsonrpc": "2.0", "method": "reach", "params": {"position": [0.9, 0, 0]}, "id": 1}', -32001),
+}
+
+
+@pytest.mark.parametrize(("line", "code"), list({**MALFORMED, **FAKE_ONLY}.values()), ids=[*MALFORMED, *FAKE_ONLY])
+def test_malformed_requests_get_their_code_and_the_service_keeps_serving(
+    client: LineClient, line: bytes, code: int
+) -> None:
+    client.send_raw(line + b"\n")
+    assert error_code(client.reply()) == code
+    assert "result" in client.call("state")
+
+
+def test_errors_carry_the_param_and_data(client: LineClient) -> None:
+    reply = client.call("move_joints", {"q": [0.0, 9.0]})
+    assert reply["error"]["data"] == {"param": "q"}
+    assert "elbow" in reply["error"]["message"]
+    reply = client.call("reach", {"position": [0.9, 0.0, 0.0]})
+    assert reply["error"]["data"]["closest_distance"] == pytest.approx(0.1)
+
+
+def test_fault_latched_is_refused_with_the_faults(client: LineClient, fake: FakeController) -> None:
+    fake.fault = [{"joint": "elbow", "servo_id": 2, "reason": "missing", "message": "servo 2 did not answer"}]
+    reply = client.call("home")
+    assert error_code(reply) == -32002
+    assert reply["error"]["data"]["faults"][0]["servo_id"] == 2
+    assert "result" in client.call("clear_faults")
+    assert "result" in client.call("home")
+
+
+def test_oversized_line_is_refused_with_id_null_and_skipped(client: LineClient) -> None:
+    client.send_raw(b'{"jsonrpc": "2.0", "method": "state", "id": 1, "pad": "' + b"x" * MAX_MESSAGE_BYTES + b'"}\n')
+    reply = client.read()
+    assert reply["id"] is None and error_code(reply) == -32600
+    assert "result" in client.call("state")  # the rest of the long line was skipped, not parsed
+
+
+def test_an_endless_line_is_refused_at_the_limit(client: LineClient) -> None:
+    client.send_raw(b"[" * (3 * MAX_MESSAGE_BYTES))
+    assert error_code(client.read()) == -32600
+    client.send_raw(b"\n")
+    assert "result" in client.call("state")
+
+
+def test_notifications_get_no_reply_and_run(client: LineClient, fake: FakeController) -> None:
+    client.send("torque", {"enable": True}, notify=True)
+    client.send("no_such_method", notify=True)
+    reply = client.call("state")
+    assert "result" in reply
+    assert ("torque", {"enable": True}) in fake.calls
+
+
+def test_batches(client: LineClient) -> None:
+    batch = [
+        {"jsonrpc": "2.0", "method": "state", "id": "a"},
+        {"jsonrpc": "2.0", "method": "stop"},
+        {"jsonrpc": "2.0", "method": "nope", "id": "b"},
+        5,
+    ]
+    client.send_raw(json.dumps(batch).encode() + b"\n")
+    replies = client.read()
+    assert isinstance(replies, list) and len(replies) == 3
+    by_id = {reply["id"]: reply for reply in replies}
+    assert "result" in by_id["a"] and error_code(by_id["b"]) == -32601 and error_code(by_id[None]) == -32600
+    client.send_raw(b"[]\n")
+    assert error_code(client.read()) == -32600
+    client.send_raw(json.dumps([{"jsonrpc": "2.0", "method": "stop"}]).encode() + b"\n")
+    assert "result" in client.call("state")  # the all-notification batch sent nothing back
+
+
+def test_stop_never_waits_behind_a_pending_reach(client: LineClient, fake: FakeController) -> None:
+    fake.hold = True
+    reach_id = client.send("reach", {"position": [0.3, 0.1, 0.0]})
+    stop_id = client.send("stop")
+    stop_reply = client.reply()
+    assert stop_reply["id"] == stop_id and "result" in stop_reply
+    reach_reply = client.reply()
+    assert reach_reply["id"] == reach_id
+    assert error_code(reach_reply) == -32005 and reach_reply["error"]["data"] == {"reason": "stop"}
+
+
+def test_stop_from_a_second_client(service: Path, client: LineClient, fake: FakeController) -> None:
+    fake.hold = True
+    reach_id = client.send("reach", {"position": [0.3, 0.1, 0.0], "speed": 0.5})
+    other = LineClient(service)
+    assert other.call("state")["result"]["state"] == "moving"  # the reach was accepted
+    assert "result" in other.call("stop")
+    other.close()
+    reply = client.reply()
+    assert reply["id"] == reach_id and reply["error"]["data"]["reason"] == "stop"
+
+
+def test_reach_result_and_rpy_becomes_a_rotation(client: LineClient, fake: FakeController) -> None:
+    reply = client.call("reach", {"position": [0.3, 0.1, 0.0], "rpy": [0.0, 0.0, 0.0], "linear": True})
+    assert reply["result"]["reached"] is True and reply["result"]["measured_position"] == [0.3, 0.1, 0.0]
+    name, kwargs = fake.calls[-1]
+    assert name == "reach" and kwargs["linear"] is True
+    assert [list(row) for row in kwargs["rotation"]] == [[1, 0, 0], [0, 1, 0], [0, 0, 1]]
+
+
+def test_a_disconnect_during_wait_does_not_stop_the_arm(service: Path, fake: FakeController) -> None:
+    fake.hold = True
+    leaver = LineClient(service)
+    leaver.send("reach", {"position": [0.3, 0.1, 0.0]})
+    watcher = LineClient(service)
+    assert watcher.call("state")["result"]["moving"] is True
+    leaver.close()
+    assert watcher.call("state")["result"]["moving"] is True
+    assert not any(name == "stop" for name, _ in fake.calls)
+    fake.finish_all()
+    watcher.close()
+
+
+def test_two_subscribers_while_a_third_commands(service: Path, fake: FakeController) -> None:
+    subscribers = [LineClient(service) for _ in range(2)]
+    for subscriber in subscribers:
+        assert subscriber.call("subscribe", {"rate_hz": 50})["result"] == {"rate_hz": 50.0}
+    commander = LineClient(service)
+    for _ in range(3):
+        assert commander.call("reach", {"position": [0.3, 0.1, 0.0]})["result"]["reached"] is True
+    for subscriber in subscribers:
+        for _ in range(5):
+            message = subscriber.read()
+            assert message["method"] == "state" and "id" not in message
+            assert message["params"]["state"] in ("holding", "moving")
+        subscriber.close()
+    commander.close()
+
+
+def test_a_client_that_never_reads_does_not_block_others(service: Path) -> None:
+    silent = LineClient(service)
+    silent.send("subscribe", {"rate_hz": 100})
+    for _ in range(200):
+        silent.send("config")
+    busy = LineClient(service)
+    for _ in range(50):
+        assert "result" in busy.call("state")
+    busy.close()
+    silent.close()
+
+
+def test_config_describes_the_arm(client: LineClient) -> None:
+    config = client.call("config")["result"]
+    assert config["dof"] == 2 and config["joint_names"] == ["shoulder", "elbow"]
+    assert config["joints"][1]["origin"]["xyz"] == [0.3, 0.0, 0.0]
+
+
+def test_socket_mode_is_0660(service: Path) -> None:
+    assert stat.S_IMODE(service.stat().st_mode) == 0o660
+
+
+def test_a_second_service_on_the_same_socket_is_refused(service: Path, fake: FakeController) -> None:
+    methods = Methods(fake)
+    with pytest.raises(SocketInUseError, match="already serving"):
+        ServerThread(methods, service).start()
+    methods.close()
+    assert "result" in LineClient(service).call("state")
+
+
+def test_a_live_socket_without_the_lock_is_not_replaced(socket_dir: Path) -> None:
+    path = socket_dir / "other.sock"
+    listener = bind_socket(path)
+    try:
+        with pytest.raises(SocketInUseError, match="already serving"):
+            bind_socket(path)
+    finally:
+        listener.close()
+
+
+def test_a_stale_socket_is_replaced(socket_dir: Path, fake: FakeController) -> None:
+    path = socket_dir / "armd.sock"
+    crashed = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    crashed.bind(str(path))
+    crashed.close()  # the file stays, nobody listens: what a killed service leaves
+    methods = Methods(fake)
+    with ServerThread(methods, path):
+        assert "result" in LineClient(path).call("state")
+    methods.close()
+    assert not path.exists()
+
+
+def test_a_file_that_is_not_a_socket_is_never_replaced(socket_dir: Path) -> None:
+    path = socket_dir / "armd.sock"
+    path.write_text("precious")
+    with pytest.raises(SocketInUseError, match="not a socket"):
+        bind_socket(path)
+    assert path.read_text() == "precious"
+    os.unlink(path)
+
+
+def test_a_flood_of_requests_is_throttled_per_connection(service: Path, fake: FakeController) -> None:
+    fake.hold = True
+    flooder = LineClient(service)
+    extra = 6
+    for _ in range(MAX_PENDING_REQUESTS + extra):
+        flooder.send("reach", {"position": [0.3, 0.1, 0.0]})
+    wait_for(lambda: len(fake.pending) == MAX_PENDING_REQUESTS, what="the first requests to be accepted")
+    other = LineClient(service)
+    assert "result" in other.call("state")  # others are served meanwhile
+    assert len(fake.pending) == MAX_PENDING_REQUESTS  # the rest wait unread, unaccepted
+    fake.hold = False
+    fake.finish_all()
+    replies = [flooder.reply() for _ in range(MAX_PENDING_REQUESTS + extra)]
+    assert all("result" in reply for reply in replies)
+    assert sorted(reply["id"] for reply in replies) == list(range(1, MAX_PENDING_REQUESTS + extra + 1))
+    other.close()
+    flooder.close()
+
+
+
+def test_motion_commands_are_logged_with_the_callers_uid(client: LineClient, caplog: pytest.LogCaptureFixture) -> None:
+    with caplog.at_level(logging.INFO, logger="armd.rpc.api"):
+        client.call("torque", {"enable": True})
+        client.call("state")
+    lines = [record.getMessage() for record in caplog.records]
+    assert lines == [f'torque from uid {os.getuid()} pid {os.getpid()}: {{"enable":true}}']

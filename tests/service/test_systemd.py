@@ -1,0 +1,200 @@
+"""The systemd unit (systemd-analyze verify, no warnings), the udev rule, and sd_notify over a real datagram socket."""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from armd.service.systemd import WATCHDOG_FRACTION, Notifier, WatchdogPinger, watchdog_interval
+
+SYSTEMD_DIR = Path(__file__).resolve().parents[2] / "systemd"
+UNIT = SYSTEMD_DIR / "armd.service"
+RULE = SYSTEMD_DIR / "99-armd-dynamixel.rules"
+VERIFY_TIMEOUT_S = 60
+
+
+def _verify(unit_text: str) -> subprocess.CompletedProcess[str]:
+    """systemd-analyze verify on a copy of the unit whose ExecStart binary exists here."""
+    with tempfile.TemporaryDirectory() as directory:
+        unit = Path(directory) / "armd.service"
+        unit.write_text(re.sub(r"^ExecStart=\S+", f"ExecStart={sys.executable}", unit_text, flags=re.M))
+        return subprocess.run(
+            ["systemd-analyze", "verify", str(unit)], capture_output=True, text=True, timeout=VERIFY_TIMEOUT_S
+        )
+
+
+needs_systemd_analyze = pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="no systemd-analyze")
+
+
+@needs_systemd_analyze
+def test_the_unit_verifies_without_a_single_warning() -> None:
+    result = _verify(UNIT.read_text())
+    assert result.returncode == 0, result.stderr
+    assert result.stderr.strip() == "" and result.stdout.strip() == ""
+
+
+@needs_systemd_analyze
+def test_verify_does_report_a_broken_unit() -> None:
+    # verify exits 0 on unknown keys, so the test above must rely on the warnings: check they appear.
+    result = _verify(UNIT.read_text().replace("[Service]\n", "[Service]\nWatchdogSecs=5s\n"))
+    assert "WatchdogSecs" in result.stderr
+
+
+def _settings(text: str) -> dict[str, list[str]]:
+    values: dict[str, list[str]] = {}
+    for line in text.splitlines():
+        if "=" in line and not line.startswith(("#", "[")):
+            key, _, value = line.partition("=")
+            values.setdefault(key.strip(), []).append(value.strip())
+    return values
+
+
+def test_the_unit_has_the_settings_the_service_relies_on() -> None:
+    settings = _settings(UNIT.read_text())
+    expected = {
+        "Type": "notify", "NotifyAccess": "main", "Restart": "on-failure", "RuntimeDirectory": "armd",
+        "User": "armd", "SupplementaryGroups": "dialout", "ProtectHome": "yes", "ProtectSystem": "strict",
+        "BindsTo": "dev-dynamixel.device", "DevicePolicy": "closed",
+    }  # fmt: skip
+    for key, value in expected.items():
+        assert settings.get(key) == [value], key
+    assert settings["ExecStart"][0].startswith("/opt/")  # outside /home, which ProtectHome hides
+    watchdog = int(settings["WatchdogSec"][0].rstrip("s"))
+    stop_timeout = int(settings["TimeoutStopSec"][0].rstrip("s"))
+    from armd.spec import ServiceSpec
+
+    assert stop_timeout > ServiceSpec().stop_timeout  # the parking move fits
+    assert watchdog >= 1
+
+
+def _rule_fields(line: str) -> list[tuple[str, str, str]]:
+    return re.findall(r'([A-Z_]+(?:\{[^}]+\})?)\s*(==|!=|\+=|=|:=)\s*"([^"]*)"', line)
+
+
+def test_the_udev_rule_matches_the_u2d2_and_sets_link_latency_and_group() -> None:
+    rules = [line for line in RULE.read_text().splitlines() if line.strip() and not line.startswith("#")]
+    assert len(rules) == 1
+    fields = _rule_fields(rules[0])
+    assert ", ".join(f'{key}{op}"{value}"' for key, op, value in fields) == rules[0]  # every token parsed
+    assignments = {(key, op, value) for key, op, value in fields}
+    assert {
+        ("SUBSYSTEM", "==", "tty"),
+        ("ATTRS{idVendor}", "==", "0403"),
+        ("ATTRS{idProduct}", "==", "6014"),
+        ("ATTR{device/latency_timer}", "=", "1"),
+        ("SYMLINK", "+=", "dynamixel"),
+        ("GROUP", "=", "dialout"),
+        ("MODE", "=", "0660"),
+        ("TAG", "+=", "systemd"),
+        ("ENV{ID_MM_DEVICE_IGNORE}", "=", "1"),
+    } <= assignments
+
+
+@pytest.fixture
+def notify_socket() -> Iterator[tuple[socket.socket, str]]:
+    with tempfile.TemporaryDirectory(prefix="armd-notify-", dir="/tmp") as directory:
+        path = os.path.join(directory, "notify")
+        receiver = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+        receiver.bind(path)
+        receiver.settimeout(5.0)
+        yield receiver, path
+        receiver.close()
+
+
+def test_sd_notify_messages_arrive_on_the_notify_socket(notify_socket: tuple[socket.socket, str]) -> None:
+    receiver, path = notify_socket
+    notifier = Notifier({"NOTIFY_SOCKET": path})
+    notifier.ready("serving")
+    assert receiver.recv(4096).decode().splitlines() == ["READY=1", "STATUS=serving"]
+    notifier.stopping("parking")
+    assert receiver.recv(4096).decode().splitlines() == ["STOPPING=1", "STATUS=parking"]
+    notifier.close()
+
+
+def test_abstract_notify_socket() -> None:
+    name = f"armd-test-{os.getpid()}"
+    receiver = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+    receiver.bind("\0" + name)
+    receiver.settimeout(5.0)
+    Notifier({"NOTIFY_SOCKET": "@" + name}).ready("hello")
+    assert receiver.recv(4096) == b"READY=1\nSTATUS=hello"
+    receiver.close()
+
+
+def test_no_notify_socket_means_silence() -> None:
+    notifier = Notifier({})
+    assert not notifier.enabled
+    notifier.ready("nobody listens")  # must not raise
+
+
+def test_watchdog_interval_is_under_half_the_period_and_only_when_asked() -> None:
+    assert watchdog_interval({}) is None
+    assert watchdog_interval({"WATCHDOG_USEC": "6000000"}) == pytest.approx(6.0 * WATCHDOG_FRACTION)
+    assert WATCHDOG_FRACTION < 0.5
+    assert watchdog_interval({"WATCHDOG_USEC": "6000000", "WATCHDOG_PID": str(os.getpid() + 1)}) is None
+    assert watchdog_interval({"WATCHDOG_USEC": "6000000", "WATCHDOG_PID": str(os.getpid())}) is not None
+    assert watchdog_interval({"WATCHDOG_USEC": "soon"}) is None
+
+
+def test_watchdog_pings_come_from_ticks_at_most_once_per_interval(
+    notify_socket: tuple[socket.socket, str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    receiver, path = notify_socket
+    clock = [100.0]
+    monkeypatch.setattr("armd.service.systemd.time.monotonic", lambda: clock[0])
+    pinger = WatchdogPinger(Notifier({"NOTIFY_SOCKET": path}), interval=1.0)
+    for _ in range(3):  # three windows of 1 s, ten ticks each
+        for _ in range(10):
+            pinger()
+            clock[0] += 0.1
+    receiver.setblocking(False)
+    pings = []
+    while True:
+        try:
+            pings.append(receiver.recv(4096))
+        except BlockingIOError:
+            break
+    assert pings == [b"WATCHDOG=1"] * 3
+
+
+def test_serve_tells_systemd_ready_and_pings_the_watchdog_from_the_loop(
+    notify_socket: tuple[socket.socket, str],
+) -> None:
+    from tests.support.service_process import running_service
+
+    receiver, path = notify_socket
+    watchdog_usec = 300_000  # pings every 0.1 s
+    env = {"NOTIFY_SOCKET": path, "WATCHDOG_USEC": str(watchdog_usec)}
+    with running_service("--sim", "--config", "wx250s", env=env) as service:
+        receiver.settimeout(30.0)
+        messages = [receiver.recv(4096).decode()]
+        while not any("READY=1" in message for message in messages):
+            messages.append(receiver.recv(4096).decode())
+        ready = next(message for message in messages if "READY=1" in message)
+        assert "STATUS=serving" in ready
+        pings = 0
+        while pings < 3:
+            if receiver.recv(4096) == b"WATCHDOG=1":
+                pings += 1
+        code, log = service.terminate()
+        assert code == 0, log
+    assert b"STOPPING=1" in b"".join(_drain(receiver))
+
+
+def _drain(receiver: socket.socket) -> list[bytes]:
+    receiver.setblocking(False)
+    messages = []
+    while True:
+        try:
+            messages.append(receiver.recv(4096))
+        except BlockingIOError:
+            return messages
