@@ -25,7 +25,8 @@ from armd.control.requests import CallRequest, GripperRequest, Motion, MoveReque
 from armd.errors import TorqueOffError, UnreachableError
 from armd.hal.interface import ServoBus
 from armd.kinematics.transforms import is_rotation
-from armd.motion.line import plan_line, scaled_limits
+from armd.motion.line import plan_line
+from armd.motion.profile import scaled_limits
 from armd.spec import EXIT_POLICIES, FAULT_POLICIES, ControllerSpec
 
 JITTER_PERCENTILE = 99.0  # loop_jitter_ms is this percentile of |period − nominal|

@@ -25,7 +25,7 @@ from armd.control.faults import Fault, FaultMonitor, estop_fault, latched_error,
 from armd.control.requests import CallRequest, GripperRequest, Motion, MoveRequest, PathRequest, StopRequest
 from armd.errors import BusError, TorqueOffError
 from armd.hal.interface import BusState, ServoBus
-from armd.motion.line import full_acceleration, plan_joint_move, plan_stop, scaled_limits
+from armd.motion.profile import full_acceleration, plan_joint_move, plan_stop, scaled_limits
 from armd.spec import ControllerSpec
 
 log = logging.getLogger(__name__)

@@ -12,7 +12,7 @@ from armd import load_arm
 from armd.control.controller import Controller
 from armd.control.requests import Motion
 from armd.errors import FaultLatchedError, MotionInterrupted, TorqueOffError, UnreachableError
-from armd.motion.line import full_acceleration, scaled_limits
+from armd.motion.profile import full_acceleration, scaled_limits
 from armd.spec import ControllerSpec
 from tests.support.fake_bus import FakeBus, FakeClock
 

@@ -18,7 +18,7 @@ from armd import load_arm
 from armd.arm import Arm
 from armd.control.controller import Controller
 from armd.errors import FaultLatchedError, MotionInterrupted
-from armd.motion.line import full_acceleration
+from armd.motion.profile import full_acceleration
 from armd.spec import ControllerSpec
 from tests.support.sim_arm import SimArm, sim_arm
 

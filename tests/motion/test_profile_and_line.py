@@ -9,8 +9,9 @@ from hypothesis import strategies as st
 
 from armd import load_arm
 from armd.errors import UnreachableError
-from armd.motion import line as trajectory
-from armd.motion.line import plan_joint_move, plan_line, plan_stop, scaled_limits
+from armd.motion import line
+from armd.motion.line import plan_line
+from armd.motion.profile import plan_joint_move, plan_stop, scaled_limits
 
 DT = 1e-3  # sampling step of the fixed-duration checks [s]
 SAMPLES = 1500  # samples per trajectory in the randomised checks
@@ -200,7 +201,7 @@ def test_line_out_of_reach_fails_naming_where_along_the_line() -> None:
 
 def test_line_with_a_joint_jump_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
     arm = LINE_ARMS["wx250s"]
-    monkeypatch.setattr(trajectory, "MAX_JOINT_STEP", 1e-5)
+    monkeypatch.setattr(line, "MAX_JOINT_STEP", 1e-5)
     start_q = np.array(arm.rest)
     target = arm.fk(start_q)[:3, 3] + np.array([0.0, 0.05, 0.0])
     vmax, amax = scaled_limits(arm, 1.0)
