@@ -21,12 +21,15 @@ from armd.errors import ConfigError
 
 _NUMBER = re.compile(r"[+-]?(?:\d(?:_?\d)*(?:\.(?:\d(?:_?\d)*)?)?|\.\d(?:_?\d)*)(?:[eE][+-]?\d+)?")
 _INTEGER = re.compile(r"[+-]?\d(?:_?\d)*")
-_DEGREES = re.compile(r"(?P<number>.+?)\s*deg")
+_DEGREE_SUFFIX = "deg"
 _NON_FINITE = {".inf", ".nan", "inf", "nan", "infinity"}
 _BOOL_TAG = "tag:yaml.org,2002:bool"
 _NULL_TAG = "tag:yaml.org,2002:null"
 _MERGE_TAG = "tag:yaml.org,2002:merge"
 _SUGGESTION_CUTOFF = 0.6  # difflib similarity above which a misspelt name gets a suggestion
+MAX_CONFIG_BYTES = 1_000_000  # an arm description is a few kB; a larger file is refused unread
+MAX_NESTING = 64  # mappings and lists nested deeper than this are refused (the composer recurses)
+MAX_NUMBER_CHARS = 64  # a number's text longer than this is refused before it is parsed
 
 
 def child(path: str, key: str | int) -> str:
@@ -83,6 +86,9 @@ class Problems:
 def compose_file(path: Path, problems: Problems) -> yaml.Node | None:
     """The node tree of a one-document YAML file, or None (with the problem recorded)."""
     try:
+        if path.stat().st_size > MAX_CONFIG_BYTES:
+            problems.add(None, "", f"the file is larger than {MAX_CONFIG_BYTES} bytes; is it an arm description?")
+            return None
         text = path.read_text(encoding="utf-8")
     except OSError as error:
         problems.add(None, "", f"cannot read the file: {error.strerror or error}")
@@ -91,6 +97,10 @@ def compose_file(path: Path, problems: Problems) -> yaml.Node | None:
         problems.add(None, "", f"not UTF-8 text: {error.reason} at byte {error.start}")
         return None
     try:
+        too_deep = _first_mark_deeper_than(text, MAX_NESTING)
+        if too_deep is not None:
+            problems.add_at(too_deep, "", f"mappings and lists nested too deeply (more than {MAX_NESTING} levels)")
+            return None
         root = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.MarkedYAMLError as error:
         what = error.problem or error.context or "invalid YAML"
@@ -102,6 +112,19 @@ def compose_file(path: Path, problems: Problems) -> yaml.Node | None:
     if root is None:
         problems.add(None, "", "the file is empty")
     return root
+
+
+def _first_mark_deeper_than(text: str, limit: int) -> yaml.Mark | None:
+    """Where the nesting of ``text`` first exceeds ``limit`` levels, from the (iterative) parser's events."""
+    depth = 0
+    for event in yaml.parse(text, Loader=yaml.SafeLoader):
+        if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+            depth += 1
+            if depth > limit:
+                return event.start_mark
+        elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+            depth -= 1
+    return None
 
 
 def _describe(node: yaml.Node) -> str:
@@ -213,9 +236,11 @@ class NodeReader:
             self.error(node, path, f"must be {kind} (got {_describe(node)})")
             return None
         written = node.value.strip()
+        if len(written) > MAX_NUMBER_CHARS:
+            self.error(node, path, f"must be {kind}: the text is too long ({len(written)} characters)")
+            return None
         factor = 1.0
-        degrees = _DEGREES.fullmatch(written)
-        if degrees is not None:
+        if written.endswith(_DEGREE_SUFFIX):
             if not angle:
                 self.error(
                     node,
@@ -223,7 +248,7 @@ class NodeReader:
                     f"must be a number; a 'deg' suffix is only for angles (got {written!r})",
                 )
                 return None
-            written, factor = degrees.group("number").strip(), math.pi / 180.0
+            written, factor = written.removesuffix(_DEGREE_SUFFIX).strip(), math.pi / 180.0
         if written.lower().lstrip("+-") in _NON_FINITE:
             self.error(node, path, f"must be finite (got {node.value!r})")
             return None
@@ -245,6 +270,9 @@ class NodeReader:
 
     def integer(self, node: yaml.Node, path: str) -> int | None:
         """A whole number written as digits (``1.0`` and ``1e3`` are refused)."""
+        if isinstance(node, yaml.ScalarNode) and len(node.value.strip()) > MAX_NUMBER_CHARS:
+            self.error(node, path, f"must be an integer: the text is too long ({len(node.value.strip())} characters)")
+            return None
         if (
             not isinstance(node, yaml.ScalarNode)
             or node.tag in (_NULL_TAG, _BOOL_TAG)

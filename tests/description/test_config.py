@@ -10,6 +10,7 @@ import pytest
 
 from armd.cli.check import approximate_reach, summarize
 from armd.description import locate as configfiles
+from armd.description.yaml_nodes import MAX_CONFIG_BYTES
 from armd.description.yaml_reader import bundled_configs, load_spec, resolve_config
 from armd.errors import ConfigError
 from tests.support.configs import VALID, write
@@ -482,3 +483,33 @@ def test_shadows_without_a_primary_servo_are_refused(tmp_path: Path) -> None:
         load_spec(write(tmp_path, text))
     place = f"{tmp_path / 'arm.yaml'}:{where(text, '    shadows: |[')}"
     assert caught.value.problems == [f"{place}: joints[1].shadows: a shadow needs a primary servo: add servo"]
+
+
+# -- hostile files: every one gets a file:line error at once -----------------------------
+
+
+def test_a_servo_id_of_thousands_of_digits_is_an_error_not_a_traceback(tmp_path: Path) -> None:
+    text = variant(("servo: {id: 1,", f"servo: {{id: {'9' * 5000},"))
+    (problem,) = problems_of(write(tmp_path, text))
+    assert problem.startswith(f"{tmp_path / 'arm.yaml'}:{where(text, 'servo: {id: |9')}: joints[0].servo.id:")
+    assert "too long" in problem
+
+
+def test_yaml_nested_thousands_deep_is_refused_with_its_line(tmp_path: Path) -> None:
+    text = VALID + "poses: " + "[" * 2000 + "]" * 2000 + "\n"
+    (problem,) = problems_of(write(tmp_path, text))
+    assert re.fullmatch(rf"{re.escape(str(tmp_path / 'arm.yaml'))}:\d+:\d+: .*nested too deeply.*", problem), problem
+
+
+def test_a_long_angle_text_is_refused_by_its_length(tmp_path: Path) -> None:
+    """'1<160,000 spaces>degx' took 74 s in a backtracking pattern; now its length refuses it at once."""
+    text = variant(("lower: -90deg", f"lower: '1{' ' * 160_000}degx'"))
+    (problem,) = problems_of(write(tmp_path, text))
+    assert "joints[0].limits.lower:" in problem
+    assert "too long" in problem
+
+
+def test_a_file_larger_than_the_cap_is_refused_unread(tmp_path: Path) -> None:
+    path = write(tmp_path, VALID + "# " + "x" * MAX_CONFIG_BYTES + "\n")
+    (problem,) = problems_of(path)
+    assert problem == f"{path}: the file is larger than {MAX_CONFIG_BYTES} bytes; is it an arm description?"
