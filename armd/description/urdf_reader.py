@@ -40,6 +40,7 @@ CONTINUOUS_LIMIT = math.pi  # a continuous joint is limited to [−π, π]: one 
 ACCELERATION_TIME = 0.5  # s to reach the velocity limit: URDF has no acceleration limit, this makes one
 MOVING_TYPES = ("revolute", "continuous", "prismatic")
 REFUSED_TYPES = ("floating", "planar")
+MAX_LINKS = 5000  # published robot descriptions have tens to a few hundred links
 JOINT_TYPES = (*MOVING_TYPES, "fixed", *REFUSED_TYPES)
 DEFAULT_AXIS = (1.0, 0.0, 0.0)  # the URDF specification's default joint axis
 DEFAULT_APPROACH = (1.0, 0.0, 0.0)  # armd's default tool approach axis, used when the URDF gives no hint
@@ -204,13 +205,18 @@ class _Importer:
 
     def _links(self) -> list[str]:
         """The names of the robot's links in document order; duplicates and nameless links are problems."""
+        elements = self.root.findall("link")
+        if len(elements) > MAX_LINKS:
+            self._fail(elements[MAX_LINKS], "", f"more than {MAX_LINKS} links: this is not an arm's description")
         names: list[str] = []
-        for element in self.root.findall("link"):
+        seen: set[str] = set()
+        for element in elements:
             name = self.reader.text(element, "name", "link")
             if name is None:
                 continue
-            if name in names:
+            if name in seen:
                 self.reader.problem(element, f"link '{name}'", "a second link with this name")
+            seen.add(name)
             names.append(name)
         return names
 
@@ -248,7 +254,32 @@ class _Importer:
                 first = by_child[joint.child].name
                 self.reader.problem(element, where, f"link '{joint.child}' already has parent joint '{first}'")
             by_child[joint.child] = joint
+        self._refuse_cycles(by_child)
         return by_child
+
+    def _refuse_cycles(self, joints: dict[str, _Joint]) -> None:
+        """Record a problem for each cycle of joints, naming the joint that closes it (the last one written).
+
+        Each link has at most one parent joint, so following parents from every link finds each cycle
+        once; links already walked are not walked again (linear in the number of joints).
+        """
+        order = {joint.name: index for index, joint in enumerate(joints.values())}
+        walked: dict[str, int] = {}
+        for walk, start in enumerate(joints):
+            upward: list[str] = []
+            link = start
+            while link in joints and link not in walked:
+                walked[link] = walk
+                upward.append(link)
+                link = joints[link].parent
+            if walked.get(link) != walk:
+                continue
+            cycle = upward[upward.index(link):]
+            closing = max((joints[child] for child in cycle), key=lambda joint: order[joint.name])
+            start = cycle.index(closing.parent)
+            from_parent_up = cycle[start:] + cycle[:start]
+            links = " → ".join([*reversed(from_parent_up), closing.child])
+            self.reader.problem(closing.element, f"joint '{closing.name}'", f"closes a cycle of joints: {links}")
 
     def _path(self, links: list[str], joints: dict[str, _Joint], base: str, tip: str) -> list[_Joint]:
         """The joints from base down to tip, in that order."""
@@ -256,14 +287,8 @@ class _Importer:
             if name not in links:
                 self.reader.problem(None, "", f"{role} link '{name}' not found; {_did_you_mean(name, links)}")
         self._raise_problems()
-        ancestors = [tip]
-        path: list[_Joint] = []
-        while ancestors[-1] != base:
-            joint = joints.get(ancestors[-1])
-            if joint is None or joint.parent in ancestors:
-                break
-            path.append(joint)
-            ancestors.append(joint.parent)
+        ancestors = self._ancestors(tip, joints, stop=base)
+        path = [joints[link] for link in ancestors[:-1]]
         if ancestors[-1] != base:
             hint = f"; '{base}' is below '{tip}': swap base and tip" if tip in self._ancestors(base, joints) else ""
             self._fail(
@@ -274,10 +299,10 @@ class _Importer:
         return path[::-1]
 
     @staticmethod
-    def _ancestors(link: str, joints: dict[str, _Joint]) -> list[str]:
-        """The link and all links above it, nearest first (stops at a cycle)."""
+    def _ancestors(link: str, joints: dict[str, _Joint], stop: str | None = None) -> list[str]:
+        """The link and the links above it, nearest first, up to the root or ``stop`` (cycles are refused before)."""
         ancestors = [link]
-        while ancestors[-1] in joints and joints[ancestors[-1]].parent not in ancestors:
+        while ancestors[-1] != stop and ancestors[-1] in joints:
             ancestors.append(joints[ancestors[-1]].parent)
         return ancestors
 

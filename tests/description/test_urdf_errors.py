@@ -7,7 +7,7 @@ import tracemalloc
 import pytest
 
 from armd.description import safe_xml
-from armd.description.urdf_reader import load_urdf, read_urdf
+from armd.description.urdf_reader import MAX_LINKS, load_urdf, read_urdf
 from armd.errors import ConfigError
 
 # Line numbers below are this text's: 7 joint shoulder, 10 its origin, 12 its limit; 14 elbow, 19 its limit.
@@ -360,3 +360,29 @@ def test_deep_nesting_is_no_crash(urdf):
 def test_elements_are_visited_in_document_order():
     root = safe_xml.parse_bytes(b"<a><b><c/></b><d/></a>")
     assert [e.tag for e in root.iter()] == ["a", "b", "c", "d"]
+
+
+def test_a_cycle_of_joints_is_refused_naming_the_joint_that_closes_it(urdf):
+    loop = '  <joint name="loop" type="fixed">\n    <parent link="hand"/>\n    <child link="base"/>\n  </joint>\n'
+    message = problems(urdf(("</robot>", loop + "</robot>")))
+    assert ":26:3: joint 'loop': closes a cycle of joints: base → upper → lower → hand → base" in message
+
+
+def test_more_links_than_the_cap_are_refused(urdf):
+    links = "".join(f'  <link name="extra{i}"/>\n' for i in range(MAX_LINKS))
+    message = problems(urdf(('  <link name="hand"/>\n', '  <link name="hand"/>\n' + links)))
+    assert f"more than {MAX_LINKS} links: this is not an arm's description" in message
+
+
+def test_a_long_chain_of_fixed_joints_below_the_cap_imports(urdf):
+    """Thousands of fixed joints fold into the tool frame (the walk up the chain is linear)."""
+    count = MAX_LINKS - 5
+    links = "".join(f'  <link name="f{i}"/>\n' for i in range(count))
+    joints = "".join(
+        f'  <joint name="j{i}" type="fixed"><parent link="{"hand" if i == 0 else f"f{i - 1}"}"/>'
+        f'<child link="f{i}"/><origin xyz="0.0001 0 0"/></joint>\n'
+        for i in range(count)
+    )
+    path = urdf(("</robot>", links + joints + "</robot>"))
+    chain = read_urdf(path, base="base", tip=f"f{count - 1}")
+    assert chain.spec.tool.origin.xyz[0] == pytest.approx(0.1 + count * 0.0001)
