@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from armd.service.systemd import WATCHDOG_FRACTION, Notifier, WatchdogPinger, watchdog_interval
+from tests.support.service_process import running_service
 
 SYSTEMD_DIR = Path(__file__).resolve().parents[2] / "systemd"
 UNIT = SYSTEMD_DIR / "armd.service"
@@ -198,3 +199,46 @@ def _drain(receiver: socket.socket) -> list[bytes]:
             messages.append(receiver.recv(4096))
         except BlockingIOError:
             return messages
+
+
+EXPOSURE_TARGET = 2.5
+
+
+def _exposure(unit: Path) -> float | None:
+    """`systemd-analyze security --offline` exposure of a unit file, None where this systemd cannot tell."""
+    result = subprocess.run(
+        ["systemd-analyze", "security", "--offline=yes", str(unit)],
+        capture_output=True, text=True, timeout=VERIFY_TIMEOUT_S,
+    )  # fmt: skip
+    match = re.search(r"Overall exposure level for \S+: (\d+\.\d+)", result.stdout)
+    return float(match.group(1)) if match else None
+
+
+@needs_systemd_analyze
+def test_the_units_security_exposure_is_at_most_the_target(tmp_path: Path) -> None:
+    unit = tmp_path / "armd.service"
+    unit.write_text(UNIT.read_text())
+    exposure = _exposure(unit)
+    if exposure is None:
+        pytest.skip("this systemd-analyze has no offline security analysis")
+    assert exposure <= EXPOSURE_TARGET
+    relaxed = tmp_path / "relaxed" / "armd.service"
+    relaxed.parent.mkdir()
+    closing = r"^(PrivateNetwork|SystemCallFilter|RestrictNamespaces)=.*\n"
+    relaxed.write_text(re.sub(closing, "", UNIT.read_text(), flags=re.M))
+    assert _exposure(relaxed) > exposure  # the measure does see what the unit closes
+
+
+def _can_isolate() -> bool:
+    """Whether this machine lets a process have a network namespace of its own and no new privileges."""
+    tools = shutil.which("unshare") and shutil.which("setpriv")
+    return bool(tools) and subprocess.run(["unshare", "--net", "true"], capture_output=True).returncode == 0
+
+
+@pytest.mark.skipif(not _can_isolate(), reason="no unshare --net / setpriv here")
+def test_the_service_works_without_a_network_and_new_privileges() -> None:
+    """PrivateNetwork=yes and NoNewPrivileges=yes, as the unit sets them: the socket API and the bus still work."""
+    with running_service("--sim", wrapper=["unshare", "--net", "setpriv", "--no-new-privs"]) as service:
+        with service.client() as client:
+            result = client.reach([0.2, 0.0, 0.1])
+        assert result["reached"] and result["measured_error"] < 0.002

@@ -12,7 +12,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -81,14 +81,16 @@ def _answers(path: str) -> bool:
 
 
 @contextlib.contextmanager
-def running_service(*args: str, env: dict[str, str] | None = None) -> Iterator[Service]:
-    """`armd serve ARGS --socket <fresh path>`, once it answers; terminated (if still running) afterwards."""
+def running_service(
+    *args: str, env: dict[str, str] | None = None, wrapper: Sequence[str] = ()
+) -> Iterator[Service]:
+    """`armd serve ARGS --socket <fresh path>` (run by ``wrapper``, e.g. ``unshare``), once it answers; killed after."""
     with tempfile.TemporaryDirectory(prefix="armd-e2e-", dir="/tmp") as directory:
         path = os.path.join(directory, "armd.sock")
         log_path = Path(directory) / "serve.log"
         with log_path.open("w") as log:
             process = subprocess.Popen(
-                [sys.executable, "-m", "armd", "serve", *args, "--socket", path],
+                [*wrapper, sys.executable, "-m", "armd", "serve", *args, "--socket", path],
                 cwd=REPO, env=environment(env), stdout=subprocess.DEVNULL, stderr=log, text=True,
             )  # fmt: skip
         service = Service(process, path, log_path)
