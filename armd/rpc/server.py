@@ -322,9 +322,24 @@ def _lock_path(path: Path) -> Path:
 
 
 def acquire_lock(path: Path) -> int:
-    """An exclusive lock beside the socket, held for the service's lifetime; a second service is refused."""
+    """An exclusive lock beside the socket, held for the service's lifetime; a second service is refused.
+
+    The directory must not be writable by other users and the lock file is never a symlink: in a
+    directory anyone can write, another user could point it at a file the service would create.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd = os.open(_lock_path(path), os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o600)
+    if os.stat(path.parent).st_mode & stat.S_IWOTH:
+        raise SocketInUseError(
+            f"the socket directory {path.parent} is writable by every user; "
+            "give the service a directory only it (and its group) can write, such as $RUNTIME_DIRECTORY"
+        )
+    lock = _lock_path(path)
+    try:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW, 0o600)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise SocketInUseError(f"{lock} is a symbolic link; refusing to follow it") from None
+        raise
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError as exc:

@@ -15,7 +15,14 @@ from typing import Any
 import pytest
 
 from armd.rpc.api import Methods
-from armd.rpc.server import MAX_MESSAGE_BYTES, MAX_PENDING_REQUESTS, ServerThread, SocketInUseError, bind_socket
+from armd.rpc.server import (
+    MAX_MESSAGE_BYTES,
+    MAX_PENDING_REQUESTS,
+    ServerThread,
+    SocketInUseError,
+    acquire_lock,
+    bind_socket,
+)
 from tests.support.chains import planar_two_link
 from tests.support.fake_controller import FakeController
 from tests.support.line_client import MALFORMED, LineClient
@@ -250,6 +257,23 @@ def test_a_file_that_is_not_a_socket_is_never_replaced(socket_dir: Path) -> None
         bind_socket(path)
     assert path.read_text() == "precious"
     os.unlink(path)
+
+
+def test_a_lock_file_that_is_a_symlink_is_not_followed(socket_dir: Path) -> None:
+    target = socket_dir / "elsewhere"
+    (socket_dir / "armd.sock.lock").symlink_to(target)
+    with pytest.raises(SocketInUseError, match="symbolic link; refusing to follow it"):
+        acquire_lock(socket_dir / "armd.sock")
+    assert not target.exists()
+
+
+def test_a_socket_directory_writable_by_everyone_is_refused(socket_dir: Path) -> None:
+    shared = socket_dir / "shared"
+    shared.mkdir()
+    shared.chmod(0o1777)
+    with pytest.raises(SocketInUseError, match="writable by every user"):
+        acquire_lock(shared / "armd.sock")
+    assert list(shared.iterdir()) == []
 
 
 def test_a_flood_of_requests_is_throttled_per_connection(service: Path, fake: FakeController) -> None:
