@@ -1,7 +1,10 @@
 """Setting up a new servo (``armd setup-servo``): give it its id and baud rate, one servo at a time.
 
 Every new X-series servo is id 1 at 57600 baud, so servos are set up alone on the bus, or at
-least one at a time; an id that already answers is refused, so two servos never end up sharing one.
+least one at a time. Two servos must never end up sharing an id (their replies would collide on
+every read), so a lost packet is never taken for a free id: the new id is probed with several
+pings and a broadcast ping, any answer or garbled reply refuses it, and after the write the
+servo must answer cleanly at its new id and no longer at its old one.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from armd.hal.sdk import SdkLink, Timing
 
 FACTORY_ID = 1
 FACTORY_BAUDRATE = 57_600
+FREE_ID_PINGS = 10  # pings that must all time out before an id counts as free (a lost reply is not "free")
 
 
 @dataclass(frozen=True)
@@ -79,18 +83,35 @@ def _setup(link: SdkLink, servo_id: int, new_id: int | None, new_baudrate: int |
             raise BusError(f"{model} does not support {final_baud} baud")
         link.write(target_id, reg.address, reg.encode(value), f"writing Baud Rate = {value} ({final_baud} baud)")
         link.set_baudrate(final_baud)
-    try:
-        link.ping(target_id)
-    except BusFault as exc:
-        raise BusError(f"servo {target_id} does not answer at {final_baud} baud after the change ({exc})") from exc
+    _verify_moved(link, servo_id, target_id, final_baud)
     return SetupResult(model, servo_id, target_id, baudrate, final_baud)
 
 
 def _refuse_if_answering(link: SdkLink, dxl_id: int) -> None:
-    """BusError when a servo already answers at ``dxl_id`` (the new id is taken)."""
+    """BusError unless ``dxl_id`` is certainly free: every one of several pings times out and no broadcast lists it."""
+    for _ in range(FREE_ID_PINGS):
+        try:
+            number = link.ping(dxl_id, retries=0)
+        except ServoTimeout:
+            continue
+        except BusFault as exc:
+            raise BusError(f"id {dxl_id}: a garbled reply came back ({exc}); refusing, since it may be taken") from exc
+        raise BusError(f"id {dxl_id} is already taken on the bus (a model {number} answers there); choose another id")
+    if dxl_id in link.broadcast_ping():
+        raise BusError(f"id {dxl_id} is already taken on the bus (it answers a broadcast ping); choose another id")
+
+
+def _verify_moved(link: SdkLink, old_id: int, new_id: int, baudrate: int) -> None:
+    """BusError unless the servo answers cleanly at ``new_id`` and a broadcast no longer lists ``old_id``."""
     try:
-        number = link.ping(dxl_id, retries=0)
-    except ServoTimeout:
-        return
-    raise BusError(f"id {dxl_id} is already taken on the bus (a model {number} answers there); choose another id")
+        link.ping(new_id)
+    except BusFault as exc:
+        raise BusError(f"servo {new_id} does not answer cleanly at {baudrate} baud after the change ({exc})") from exc
+    if new_id != old_id:
+        found = link.broadcast_ping()
+        if old_id in found or new_id not in found:
+            raise BusError(
+                f"after the change a broadcast ping finds ids {sorted(found)}: expected {new_id} and not {old_id}; "
+                f"check the bus with `armd scan --port {link.port_name}`"
+            )
 

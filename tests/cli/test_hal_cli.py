@@ -22,10 +22,10 @@ BAUD_REGISTER_1M = 3
 
 
 @contextmanager
-def factory_bus(*ids: int) -> Iterator[tuple[PtyBus, list[SimServo]]]:
-    """New servos (factory settings, 57600 baud) with the given ids on a simulated bus."""
+def factory_bus(*ids: int, seed: int = 0) -> Iterator[tuple[PtyBus, list[SimServo]]]:
+    """New servos (factory settings, 57600 baud) with the given ids on a simulated bus (``seed``: its drop faults)."""
     servos = [SimServo("XM430-W350", i) for i in ids]
-    bus = SimBus(servos, clock=SimClock(stepped=True), options=BusOptions(baudrate=FACTORY_BAUD))
+    bus = SimBus(servos, clock=SimClock(stepped=True), options=BusOptions(baudrate=FACTORY_BAUD, seed=seed))
     with PtyBus(bus) as pty:
         yield pty, servos
 
@@ -60,6 +60,15 @@ def test_setup_servo_refuses_an_id_already_on_the_bus(capsys: pytest.CaptureFixt
         assert main(["setup-servo", "--port", pty.device, "--id", "1", "--new-id", "2"]) == 1
         assert "already taken" in capsys.readouterr().err
         assert [s.id for s in servos] == [1, 2]
+
+
+def test_setup_servo_takes_no_lost_reply_for_a_free_id(capsys: pytest.CaptureFixture[str]) -> None:
+    """Servo 12 loses half its replies; with seed 1 the first ping to it is lost (one ping wrote a duplicate id)."""
+    with factory_bus(1, 12, seed=1) as (pty, servos):
+        servos[1].faults.drop = 0.5
+        assert main(["setup-servo", "--port", pty.device, "--id", "1", "--new-id", "12"]) == 1
+        assert "already taken" in capsys.readouterr().err
+        assert [s.id for s in servos] == [1, 12]
 
 
 def test_setup_servo_refuses_a_servo_with_torque_on(capsys: pytest.CaptureFixture[str]) -> None:
