@@ -174,21 +174,29 @@ def test_continuous_ignores_lower_and_upper(urdf):
     assert (shoulder.limits.lower, shoulder.limits.upper) == (-3.141592653589793, 3.141592653589793)
 
 
-def test_empty_range_is_refused(urdf):
-    message = problems(urdf(('lower="-2" upper="2"', 'lower="2" upper="2"')))
-    assert ':19:5: joint \'elbow\': <limit lower="2.0" upper="2.0">: lower must be below upper' in message
+# One replacement in the template, and the problem it must raise (file:line:column, the joint, what).
+ONE_PROBLEM = {
+    "empty-range": (('lower="-2" upper="2"', 'lower="2" upper="2"'),
+                    ':19:5: joint \'elbow\': <limit lower="2.0" upper="2.0">: lower must be below upper'),
+    "zero-velocity": (('upper="2" velocity="2"', 'upper="2" velocity="0"'),
+                      ":19:5: joint 'elbow': <limit velocity=\"0.0\">: must be above 0"),
+    "zero-axis": (('    <axis xyz="0 1 0"/>\n    <limit lower="-2"', '    <axis xyz="0 0 0"/>\n    <limit lower="-2"'),
+                  ":18:5: joint 'elbow': <axis xyz=\"0 0 0\">: the axis has no direction"),
+    "mimic-on-chain": (('<origin xyz="0.2 0 0"/>', '<origin xyz="0.2 0 0"/>\n    <mimic joint="shoulder"/>'),
+                       ":14:3: joint 'elbow': mimics joint 'shoulder': a coupled joint cannot be on the chain"),
+    "unknown-type": (('name="elbow" type="revolute"', 'name="elbow" type="hinge"'),
+                     ":14:3: joint 'elbow': type \"hinge\" is not a URDF joint type (revolute, continuous, prismatic"),
+    "undeclared-link": (('<child link="lower"/>', '<child link="lowr"/>'),
+                        ":16:5: joint 'elbow': <child link=\"lowr\">: no such link in the file"),
+    "no-parent": (('    <parent link="upper"/>\n', ""), ":14:3: joint 'elbow': has no <parent link=\"...\"/>"),
+    "two-parents": (('<child link="hand"/>', '<child link="lower"/>'),
+                    ":21:3: joint 'wrist': link 'lower' already has parent joint 'elbow'"),
+}  # fmt: skip
 
 
-def test_zero_velocity_is_refused(urdf):
-    message = problems(urdf(('upper="2" velocity="2"', 'upper="2" velocity="0"')))
-    assert ":19:5: joint 'elbow': <limit velocity=\"0.0\">: must be above 0" in message
-
-
-def test_zero_axis_is_refused(urdf):
-    message = problems(
-        urdf(('    <axis xyz="0 1 0"/>\n    <limit lower="-2"', '    <axis xyz="0 0 0"/>\n    <limit lower="-2"'))
-    )
-    assert ":18:5: joint 'elbow': <axis xyz=\"0 0 0\">: the axis has no direction" in message
+@pytest.mark.parametrize(("replacement", "expected"), ONE_PROBLEM.values(), ids=ONE_PROBLEM.keys())
+def test_a_malformed_joint_is_refused_with_its_place(urdf, replacement, expected):
+    assert expected in problems(urdf(replacement))
 
 
 @pytest.mark.parametrize("kind", ["floating", "planar"])
@@ -203,19 +211,6 @@ def test_floating_joint_above_the_base_is_fine(urdf):
     assert load_urdf(path, base="upper", tip="hand").joint_names == ("elbow",)
 
 
-def test_mimic_joint_on_the_chain_is_refused(urdf):
-    message = problems(urdf(('<origin xyz="0.2 0 0"/>', '<origin xyz="0.2 0 0"/>\n    <mimic joint="shoulder"/>')))
-    assert ":14:3: joint 'elbow': mimics joint 'shoulder': a coupled joint cannot be on the chain" in message
-
-
-def test_unknown_joint_type_lists_the_known_ones(urdf):
-    message = problems(urdf(('name="elbow" type="revolute"', 'name="elbow" type="hinge"')))
-    assert (
-        ":14:3: joint 'elbow': type \"hinge\" is not a URDF joint type (revolute, continuous, prismatic, fixed"
-        in message
-    )
-
-
 def test_joint_without_type_or_name_is_refused(urdf):
     message = problems(
         urdf(
@@ -225,16 +220,6 @@ def test_joint_without_type_or_name_is_refused(urdf):
     )
     assert ":14:3: joint 'elbow': <joint> has no type=\"...\" attribute" in message
     assert ':21:3: joint: <joint> has no name="..." attribute' in message
-
-
-def test_joint_to_an_undeclared_link_is_refused(urdf):
-    message = problems(urdf(('<child link="lower"/>', '<child link="lowr"/>')))
-    assert ":16:5: joint 'elbow': <child link=\"lowr\">: no such link in the file" in message
-
-
-def test_joint_without_parent_is_refused(urdf):
-    message = problems(urdf(('    <parent link="upper"/>\n', "")))
-    assert ":14:3: joint 'elbow': has no <parent link=\"...\"/>" in message
 
 
 def test_duplicate_names_and_two_parents_are_refused(urdf):
@@ -248,11 +233,6 @@ def test_duplicate_names_and_two_parents_are_refused(urdf):
     message = problems(path)
     assert ":7:3: link 'upper': a second link with this name" in message
     assert ":22:3: joint 'elbow': a second joint with this name" in message
-
-
-def test_link_with_two_parent_joints_is_refused(urdf):
-    message = problems(urdf(('<child link="hand"/>', '<child link="lower"/>')))
-    assert ":21:3: joint 'wrist': link 'lower' already has parent joint 'elbow'" in message
 
 
 def test_chain_without_moving_joint_is_refused(urdf):

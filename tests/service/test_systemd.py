@@ -157,14 +157,7 @@ def test_watchdog_pings_come_from_ticks_at_most_once_per_interval(
         for _ in range(10):
             pinger()
             clock[0] += 0.1
-    receiver.setblocking(False)
-    pings = []
-    while True:
-        try:
-            pings.append(receiver.recv(4096))
-        except BlockingIOError:
-            break
-    assert pings == [b"WATCHDOG=1"] * 3
+    assert _drain(receiver) == [b"WATCHDOG=1"] * 3
 
 
 def test_serve_tells_systemd_ready_and_pings_the_watchdog_from_the_loop(
