@@ -1,4 +1,4 @@
-"""What every verb shares: the --config and --json options, and printing results and errors."""
+"""What every verb shares: the --config and --json options, printing results and errors, the exit codes."""
 
 from __future__ import annotations
 
@@ -8,18 +8,19 @@ import math
 import sys
 from typing import TYPE_CHECKING, Any
 
+from armd.service.exit_codes import (  # noqa: F401  (every verb takes its exit codes from here)
+    EXIT_CLOSEST,
+    EXIT_FAILURE,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_UNREACHABLE,
+    EXIT_USAGE,
+)
+
 if TYPE_CHECKING:
     from armd.spec import ArmSpec
 
 INVALID_PARAMS = -32602
-
-# Exit codes of every verb (DESIGN.md's contract).
-EXIT_OK = 0
-EXIT_FAILURE = 1
-EXIT_USAGE = 2
-EXIT_UNREACHABLE = 3
-EXIT_CLOSEST = 4
-EXIT_INTERRUPTED = 130
 
 
 def add_config_option(parser: argparse.ArgumentParser) -> None:

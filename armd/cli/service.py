@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-import time
 from collections.abc import Callable
 from typing import Any
 
@@ -27,8 +26,8 @@ from armd.cli.common import (
     print_json,
     report_error,
 )
-from armd.cli.main import VERBS
 from armd.cli.offline import add_orientation_options, add_position_arguments, joint_table, target_of
+from armd.cli.render import MM_PER_M, Progress, state_table
 from armd.client import ArmClient, RequestError, ServiceUnavailable
 from armd.errors import ArmdError, ConfigError, MotionError, UnreachableError
 
@@ -36,8 +35,19 @@ INTERNAL_ERROR = -32603
 SERVICE_ERROR = -32000  # the --json code for failures outside the protocol (no service, bus error)
 PROGRESS_HZ = 10.0
 WATCH_HZ = 4.0
-BAR_WIDTH = 24
-MM_PER_M = 1000.0
+
+# Each verb's one-line summary (its --help); the socket method it calls is named in its run_ function.
+SUMMARIES = {
+    "reach": "move the tool to a point (through the service, or --sim)",
+    "joints": "move to joint angles",
+    "home": "move to the rest pose or a named pose",
+    "stop": "stop any motion now",
+    "state": "joints, servos, faults and loop rate",
+    "torque": "enable or disable servo torque",
+    "clear": "clear latched faults (reboots the faulted servos; leaves the arm disabled)",
+    "gripper": "open or close the gripper, or set its width",
+    "serve": "run the service",
+}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -76,7 +86,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     gripper.add_argument("action", metavar="open|close|WIDTH", help="open, close, or a width [m]")
     gripper.add_argument("--no-wait", action="store_true", help="return once the motion has started")
 
-    serve = subparsers.add_parser("serve", help=VERBS["serve"][1], description="Run the armd service (foreground).")
+    serve = subparsers.add_parser("serve", help=SUMMARIES["serve"], description="Run the armd service (foreground).")
     source = serve.add_mutually_exclusive_group()
     source.add_argument("--sim", action="store_true", help="serve a simulated arm (a simulated bus process)")
     source.add_argument("--port", metavar="DEVICE", help="serial device, overriding the config's bus.port")
@@ -88,8 +98,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _verb(
     subparsers: argparse._SubParsersAction, name: str, run: Callable[[argparse.Namespace], int]
 ) -> argparse.ArgumentParser:
-    """A verb that talks to the service (its summary from the VERBS table); --socket and --json come with it."""
-    summary = VERBS[name][1]
+    """A verb that talks to the service (its summary from SUMMARIES); --socket and --json come with it."""
+    summary = SUMMARIES[name]
     parser = subparsers.add_parser(name, help=summary, description=summary[0].upper() + summary[1:] + ".")
     parser.add_argument("--socket", metavar="PATH", help="service socket (default: $ARMD_SOCKET, /run/armd/armd.sock)")
     add_json_option(parser)
@@ -208,36 +218,6 @@ def _reach(args: argparse.Namespace, client: ArmClient) -> int:
         if not result.get("reached", True):
             print(f"target out of reach: moved to the closest pose, {result['position_error'] * MM_PER_M:.1f} mm off")
     return EXIT_OK if result.get("reached", True) else EXIT_CLOSEST
-
-
-class Progress:
-    """The one-line progress bar on a terminal: elapsed time and the tool's remaining distance."""
-
-    def __init__(self, target: list[float]) -> None:
-        self._target = target
-        self._start = time.monotonic()
-        self._initial: float | None = None
-
-    def update(self, state: dict[str, Any]) -> None:
-        """Redraw the bar from a state notification."""
-        position = state.get("tool_position")
-        if not position:
-            return
-        remaining = math.dist(position, self._target)
-        if self._initial is None:
-            self._initial = max(remaining, 1e-9)
-        done = min(max(1.0 - remaining / self._initial, 0.0), 1.0)
-        filled = round(done * BAR_WIDTH)
-        bar = "#" * filled + "." * (BAR_WIDTH - filled)
-        elapsed = time.monotonic() - self._start
-        sys.stderr.write(f"\r[{bar}] {elapsed:5.1f} s  {remaining * MM_PER_M:7.1f} mm to go")
-        sys.stderr.flush()
-
-    def clear(self) -> None:
-        """Erase the bar before the result is printed."""
-        if self._initial is not None:
-            sys.stderr.write("\r\x1b[K")
-            sys.stderr.flush()
 
 
 def _motion_result(args: argparse.Namespace, client: ArmClient, result: dict[str, Any], wait: bool) -> int:
@@ -367,70 +347,6 @@ def run_state(args: argparse.Namespace) -> int:
         return EXIT_OK
 
     return _guarded(args, show, stops=False)
-
-
-MISSING = "—"
-
-
-def _number(value: Any, fmt: str, width: int) -> str:
-    """value formatted in a column of ``width``, or a dash when the service does not know it."""
-    return f"{MISSING:>{width}}" if value is None else f"{format(value, fmt):>{width}}"
-
-
-def _deg(value: Any) -> str:
-    """An angle [rad] in degrees, in an 8-wide column."""
-    return _number(None if value is None else math.degrees(value), "+.2f", 8)
-
-
-def _hardware_error(bits: Any) -> str:
-    """The Hardware Error Status byte as the servo reports it, or "none"."""
-    return "none" if not bits else f"0x{int(bits):02x}"
-
-
-def state_table(names: list[str], state: dict[str, Any]) -> str:
-    """The `armd state` table: state, torque, loop rate; joints (deg) and goals; servos; faults."""
-    width = max(len(n) for n in [*names, "joint"])
-    lines = [
-        f"state {state['state']}   torque {'on' if state.get('torque') else 'off'}   "
-        f"loop {_number(state.get('loop_hz'), '.1f', 0)} Hz "
-        f"(jitter {_number(state.get('loop_jitter_ms'), '.2f', 0)} ms)",
-        "",
-        f"{'joint':<{width}}  {'angle°':>8}  {'goal°':>8}",
-    ]
-    goals = state.get("q_goal") or [None] * len(names)
-    for name, angle, goal in zip(names, state.get("q") or [None] * len(names), goals, strict=False):
-        lines.append(f"{name:<{width}}  {_deg(angle)}  {_deg(goal)}")
-    if state.get("tool_position"):
-        x, y, z = state["tool_position"]
-        lines.append(f"tool at  x {x:+.4f}  y {y:+.4f}  z {z:+.4f} m")
-    if state.get("gripper_width") is not None:
-        lines.append(f"gripper  {state['gripper_width'] * MM_PER_M:.1f} mm")
-    lines += ["", f"{'servo':>5}  {'joint':<{width}}  {'temp °C':>7}  {'volt V':>6}  {'current A':>9}  hardware error"]
-    for servo in state.get("servos", []):
-        lines.append(
-            f"{servo['id']:>5}  {servo.get('joint') or '':<{width}}  {_number(servo.get('temperature'), '.0f', 7)}  "
-            f"{_number(servo.get('voltage'), '.1f', 6)}  {_number(servo.get('current'), '.3f', 9)}  "
-            f"{_hardware_error(servo.get('hardware_error'))}"
-        )
-    faults = state.get("faults") or []
-    lines += ["", _faults_heading(faults)]
-    lines += [f"  {_fault_line(fault)}" for fault in faults]
-    return "\n".join(lines)
-
-
-def _faults_heading(faults: list[dict[str, Any]]) -> str:
-    """The line above the faults: none, or what releases them (torque on for an e-stop alone)."""
-    if not faults:
-        return "faults: none"
-    if all(fault.get("reason") == "estop" for fault in faults):  # the socket API's reason for an e-stop
-        return "faults (`armd torque on` to resume):"
-    return "faults (`armd clear` to reboot the servos):"
-
-
-def _fault_line(fault: dict[str, Any]) -> str:
-    """One fault: where (joint and servo, or the whole arm), its reason and its sentence."""
-    where = "arm" if fault.get("servo_id") is None else f"{fault.get('joint')} (servo {fault.get('servo_id')})"
-    return f"{where}: {fault.get('reason')}: {fault.get('message')}"
 
 
 def run_serve(args: argparse.Namespace) -> int:

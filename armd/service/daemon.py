@@ -21,11 +21,11 @@ from pathlib import Path
 from typing import Any
 
 from armd.arm import Arm, load_arm
-from armd.cli.common import EXIT_FAILURE, EXIT_OK, EXIT_USAGE
 from armd.errors import ArmdError, ConfigError
 from armd.rpc.api import Methods
 from armd.rpc.server import Server, ServerThread, SocketClaim, SocketInUseError
 from armd.rpc.socket_paths import SocketPathError, service_socket
+from armd.service.exit_codes import EXIT_FAILURE, EXIT_OK, EXIT_USAGE
 from armd.service.systemd import Notifier, WatchdogPinger, watchdog_interval
 
 log = logging.getLogger("armd")

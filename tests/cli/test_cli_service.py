@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from armd.cli.main import main
-from armd.cli.service import Progress, state_table
+from armd.cli.render import Progress, state_table
 from armd.client import ArmClient, InvalidParams, MethodNotFound, ServiceUnavailable
 from armd.errors import FaultLatchedError, MotionInterrupted, UnreachableError
 from armd.rpc.api import Methods
