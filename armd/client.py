@@ -67,10 +67,11 @@ PROTOCOL_ERRORS: dict[int, type[RequestError]] = {-32602: InvalidParams, -32601:
 
 def error_from(error: dict[str, Any]) -> ArmdError:
     """The exception for a JSON-RPC error object."""
-    code, message, data = error.get("code"), str(error.get("message", "")), error.get("data")
+    given, message, data = error.get("code"), str(error.get("message", "")), error.get("data")
+    code = given if isinstance(given, int) else 0
     if code in APPLICATION_ERRORS:
         return APPLICATION_ERRORS[code](message, data if isinstance(data, dict) else None)
-    return PROTOCOL_ERRORS.get(code, RequestError)(code if isinstance(code, int) else 0, message, data)
+    return PROTOCOL_ERRORS.get(code, RequestError)(code, message, data)
 
 
 def connect(option: str | None = None, timeout: float | None = None) -> tuple[socketlib.socket, Path]:
@@ -127,21 +128,13 @@ class ArmClient:
         wait: bool = True,
     ) -> dict[str, Any]:
         """Move the tool to ``position`` [m] (optionally an orientation); the result per the contract."""
-        params: dict[str, Any] = {"position": _floats(position), "linear": linear, "allow_closest": allow_closest}
-        params["wait"] = wait
-        if rpy is not None:
-            params["rpy"] = _floats(rpy)
-        if rotation is not None:
-            params["rotation"] = [_floats(row) for row in rotation]
-        if axis is not None:
-            params["axis"] = _floats(axis)
-        if speed is not None:
-            params["speed"] = float(speed)
-        return self.call("reach", params)
+        params = {"position": position, "rpy": rpy, "rotation": rotation, "axis": axis, "speed": speed}
+        params.update(linear=linear, allow_closest=allow_closest, wait=wait)
+        return self.call("reach", _drop_none(params))
 
     def move_joints(self, q: Sequence[float], *, speed: float | None = None, wait: bool = True) -> dict[str, Any]:
         """Move to joint angles q [rad]."""
-        return self.call("move_joints", _drop_none({"q": _floats(q), "speed": speed, "wait": wait}))
+        return self.call("move_joints", _drop_none({"q": q, "speed": speed, "wait": wait}))
 
     def home(self, pose: str | None = None, *, speed: float | None = None, wait: bool = True) -> dict[str, Any]:
         """Move to a named pose (None: the rest pose)."""
@@ -161,7 +154,7 @@ class ArmClient:
 
     def torque(self, enable: bool) -> dict[str, Any]:
         """Enable or disable torque (disabling drops an unsupported arm: Dynamixels have no brakes)."""
-        return self.call("torque", {"enable": bool(enable)})
+        return self.call("torque", {"enable": enable})
 
     def clear_faults(self) -> dict[str, Any]:
         """Reboot faulted servos and clear the latched fault; the arm is left disabled."""
@@ -175,7 +168,7 @@ class ArmClient:
         """Ask for state notifications at ``rate_hz``: to ``callback`` (called by whichever thread is reading)
         or, without one, queued for ``states()``."""
         self._on_state = callback
-        return self.call("subscribe", {"rate_hz": float(rate_hz)})
+        return self.call("subscribe", {"rate_hz": rate_hz})
 
     def states(self, timeout: float | None = None) -> Iterator[dict[str, Any]]:
         """The subscribed state notifications as they arrive; ends after ``timeout`` s without one."""
@@ -210,8 +203,11 @@ class ArmClient:
         self._send(jsonrpc.notification(method, params))
 
     def _send(self, message: dict[str, Any]) -> None:
-        """Send one message; NaN or infinity in params raise ValueError here rather than go out as non-JSON."""
-        data = (json.dumps(message, separators=(",", ":"), allow_nan=False) + "\n").encode()
+        """Send one message; NaN or infinity in params raise ValueError here rather than go out as non-JSON.
+
+        The values go out as given (NumPy arrays and numbers as plain JSON): the service checks them.
+        """
+        data = (json.dumps(message, separators=(",", ":"), allow_nan=False, default=_plain) + "\n").encode()
         with self._send_lock:
             try:
                 self._sock.sendall(data)
@@ -291,9 +287,11 @@ class ArmClient:
         self.close()
 
 
-def _floats(values: Sequence[float]) -> list[float]:
-    """A sequence (list, tuple, NumPy array) as a plain list of floats."""
-    return [float(v) for v in values]
+def _plain(value: Any) -> Any:
+    """A value ``json`` cannot encode by itself: NumPy arrays and scalars become plain lists and numbers."""
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    raise TypeError(f"cannot send a {type(value).__name__} to the service: {value!r}")
 
 
 def _drop_none(params: dict[str, Any]) -> dict[str, Any]:

@@ -18,6 +18,14 @@ class ConfigError(ArmdError):
         super().__init__("\n".join(self.problems))
 
 
+class InvalidParam(ArmdError, ValueError):
+    """An argument refused before anything moved; ``param`` names it (the socket's -32602 ``data.param``)."""
+
+    def __init__(self, param: str, message: str) -> None:
+        self.param = param
+        super().__init__(f"{param}: {message}")
+
+
 class BusError(ArmdError):
     """A failure talking to servos: timeout, corrupt reply, servo error or hardware alert."""
 

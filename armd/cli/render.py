@@ -47,17 +47,17 @@ class Progress:
 MISSING = "—"
 
 
-def _number(value: Any, fmt: str, width: int) -> str:
+def _number(value: float | None, fmt: str, width: int) -> str:
     """value formatted in a column of ``width``, or a dash when the service does not know it."""
     return f"{MISSING:>{width}}" if value is None else f"{format(value, fmt):>{width}}"
 
 
-def _deg(value: Any) -> str:
+def _deg(value: float | None) -> str:
     """An angle [rad] in degrees, in an 8-wide column."""
     return _number(None if value is None else math.degrees(value), "+.2f", 8)
 
 
-def _hardware_error(bits: Any) -> str:
+def _hardware_error(bits: int | None) -> str:
     """The Hardware Error Status byte as the servo reports it, or "none"."""
     return "none" if not bits else f"0x{int(bits):02x}"
 

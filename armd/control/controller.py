@@ -10,7 +10,6 @@ clock, so no test depends on machine speed.
 from __future__ import annotations
 
 import contextlib
-import math
 import threading
 import time
 from collections.abc import Callable
@@ -19,12 +18,13 @@ from typing import Any
 import numpy as np
 
 from armd.arm import Arm
-from armd.control.faults import latched_error, only_estop
-from armd.control.loop import GRIPPER_TOLERANCE, ControlLoop, Published
+from armd.control.loop import GRIPPER_TOLERANCE, Command, ControlLoop, Mode, Published, refusal
 from armd.control.requests import CallRequest, GripperRequest, Motion, MoveRequest, PathRequest, StopRequest
-from armd.errors import TorqueOffError, UnreachableError
+from armd.control.results import ArmState, GripperResult, JointResult, MotionResult, ReachResult
+from armd.errors import InvalidParam, UnreachableError
 from armd.hal.interface import ServoBus
-from armd.kinematics.transforms import is_rotation
+from armd.ik.result import IKResult
+from armd.ik.target import Target
 from armd.motion.line import plan_line
 from armd.motion.profile import scaled_limits
 from armd.spec import EXIT_POLICIES, FAULT_POLICIES, ControllerSpec
@@ -32,31 +32,6 @@ from armd.spec import EXIT_POLICIES, FAULT_POLICIES, ControllerSpec
 JITTER_PERCENTILE = 99.0  # loop_jitter_ms is this percentile of |period − nominal|
 CALL_TIMEOUT = 5.0  # how long a caller waits for the loop to run a bus call [s]
 HOLD_WAIT = 10.0  # how long a linear move waits for a preempted motion to brake [s]
-
-
-def _finite_list(values: Any) -> list[float | None] | None:
-    """A JSON-ready list with NaN as None (None stays None)."""
-    if values is None:
-        return None
-    return [float(v) if math.isfinite(v) else None for v in values]
-
-
-def _optional(value: float | None) -> float | None:
-    """A JSON-ready number: NaN and None become None."""
-    return None if value is None or not math.isfinite(value) else float(value)
-
-
-def _vector(name: str, value: Any, size: int) -> np.ndarray:
-    """``value`` as ``size`` finite floats, or ValueError naming ``name``."""
-    try:
-        array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected {size} numbers, got {value!r}") from None
-    if array.shape != (size,):
-        raise ValueError(f"{name}: expected {size} numbers, got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name}: contains NaN or infinity")
-    return array
 
 
 class Controller:
@@ -105,7 +80,7 @@ class Controller:
         try:
             self.stop()
             with contextlib.suppress(TimeoutError):  # hold or park from wherever the brake got to
-                self._wait_until(lambda p: p.mode != "moving", timeout)
+                self._wait_until(lambda p: p.mode is not Mode.MOVING, timeout)
             published = self._loop.published
             if exit_policy == "park" and published is not None and published.torque and not published.faults:
                 if self._arm.spec.rest:
@@ -185,45 +160,24 @@ class Controller:
         return request.motion
 
     def _speed(self, speed: float | None) -> float:
-        """The speed scale: the config's default, or a number in (0, 1]."""
-        if speed is None:
-            return self.settings.speed
-        if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not 0.0 < speed <= 1.0:
-            raise ValueError(f"speed: must be in (0, 1], got {speed!r}")
-        return float(speed)
+        """The speed scale: the config's default, or the caller's (in (0, 1], checked at the entry)."""
+        return self.settings.speed if speed is None else speed
 
-    def _check_goal(self, q: Any) -> np.ndarray:
-        """q as dof finite angles within the joint limits, or ValueError naming the joint and its range."""
-        q = _vector("q", q, self._arm.dof)
+    def _check_goal(self, q: np.ndarray) -> np.ndarray:
+        """q when every angle lies within its joint's limits, else InvalidParam naming the joint and its range."""
+        q = np.asarray(q, dtype=float)
         for name, value, low, high in zip(self._arm.joint_names, q, self._lower, self._upper, strict=True):
             if not low <= value <= high:
-                raise ValueError(f"q: joint {name} {value:g} rad is outside [{low:g}, {high:g}]")
+                raise InvalidParam("q", f"joint {name} {value:g} rad is outside [{low:g}, {high:g}]")
         return q
 
-    def _check_ready(self) -> Published:
-        """Refuse a motion command at once: fault latched, or torque off and it must be enabled explicitly."""
+    def _check(self, command: Command) -> Published:
+        """Refuse ``command`` at once when the state machine would (see ``armd.control.loop.refusal``)."""
         published = self._current()
-        if published.faults:
-            raise latched_error(published.faults)
-        if not published.torque:
-            if self.settings.torque_explicit:
-                raise TorqueOffError("torque is off and the config says it must be enabled explicitly (torque on)")
-            self._check_holdable(published)
+        error = refusal(command, published, self._arm, self.settings)
+        if error is not None:
+            raise error
         return published
-
-    def _check_holdable(self, published: Published) -> None:
-        """Refuse torque-on while a limp joint stands outside its range: it would never be jumped back to it."""
-        if published.bus_state is None:
-            return
-        for name, value, low, high in zip(
-            self._arm.joint_names, published.bus_state.positions, self._lower, self._upper, strict=True
-        ):
-            if not low <= value <= high and math.isfinite(value):
-                raise TorqueOffError(
-                    f"torque on refused: joint {name} is at {value:.3f} rad, outside its range [{low:g}, {high:g}]; "
-                    "move it back into range by hand first",
-                    {"joint": name, "q": float(value), "lower": float(low), "upper": float(high)},
-                )
 
     def _measured_q(self, published: Published) -> np.ndarray:
         """The best current joint estimate: measured where known, else the setpoint, else the rest pose."""
@@ -233,109 +187,93 @@ class Controller:
         measured = published.bus_state.positions
         return np.where(np.isfinite(measured), measured, fallback)
 
-    def move_joints(self, q: Any, *, speed: float | None = None) -> Motion:
+    def move_joints(self, q: np.ndarray, *, speed: float | None = None) -> Motion:
         """Move to joint angles q [rad] at a speed scale; the result carries the goal and the measured pose."""
         goal = self._check_goal(q)
         scale = self._speed(speed)
-        self._check_ready()
+        self._check(Command.MOVE)
         return self._move(goal, scale, "move_joints", lambda measured: self._joint_result(goal, measured))
 
-    def _move(self, goal: np.ndarray, scale: float, kind: str, finish: Callable[[np.ndarray], dict]) -> Motion:
+    def _move(
+        self, goal: np.ndarray, scale: float, kind: str, finish: Callable[[np.ndarray], MotionResult]
+    ) -> Motion:
         """Queue a joint-space move; the loop plans it from its setpoint and velocity (blending from motion)."""
         velocity, acceleration = scaled_limits(self._arm, scale)
         return self._submit(MoveRequest(Motion(kind, finish), goal, velocity, acceleration))
 
-    def _joint_result(self, goal: np.ndarray, measured: np.ndarray) -> dict:
+    def _joint_result(self, goal: np.ndarray, measured: np.ndarray) -> JointResult:
         """The result of a joint-space motion."""
-        return {
-            "q": _finite_list(goal),
-            "measured_q": _finite_list(measured),
-            "measured_position": self._tool_position(measured),
-        }
+        return JointResult(goal, measured, self._tool_position(measured))
 
-    def _tool_position(self, q: np.ndarray) -> list[float] | None:
-        """FK of q (tool position) as a list, or None when a joint is unknown."""
-        if q is None or not np.all(np.isfinite(q)):
+    def _tool_position(self, q: np.ndarray) -> np.ndarray | None:
+        """FK of q (tool position), or None when a joint is unknown."""
+        if not np.all(np.isfinite(q)):
             return None
-        return [float(x) for x in self._arm.fk(q)[:3, 3]]
+        return np.asarray(self._arm.fk(q)[:3, 3], dtype=float)
 
     def home(self, pose: str | None = None, *, speed: float | None = None) -> Motion:
         """Move to a named pose, or the rest pose when ``pose`` is None."""
         if pose is None:
             if not self._arm.spec.rest:
-                raise ValueError("pose: this arm has no rest pose configured")
+                raise InvalidParam("pose", "this arm has no rest pose configured")
             return self.move_joints(self._arm.rest, speed=speed)
         poses = self._arm.spec.poses
         if pose not in poses:
             known = ", ".join(sorted(poses)) or "none"
-            raise ValueError(f"pose: unknown pose {pose!r} (configured: {known})")
-        return self.move_joints(poses[pose], speed=speed)
+            raise InvalidParam("pose", f"unknown pose {pose!r} (configured: {known})")
+        return self.move_joints(np.array(poses[pose], dtype=float), speed=speed)
 
     def reach(
-        self,
-        position: Any,
-        *,
-        rotation: Any = None,
-        axis: Any = None,
-        speed: float | None = None,
-        linear: bool = False,
-        allow_closest: bool = False,
+        self, target: Target, *, speed: float | None = None, linear: bool = False, allow_closest: bool = False
     ) -> Motion:
-        """Put the tool at ``position`` [m], with a 3×3 ``rotation`` or an approach ``axis``; IK seeded by measured q.
+        """Put the tool at a validated ``target`` (``armd.ik.target.make_target``); IK seeded by measured q.
 
         Unreachable targets raise UnreachableError (nothing moves) unless ``allow_closest``.
         ``linear`` follows the straight segment from the current tool position.
         """
-        target = _vector("position", position, 3)
-        if rotation is not None and axis is not None:
-            raise ValueError("rotation, axis: give at most one of them")
-        if rotation is not None:
-            rotation = np.asarray(rotation, dtype=float)
-            if rotation.shape != (3, 3) or not is_rotation(rotation):
-                raise ValueError("rotation: expected a 3×3 rotation matrix")
-        if axis is not None:
-            axis = _vector("axis", axis, 3)
-            if np.linalg.norm(axis) == 0.0:
-                raise ValueError("axis: must not be the zero vector")
         scale = self._speed(speed)
-        published = self._check_ready()
-        result = self._arm.ik(target, rotation, axis=axis, seed=self._measured_q(published))
+        published = self._check(Command.MOVE)
+        position, rotation, axis = target.position, target.rotation, target.axis
+        result = self._arm.ik(position, rotation, axis=axis, seed=self._measured_q(published))
         if not result.success and not allow_closest:
             raise UnreachableError(
                 f"reach: the target is out of reach (closest {result.position_error * 1000:.1f} mm); nothing moved",
                 {"closest_distance": float(result.position_error), "q": [float(x) for x in result.q]},
             )
         if linear:
-            return self._reach_linear(target, rotation, axis, result, scale)
+            return self._reach_linear(position, rotation, axis, result, scale)
         goal = np.asarray(result.q, dtype=float)
-        return self._move(goal, scale, "reach", lambda measured: self._reach_result(target, goal, result, measured))
+        return self._move(goal, scale, "reach", lambda measured: self._reach_result(position, goal, result, measured))
 
-    def _reach_result(self, target: np.ndarray, goal: np.ndarray, ik: Any, measured: np.ndarray) -> dict:
+    def _reach_result(self, target: np.ndarray, goal: np.ndarray, ik: IKResult, measured: np.ndarray) -> ReachResult:
         """The contract's reach result: the solver's figures, then the pose measured from the servos."""
         position = self._tool_position(measured)
-        return {
-            "q": _finite_list(goal),
-            "reached": bool(ik.success),
-            "position_error": float(ik.position_error),
-            "rotation_error": float(ik.rotation_error),
-            "measured_position": position,
-            "measured_error": None if position is None else float(np.linalg.norm(np.asarray(position) - target)),
-        }
+        error = None if position is None else float(np.linalg.norm(position - target))
+        return ReachResult(
+            goal, bool(ik.success), float(ik.position_error), float(ik.rotation_error), position, error
+        )
 
-    def _reach_linear(self, target: np.ndarray, rotation: Any, axis: Any, closest: Any, scale: float) -> Motion:
+    def _reach_linear(
+        self,
+        target: np.ndarray,
+        rotation: np.ndarray | None,
+        axis: np.ndarray | None,
+        closest: IKResult,
+        scale: float,
+    ) -> Motion:
         """A straight tool line from the hold point: brake a running motion first, enable torque if needed."""
         if not closest.success:  # allow_closest: the line goes to the closest pose found
             pose = self._arm.fk(closest.q)
             target = pose[:3, 3]
             rotation = pose[:3, :3] if rotation is not None else None
         published = self._current()
-        if published.mode == "moving":
+        if published.mode is Mode.MOVING:
             self._loop.requests.put(StopRequest(reason="preempted"))
-            published = self._wait_until(lambda p: p.mode != "moving", HOLD_WAIT)
+            published = self._wait_until(lambda p: p.mode is not Mode.MOVING, HOLD_WAIT)
         if not published.torque:
             self.torque(True)
             published = self._wait_until(lambda p: p.torque, CALL_TIMEOUT)
-        self._check_ready()
+        self._check(Command.MOVE)
         velocity, acceleration = scaled_limits(self._arm, scale)
         trajectory, last = plan_line(
             self._arm, published.setpoint, target, velocity, acceleration, rotation=rotation, axis=axis
@@ -345,42 +283,34 @@ class Controller:
         return self._submit(PathRequest(motion, trajectory, published.version))
 
     def gripper(self, *, action: str | None = None, width: float | None = None) -> Motion:
-        """Open, close, or go to a width [m]; closing on an object stops there and holds it (current-limited)."""
+        """Open or close (``action``), else go to ``width`` [m]; closing on an object stops there and holds it."""
         spec = self._arm.spec.gripper
         if spec is None:
-            raise ValueError("gripper: this arm has no gripper configured")
-        if (action is None) == (width is None):
-            raise ValueError("action, width: give exactly one of them")
+            raise InvalidParam("gripper", "this arm has no gripper configured")
         if action is not None:
-            if action not in ("open", "close"):
-                raise ValueError(f"action: must be open or close, got {action!r}")
             angle = spec.open_angle if action == "open" else spec.closed_angle
         else:
             narrow, wide = sorted((spec.closed_width, spec.open_width))
-            if isinstance(width, bool) or not isinstance(width, (int, float)) or not narrow <= width <= wide:
-                raise ValueError(f"width: must be a number in [{narrow:g}, {wide:g}] m, got {width!r}")
+            if width is None or not narrow <= width <= wide:
+                raise InvalidParam("width", f"must be a number in [{narrow:g}, {wide:g}] m, got {width!r}")
             fraction = (width - spec.closed_width) / (spec.open_width - spec.closed_width)
             angle = spec.closed_angle + fraction * (spec.open_angle - spec.closed_angle)
-        self._check_ready()
+        self._check(Command.MOVE)
         motion = Motion("gripper", lambda measured: self._gripper_result(angle, measured))
         return self._submit(GripperRequest(motion, float(angle)))
 
     def _gripper_width(self, angle: float) -> float:
         """The gripper width [m] at a servo angle [rad] (the config's linear map)."""
         spec = self._arm.spec.gripper
+        assert spec is not None, "only an arm with a gripper has a gripper width"
         fraction = (angle - spec.closed_angle) / (spec.open_angle - spec.closed_angle)
         return spec.closed_width + fraction * (spec.open_width - spec.closed_width)
 
-    def _gripper_result(self, angle: float, measured: np.ndarray) -> dict:
+    def _gripper_result(self, angle: float, measured: np.ndarray) -> GripperResult:
         """The gripper result: goal and measured angle and width; ``holding`` when it stopped short."""
         reading = float(measured[0])
-        return {
-            "angle": angle,
-            "width": self._gripper_width(angle),
-            "measured_angle": reading,
-            "measured_width": self._gripper_width(reading),
-            "holding": abs(reading - angle) > GRIPPER_TOLERANCE,
-        }
+        holding = abs(reading - angle) > GRIPPER_TOLERANCE
+        return GripperResult(angle, self._gripper_width(angle), reading, self._gripper_width(reading), holding)
 
     def stop(self, *, estop: bool = False) -> None:
         """Stop: decelerate within the acceleration limits and hold. Returns at once.
@@ -395,11 +325,7 @@ class Controller:
         """Torque on (goal = present: no jump; releases an e-stop, refused while another fault is latched)
         or off (the arm goes limp)."""
         if enable:
-            published = self._current()
-            if published.faults and not only_estop(published.faults):
-                raise latched_error(published.faults)
-            if not published.torque:
-                self._check_holdable(published)
+            self._check(Command.TORQUE_ON)
             self._call(self._loop.torque_on)
         else:
             self._call(self._loop.torque_off)
@@ -411,46 +337,32 @@ class Controller:
         """
         self._call(self._loop.clear_faults, timeout=CALL_TIMEOUT * 2)
 
-    def state(self) -> dict:
-        """The contract's ``state`` result, JSON-ready."""
+    def state(self) -> ArmState:
+        """The latest published state, with the tool position and the loop's timing."""
         published = self._current()
         bus_state = published.bus_state
-        q = bus_state.positions if bus_state is not None else None
-        servos = [] if bus_state is None else [
-            {
-                "id": r.id,
-                "joint": r.joint,
-                "ok": r.ok,
-                "temperature": _optional(r.temperature),
-                "voltage": _optional(r.voltage),
-                "current": _optional(r.current),
-                "load": _optional(r.load),
-                "hardware_error": r.hardware_error,
-            }
-            for r in bus_state.servos
-        ]
-        result = {
-            "state": published.mode,
-            "q": _finite_list(q),
-            "q_goal": _finite_list(published.q_goal),
-            "tool_position": None if q is None else self._tool_position(q),
-            "moving": published.mode == "moving",
-            "torque": published.torque,
-            "faults": [f.as_dict() for f in published.faults],
-            "servos": servos,
-        }
-        result.update(self._loop_timing())
-        if self._arm.spec.gripper is not None:
-            angle = None if bus_state is None else bus_state.gripper
-            result["gripper_width"] = None if angle is None else self._gripper_width(angle)
-        return result
+        q = None if bus_state is None else bus_state.positions
+        gripper = None if bus_state is None or self._arm.spec.gripper is None else bus_state.gripper
+        loop_hz, jitter = self._loop_timing()
+        return ArmState(
+            mode=published.mode,
+            q=q,
+            q_goal=published.q_goal,
+            tool_position=None if q is None else self._tool_position(q),
+            torque=published.torque,
+            faults=published.faults,
+            servos=() if bus_state is None else bus_state.servos,
+            loop_hz=loop_hz,
+            loop_jitter_ms=jitter,
+            gripper_width=None if gripper is None else self._gripper_width(gripper),
+        )
 
-    def _loop_timing(self) -> dict:
+    def _loop_timing(self) -> tuple[float | None, float | None]:
         """Achieved loop rate [Hz] and the p99 deviation of the period from nominal [ms] over the recent cycles."""
         starts = np.array(self._loop.cycle_starts.copy())  # deque.copy() is atomic; iterating it is not
         if len(starts) < 2:
-            return {"loop_hz": None, "loop_jitter_ms": None}
+            return None, None
         periods = np.diff(starts)
-        rate = (len(starts) - 1) / (starts[-1] - starts[0]) if starts[-1] > starts[0] else None
+        rate = float((len(starts) - 1) / (starts[-1] - starts[0])) if starts[-1] > starts[0] else None
         jitter = float(np.percentile(np.abs(periods - self._period), JITTER_PERCENTILE)) * 1000.0
-        return {"loop_hz": None if rate is None else float(rate), "loop_jitter_ms": jitter}
+        return rate, jitter

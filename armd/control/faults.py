@@ -7,8 +7,8 @@ since when a joint has lagged) and turns one cycle's BusState into new ``Fault``
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -49,12 +49,12 @@ def estop_fault() -> Fault:
     return Fault(ESTOP, "emergency stop")
 
 
-def only_estop(faults: Any) -> bool:
+def only_estop(faults: Sequence[Fault]) -> bool:
     """Whether every latched fault is an emergency stop (which torque-on releases)."""
     return bool(faults) and all(f.reason == ESTOP for f in faults)
 
 
-def latched_error(faults: Any) -> FaultLatchedError:
+def latched_error(faults: Sequence[Fault]) -> FaultLatchedError:
     """The error refusing a command while faults are latched; data carries them all."""
     remedy = "enable torque (torque on) to resume" if only_estop(faults) else "clear_faults first"
     return FaultLatchedError(

@@ -1,7 +1,9 @@
 """The control loop's state machine: what runs in the loop thread, one ``step()`` per cycle.
 
-States: disabled (torque off) → holding → moving → holding; fault (latched until ``clear_faults``;
-an emergency stop is a fault that enabling torque again also releases).
+Modes (``Mode``): disabled (torque off) → holding → moving → holding; fault (latched until
+``clear_faults``; an emergency stop is a fault that enabling torque again also releases).
+``TRANSITIONS`` lists every change of mode the loop may make, and ``refusal`` every precondition of
+a command: the controller asks it before planning, the loop again before starting.
 Every cycle reads the servos, runs the fault checks, takes queued requests, advances the active
 trajectory, writes the setpoints and publishes a snapshot for other threads. Only this object
 touches the bus; ``armd.control.controller.Controller`` is its thread-safe front.
@@ -16,16 +18,16 @@ import threading
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from enum import Enum
 
 import numpy as np
 
 from armd.arm import Arm
 from armd.control.faults import Fault, FaultMonitor, estop_fault, latched_error, only_estop
 from armd.control.requests import CallRequest, GripperRequest, Motion, MoveRequest, PathRequest, StopRequest
-from armd.errors import BusError, TorqueOffError
+from armd.errors import BusError, MotionError, TorqueOffError
 from armd.hal.interface import BusState, ServoBus
-from armd.motion.profile import full_acceleration, plan_joint_move, plan_stop, scaled_limits
+from armd.motion.profile import Trajectory, full_acceleration, plan_joint_move, plan_stop, scaled_limits
 from armd.spec import ControllerSpec
 
 log = logging.getLogger(__name__)
@@ -38,17 +40,74 @@ GRIPPER_STALL_MOTION = 0.005  # ... where "not moved" means less than this [rad]
 GRIPPER_TIMEOUT = 5.0  # a gripper move ends after this at the latest [s]
 
 
+class Mode(str, Enum):
+    """The loop's modes; the value is the socket API's ``state``."""
+
+    DISABLED = "disabled"  # torque off: the arm is limp
+    HOLDING = "holding"  # torque on, no trajectory: holding the setpoint
+    MOVING = "moving"  # following a trajectory: a motion, a brake or parking
+    FAULT = "fault"  # a fault is latched: no motion until it is cleared
+
+
+# The one table of mode changes: from each mode, the modes the loop may enter (staying is always allowed).
+TRANSITIONS: dict[Mode, frozenset[Mode]] = {
+    Mode.DISABLED: frozenset({Mode.HOLDING, Mode.FAULT}),  # torque on; a fault
+    Mode.HOLDING: frozenset({Mode.MOVING, Mode.DISABLED, Mode.FAULT}),  # a motion or parking; torque off; a fault
+    Mode.MOVING: frozenset({Mode.HOLDING, Mode.DISABLED, Mode.FAULT}),  # settled; torque off; a fault
+    Mode.FAULT: frozenset({Mode.DISABLED, Mode.HOLDING}),  # cleared (or torque off); an e-stop alone released
+}
+
+
+class Command(Enum):
+    """What a caller may ask of the loop that has a precondition."""
+
+    MOVE = "move"  # any motion: joints, reach (linear too), home, gripper
+    TORQUE_ON = "torque on"
+
+
 @dataclass(frozen=True)
 class Published:
     """What the loop publishes after each cycle for other threads to read (one atomic reference)."""
 
-    mode: str
+    mode: Mode
     torque: bool
     version: int
     setpoint: np.ndarray | None
     q_goal: np.ndarray | None
     faults: tuple[Fault, ...]
     bus_state: BusState | None
+
+
+def refusal(
+    command: Command, now: Published, arm: Arm, settings: ControllerSpec
+) -> MotionError | None:
+    """Why ``command`` may not run in state ``now``, or None when it may: the preconditions, in one place.
+
+    A latched fault refuses everything but enabling torque after an e-stop alone. On a disabled arm,
+    a motion is refused when the config wants torque enabled explicitly, and either command when a
+    limp joint stands outside its range (it would never be jumped back to it).
+    """
+    if now.faults and not (command is Command.TORQUE_ON and only_estop(now.faults)):
+        return latched_error(now.faults)
+    if now.torque:
+        return None
+    if command is Command.MOVE and settings.torque_explicit:
+        return TorqueOffError("torque is off and the config says it must be enabled explicitly (torque on)")
+    return _outside_range(arm, now.bus_state)
+
+
+def _outside_range(arm: Arm, bus_state: BusState | None) -> TorqueOffError | None:
+    """Refuse torque-on while a limp joint stands outside its range, naming the joint, its angle and its range."""
+    if bus_state is None:
+        return None
+    for name, value, low, high in zip(arm.joint_names, bus_state.positions, arm.lower, arm.upper, strict=True):
+        if not low <= value <= high and math.isfinite(value):
+            return TorqueOffError(
+                f"torque on refused: joint {name} is at {value:.3f} rad, outside its range [{low:g}, {high:g}]; "
+                "move it back into range by hand first",
+                {"joint": name, "q": float(value), "lower": float(low), "upper": float(high)},
+            )
+    return None
 
 
 def _closed() -> None:
@@ -73,13 +132,13 @@ class ControlLoop:
         self.published: Published | None = None
         self._full_acceleration = full_acceleration(arm)
         self._lower, self._upper = arm.lower, arm.upper
-        self._mode = "disabled"
+        self._mode = Mode.DISABLED
         self._torque = False
         self._version = 0
         self._setpoint: np.ndarray | None = None
         self._velocity = np.zeros(arm.dof)
         self._q_goal: np.ndarray | None = None
-        self._trajectory: Any = None
+        self._trajectory: Trajectory | None = None
         self._trajectory_elapsed = 0.0  # how far along the active trajectory the setpoint is [s]
         self._setpoint_time = 0.0  # when the current setpoint was sampled [s, loop clock]
         self._motion: Motion | None = None
@@ -100,7 +159,7 @@ class ControlLoop:
         holding = state.all_ok and all(r.torque for r in state.servos) and bool(np.all(np.isfinite(state.positions)))
         if holding:
             self._torque = True
-            self._mode = "holding"
+            self._enter(Mode.HOLDING)
             self._setpoint = state.positions.copy()
         now = self._clock()
         self._last_command = now
@@ -139,7 +198,7 @@ class ControlLoop:
             self._latch(self._monitor.bus_failed(error))
         else:
             self._bus_state = state
-            watched = self._setpoint if self._torque and self._mode != "fault" else None
+            watched = self._setpoint if self._torque and self._mode is not Mode.FAULT else None
             self._latch(self._monitor.check(state, watched, now))
         self._take_requests(now)
         self._advance(now)
@@ -171,7 +230,7 @@ class ControlLoop:
         """Start a motion request, or fail its motion with the reason it cannot start."""
         motion = request.motion
         try:
-            self._check_can_move()
+            self._check(Command.MOVE)
             if isinstance(request, PathRequest) and request.version != self._version:
                 motion.interrupt("preempted")  # something moved the arm since it was planned
                 return
@@ -183,6 +242,7 @@ class ControlLoop:
         if isinstance(request, GripperRequest):
             self._start_gripper(request, now)
             return
+        trajectory: Trajectory
         if isinstance(request, MoveRequest):
             trajectory = plan_joint_move(
                 self._setpoint,
@@ -201,12 +261,17 @@ class ControlLoop:
         self._motion = motion
         self._q_goal = trajectory.goal.copy()
 
-    def _check_can_move(self) -> None:
-        """Raise if a fault is latched, or torque is off and must be enabled explicitly."""
-        if self._faults:
-            raise latched_error(self._faults)
-        if not self._torque and self.settings.torque_explicit:
-            raise TorqueOffError("torque is off and the config says it must be enabled explicitly (torque on)")
+    def _check(self, command: Command) -> None:
+        """Raise the state machine's refusal of ``command`` in the loop's current state, if any."""
+        error = refusal(command, self._snapshot(), self._arm, self.settings)
+        if error is not None:
+            raise error
+
+    def _enter(self, mode: Mode) -> None:
+        """Change mode along ``TRANSITIONS``; any other change is a bug, latched by the cycle's error handler."""
+        if mode is not self._mode and mode not in TRANSITIONS[self._mode]:
+            raise RuntimeError(f"the control loop may not go from {self._mode.value} to {mode.value}")
+        self._mode = mode
 
     def _enable(self) -> None:
         """Torque on with goal = present, then hold at the freshly measured positions (never a jump)."""
@@ -219,7 +284,7 @@ class ControlLoop:
         self._torque = True
         self._hold(state.positions)
         self._setpoint_time = self._clock()
-        self._mode = "holding"
+        self._enter(Mode.HOLDING)
 
     def _hold(self, q: np.ndarray) -> None:
         """Hold at q with no trajectory."""
@@ -229,12 +294,12 @@ class ControlLoop:
         self._settle_start = None
         self._version += 1
 
-    def _set_trajectory(self, trajectory: Any) -> None:
+    def _set_trajectory(self, trajectory: Trajectory) -> None:
         """Follow ``trajectory``, which starts at the current setpoint (so it joins in without a jump)."""
         self._trajectory = trajectory
         self._trajectory_elapsed = 0.0
         self._settle_start = None
-        self._mode = "moving"
+        self._enter(Mode.MOVING)
         self._version += 1
 
     def _interrupt_motion(self, reason: str) -> None:
@@ -268,7 +333,7 @@ class ControlLoop:
     def _advance(self, now: float) -> None:
         """Park when idle, advance the trajectory, settle and complete motions, watch the gripper."""
         idle = self.settings.idle_timeout
-        if idle is not None and self._mode == "holding" and now - self._last_command >= idle:
+        if idle is not None and self._mode is Mode.HOLDING and now - self._last_command >= idle:
             self._park(now)
         if self._trajectory is not None:
             self._trajectory_elapsed += min(now - self._setpoint_time, self._period * LATE_CYCLE_STEPS)
@@ -284,13 +349,14 @@ class ControlLoop:
         if self._settle_start is None:  # the goal is written this cycle: judge the servos from the next one on
             self._settle_start = now
             return
-        measured = self._bus_state.positions if self._bus_state is not None else self._setpoint
-        close = bool(np.all(np.abs(measured - self._setpoint) <= self.settings.settle_tolerance))
+        setpoint = self._setpoint if self._setpoint is not None else np.full(self._arm.dof, np.nan)
+        measured = self._bus_state.positions if self._bus_state is not None else setpoint
+        close = bool(np.all(np.abs(measured - setpoint) <= self.settings.settle_tolerance))
         if self._motion is not None and not close and now - self._settle_start < self.settings.settle_timeout:
             return
         self._trajectory = None
         self._velocity = np.zeros(self._arm.dof)
-        self._mode = "holding"
+        self._enter(Mode.HOLDING)
         self._version += 1
         self._last_command = now
         if self._motion is not None:
@@ -320,7 +386,7 @@ class ControlLoop:
         self._trajectory = None
         self._setpoint = None
         self._velocity = np.zeros(self._arm.dof)
-        self._mode = "fault" if self._faults else "disabled"
+        self._enter(Mode.FAULT if self._faults else Mode.DISABLED)
         self._version += 1
 
     def _write(self) -> None:
@@ -347,7 +413,7 @@ class ControlLoop:
             self._gripper_motion.interrupt("fault")
             self._gripper_motion = None
         self._parking = False
-        self._mode = "fault"
+        self._enter(Mode.FAULT)
         if self._torque and self.settings.fault_policy == "torque_off":
             try:
                 self.torque_off()
@@ -377,13 +443,13 @@ class ControlLoop:
         self._bus_state = self._bus.read_state()
         self._faults.clear()
         self._monitor.reset()
-        self._mode = "disabled"
+        self._enter(Mode.DISABLED)
         self._version += 1
 
     def _release_estop(self) -> None:
         """Unlatch an emergency stop (the only fault latched): hold, or stay disabled; nothing moves."""
         self._faults.clear()
-        self._mode = "holding" if self._torque else "disabled"
+        self._enter(Mode.HOLDING if self._torque else Mode.DISABLED)
         self._version += 1
 
     def _start_gripper(self, request: GripperRequest, now: float) -> None:
@@ -406,13 +472,13 @@ class ControlLoop:
             since = now
         arrived = abs(angle - self._gripper_goal) <= GRIPPER_TOLERANCE
         stalled = now - since >= GRIPPER_STALL_TIME
-        if arrived or stalled or now - self._gripper_start >= GRIPPER_TIMEOUT:
+        if self._gripper_motion is not None and (arrived or stalled or now - self._gripper_start >= GRIPPER_TIMEOUT):
             self._gripper_motion.complete(np.array([angle]))
             self._gripper_motion = None
 
-    def publish(self) -> None:
-        """Publish this cycle's state for other threads and wake anyone waiting on a change."""
-        self.published = Published(
+    def _snapshot(self) -> Published:
+        """The loop's state as it is now, in the form other threads read."""
+        return Published(
             mode=self._mode,
             torque=self._torque,
             version=self._version,
@@ -421,6 +487,10 @@ class ControlLoop:
             faults=tuple(self._faults),
             bus_state=self._bus_state,
         )
+
+    def publish(self) -> None:
+        """Publish this cycle's state for other threads and wake anyone waiting on a change."""
+        self.published = self._snapshot()
         with self.changed:
             self.changed.notify_all()
 
@@ -428,8 +498,7 @@ class ControlLoop:
         """Torque on (goal = present) unless a fault is latched; releases an emergency stop. Loop thread only."""
         if only_estop(self._faults):
             self._release_estop()
-        if self._faults:
-            raise latched_error(self._faults)
+        self._check(Command.TORQUE_ON)
         self._last_command = self._clock()
         if not self._torque:
             self._enable()

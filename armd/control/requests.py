@@ -10,40 +10,45 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from armd.errors import MotionInterrupted
 
+if TYPE_CHECKING:
+    from armd.control.results import MotionResult
+    from armd.motion.profile import Trajectory
+
 
 class Motion:
     """Handle of a motion that was accepted and queued to the loop."""
 
-    def __init__(self, kind: str, finish: Callable[[np.ndarray], dict]) -> None:
+    def __init__(self, kind: str, finish: Callable[[np.ndarray], MotionResult]) -> None:
         self.kind = kind
         self._finish = finish
         self._done = threading.Event()
         self._lock = threading.Lock()
         self._callbacks: list[Callable[[Motion], None]] = []
         self._measured: np.ndarray | None = None
-        self._result: dict | None = None
+        self._result: MotionResult | None = None
         self._error: BaseException | None = None
 
     @property
     def done(self) -> bool:
         return self._done.is_set()
 
-    def wait(self, timeout: float | None = None) -> dict:
-        """The result dict once done; raises the motion's error, or TimeoutError (the motion continues)."""
+    def wait(self, timeout: float | None = None) -> MotionResult:
+        """The result once done; raises the motion's error, or TimeoutError (the motion continues)."""
         if not self._done.wait(timeout):
             raise TimeoutError(f"{self.kind}: not done after {timeout} s (the motion continues)")
         if self._error is not None:
             raise self._error
         with self._lock:
             if self._result is None:
+                assert self._measured is not None  # done without an error: complete() gave the measurement
                 self._result = self._finish(self._measured)
-            return dict(self._result)
+            return self._result
 
     def add_done_callback(self, callback: Callable[[Motion], None]) -> None:
         """Call ``callback(motion)`` when done (at once if it already is); it runs in the loop thread, so be quick."""
@@ -92,7 +97,7 @@ class PathRequest:
     """Follow a trajectory planned by the caller from the hold point of loop ``version``."""
 
     motion: Motion
-    trajectory: Any
+    trajectory: Trajectory
     version: int
 
 

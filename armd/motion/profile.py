@@ -32,8 +32,15 @@ TINY = 1e-12  # distances [rad] and times [s] below this are zero
 class Trajectory(Protocol):
     """A motion the loop samples: joint setpoints and velocities at t [s] from its start."""
 
-    duration: float
-    goal: np.ndarray
+    @property
+    def duration(self) -> float:
+        """How long the motion takes [s]."""
+        ...
+
+    @property
+    def goal(self) -> np.ndarray:
+        """Where it ends [rad]."""
+        ...
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Setpoint q [rad] and velocity [rad/s] at time t; at and after ``duration``, (goal, 0)."""

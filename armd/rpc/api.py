@@ -1,4 +1,9 @@
-"""The socket API's method table: params checked, the Controller called off the event loop, errors mapped.
+"""The socket API's method table: params checked, the controller called off the event loop, errors mapped.
+
+Each method has one handler here, named after it: it reads its params (``armd.rpc.params``), calls
+the controller method of the same name with typed values, and shapes the typed result as the
+contract's JSON (``armd.rpc.to_json``). The client (``armd.client.ArmClient``) has a method of the
+same name for each, and the CLI verbs (``armd.cli.service``) call those.
 
 Planning calls (reach, move_joints, home, gripper, torque, clear_faults) run on a small thread pool,
 so IK never blocks the event loop; ``stop``, ``state`` and ``config`` are quick and run inline, so a
@@ -9,16 +14,21 @@ callback settles an asyncio future.
 from __future__ import annotations
 
 import asyncio
-import dataclasses
 import json
 import logging
-import re
 from collections.abc import Awaitable, Callable
 from concurrent.futures import ThreadPoolExecutor
+from functools import partial
 from typing import Any, Protocol
 
-from armd.errors import MotionError
+import numpy as np
+
+from armd.arm import Arm
+from armd.control.results import ArmState, MotionResult
+from armd.errors import InvalidParam, MotionError
+from armd.ik.target import Target
 from armd.rpc import params as P
+from armd.rpc import to_json
 from armd.rpc.jsonrpc import INTERNAL_ERROR, INVALID_PARAMS, METHOD_NOT_FOUND, RPCError
 
 log = logging.getLogger(__name__)
@@ -26,7 +36,6 @@ log = logging.getLogger(__name__)
 PLANNER_THREADS = 4
 LOGGED_PARAMS_CHARS = 200
 LOGGED_METHODS = frozenset({"reach", "move_joints", "home", "gripper", "stop", "torque", "clear_faults"})
-_PARAM_PREFIX = re.compile(r"^([A-Za-z_][\w\[\].]*):")
 
 
 class Session(Protocol):
@@ -38,16 +47,62 @@ class Session(Protocol):
         """Start (or re-rate) state notifications on this connection."""
 
 
-Handler = Callable[[Any, Session], Awaitable[Any]]
+class MotionHandle(Protocol):
+    """A motion the controller accepted: done later, from the loop thread."""
+
+    def add_done_callback(self, callback: Callable[[Any], None]) -> None:
+        """Call ``callback(motion)`` once it is done (at once if it already is)."""
+
+    def wait(self, timeout: float | None = None) -> MotionResult:
+        """The result once done, or the motion's error (MotionInterrupted, ...)."""
+
+
+class ControllerAPI(Protocol):
+    """The controller as the socket layer sees it (``armd.control.controller.Controller``): typed values in and out."""
+
+    @property
+    def arm(self) -> Arm:
+        """The arm being controlled."""
+
+    def reach(
+        self, target: Target, *, speed: float | None = None, linear: bool = False, allow_closest: bool = False
+    ) -> MotionHandle:
+        """Start a reach (IK in the caller's thread); UnreachableError unless allow_closest."""
+
+    def move_joints(self, q: np.ndarray, *, speed: float | None = None) -> MotionHandle:
+        """Start a joint-space move; InvalidParam("q") outside the limits."""
+
+    def home(self, pose: str | None = None, *, speed: float | None = None) -> MotionHandle:
+        """Start a move to the rest pose or a named one; InvalidParam("pose") for an unknown name."""
+
+    def gripper(self, *, action: str | None = None, width: float | None = None) -> MotionHandle:
+        """Start a gripper motion; InvalidParam("width") outside the gripper's range."""
+
+    def stop(self, *, estop: bool = False) -> None:
+        """Stop every motion (returns at once)."""
+
+    def torque(self, enable: bool) -> None:
+        """Torque on (goal = present) or off."""
+
+    def clear_faults(self) -> None:
+        """Reboot the faulted servos and clear the latch."""
+
+    def state(self) -> ArmState:
+        """The latest published state."""
+
+
+Handler = Callable[[Any, Session], Awaitable[dict[str, Any]]]  # (the JSON params, the caller) -> the result
 
 
 class Methods:
     """Binds each socket method to the controller; ``call`` returns the result or raises RPCError."""
 
-    def __init__(self, controller: Any) -> None:
+    def __init__(self, controller: ControllerAPI) -> None:
         self.controller = controller
         self._planner = ThreadPoolExecutor(PLANNER_THREADS, thread_name_prefix="armd-plan")
-        self._config = arm_description(controller.arm)
+        self._config = to_json.arm_description(controller.arm)
+        self._has_gripper = controller.arm.spec.gripper is not None
+        # The socket API's index: method name -> its handler below (same name, with a leading underscore).
         self._table: dict[str, Handler] = {
             "reach": self._reach,
             "move_joints": self._move_joints,
@@ -59,7 +114,7 @@ class Methods:
             "subscribe": self._subscribe,
             "config": self._config_method,
         }
-        if controller.arm.spec.gripper is not None:
+        if self._has_gripper:
             self._table["gripper"] = self._gripper
 
     @property
@@ -85,9 +140,10 @@ class Methods:
         except MotionError as exc:
             log.info("%s: %s", method, exc)
             raise RPCError(exc.code, str(exc), exc.data) from None
-        except ValueError as exc:
-            match = _PARAM_PREFIX.match(str(exc))
-            raise RPCError(INVALID_PARAMS, str(exc), {"param": match.group(1)} if match else None) from None
+        except InvalidParam as exc:
+            raise RPCError(INVALID_PARAMS, str(exc), {"param": exc.param}) from None
+        except ValueError as exc:  # a value the core could not use, without a param to blame (a solver's refusal)
+            raise RPCError(INVALID_PARAMS, str(exc)) from None
         except Exception as exc:
             log.exception("internal error in %s", method)
             raise RPCError(INTERNAL_ERROR, f"internal error in {method}: {exc}") from None
@@ -96,80 +152,80 @@ class Methods:
         """Release the planner threads (a planning call in progress finishes first)."""
         self._planner.shutdown(wait=True)
 
-    async def _plan(self, function: Callable[..., Any], **kwargs: Any) -> Any:
+    async def _plan(self, function: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
         """Run a controller call on the planner pool."""
         loop = asyncio.get_running_loop()
-        return await loop.run_in_executor(self._planner, lambda: function(**kwargs))
+        return await loop.run_in_executor(self._planner, lambda: function(*args, **kwargs))
 
-    async def _motion(self, start: Callable[..., Any], kwargs: dict[str, Any], wait: bool) -> dict[str, Any]:
-        """Start a motion; with ``wait`` the motion's result (or its MotionInterrupted), else at once."""
-        motion = await self._plan(start, **kwargs)
+    def state(self) -> dict[str, Any]:
+        """The ``state`` result, as the method and the state notifications send it."""
+        return to_json.state(self.controller.state(), gripper=self._has_gripper)
+
+    async def _motion(self, start: Callable[[], MotionHandle], wait: bool) -> dict[str, Any]:
+        """Start a motion on the planner pool; with ``wait`` its result (or its MotionInterrupted), else at once."""
+        motion = await self._plan(start)
         if not wait:
             return {"started": True}
         await _done(motion)
-        return motion.wait(0)
+        return to_json.motion_result(motion.wait(0))
 
-    async def _reach(self, params: Any, session: Session) -> Any:
-        """`reach`: rpy becomes a rotation matrix; the controller solves the IK in a planner thread."""
-        kwargs, wait = P.reach_params(params)
-        rpy = kwargs.pop("rpy")
-        if rpy is not None:
-            from armd.kinematics.transforms import rpy_to_matrix
+    async def _reach(self, params: Any, session: Session) -> dict[str, Any]:
+        """`reach`: the target validated at the wire; the controller solves the IK in a planner thread."""
+        p = P.reach_params(params)
+        start = partial(self.controller.reach, p.target, speed=p.speed, linear=p.linear, allow_closest=p.allow_closest)
+        return await self._motion(start, p.wait)
 
-            kwargs["rotation"] = rpy_to_matrix(*rpy)
-        return await self._motion(self.controller.reach, kwargs, wait)
+    async def _move_joints(self, params: Any, session: Session) -> dict[str, Any]:
+        """`move_joints`: one angle per joint; the controller checks them against the limits."""
+        p = P.move_joints_params(params, self.controller.arm.dof)
+        return await self._motion(partial(self.controller.move_joints, p.q, speed=p.speed), p.wait)
 
-    async def _move_joints(self, params: Any, session: Session) -> Any:
-        """`move_joints`: q must have one angle per joint; the controller checks the limits."""
-        kwargs, wait = P.move_joints_params(params, self.controller.arm.dof)
-        return await self._motion(self.controller.move_joints, kwargs, wait)
-
-    async def _home(self, params: Any, session: Session) -> Any:
+    async def _home(self, params: Any, session: Session) -> dict[str, Any]:
         """`home`: the rest pose, or a named pose."""
-        kwargs, wait = P.home_params(params)
-        return await self._motion(self.controller.home, kwargs, wait)
+        p = P.home_params(params)
+        return await self._motion(partial(self.controller.home, p.pose, speed=p.speed), p.wait)
 
-    async def _gripper(self, params: Any, session: Session) -> Any:
+    async def _gripper(self, params: Any, session: Session) -> dict[str, Any]:
         """`gripper`: open, close, or a width [m]."""
-        kwargs, wait = P.gripper_params(params)
-        return await self._motion(self.controller.gripper, kwargs, wait)
+        p = P.gripper_params(params)
+        return await self._motion(partial(self.controller.gripper, action=p.action, width=p.width), p.wait)
 
-    async def _stop(self, params: Any, session: Session) -> Any:
+    async def _stop(self, params: Any, session: Session) -> dict[str, Any]:
         """`stop`: inline on the event loop, so it never queues behind planning."""
         estop = P.stop_params(params)
         self.controller.stop(estop=estop)
         return {"stopped": True, "estop": estop}
 
-    async def _state(self, params: Any, session: Session) -> Any:
+    async def _state(self, params: Any, session: Session) -> dict[str, Any]:
         """`state`: the controller's published snapshot."""
         P.no_params("state", params)
-        return self.controller.state()
+        return self.state()
 
-    async def _torque(self, params: Any, session: Session) -> Any:
+    async def _torque(self, params: Any, session: Session) -> dict[str, Any]:
         """`torque`: enable or disable."""
         enable = P.torque_params(params)
-        await self._plan(self.controller.torque, enable=enable)
+        await self._plan(self.controller.torque, enable)
         return {"torque": enable}
 
-    async def _clear_faults(self, params: Any, session: Session) -> Any:
+    async def _clear_faults(self, params: Any, session: Session) -> dict[str, Any]:
         """`clear_faults`: reboot faulted servos; the arm is left disabled (an e-stop alone: as it was)."""
         P.no_params("clear_faults", params)
         await self._plan(self.controller.clear_faults)
         return {"cleared": True}
 
-    async def _subscribe(self, params: Any, session: Session) -> Any:
+    async def _subscribe(self, params: Any, session: Session) -> dict[str, Any]:
         """`subscribe`: state notifications on this connection at rate_hz."""
         rate = P.subscribe_params(params)
         session.subscribe(rate)
         return {"rate_hz": rate}
 
-    async def _config_method(self, params: Any, session: Session) -> Any:
+    async def _config_method(self, params: Any, session: Session) -> dict[str, Any]:
         """`config`: the arm's description, computed once."""
         P.no_params("config", params)
         return self._config
 
 
-async def _done(motion: Any) -> None:
+async def _done(motion: MotionHandle) -> None:
     """Wait, without holding a thread, until the motion's done callback fires."""
     loop = asyncio.get_running_loop()
     future: asyncio.Future[None] = loop.create_future()
@@ -179,7 +235,7 @@ async def _done(motion: Any) -> None:
         if not future.done():
             future.set_result(None)
 
-    def on_done(_motion: Any) -> None:
+    def on_done(_motion: object) -> None:
         """The motion's done callback, from the loop thread: hand over to the event loop."""
         if not loop.is_closed():
             loop.call_soon_threadsafe(settle)
@@ -187,10 +243,3 @@ async def _done(motion: Any) -> None:
     motion.add_done_callback(on_done)
     await future
 
-
-def arm_description(arm: Any) -> dict[str, Any]:
-    """The ``config`` result: the arm's spec as JSON (joints, limits, origins, tool, poses, gripper), plus dof."""
-    description = dataclasses.asdict(arm.spec)
-    description["dof"] = arm.dof
-    description["joint_names"] = list(arm.joint_names)
-    return description

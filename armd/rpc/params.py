@@ -1,23 +1,77 @@
-"""Validation of socket-method params: types, lengths, finite numbers, ranges; each error names the param.
+"""The socket methods' params, validated once at the wire: types, lengths, finite numbers, ranges.
 
-Every failure raises ``RPCError(-32602)`` with the message ``"<param>: <what is wrong>"`` and
-``data = {"param": "<param>"}``, before anything reaches the controller.
+Each ``*_params`` function reads one method's params into a typed value the controller takes as
+is. Every failure raises ``ParamError`` (code -32602, message ``"<param>: <what is wrong>"``,
+``data = {"param": "<param>"}``) before anything reaches the controller. What only the arm can
+judge (a joint outside its limits, a pose name, a gripper width) the controller refuses with
+``armd.errors.InvalidParam``, which names the param the same way.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
+from armd.ik.target import AXIS, POSE, POSITION, Target
+from armd.kinematics.transforms import is_rotation, rpy_to_matrix
 from armd.rpc.jsonrpc import INVALID_PARAMS, RPCError
 
 MAX_SUBSCRIBE_HZ = 100.0
 GRIPPER_ACTIONS = ("open", "close")
 
 
-def invalid(param: str, message: str) -> RPCError:
+class ParamError(RPCError):
+    """-32602 for one param: ``param`` names it, and so does the error's data."""
+
+    def __init__(self, param: str, message: str) -> None:
+        self.param = param
+        super().__init__(INVALID_PARAMS, f"{param}: {message}", {"param": param})
+
+
+def invalid(param: str, message: str) -> ParamError:
     """The -32602 error for one param."""
-    return RPCError(INVALID_PARAMS, f"{param}: {message}", {"param": param})
+    return ParamError(param, message)
+
+
+@dataclass(frozen=True)
+class ReachParams:
+    """``reach``: a validated target (rpy already a rotation) and how to move there."""
+
+    target: Target
+    speed: float | None
+    linear: bool
+    allow_closest: bool
+    wait: bool
+
+
+@dataclass(frozen=True)
+class MoveJointsParams:
+    """``move_joints``: one finite angle per joint [rad] (the controller checks them against the limits)."""
+
+    q: np.ndarray
+    speed: float | None
+    wait: bool
+
+
+@dataclass(frozen=True)
+class HomeParams:
+    """``home``: a pose name (None: the rest pose)."""
+
+    pose: str | None
+    speed: float | None
+    wait: bool
+
+
+@dataclass(frozen=True)
+class GripperParams:
+    """``gripper``: exactly one of ``action`` (open | close) and ``width`` [m]."""
+
+    action: str | None
+    width: float | None
+    wait: bool
 
 
 class Params:
@@ -27,7 +81,7 @@ class Params:
         if params is None or params == []:
             params = {}
         if not isinstance(params, dict):
-            raise RPCError(INVALID_PARAMS, f"params: {method} takes named params (an object)", {"param": "params"})
+            raise invalid("params", f"{method} takes named params (an object)")
         self._params = params
         self._read: set[str] = set()
 
@@ -125,45 +179,58 @@ def numbers(name: str, value: Any, length: int) -> list[float]:
     return [finite(f"{name}[{i}]", item) for i, item in enumerate(value)]
 
 
-def reach_params(params: Any) -> tuple[dict[str, Any], bool]:
-    """``reach``: (keyword arguments for Controller.reach, wait). ``rpy`` is passed on as ``rpy``."""
+def reach_params(params: Any) -> ReachParams:
+    """``reach``: position, at most one of rpy, rotation (a proper rotation) and axis (non-zero), speed, flags."""
     p = Params("reach", params)
-    kwargs: dict[str, Any] = {"position": p.vector("position", 3, required=True)}
+    position = np.array(p.vector("position", 3, required=True))
     given = [name for name in ("rpy", "rotation", "axis") if p.has(name)]
     if len(given) > 1:
         raise invalid(given[1], f"give only one of rpy, rotation and axis (got {' and '.join(given)})")
-    kwargs["rpy"] = p.vector("rpy", 3)
-    kwargs["rotation"] = p.matrix("rotation", 3, 3)
-    kwargs["axis"] = p.vector("axis", 3)
-    if kwargs["axis"] is not None and not any(kwargs["axis"]):
-        raise invalid("axis", "must not be the zero vector")
-    kwargs["speed"] = p.speed()
-    kwargs["linear"] = p.boolean("linear", False)
-    kwargs["allow_closest"] = p.boolean("allow_closest", False)
-    wait = p.boolean("wait", True)
+    rpy = p.vector("rpy", 3)
+    rotation = p.matrix("rotation", 3, 3)
+    axis = p.vector("axis", 3)
+    if rpy is not None:
+        target = Target(POSE, position, rotation=rpy_to_matrix(*rpy))
+    elif rotation is not None:
+        if not is_rotation(np.array(rotation)):
+            raise invalid("rotation", "must be a rotation matrix (orthonormal rows, determinant +1)")
+        target = Target(POSE, position, rotation=np.array(rotation))
+    elif axis is not None:
+        norm = math.hypot(*axis)
+        if norm == 0.0:
+            raise invalid("axis", "must not be the zero vector")
+        target = Target(AXIS, position, axis=np.array(axis) / norm)
+    else:
+        target = Target(POSITION, position)
+    speed = p.speed()
+    linear = bool(p.boolean("linear", False))
+    allow_closest = bool(p.boolean("allow_closest", False))
+    wait = bool(p.boolean("wait", True))
     p.finish()
-    return kwargs, bool(wait)
+    return ReachParams(target, speed, linear, allow_closest, wait)
 
 
-def move_joints_params(params: Any, dof: int) -> tuple[dict[str, Any], bool]:
-    """``move_joints``: (keyword arguments for Controller.move_joints, wait); q must have ``dof`` angles."""
+def move_joints_params(params: Any, dof: int) -> MoveJointsParams:
+    """``move_joints``: q must have ``dof`` finite angles."""
     p = Params("move_joints", params)
-    kwargs = {"q": p.vector("q", dof, required=True), "speed": p.speed()}
-    wait = p.boolean("wait", True)
+    q = np.array(p.vector("q", dof, required=True))
+    speed = p.speed()
+    wait = bool(p.boolean("wait", True))
     p.finish()
-    return kwargs, bool(wait)
+    return MoveJointsParams(q, speed, wait)
 
 
-def home_params(params: Any) -> tuple[dict[str, Any], bool]:
-    """``home``: (keyword arguments for Controller.home, wait); ``pose`` None is the rest pose."""
+def home_params(params: Any) -> HomeParams:
+    """``home``: ``pose`` None is the rest pose."""
     p = Params("home", params)
-    kwargs = {"pose": p.string("pose"), "speed": p.speed()}
-    wait = p.boolean("wait", True)
+    pose = p.string("pose")
+    speed = p.speed()
+    wait = bool(p.boolean("wait", True))
     p.finish()
-    return kwargs, bool(wait)
+    return HomeParams(pose, speed, wait)
 
 
-def gripper_params(params: Any) -> tuple[dict[str, Any], bool]:
+def gripper_params(params: Any) -> GripperParams:
     """``gripper``: exactly one of ``action`` (open | close) or ``width`` [m] ≥ 0; and wait."""
     p = Params("gripper", params)
     action = p.string("action", GRIPPER_ACTIONS)
@@ -172,9 +239,9 @@ def gripper_params(params: Any) -> tuple[dict[str, Any], bool]:
         raise invalid("action", "give exactly one of action (open | close) and width [m]")
     if width is not None and width < 0.0:
         raise invalid("width", f"must be >= 0 m, got {width}")
-    wait = p.boolean("wait", True)
+    wait = bool(p.boolean("wait", True))
     p.finish()
-    return {"action": action, "width": width}, bool(wait)
+    return GripperParams(action, width, wait)
 
 
 def stop_params(params: Any) -> bool:

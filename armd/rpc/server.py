@@ -156,7 +156,7 @@ class Server:
         self.methods = methods
         self.path = Path(path)
         self.max_message_bytes = max_message_bytes
-        self.publisher = StatePublisher(methods.controller.state)
+        self.publisher = StatePublisher(methods.state)
         self.connections: set[Connection] = set()
         self._server: asyncio.AbstractServer | None = None
         self._claim: SocketClaim | None = None

@@ -18,15 +18,19 @@ import tempfile
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from armd.arm import Arm, load_arm
 from armd.errors import ArmdError, ConfigError
+from armd.hal.interface import ServoBus
 from armd.rpc.api import Methods
 from armd.rpc.server import Server, ServerThread, SocketClaim, SocketInUseError
 from armd.rpc.socket_paths import SocketPathError, service_socket
 from armd.service.exit_codes import EXIT_FAILURE, EXIT_OK, EXIT_USAGE
 from armd.service.systemd import Notifier, WatchdogPinger, watchdog_interval
+
+if TYPE_CHECKING:  # imported when the service starts (SciPy comes with it)
+    from armd.control.controller import Controller
 
 log = logging.getLogger("armd")
 
@@ -47,7 +51,7 @@ def import_controller() -> None:
 @contextlib.contextmanager
 def open_bus(
     arm: Arm, *, sim: bool, port: str | None, meanwhile: Callable[[], None] = import_controller
-) -> Iterator[Any]:
+) -> Iterator[ServoBus]:
     """The opened ServoBus: on ``port`` (or the config's), or on a simulated bus in its own process.
 
     ``meanwhile`` runs while the simulated bus's process starts (it only waits), and always before the
@@ -76,7 +80,7 @@ def open_bus(
         yield bus
 
 
-def start_controller(arm: Arm, bus: Any) -> Any:
+def start_controller(arm: Arm, bus: ServoBus) -> Controller:
     """The controller on an opened bus, its loop started (it never moves on start)."""
     from armd.control.controller import Controller
 
@@ -116,7 +120,7 @@ def serve(*, config: str | None, sim: bool, port: str | None, socket: str | None
         notifier.close()
 
 
-async def _run(arm: Arm, controller: Any, claim: SocketClaim, notifier: Notifier) -> int:
+async def _run(arm: Arm, controller: Controller, claim: SocketClaim, notifier: Notifier) -> int:
     """Serve until a stop signal, then shut down in order."""
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()

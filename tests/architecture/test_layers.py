@@ -27,7 +27,7 @@ ALLOWED: dict[str, set[str]] = {
     "hal": {"errors", "spec", "dynamixel"},
     "sim": {"errors", "spec", "dynamixel"},
     "control": {"errors", "spec", "kinematics", "ik", "arm", "motion", "hal", "dynamixel"},
-    "rpc": {"errors", "spec", "kinematics", "ik", "arm", "motion", "control"},
+    "rpc": {"errors", "spec", "kinematics", "ik", "arm", "motion", "control", "hal"},
     "client": {"errors", "rpc"},
     "service": {"errors", "spec", "description", "arm", "control", "hal", "sim", "rpc", "dynamixel"},
     "cli": {

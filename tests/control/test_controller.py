@@ -11,8 +11,10 @@ import pytest
 from armd import load_arm
 from armd.control.controller import Controller
 from armd.control.requests import Motion
-from armd.errors import FaultLatchedError, MotionInterrupted, TorqueOffError, UnreachableError
+from armd.errors import FaultLatchedError, InvalidParam, MotionInterrupted, TorqueOffError, UnreachableError
+from armd.ik.target import make_target
 from armd.motion.profile import full_acceleration, scaled_limits
+from armd.rpc import to_json
 from armd.spec import ControllerSpec
 from tests.support.fake_bus import FakeBus, FakeClock
 
@@ -50,7 +52,7 @@ def run_until_done(controller: Controller, clock: FakeClock, motion, limit: int 
 def test_start_with_torque_off_stays_disabled_and_writes_nothing() -> None:
     controller, bus, clock = make()
     run(controller, clock, 20)
-    assert controller.state()["state"] == "disabled"
+    assert controller.state().mode == "disabled"
     assert bus.writes == [] and ("torque", True) not in bus.calls
 
 
@@ -58,7 +60,7 @@ def test_start_with_servos_holding_holds_where_they_are() -> None:
     where = np.array([0.3, 0.1, -0.2, 1.0, -0.5, 2.0])
     controller, bus, clock = make(torque=True, positions=where)
     run(controller, clock, 3)
-    assert controller.state()["state"] == "holding"
+    assert controller.state().mode == "holding"
     assert np.array_equal(bus.writes[0], where)
     assert all(np.array_equal(w, where) for w in bus.writes)
 
@@ -73,9 +75,9 @@ def test_move_from_disabled_enables_torque_and_starts_from_the_measured_pose() -
     velocity, _ = scaled_limits(ARM, 1.0)
     assert np.all(first_step <= velocity * PERIOD + SLACK)
     result = motion.wait(0)
-    np.testing.assert_allclose(result["measured_q"], GOAL, atol=1e-12)
-    assert controller.state()["state"] == "holding"
-    json.dumps(controller.state())
+    np.testing.assert_allclose(result.measured_q, GOAL, atol=1e-12)
+    assert controller.state().mode == "holding"
+    json.dumps(to_json.state(controller.state(), gripper=False))  # what the socket sends is JSON
 
 
 def test_moves_respect_velocity_and_acceleration_limits_per_cycle() -> None:
@@ -99,31 +101,24 @@ def test_torque_explicit_refuses_motion_on_a_disabled_arm_at_once() -> None:
     controller.torque(True)
     motion = controller.move_joints(GOAL)
     run_until_done(controller, clock, motion)
-    assert motion.wait(0)["q"] == pytest.approx(list(GOAL))
+    assert motion.wait(0).q == pytest.approx(list(GOAL))
 
 
 @pytest.mark.parametrize(
     ("call", "message"),
     [
-        (lambda c: c.move_joints([0, 0, 2.5, 0, 0, 0]), "q: joint elbow 2.5 rad is outside"),
-        (lambda c: c.move_joints([0, 0, 0]), "q: expected 6 numbers"),
-        (lambda c: c.move_joints([0, 0, float("nan"), 0, 0, 0]), "q: contains NaN"),
-        (lambda c: c.move_joints(GOAL, speed=1.5), "speed: must be in (0, 1]"),
-        (lambda c: c.move_joints(GOAL, speed=0), "speed: must be in (0, 1]"),
+        (lambda c: c.move_joints(np.array([0, 0, 2.5, 0, 0, 0])), "q: joint elbow 2.5 rad is outside"),
+        (lambda c: c.move_joints(np.array([0, 0, np.nan, 0, 0, 0])), "q: joint elbow nan rad is outside"),
         (lambda c: c.home("nowhere"), "pose: unknown pose 'nowhere'"),
-        (lambda c: c.gripper(action="squeeze"), "action: must be open or close"),
         (lambda c: c.gripper(width=0.5), "width: must be a number in [0.03, 0.074]"),
-        (lambda c: c.gripper(), "action, width: give exactly one"),
-        (lambda c: c.reach([0.3, 0.0]), "position: expected 3 numbers"),
-        (lambda c: c.reach([0.3, 0, 0.2], rotation=np.eye(3), axis=[0, 0, -1]), "rotation, axis: give at most one"),
-        (lambda c: c.reach([0.3, 0, 0.2], rotation=np.ones((3, 3))), "rotation: expected a 3×3 rotation"),
     ],
 )
 def test_bad_parameters_are_refused_naming_the_parameter(call, message: str) -> None:
+    """What only the arm can judge; types, lengths, finiteness and ranges are the entries' (tests/rpc)."""
     controller, bus, clock = make(torque=True)
-    with pytest.raises(ValueError, match=None) as caught:
+    with pytest.raises(InvalidParam, match=None) as caught:
         call(controller)
-    assert message in str(caught.value)
+    assert message in str(caught.value) and caught.value.param == message.split(":")[0]
     run(controller, clock, 3)
     assert all(np.array_equal(w, ARM.rest) for w in bus.writes)  # nothing moved
 
@@ -141,7 +136,7 @@ def test_stop_decelerates_from_the_next_cycle_within_the_acceleration_limit() ->
         motion.wait(0)
     assert caught.value.data["reason"] == "stop"
     run(controller, clock, 200)
-    assert controller.state()["state"] == "holding"
+    assert controller.state().mode == "holding"
     writes = np.array(bus.writes)
     steps = np.diff(writes, axis=0) / PERIOD
     assert np.all(np.abs(np.diff(steps, axis=0)) / PERIOD <= full_acceleration(ARM) * 1.001 + 1e-6)
@@ -169,8 +164,8 @@ def test_estop_holds_at_once_where_the_joints_are_and_latches() -> None:
         motion.wait(0)
     assert caught.value.data["reason"] == "stop"
     state = controller.state()
-    assert state["state"] == "fault" and state["torque"]
-    assert [f["reason"] for f in state["faults"]] == ["estop"]
+    assert state.mode == "fault" and state.torque
+    assert [f.reason for f in state.faults] == ["estop"]
     with pytest.raises(FaultLatchedError, match="torque on"):
         controller.move_joints(ARM.rest)  # no motion follows an e-stop by itself
 
@@ -181,7 +176,7 @@ def test_torque_on_releases_an_estop_without_moving_then_motion_works() -> None:
     controller.torque(True)
     run(controller, clock, 5)
     state = controller.state()
-    assert state["state"] == "holding" and state["faults"] == []
+    assert state.mode == "holding" and state.faults == ()
     assert all(np.array_equal(w, held) for w in bus.writes[-5:])  # the release itself moves nothing
     motion = controller.move_joints(GOAL, speed=1.0)
     run_until_done(controller, clock, motion)
@@ -194,7 +189,7 @@ def test_clear_faults_after_an_estop_releases_it_and_keeps_holding() -> None:
     controller.clear_faults()
     run(controller, clock, 3)
     state = controller.state()
-    assert state["state"] == "holding" and state["torque"] and state["faults"] == []
+    assert state.mode == "holding" and state.torque and state.faults == ()
     assert ("torque", False) not in bus.calls  # an arm without brakes is not dropped
     assert all(np.array_equal(w, held) for w in bus.writes[-3:])
 
@@ -205,15 +200,15 @@ def test_torque_on_does_not_release_an_estop_latched_with_another_fault() -> Non
     run(controller, clock, 2)
     with pytest.raises(FaultLatchedError, match="clear_faults"):
         controller.torque(True)
-    assert {f["reason"] for f in controller.state()["faults"]} == {"estop", "hardware_error"}
+    assert {f.reason for f in controller.state().faults} == {"estop", "hardware_error"}
 
 
 def test_estop_with_the_torque_off_fault_policy_drops_torque_and_torque_on_restores_it() -> None:
     controller, bus, clock, _ = estopped(ControllerSpec(fault_policy="torque_off"))
-    assert ("torque", False) in bus.calls and controller.state()["state"] == "fault"
+    assert ("torque", False) in bus.calls and controller.state().mode == "fault"
     controller.torque(True)
     run(controller, clock, 2)
-    assert controller.state()["state"] == "holding" and controller.state()["torque"]
+    assert controller.state().mode == "holding" and controller.state().torque
 
 
 def test_estop_of_an_idle_arm_latches_too() -> None:
@@ -221,7 +216,7 @@ def test_estop_of_an_idle_arm_latches_too() -> None:
     run(controller, clock, 2)
     controller.stop(estop=True)
     run(controller, clock, 1)
-    assert controller.state()["state"] == "fault"
+    assert controller.state().mode == "fault"
 
 
 def test_preemption_blends_without_a_velocity_jump() -> None:
@@ -282,9 +277,9 @@ def test_each_fault_latches_stops_motion_and_refuses_more(inject, reason: str, s
     inject(bus)
     run(controller, clock, 120)
     state = controller.state()
-    assert state["state"] == "fault"
-    assert [(f["reason"], f["servo_id"]) for f in state["faults"]][:1] == [(reason, servo_id)]
-    assert state["faults"][0]["message"]
+    assert state.mode == "fault"
+    assert [(f.reason, f.servo_id) for f in state.faults][:1] == [(reason, servo_id)]
+    assert state.faults[0].message
     with pytest.raises(MotionInterrupted) as caught:
         motion.wait(0)
     assert caught.value.data["reason"] == "fault"
@@ -296,18 +291,18 @@ def test_each_fault_latches_stops_motion_and_refuses_more(inject, reason: str, s
     assert refused.value.data["faults"][0]["reason"] == reason
     with pytest.raises(FaultLatchedError):
         controller.torque(True)
-    json.dumps(state)
+    json.dumps(to_json.state(state, gripper=False))
 
 
 def test_clear_faults_reboots_the_faulted_servo_leaves_disabled_and_motion_works_again() -> None:
     controller, bus, clock = make(torque=True)
     bus.hardware_error[7] = 0x04
     run(controller, clock, 2)
-    assert controller.state()["faults"][0]["reason"] == "hardware_error"
+    assert controller.state().faults[0].reason == "hardware_error"
     controller.clear_faults()
     assert ("reboot", (7,)) in bus.calls and ("configure",) in bus.calls
     state = controller.state()
-    assert state["state"] == "disabled" and not state["torque"] and state["faults"] == []
+    assert state.mode == "disabled" and not state.torque and state.faults == ()
     motion = controller.move_joints(GOAL, speed=1.0)
     run_until_done(controller, clock, motion)
     assert np.array_equal(bus.writes[-1], GOAL)
@@ -319,7 +314,7 @@ def test_a_fault_that_persists_latches_again_after_clear() -> None:
     run(controller, clock, 10)
     controller.clear_faults()
     run(controller, clock, 10)
-    assert controller.state()["faults"][0]["reason"] == "missing"
+    assert controller.state().faults[0].reason == "missing"
 
 
 def test_torque_off_fault_policy_drops_torque() -> None:
@@ -327,7 +322,7 @@ def test_torque_off_fault_policy_drops_torque() -> None:
     bus.temperature[2] = 90.0
     run(controller, clock, 2)
     state = controller.state()
-    assert state["state"] == "fault" and not state["torque"] and not bus.torque_on
+    assert state.mode == "fault" and not state.torque and not bus.torque_on
 
 
 def test_idle_timeout_parks_at_rest_then_turns_torque_off() -> None:
@@ -337,14 +332,14 @@ def test_idle_timeout_parks_at_rest_then_turns_torque_off() -> None:
     run(controller, clock, 50)
     assert bus.torque_on  # not idle long enough yet
     run(controller, clock, 600)
-    assert not bus.torque_on and controller.state()["state"] == "disabled"
+    assert not bus.torque_on and controller.state().mode == "disabled"
     np.testing.assert_allclose(bus.writes[-1], ARM.rest, atol=1e-12)
 
 
 def test_no_idle_timeout_by_default() -> None:
     controller, bus, clock = make(torque=True)
     run(controller, clock, 1000)
-    assert bus.torque_on and controller.state()["state"] == "holding"
+    assert bus.torque_on and controller.state().mode == "holding"
 
 
 def test_gripper_closes_on_an_object_and_reports_holding() -> None:
@@ -353,11 +348,11 @@ def test_gripper_closes_on_an_object_and_reports_holding() -> None:
     motion = controller.gripper(action="close")
     run_until_done(controller, clock, motion)
     result = motion.wait(0)
-    assert result["holding"] and result["measured_angle"] == pytest.approx(-0.2)
+    assert result.holding and result.measured_angle == pytest.approx(-0.2)
     opened = controller.gripper(width=0.074)
     run_until_done(controller, clock, opened)
-    assert not opened.wait(0)["holding"]
-    assert opened.wait(0)["measured_width"] == pytest.approx(0.074)
+    assert not opened.wait(0).holding
+    assert opened.wait(0).measured_width == pytest.approx(0.074)
 
 
 def test_home_goes_to_the_rest_pose_and_named_poses() -> None:
@@ -377,8 +372,8 @@ def test_tick_listeners_run_every_cycle_and_state_reports_loop_timing() -> None:
     run(controller, clock, 25)
     assert len(ticks) == 25
     state = controller.state()
-    assert state["loop_hz"] == pytest.approx(100.0)
-    assert state["loop_jitter_ms"] == pytest.approx(0.0, abs=1e-6)
+    assert state.loop_hz == pytest.approx(100.0)
+    assert state.loop_jitter_ms == pytest.approx(0.0, abs=1e-6)
 
 
 def test_close_with_hold_leaves_torque_on_and_closes_the_bus() -> None:
@@ -405,19 +400,19 @@ def test_the_loop_thread_runs_a_move_and_closes_parking() -> None:
 def test_reach_reports_the_solver_and_the_measured_pose() -> None:
     controller, _bus, clock = make(torque=True)
     target = ARM.fk(GOAL)[:3, 3]
-    motion = controller.reach(target, speed=1.0)
+    motion = controller.reach(make_target(target), speed=1.0)
     run_until_done(controller, clock, motion)
     result = motion.wait(0)
-    assert result["reached"] and result["position_error"] <= 1e-4 and result["rotation_error"] == 0.0
-    assert result["measured_error"] <= 1e-4
-    np.testing.assert_allclose(result["measured_position"], target, atol=1e-4)
-    json.dumps(result)
+    assert result.reached and result.position_error <= 1e-4 and result.rotation_error == 0.0
+    assert result.measured_error <= 1e-4
+    np.testing.assert_allclose(result.measured_position, target, atol=1e-4)
+    json.dumps(to_json.motion_result(result))
 
 
 def test_unreachable_reach_refuses_with_the_closest_distance_and_nothing_moves() -> None:
     controller, bus, clock = make(torque=True)
     with pytest.raises(UnreachableError) as caught:
-        controller.reach([1.5, 0.0, 0.3])
+        controller.reach(make_target([1.5, 0.0, 0.3]))
     assert caught.value.data["closest_distance"] > 0.5 and len(caught.value.data["q"]) == ARM.dof
     run(controller, clock, 5)
     assert all(np.array_equal(w, ARM.rest) for w in bus.writes)
@@ -425,18 +420,18 @@ def test_unreachable_reach_refuses_with_the_closest_distance_and_nothing_moves()
 
 def test_allow_closest_moves_to_the_closest_pose_and_says_not_reached() -> None:
     controller, _bus, clock = make(torque=True)
-    motion = controller.reach([1.5, 0.0, 0.3], allow_closest=True, speed=1.0)
+    motion = controller.reach(make_target([1.5, 0.0, 0.3]), allow_closest=True, speed=1.0)
     run_until_done(controller, clock, motion)
     result = motion.wait(0)
-    assert not result["reached"]
-    assert result["measured_error"] == pytest.approx(result["position_error"], abs=1e-6)
+    assert not result.reached
+    assert result.measured_error == pytest.approx(result.position_error, abs=1e-6)
 
 
 def test_point_down_reach_points_the_tool_down() -> None:
     controller, _bus, clock = make(torque=True)
-    motion = controller.reach([0.3, 0.0, 0.1], axis=[0, 0, -1], speed=1.0)
+    motion = controller.reach(make_target([0.3, 0.0, 0.1], axis=[0, 0, -1]), speed=1.0)
     run_until_done(controller, clock, motion)
-    q = np.array(motion.wait(0)["q"])
+    q = np.array(motion.wait(0).q)
     approach = ARM.fk(q)[:3, :3] @ ARM.chain.approach
     np.testing.assert_allclose(approach, [0, 0, -1], atol=1e-3)
 
@@ -445,9 +440,9 @@ def test_linear_reach_from_holding_follows_the_segment() -> None:
     controller, bus, clock = make(torque=True)
     start = ARM.fk(ARM.rest)[:3, 3]
     target = start + np.array([0.05, -0.04, 0.03])
-    motion = controller.reach(target, linear=True, speed=1.0)
+    motion = controller.reach(make_target(target), linear=True, speed=1.0)
     run_until_done(controller, clock, motion)
-    assert motion.wait(0)["measured_error"] <= 1e-4
+    assert motion.wait(0).measured_error <= 1e-4
     tool = ARM.fk(np.array(bus.writes))[:, :3, 3]
     direction = (target - start) / np.linalg.norm(target - start)
     off_line = (tool - start) - np.outer((tool - start) @ direction, direction)

@@ -18,6 +18,7 @@ from armd import load_arm
 from armd.arm import Arm
 from armd.control.controller import Controller
 from armd.errors import FaultLatchedError, MotionInterrupted
+from armd.ik.target import make_target
 from armd.motion.profile import full_acceleration
 from armd.spec import ControllerSpec
 from tests.support.sim_arm import SimArm, sim_arm
@@ -84,12 +85,12 @@ def test_reach_lands_within_2_mm_measured(name: str) -> None:
     with controlled(name) as (controller, sim, arm):
         controller.start(thread=False)
         target = arm.fk(TARGET_Q[name])[:3, 3]
-        motion = controller.reach(target, speed=1.0)
+        motion = controller.reach(make_target(target), speed=1.0)
         until_done(controller, sim, motion)
         result = motion.wait(0)
-        assert result["reached"]
-        assert result["measured_error"] <= REACH_TOLERANCE
-        measured = arm.fk(controller.state()["q"])[:3, 3]
+        assert result.reached
+        assert result.measured_error <= REACH_TOLERANCE
+        measured = arm.fk(controller.state().q)[:3, 3]
         assert np.linalg.norm(measured - target) <= REACH_TOLERANCE
 
 
@@ -99,9 +100,9 @@ def test_linear_reach_on_the_sim_follows_the_line() -> None:
         recorder = Recorder(sim.bus)
         start = arm.fk(arm.rest)[:3, 3]
         target = start + np.array([0.0, 0.06, -0.04])
-        motion = controller.reach(target, linear=True, speed=1.0)
+        motion = controller.reach(make_target(target), linear=True, speed=1.0)
         until_done(controller, sim, motion)
-        assert motion.wait(0)["measured_error"] <= REACH_TOLERANCE
+        assert motion.wait(0).measured_error <= REACH_TOLERANCE
         tool = arm.fk(np.array(recorder.sent))[:, :3, 3]
         direction = (target - start) / np.linalg.norm(target - start)
         offsets = tool - start
@@ -128,7 +129,7 @@ def test_start_up_anywhere_never_jumps(holding: bool) -> None:
         if holding:
             sim.bus.torque(True)
         controller.start(thread=False)
-        assert controller.state()["state"] == ("holding" if holding else "disabled")
+        assert controller.state().mode == ("holding" if holding else "disabled")
         motion = None if holding else controller.move_joints(arm.rest, speed=1.0)
         cycle(controller, sim)
         for joint in arm.spec.joints:
@@ -137,7 +138,7 @@ def test_start_up_anywhere_never_jumps(holding: bool) -> None:
                 assert abs(gap) <= 1, (joint.name, gap)
         if motion is not None:
             until_done(controller, sim, motion)
-            np.testing.assert_allclose(controller.state()["q"], arm.rest, atol=3 * TICK)
+            np.testing.assert_allclose(controller.state().q, arm.rest, atol=3 * TICK)
 
 
 def test_stop_mid_move_decelerates_and_holds_short_of_the_goal() -> None:
@@ -154,13 +155,13 @@ def test_stop_mid_move_decelerates_and_holds_short_of_the_goal() -> None:
         assert caught.value.data["reason"] == "stop"
         cycle(controller, sim, 150)
         state = controller.state()
-        assert state["state"] == "holding"
+        assert state.mode == "holding"
         sent = np.array(recorder.sent)
         velocity = np.diff(sent, axis=0) / PERIOD
         assert np.all(np.abs(np.diff(velocity, axis=0)) / PERIOD <= full_acceleration(arm) * 1.001 + 1e-6)
         assert np.array_equal(sent[-1], sent[-2])
-        assert np.max(np.abs(np.array(state["q"]) - goal)) > 0.1
-        np.testing.assert_allclose(state["q"], sent[-1], atol=3 * TICK)
+        assert np.max(np.abs(np.array(state.q) - goal)) > 0.1
+        np.testing.assert_allclose(state.q, sent[-1], atol=3 * TICK)
 
 
 def test_preempt_mid_move_blends_and_arrives_at_the_new_goal() -> None:
@@ -177,7 +178,7 @@ def test_preempt_mid_move_blends_and_arrives_at_the_new_goal() -> None:
         assert caught.value.data["reason"] == "preempted"
         velocity = np.diff(np.array(recorder.sent), axis=0) / PERIOD
         assert np.all(np.abs(np.diff(velocity, axis=0)) / PERIOD <= full_acceleration(arm) * 1.001 + 1e-6)
-        np.testing.assert_allclose(second.wait(0)["measured_q"], other, atol=3 * TICK)
+        np.testing.assert_allclose(second.wait(0).measured_q, other, atol=3 * TICK)
 
 
 def heat(sim: SimArm, servo_id: int) -> None:
@@ -208,18 +209,18 @@ def test_each_injected_fault_latches_the_right_fault_and_stops_motion(inject, se
             sim.inject(inject)
         for _ in range(200):
             cycle(controller, sim)
-            if controller.state()["faults"]:
+            if controller.state().faults:
                 break
         state = controller.state()
-        assert state["state"] == "fault"
-        assert (servo_id, reason) in [(f["servo_id"], f["reason"]) for f in state["faults"]], state["faults"]
+        assert state.mode == "fault"
+        assert (servo_id, reason) in [(f.servo_id, f.reason) for f in state.faults], state.faults
         with pytest.raises(MotionInterrupted) as caught:
             motion.wait(0)
         assert caught.value.data["reason"] == "fault"
         cycle(controller, sim, 5)
-        before = np.array(controller.state()["q"], dtype=float)
+        before = np.array(controller.state().q, dtype=float)
         cycle(controller, sim, 30)
-        after = np.array(controller.state()["q"], dtype=float)
+        after = np.array(controller.state().q, dtype=float)
         healthy = np.isfinite(before) & np.isfinite(after)
         assert np.all(np.abs(after - before)[healthy] <= 2 * TICK)  # no further motion
         with pytest.raises(FaultLatchedError):
@@ -243,13 +244,13 @@ def test_after_clear_faults_motion_works_again() -> None:
         try:
             controller.move_joints(arm.rest + 0.05, speed=1.0).wait(REAL_TIME_LIMIT)
             sim.inject("5:hardware_error=0x20")
-            wait_for(lambda: controller.state()["state"] == "fault", "the fault")
-            assert controller.state()["faults"][0]["servo_id"] == 5
+            wait_for(lambda: controller.state().mode == "fault", "the fault")
+            assert controller.state().faults[0].servo_id == 5
             controller.clear_faults()
             state = controller.state()
-            assert state["state"] == "disabled" and state["faults"] == [] and not state["torque"]
+            assert state.mode == "disabled" and state.faults == () and not state.torque
             result = controller.move_joints(arm.rest, speed=1.0).wait(REAL_TIME_LIMIT)
-            np.testing.assert_allclose(result["measured_q"], arm.rest, atol=3 * TICK)
+            np.testing.assert_allclose(result.measured_q, arm.rest, atol=3 * TICK)
         finally:
             controller.close("hold")
 
@@ -260,8 +261,8 @@ def test_gripper_closes_and_goes_to_a_width() -> None:
         closing = controller.gripper(action="close")
         until_done(controller, sim, closing)
         closed = closing.wait(0)
-        assert closed["measured_width"] == pytest.approx(arm.spec.gripper.closed_width, abs=0.001)
+        assert closed.measured_width == pytest.approx(arm.spec.gripper.closed_width, abs=0.001)
         opening = controller.gripper(width=0.05)
         until_done(controller, sim, opening)
-        assert opening.wait(0)["measured_width"] == pytest.approx(0.05, abs=0.001)
-        assert controller.state()["gripper_width"] == pytest.approx(0.05, abs=0.001)
+        assert opening.wait(0).measured_width == pytest.approx(0.05, abs=0.001)
+        assert controller.state().gripper_width == pytest.approx(0.05, abs=0.001)

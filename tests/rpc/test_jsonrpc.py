@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
 from armd.rpc import jsonrpc
@@ -85,6 +86,8 @@ def _param_error(call) -> RPCError:
         ({"position": [0, 0, 0], "rpy": [0, 0, 0], "axis": [0, 0, -1]}, "axis"),
         ({"position": [0, 0, 0], "rotation": [[1, 0, 0], [0, 1, 0]]}, "rotation"),
         ({"position": [0, 0, 0], "axis": [0, 0, 0]}, "axis"),
+        ({"position": [0, 0, 0], "rotation": [[1, 1, 1], [1, 1, 1], [1, 1, 1]]}, "rotation"),
+        ({"position": [0, 0, 0], "rotation": [[1, 0, 0], [0, 1, 0], [0, 0, -1]]}, "rotation"),
         ({"position": [0, 0, 0], "linear": 1}, "linear"),
         ({"position": [0, 0, 0], "wait": "yes"}, "wait"),
         ({"position": [0, 0, 0], "colour": "red"}, "colour"),
@@ -97,21 +100,23 @@ def test_reach_params_name_the_bad_param(params: dict, param: str) -> None:
 
 
 def test_reach_params_defaults() -> None:
-    kwargs, wait = P.reach_params({"position": [0.1, 0, 0.2], "speed": 1})
-    assert wait is True
-    assert kwargs == {
-        "position": [0.1, 0.0, 0.2],
-        "rpy": None,
-        "rotation": None,
-        "axis": None,
-        "speed": 1.0,
-        "linear": False,
-        "allow_closest": False,
-    }
+    p = P.reach_params({"position": [0.1, 0, 0.2], "speed": 1})
+    assert p.wait is True and p.speed == 1.0 and p.linear is False and p.allow_closest is False
+    assert p.target.kind == "position" and p.target.position.tolist() == [0.1, 0.0, 0.2]
+    assert p.target.rotation is None and p.target.axis is None
+
+
+def test_reach_params_make_the_target_once() -> None:
+    """rpy becomes a rotation, an axis a unit vector: the controller takes the Target as it is."""
+    posed = P.reach_params({"position": [0.1, 0, 0.2], "rpy": [0, 0, math.pi / 2]}).target
+    assert posed.kind == "pose" and np.allclose(posed.rotation, [[0, -1, 0], [1, 0, 0], [0, 0, 1]])
+    pointed = P.reach_params({"position": [0.1, 0, 0.2], "axis": [0, 0, -2]}).target
+    assert pointed.kind == "axis" and pointed.axis.tolist() == [0.0, 0.0, -1.0]
 
 
 def test_other_methods_params() -> None:
-    assert P.move_joints_params({"q": [0, 1], "wait": False}, 2) == ({"q": [0.0, 1.0], "speed": None}, False)
+    joints = P.move_joints_params({"q": [0, 1], "wait": False}, 2)
+    assert joints.q.tolist() == [0.0, 1.0] and joints.speed is None and joints.wait is False
     assert _param_error(lambda: P.move_joints_params({"q": [0, 1, 2]}, 2)).data == {"param": "q"}
     assert P.torque_params({"enable": False}) is False
     assert _param_error(lambda: P.torque_params({})).data == {"param": "enable"}
@@ -119,7 +124,7 @@ def test_other_methods_params() -> None:
     assert P.subscribe_params({"rate_hz": 10}) == 10.0
     assert _param_error(lambda: P.subscribe_params({"rate_hz": 0})).data == {"param": "rate_hz"}
     assert _param_error(lambda: P.subscribe_params({"rate_hz": 1e9})).data == {"param": "rate_hz"}
-    assert P.gripper_params({"action": "open"}) == ({"action": "open", "width": None}, True)
+    assert P.gripper_params({"action": "open"}) == P.GripperParams("open", None, True)
     assert _param_error(lambda: P.gripper_params({"action": "open", "width": 0.01})).data == {"param": "action"}
     assert _param_error(lambda: P.gripper_params({"action": "wave"})).data == {"param": "action"}
     assert _param_error(lambda: P.gripper_params({"width": -0.01})).data == {"param": "width"}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import json
 import logging
 import os
@@ -14,7 +15,8 @@ from typing import Any
 
 import pytest
 
-from armd.rpc.api import Methods
+from armd.control.controller import Controller
+from armd.rpc.api import ControllerAPI, Methods
 from armd.rpc.server import MAX_MESSAGE_BYTES, MAX_PENDING_REQUESTS, ServerThread, SocketInUseError, bind_socket
 from tests.support.chains import planar_two_link
 from tests.support.fake_controller import FakeController
@@ -278,3 +280,15 @@ def test_motion_commands_are_logged_with_the_callers_uid(client: LineClient, cap
         client.call("state")
     lines = [record.getMessage() for record in caplog.records]
     assert lines == [f'torque from uid {os.getuid()} pid {os.getpid()}: {{"enable":true}}']
+
+
+@pytest.mark.parametrize("implementation", [FakeController, Controller], ids=["fake", "controller"])
+def test_controllers_take_the_calls_the_socket_layer_makes(implementation: type) -> None:
+    """The real controller and the tests' fake have ControllerAPI's methods, with its parameters."""
+    for name, member in vars(ControllerAPI).items():
+        if name.startswith("_") or not callable(member):
+            continue
+        expected = inspect.signature(member).parameters
+        actual = inspect.signature(getattr(implementation, name)).parameters
+        assert [(p.name, p.kind) for p in actual.values()] == [(p.name, p.kind) for p in expected.values()], name
+    assert isinstance(inspect.getattr_static(implementation, "arm"), property)

@@ -1,6 +1,6 @@
 """A stand-in Controller for the protocol layer's tests: records calls; motions finish when the test says.
 
-It follows the Controller API (CONTROLLER_API.md) closely enough for the server, without a bus or a
+It follows the controller as the rpc layer sees it (``armd.rpc.api.ControllerAPI``), without a bus or a
 loop thread: ``reach`` to a point with x > ``REACH_LIMIT`` is unreachable, a motion started with
 ``hold=True`` in the fake stays pending until ``finish_all`` or ``stop``.
 """
@@ -11,8 +11,14 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
 from armd.arm import Arm
-from armd.errors import FaultLatchedError, MotionInterrupted, UnreachableError
+from armd.control.faults import Fault
+from armd.control.loop import Mode
+from armd.control.results import ArmState, GripperResult, JointResult, MotionResult, ReachResult
+from armd.errors import FaultLatchedError, InvalidParam, MotionInterrupted, UnreachableError
+from armd.ik.target import Target
 from armd.spec import ArmSpec
 
 REACH_LIMIT = 0.5
@@ -21,7 +27,7 @@ REACH_LIMIT = 0.5
 class FakeMotion:
     """A Motion whose outcome is set by the fake controller."""
 
-    def __init__(self, result: dict[str, Any]) -> None:
+    def __init__(self, result: MotionResult) -> None:
         self._result = result
         self._error: Exception | None = None
         self._done = threading.Event()
@@ -52,7 +58,7 @@ class FakeMotion:
                 return
         callback(self)
 
-    def wait(self, timeout: float | None = None) -> dict[str, Any]:
+    def wait(self, timeout: float | None = None) -> MotionResult:
         """The result, or the motion's error."""
         if not self._done.wait(timeout):
             raise TimeoutError("motion still running")
@@ -78,7 +84,7 @@ class FakeController:
         """The arm, as Controller.arm."""
         return self._arm
 
-    def _start(self, name: str, kwargs: dict[str, Any], result: dict[str, Any]) -> FakeMotion:
+    def _start(self, name: str, kwargs: dict[str, Any], result: MotionResult) -> FakeMotion:
         """Record a motion call and start its motion (refused while a fault is set)."""
         with self._lock:
             self.calls.append((name, kwargs))
@@ -91,8 +97,13 @@ class FakeController:
             motion.finish()
         return motion
 
-    def reach(self, position, *, rotation=None, axis=None, speed=None, linear=False, allow_closest=False) -> FakeMotion:
+    def reach(
+        self, target: Target, *, speed: float | None = None, linear: bool = False, allow_closest: bool = False
+    ) -> FakeMotion:
         """Unreachable beyond REACH_LIMIT in x unless allow_closest, which then reports reached False."""
+        position = [float(x) for x in target.position]
+        rotation = None if target.rotation is None else target.rotation.tolist()
+        axis = None if target.axis is None else target.axis.tolist()
         kwargs = dict(
             position=position, rotation=rotation, axis=axis, speed=speed, linear=linear, allow_closest=allow_closest
         )
@@ -103,32 +114,28 @@ class FakeController:
                 {"closest_distance": 0.1, "q": [0.0] * self._arm.dof},
             )
         reached = position[0] <= REACH_LIMIT
-        result = {
-            "q": [0.1] * self._arm.dof,
-            "reached": reached,
-            "position_error": 1e-5 if reached else 0.1,
-            "rotation_error": 0.0,
-            "measured_position": list(position),
-            "measured_error": 2e-4,
-        }
+        q = np.full(self._arm.dof, 0.1)
+        result = ReachResult(q, reached, 1e-5 if reached else 0.1, 0.0, np.array(position), 2e-4)
         return self._start("reach", kwargs, result)
 
-    def move_joints(self, q, *, speed=None) -> FakeMotion:
-        """Refuses angles outside the limits with a message naming q, like the controller."""
+    def move_joints(self, q: np.ndarray, *, speed: float | None = None) -> FakeMotion:
+        """Refuses angles outside the limits naming q, like the controller."""
         for name, angle, low, high in zip(self._arm.joint_names, q, self._arm.lower, self._arm.upper, strict=True):
             if not low <= angle <= high:
-                raise ValueError(f"q: joint {name} {angle} rad is outside [{low}, {high}]")
-        return self._start("move_joints", {"q": q, "speed": speed}, {"q": list(q)})
+                raise InvalidParam("q", f"joint {name} {angle} rad is outside [{low}, {high}]")
+        return self._start("move_joints", {"q": q, "speed": speed}, JointResult(q, q, None))
 
-    def home(self, pose=None, *, speed=None) -> FakeMotion:
+    def home(self, pose: str | None = None, *, speed: float | None = None) -> FakeMotion:
         """The rest pose, or a pose of the spec."""
         if pose is not None and pose not in self._arm.spec.poses:
-            raise ValueError(f"pose: no pose named {pose!r}")
-        return self._start("home", {"pose": pose, "speed": speed}, {"q": list(self._arm.spec.rest)})
+            raise InvalidParam("pose", f"no pose named {pose!r}")
+        rest = np.array(self._arm.spec.rest, dtype=float)
+        return self._start("home", {"pose": pose, "speed": speed}, JointResult(rest, rest, None))
 
-    def gripper(self, *, action=None, width=None) -> FakeMotion:
+    def gripper(self, *, action: str | None = None, width: float | None = None) -> FakeMotion:
         """Records the call."""
-        return self._start("gripper", {"action": action, "width": width}, {"width": width or 0.0})
+        width = width or 0.0
+        return self._start("gripper", {"action": action, "width": width}, GripperResult(0.0, width, 0.0, width, False))
 
     def stop(self, *, estop: bool = False) -> None:
         """Interrupts every pending motion with reason stop."""
@@ -154,21 +161,13 @@ class FakeController:
         self.calls.append(("clear_faults", {}))
         self.fault = None
 
-    def state(self) -> dict[str, Any]:
-        """A contract-shaped state: moving while motions are pending."""
+    def state(self) -> ArmState:
+        """A state: moving while motions are pending; the faults set by the test."""
         self.state_reads += 1
-        return {
-            "state": "moving" if self.pending else "holding",
-            "q": [0.0] * self._arm.dof,
-            "q_goal": [0.0] * self._arm.dof,
-            "tool_position": [0.5, 0.0, 0.0],
-            "moving": bool(self.pending),
-            "torque": True,
-            "faults": self.fault or [],
-            "servos": [],
-            "loop_hz": 100.0,
-            "loop_jitter_ms": 0.1,
-        }
+        zeros = np.zeros(self._arm.dof)
+        faults = tuple(Fault(**record) for record in self.fault or [])
+        mode = Mode.MOVING if self.pending else Mode.HOLDING
+        return ArmState(mode, zeros, zeros, np.array([0.5, 0.0, 0.0]), True, faults, (), 100.0, 0.1, None)
 
     def add_tick_listener(self, callback: Callable[[], None]) -> None:
         """Records the call (the fake has no loop)."""

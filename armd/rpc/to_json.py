@@ -1,0 +1,82 @@
+"""The contract's JSON for the controller's typed values: motion results, the state, the arm.
+
+The one place where the socket API's result objects are built; NaN (a value the servos did not
+give) becomes null here, so a client sees ``null`` wherever a per-joint or per-servo value is unknown.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from armd.arm import Arm
+from armd.control.results import ArmState, MotionResult
+from armd.hal.interface import ServoReading
+
+
+def number(value: float | None) -> float | None:
+    """A JSON number: NaN, infinity and None become None."""
+    return None if value is None or not math.isfinite(value) else float(value)
+
+
+def numbers(values: np.ndarray | None) -> list[float | None] | None:
+    """A JSON list of numbers with NaN as None (an absent array stays None)."""
+    return None if values is None else [number(v) for v in np.asarray(values, dtype=float).tolist()]
+
+
+def motion_result(result: MotionResult) -> dict[str, Any]:
+    """A finished motion's result: its fields by name, arrays as lists."""
+    shaped: dict[str, Any] = {}
+    for field in dataclasses.fields(result):
+        value = getattr(result, field.name)
+        if isinstance(value, np.ndarray):
+            shaped[field.name] = numbers(value)
+        elif isinstance(value, float):
+            shaped[field.name] = number(value)
+        else:
+            shaped[field.name] = value
+    return shaped
+
+
+def servo(reading: ServoReading) -> dict[str, Any]:
+    """One servo's line of the state: id, joint, ok, temperature, voltage, current, load, hardware_error."""
+    return {
+        "id": reading.id,
+        "joint": reading.joint,
+        "ok": reading.ok,
+        "temperature": number(reading.temperature),
+        "voltage": number(reading.voltage),
+        "current": number(reading.current),
+        "load": number(reading.load),
+        "hardware_error": reading.hardware_error,
+    }
+
+
+def state(snapshot: ArmState, *, gripper: bool) -> dict[str, Any]:
+    """The ``state`` result (and the ``state`` notification's params); ``gripper_width`` only on an arm with one."""
+    shaped: dict[str, Any] = {
+        "state": snapshot.mode.value,
+        "q": numbers(snapshot.q),
+        "q_goal": numbers(snapshot.q_goal),
+        "tool_position": numbers(snapshot.tool_position),
+        "moving": snapshot.moving,
+        "torque": snapshot.torque,
+        "faults": [f.as_dict() for f in snapshot.faults],  # the same records a -32002 error carries
+        "servos": [servo(r) for r in snapshot.servos],
+        "loop_hz": number(snapshot.loop_hz),
+        "loop_jitter_ms": number(snapshot.loop_jitter_ms),
+    }
+    if gripper:
+        shaped["gripper_width"] = number(snapshot.gripper_width)
+    return shaped
+
+
+def arm_description(arm: Arm) -> dict[str, Any]:
+    """The ``config`` result: the arm's spec as JSON (joints, limits, origins, tool, poses, gripper), plus dof."""
+    description = dataclasses.asdict(arm.spec)
+    description["dof"] = arm.dof
+    description["joint_names"] = list(arm.joint_names)
+    return description
