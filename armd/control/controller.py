@@ -13,6 +13,7 @@ import contextlib
 import threading
 import time
 from collections.abc import Callable
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -21,7 +22,7 @@ from armd.arm import Arm
 from armd.control.loop import GRIPPER_TOLERANCE, Command, ControlLoop, Mode, Published, refusal
 from armd.control.requests import CallRequest, GripperRequest, Motion, MoveRequest, PathRequest, StopRequest
 from armd.control.results import ArmState, GripperResult, JointResult, MotionResult, ReachResult
-from armd.errors import InvalidParam, UnreachableError
+from armd.errors import InvalidParam, MotionInterrupted, UnreachableError
 from armd.hal.interface import ServoBus
 from armd.ik.result import IKResult
 from armd.ik.target import Target
@@ -56,6 +57,8 @@ class Controller:
         self._wake = threading.Event()  # set by stop() and close(): the loop runs its next cycle at once
         self._thread: threading.Thread | None = None
         self._lower, self._upper = arm.lower, arm.upper
+        self._stop_lock = threading.Lock()
+        self._stops = 0  # stops asked for; each cancels the motions requested before it, planned or not
 
     @property
     def arm(self) -> Arm:
@@ -154,9 +157,29 @@ class Controller:
             self.step()
         return request.result(timeout)
 
-    def _submit(self, request: MoveRequest | PathRequest | GripperRequest) -> Motion:
-        """Queue a motion request; the loop picks it up next cycle."""
-        self._loop.requests.put(request)
+    @property
+    def stop_count(self) -> int:
+        """How many stops have been asked for so far: a motion requested at this count is cancelled by the next one."""
+        return self._stops
+
+    def _epoch(self, epoch: int | None) -> int:
+        """The stop count a request was made at: the caller's (taken when it arrived), else now."""
+        return self._stops if epoch is None else epoch
+
+    def _check_not_stopped(self, epoch: int, kind: str) -> None:
+        """MotionInterrupted (reason stop) if a stop came after the request: it cancels motions still planning."""
+        if self._stops != epoch:
+            raise MotionInterrupted(f"{kind}: interrupted (stop) while it was being planned", {"reason": "stop"})
+
+    def _submit(self, request: MoveRequest | PathRequest | GripperRequest, epoch: int) -> Motion:
+        """Queue a motion request unless a stop came after it; the loop picks it up next cycle.
+
+        The check and the queueing hold the stop lock, so a stop either comes before (and cancels the
+        request here) or after (and the loop meets the request before the stop in its queue).
+        """
+        with self._stop_lock:
+            self._check_not_stopped(epoch, request.motion.kind)
+            self._loop.requests.put(request)
         return request.motion
 
     def _speed(self, speed: float | None) -> float:
@@ -187,19 +210,24 @@ class Controller:
         measured = published.bus_state.positions
         return np.where(np.isfinite(measured), measured, fallback)
 
-    def move_joints(self, q: np.ndarray, *, speed: float | None = None) -> Motion:
-        """Move to joint angles q [rad] at a speed scale; the result carries the goal and the measured pose."""
+    def move_joints(self, q: np.ndarray, *, speed: float | None = None, epoch: int | None = None) -> Motion:
+        """Move to joint angles q [rad] at a speed scale; the result carries the goal and the measured pose.
+
+        ``epoch``, for every motion command: the ``stop_count`` when the request arrived (default: now);
+        a stop after it cancels the motion with MotionInterrupted, even while it is still being planned.
+        """
+        epoch = self._epoch(epoch)
         goal = self._check_goal(q)
         scale = self._speed(speed)
         self._check(Command.MOVE)
-        return self._move(goal, scale, "move_joints", lambda measured: self._joint_result(goal, measured))
+        return self._move(goal, scale, "move_joints", partial(self._joint_result, goal), epoch)
 
     def _move(
-        self, goal: np.ndarray, scale: float, kind: str, finish: Callable[[np.ndarray], MotionResult]
+        self, goal: np.ndarray, scale: float, kind: str, finish: Callable[[np.ndarray], MotionResult], epoch: int
     ) -> Motion:
         """Queue a joint-space move; the loop plans it from its setpoint and velocity (blending from motion)."""
         velocity, acceleration = scaled_limits(self._arm, scale)
-        return self._submit(MoveRequest(Motion(kind, finish), goal, velocity, acceleration))
+        return self._submit(MoveRequest(Motion(kind, finish), goal, velocity, acceleration), epoch)
 
     def _joint_result(self, goal: np.ndarray, measured: np.ndarray) -> JointResult:
         """The result of a joint-space motion."""
@@ -211,26 +239,33 @@ class Controller:
             return None
         return np.asarray(self._arm.fk(q)[:3, 3], dtype=float)
 
-    def home(self, pose: str | None = None, *, speed: float | None = None) -> Motion:
+    def home(self, pose: str | None = None, *, speed: float | None = None, epoch: int | None = None) -> Motion:
         """Move to a named pose, or the rest pose when ``pose`` is None."""
         if pose is None:
             if not self._arm.spec.rest:
                 raise InvalidParam("pose", "this arm has no rest pose configured")
-            return self.move_joints(self._arm.rest, speed=speed)
+            return self.move_joints(self._arm.rest, speed=speed, epoch=epoch)
         poses = self._arm.spec.poses
         if pose not in poses:
             known = ", ".join(sorted(poses)) or "none"
             raise InvalidParam("pose", f"unknown pose {pose!r} (configured: {known})")
-        return self.move_joints(np.array(poses[pose], dtype=float), speed=speed)
+        return self.move_joints(np.array(poses[pose], dtype=float), speed=speed, epoch=epoch)
 
     def reach(
-        self, target: Target, *, speed: float | None = None, linear: bool = False, allow_closest: bool = False
+        self,
+        target: Target,
+        *,
+        speed: float | None = None,
+        linear: bool = False,
+        allow_closest: bool = False,
+        epoch: int | None = None,
     ) -> Motion:
         """Put the tool at a validated ``target`` (``armd.ik.target.make_target``); IK seeded by measured q.
 
         Unreachable targets raise UnreachableError (nothing moves) unless ``allow_closest``.
         ``linear`` follows the straight segment from the current tool position.
         """
+        epoch = self._epoch(epoch)
         scale = self._speed(speed)
         published = self._check(Command.MOVE)
         position, rotation, axis = target.position, target.rotation, target.axis
@@ -241,9 +276,9 @@ class Controller:
                 {"closest_distance": float(result.position_error), "q": [float(x) for x in result.q]},
             )
         if linear:
-            return self._reach_linear(position, rotation, axis, result, scale)
+            return self._reach_linear(position, rotation, axis, result, scale, epoch)
         goal = np.asarray(result.q, dtype=float)
-        return self._move(goal, scale, "reach", lambda measured: self._reach_result(position, goal, result, measured))
+        return self._move(goal, scale, "reach", partial(self._reach_result, position, goal, result), epoch)
 
     def _reach_result(self, target: np.ndarray, goal: np.ndarray, ik: IKResult, measured: np.ndarray) -> ReachResult:
         """The contract's reach result: the solver's figures, then the pose measured from the servos."""
@@ -260,6 +295,7 @@ class Controller:
         axis: np.ndarray | None,
         closest: IKResult,
         scale: float,
+        epoch: int,
     ) -> Motion:
         """A straight tool line from the hold point: brake a running motion first, enable torque if needed."""
         if not closest.success:  # allow_closest: the line goes to the closest pose found
@@ -271,6 +307,7 @@ class Controller:
             self._loop.requests.put(StopRequest(reason="preempted"))
             published = self._wait_until(lambda p: p.mode is not Mode.MOVING, HOLD_WAIT)
         if not published.torque:
+            self._check_not_stopped(epoch, "reach")  # a stop since: no torque on for a motion that will not run
             self.torque(True)
             published = self._wait_until(lambda p: p.torque, CALL_TIMEOUT)
         self._check(Command.MOVE)
@@ -279,11 +316,12 @@ class Controller:
             self._arm, published.setpoint, target, velocity, acceleration, rotation=rotation, axis=axis
         )
         goal = trajectory.goal.copy()
-        motion = Motion("reach", lambda measured: self._reach_result(target, goal, last, measured))
-        return self._submit(PathRequest(motion, trajectory, published.version))
+        motion = Motion("reach", partial(self._reach_result, target, goal, last))
+        return self._submit(PathRequest(motion, trajectory, published.version), epoch)
 
-    def gripper(self, *, action: str | None = None, width: float | None = None) -> Motion:
+    def gripper(self, *, action: str | None = None, width: float | None = None, epoch: int | None = None) -> Motion:
         """Open or close (``action``), else go to ``width`` [m]; closing on an object stops there and holds it."""
+        epoch = self._epoch(epoch)
         spec = self._arm.spec.gripper
         if spec is None:
             raise InvalidParam("gripper", "this arm has no gripper configured")
@@ -297,7 +335,7 @@ class Controller:
             angle = spec.closed_angle + fraction * (spec.open_angle - spec.closed_angle)
         self._check(Command.MOVE)
         motion = Motion("gripper", lambda measured: self._gripper_result(angle, measured))
-        return self._submit(GripperRequest(motion, float(angle)))
+        return self._submit(GripperRequest(motion, float(angle)), epoch)
 
     def _gripper_width(self, angle: float) -> float:
         """The gripper width [m] at a servo angle [rad] (the config's linear map)."""
@@ -318,7 +356,9 @@ class Controller:
         ``estop``: hold at once where the joints are (or torque off, per fault_policy) and latch
         an "estop" fault, released by ``torque(True)`` or ``clear_faults``.
         """
-        self._loop.requests.put(StopRequest(estop=bool(estop)))
+        with self._stop_lock:
+            self._stops += 1
+            self._loop.requests.put(StopRequest(estop=bool(estop)))
         self._wake.set()
 
     def torque(self, enable: bool) -> None:

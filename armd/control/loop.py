@@ -328,7 +328,9 @@ class ControlLoop:
             return
         if self._trajectory is None or self._setpoint is None:
             return
-        self._set_trajectory(plan_stop(self._setpoint, self._velocity, self._full_acceleration))
+        brake = plan_stop(self._setpoint, self._velocity, self._full_acceleration)
+        self._set_trajectory(brake)
+        self._q_goal = brake.goal.copy()  # the goal is now where the brake ends, not the cancelled target
 
     def _advance(self, now: float) -> None:
         """Park when idle, advance the trajectory, settle and complete motions, watch the gripper."""
@@ -423,6 +425,7 @@ class ControlLoop:
         if self._setpoint is not None:
             measured = self._bus_state.positions if self._bus_state is not None else self._setpoint
             self._hold(np.where(np.isfinite(measured), measured, self._setpoint))
+            self._q_goal = self._setpoint.copy()  # held here: the interrupted motion's target is no goal any more
 
     def clear_faults(self) -> None:
         """Reboot faulted servos, torque off, re-apply the configuration, re-read: disabled. Loop thread only.

@@ -64,18 +64,31 @@ class ControllerAPI(Protocol):
     def arm(self) -> Arm:
         """The arm being controlled."""
 
+    @property
+    def stop_count(self) -> int:
+        """How many stops so far; a motion command given the count at its arrival (``epoch``) is cancelled
+        by any stop after it, even while it is still being planned (MotionInterrupted, -32005)."""
+
     def reach(
-        self, target: Target, *, speed: float | None = None, linear: bool = False, allow_closest: bool = False
+        self,
+        target: Target,
+        *,
+        speed: float | None = None,
+        linear: bool = False,
+        allow_closest: bool = False,
+        epoch: int | None = None,
     ) -> MotionHandle:
         """Start a reach (IK in the caller's thread); UnreachableError unless allow_closest."""
 
-    def move_joints(self, q: np.ndarray, *, speed: float | None = None) -> MotionHandle:
+    def move_joints(self, q: np.ndarray, *, speed: float | None = None, epoch: int | None = None) -> MotionHandle:
         """Start a joint-space move; InvalidParam("q") outside the limits."""
 
-    def home(self, pose: str | None = None, *, speed: float | None = None) -> MotionHandle:
+    def home(self, pose: str | None = None, *, speed: float | None = None, epoch: int | None = None) -> MotionHandle:
         """Start a move to the rest pose or a named one; InvalidParam("pose") for an unknown name."""
 
-    def gripper(self, *, action: str | None = None, width: float | None = None) -> MotionHandle:
+    def gripper(
+        self, *, action: str | None = None, width: float | None = None, epoch: int | None = None
+    ) -> MotionHandle:
         """Start a gripper motion; InvalidParam("width") outside the gripper's range."""
 
     def stop(self, *, estop: bool = False) -> None:
@@ -170,25 +183,35 @@ class Methods:
         return to_json.motion_result(motion.wait(0))
 
     async def _reach(self, params: Any, session: Session) -> dict[str, Any]:
-        """`reach`: the target validated at the wire; the controller solves the IK in a planner thread."""
+        """`reach`: the target validated at the wire; the controller solves the IK in a planner thread.
+
+        Every motion method hands the controller the stop count at the request's arrival, so a stop
+        that comes while the request waits for a planner thread or is being planned cancels it.
+        """
         p = P.reach_params(params)
-        start = partial(self.controller.reach, p.target, speed=p.speed, linear=p.linear, allow_closest=p.allow_closest)
+        start = partial(
+            self.controller.reach, p.target, speed=p.speed, linear=p.linear, allow_closest=p.allow_closest,
+            epoch=self.controller.stop_count,
+        )  # fmt: skip
         return await self._motion(start, p.wait)
 
     async def _move_joints(self, params: Any, session: Session) -> dict[str, Any]:
         """`move_joints`: one angle per joint; the controller checks them against the limits."""
         p = P.move_joints_params(params, self.controller.arm.dof)
-        return await self._motion(partial(self.controller.move_joints, p.q, speed=p.speed), p.wait)
+        start = partial(self.controller.move_joints, p.q, speed=p.speed, epoch=self.controller.stop_count)
+        return await self._motion(start, p.wait)
 
     async def _home(self, params: Any, session: Session) -> dict[str, Any]:
         """`home`: the rest pose, or a named pose."""
         p = P.home_params(params)
-        return await self._motion(partial(self.controller.home, p.pose, speed=p.speed), p.wait)
+        start = partial(self.controller.home, p.pose, speed=p.speed, epoch=self.controller.stop_count)
+        return await self._motion(start, p.wait)
 
     async def _gripper(self, params: Any, session: Session) -> dict[str, Any]:
         """`gripper`: open, close, or a width [m]."""
         p = P.gripper_params(params)
-        return await self._motion(partial(self.controller.gripper, action=p.action, width=p.width), p.wait)
+        start = partial(self.controller.gripper, action=p.action, width=p.width, epoch=self.controller.stop_count)
+        return await self._motion(start, p.wait)
 
     async def _stop(self, params: Any, session: Session) -> dict[str, Any]:
         """`stop`: inline on the event loop, so it never queues behind planning."""

@@ -10,6 +10,8 @@ import pytest
 
 from armd import load_arm
 from armd.control.controller import Controller
+from armd.control.faults import Fault, estop_fault
+from armd.control.loop import TRANSITIONS, Command, Mode, refusal
 from armd.control.requests import Motion
 from armd.errors import FaultLatchedError, InvalidParam, MotionInterrupted, TorqueOffError, UnreachableError
 from armd.ik.target import make_target
@@ -478,3 +480,74 @@ def test_a_motion_finishes_once() -> None:
     assert motion.wait(0) == {"measured_q": [1.0]} and seen == [motion]
     motion.add_done_callback(seen.append)  # already done: called at once
     assert seen == [motion, motion]
+
+
+@pytest.mark.parametrize("linear", [False, True], ids=["joint", "linear"])
+def test_a_stop_while_a_reach_is_still_planning_cancels_it(monkeypatch: pytest.MonkeyPatch, linear: bool) -> None:
+    """A stop cancels every motion requested before it, planned or still planning: nothing moves afterwards."""
+    controller, bus, clock = make(torque=True)
+    solve = ARM.ik
+
+    def stopped_while_solving(*args, **kwargs):
+        controller.stop()  # the stop arrives from another client while this reach is in its IK
+        return solve(*args, **kwargs)
+
+    monkeypatch.setattr(ARM, "ik", stopped_while_solving)
+    with pytest.raises(MotionInterrupted) as caught:
+        controller.reach(make_target(ARM.fk(GOAL)[:3, 3]), speed=1.0, linear=linear)
+    assert caught.value.data["reason"] == "stop"
+    run(controller, clock, 20)
+    assert all(np.array_equal(w, ARM.rest) for w in bus.writes)  # it never started
+    assert controller.state().mode == "holding"
+
+
+def test_a_motion_requested_before_a_stop_is_cancelled_even_when_it_reaches_the_controller_after() -> None:
+    """The socket layer takes the stop count when a request arrives; a stop since then cancels the motion."""
+    controller, bus, clock = make(torque=True)
+    arrived = controller.stop_count
+    controller.stop()
+    with pytest.raises(MotionInterrupted):
+        controller.move_joints(GOAL, speed=1.0, epoch=arrived)
+    run(controller, clock, 20)
+    assert all(np.array_equal(w, ARM.rest) for w in bus.writes)
+    after = controller.move_joints(GOAL, speed=1.0, epoch=controller.stop_count)  # a request after the stop runs
+    run_until_done(controller, clock, after)
+    assert after.wait(0).q == pytest.approx(GOAL)
+
+
+@pytest.mark.parametrize("estop", [False, True], ids=["stop", "estop"])
+def test_after_a_stop_the_goal_is_where_the_arm_stops_not_the_cancelled_target(estop: bool) -> None:
+    controller, bus, clock = make(torque=True)
+    motion = controller.move_joints(GOAL, speed=1.0)
+    run(controller, clock, 10)  # early in the move: far from its target
+    controller.stop(estop=estop)
+    run(controller, clock, 300)
+    assert motion.done
+    state = controller.state()
+    assert np.max(np.abs(state.q_goal - GOAL)) > 0.1  # the cancelled target is no goal any more
+    np.testing.assert_allclose(state.q_goal, bus.writes[-1], atol=1e-9)  # the goal is where it holds
+
+
+def test_the_state_machine_allows_no_motion_out_of_a_fault_and_names_each_refusal() -> None:
+    """One table of mode changes, one function of preconditions: what the loop and the controller both ask."""
+    assert Mode.MOVING not in TRANSITIONS[Mode.FAULT] and Mode.MOVING not in TRANSITIONS[Mode.DISABLED]
+    assert set(TRANSITIONS) == set(Mode)
+    controller, _bus, _clock = make(ControllerSpec(torque_explicit=True))
+    disabled = controller._current()
+    assert isinstance(refusal(Command.MOVE, disabled, ARM, ControllerSpec(torque_explicit=True)), TorqueOffError)
+    assert refusal(Command.TORQUE_ON, disabled, ARM, ControllerSpec(torque_explicit=True)) is None
+    estopped = dataclasses.replace(disabled, faults=(estop_fault(),))
+    assert isinstance(refusal(Command.MOVE, estopped, ARM, ControllerSpec()), FaultLatchedError)
+    assert refusal(Command.TORQUE_ON, estopped, ARM, ControllerSpec()) is None  # torque on releases an e-stop
+    broken = dataclasses.replace(disabled, faults=(Fault("missing", "servo 2 did not answer", "shoulder", 2),))
+    assert isinstance(refusal(Command.TORQUE_ON, broken, ARM, ControllerSpec()), FaultLatchedError)
+
+
+def test_the_loop_refuses_a_mode_change_outside_the_table() -> None:
+    """A change the table does not list is a bug: the cycle raises, and the loop latches it as a fault."""
+    controller, _bus, clock = make(torque=True)
+    controller.stop(estop=True)
+    run(controller, clock, 1)
+    assert controller.state().mode is Mode.FAULT
+    with pytest.raises(RuntimeError, match="from fault to moving"):
+        controller._loop._enter(Mode.MOVING)

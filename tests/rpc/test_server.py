@@ -9,6 +9,7 @@ import os
 import socket
 import stat
 import tempfile
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -20,7 +21,7 @@ from armd.rpc.api import ControllerAPI, Methods
 from armd.rpc.server import MAX_MESSAGE_BYTES, MAX_PENDING_REQUESTS, ServerThread, SocketInUseError, bind_socket
 from tests.support.chains import planar_two_link
 from tests.support.fake_controller import FakeController
-from tests.support.line_client import MALFORMED, LineClient
+from tests.support.line_client import MALFORMED, REPLY_TIMEOUT, LineClient
 from tests.support.service_process import wait_for
 
 
@@ -143,6 +144,21 @@ def test_stop_never_waits_behind_a_pending_reach(client: LineClient, fake: FakeC
     reach_reply = client.reply()
     assert reach_reply["id"] == reach_id
     assert error_code(reach_reply) == -32005 and reach_reply["error"]["data"] == {"reason": "stop"}
+
+
+def test_a_stop_cancels_a_reach_still_being_planned(service: Path, client: LineClient, fake: FakeController) -> None:
+    """The reach arrived before the stop but reaches the controller after it: cancelled, -32005, nothing pending."""
+    fake.hold = True
+    fake.plan_gate = threading.Event()
+    reach_id = client.send("reach", {"position": [0.3, 0.1, 0.0], "wait": False})
+    assert fake.planning.wait(REPLY_TIMEOUT)  # the reach is in a planner thread
+    other = LineClient(service)
+    assert "result" in other.call("stop")
+    other.close()
+    fake.plan_gate.set()
+    reply = client.reply()
+    assert reply["id"] == reach_id and error_code(reply) == -32005 and reply["error"]["data"] == {"reason": "stop"}
+    assert fake.pending == []
 
 
 def test_stop_from_a_second_client(service: Path, client: LineClient, fake: FakeController) -> None:

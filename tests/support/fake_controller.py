@@ -22,6 +22,7 @@ from armd.ik.target import Target
 from armd.spec import ArmSpec
 
 REACH_LIMIT = 0.5
+GATE_TIMEOUT = 30.0  # how long a gated motion call waits for the test to open the gate [s]
 
 
 class FakeMotion:
@@ -77,6 +78,9 @@ class FakeController:
         self.fault: list[dict[str, Any]] | None = None
         self.pending: list[FakeMotion] = []
         self.state_reads = 0
+        self.stops = 0
+        self.plan_gate: threading.Event | None = None  # when set by a test, motion calls wait for it (slow planning)
+        self.planning = threading.Event()  # set when a motion call starts (before the gate)
         self._lock = threading.Lock()
 
     @property
@@ -84,10 +88,20 @@ class FakeController:
         """The arm, as Controller.arm."""
         return self._arm
 
-    def _start(self, name: str, kwargs: dict[str, Any], result: MotionResult) -> FakeMotion:
-        """Record a motion call and start its motion (refused while a fault is set)."""
+    @property
+    def stop_count(self) -> int:
+        """How many stops so far."""
+        return self.stops
+
+    def _start(self, name: str, kwargs: dict[str, Any], result: MotionResult, epoch: int | None) -> FakeMotion:
+        """Record a motion call and start its motion (refused while a fault is set; cancelled by a later stop)."""
+        self.planning.set()
+        if self.plan_gate is not None:
+            self.plan_gate.wait(GATE_TIMEOUT)
         with self._lock:
             self.calls.append((name, kwargs))
+            if epoch is not None and epoch != self.stops:
+                raise MotionInterrupted(f"{name}: interrupted (stop) while it was being planned", {"reason": "stop"})
             if self.fault is not None:
                 raise FaultLatchedError("a fault is latched: clear_faults first", {"faults": self.fault})
             motion = FakeMotion(result)
@@ -98,7 +112,13 @@ class FakeController:
         return motion
 
     def reach(
-        self, target: Target, *, speed: float | None = None, linear: bool = False, allow_closest: bool = False
+        self,
+        target: Target,
+        *,
+        speed: float | None = None,
+        linear: bool = False,
+        allow_closest: bool = False,
+        epoch: int | None = None,
     ) -> FakeMotion:
         """Unreachable beyond REACH_LIMIT in x unless allow_closest, which then reports reached False."""
         position = [float(x) for x in target.position]
@@ -116,30 +136,34 @@ class FakeController:
         reached = position[0] <= REACH_LIMIT
         q = np.full(self._arm.dof, 0.1)
         result = ReachResult(q, reached, 1e-5 if reached else 0.1, 0.0, np.array(position), 2e-4)
-        return self._start("reach", kwargs, result)
+        return self._start("reach", kwargs, result, epoch)
 
-    def move_joints(self, q: np.ndarray, *, speed: float | None = None) -> FakeMotion:
+    def move_joints(self, q: np.ndarray, *, speed: float | None = None, epoch: int | None = None) -> FakeMotion:
         """Refuses angles outside the limits naming q, like the controller."""
         for name, angle, low, high in zip(self._arm.joint_names, q, self._arm.lower, self._arm.upper, strict=True):
             if not low <= angle <= high:
                 raise InvalidParam("q", f"joint {name} {angle} rad is outside [{low}, {high}]")
-        return self._start("move_joints", {"q": q, "speed": speed}, JointResult(q, q, None))
+        return self._start("move_joints", {"q": q, "speed": speed}, JointResult(q, q, None), epoch)
 
-    def home(self, pose: str | None = None, *, speed: float | None = None) -> FakeMotion:
+    def home(self, pose: str | None = None, *, speed: float | None = None, epoch: int | None = None) -> FakeMotion:
         """The rest pose, or a pose of the spec."""
         if pose is not None and pose not in self._arm.spec.poses:
             raise InvalidParam("pose", f"no pose named {pose!r}")
         rest = np.array(self._arm.spec.rest, dtype=float)
-        return self._start("home", {"pose": pose, "speed": speed}, JointResult(rest, rest, None))
+        return self._start("home", {"pose": pose, "speed": speed}, JointResult(rest, rest, None), epoch)
 
-    def gripper(self, *, action: str | None = None, width: float | None = None) -> FakeMotion:
+    def gripper(
+        self, *, action: str | None = None, width: float | None = None, epoch: int | None = None
+    ) -> FakeMotion:
         """Records the call."""
         width = width or 0.0
-        return self._start("gripper", {"action": action, "width": width}, GripperResult(0.0, width, 0.0, width, False))
+        result = GripperResult(0.0, width, 0.0, width, False)
+        return self._start("gripper", {"action": action, "width": width}, result, epoch)
 
     def stop(self, *, estop: bool = False) -> None:
         """Interrupts every pending motion with reason stop."""
         with self._lock:
+            self.stops += 1
             self.calls.append(("stop", {"estop": estop}))
             pending, self.pending = self.pending, []
         for motion in pending:
