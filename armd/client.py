@@ -160,6 +160,14 @@ class ArmClient:
         """Reboot faulted servos and clear the latched fault; the arm is left disabled."""
         return self.call("clear_faults")
 
+    def teach(self, joints: Sequence[str] | None = None) -> dict[str, Any]:
+        """Let ``joints`` go limp to move them by hand (default all but the base): ``{"teaching": [...]}``."""
+        return self.call("teach", _drop_none({"joints": None if joints is None else list(joints)}))
+
+    def teach_stop(self) -> dict[str, Any]:
+        """Leave teach: torque back on where the hand left each joint: ``{"held": [...]}``."""
+        return self.call("teach_stop")
+
     def config(self) -> dict[str, Any]:
         """The arm's description (joints, limits, origins, tool, poses)."""
         return self.call("config")

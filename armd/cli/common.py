@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from armd.service.exit_codes import (  # noqa: F401  (every verb takes its exit codes from here)
@@ -77,3 +78,14 @@ def load_config(args: argparse.Namespace) -> ArmSpec | None:
         message = f"{exc}\n{len(exc.problems)} problem(s) found."
         report_error(args, message, INVALID_PARAMS, {"problems": exc.problems})
         return None
+
+
+def add_service_verb(
+    subparsers: argparse._SubParsersAction, name: str, summary: str, run: Callable[[argparse.Namespace], int]
+) -> argparse.ArgumentParser:
+    """A verb that talks to the service: its summary as help and description, with --socket and --json."""
+    parser = subparsers.add_parser(name, help=summary, description=summary[0].upper() + summary[1:] + ".")
+    parser.add_argument("--socket", metavar="PATH", help="service socket (default: $ARMD_SOCKET, /run/armd/armd.sock)")
+    add_json_option(parser)
+    parser.set_defaults(func=run)
+    return parser

@@ -12,7 +12,7 @@ from __future__ import annotations
 import contextlib
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from functools import partial
 from typing import Any
 
@@ -22,6 +22,7 @@ from armd.arm import Arm
 from armd.control.loop import GRIPPER_TOLERANCE, Command, ControlLoop, Mode, Published, refusal
 from armd.control.requests import CallRequest, GripperRequest, Motion, MoveRequest, PathRequest, StopRequest
 from armd.control.results import ArmState, GripperResult, JointResult, MotionResult, ReachResult
+from armd.control.teach import teach_joints
 from armd.errors import InvalidParam, MotionInterrupted, UnreachableError
 from armd.hal.interface import ServoBus
 from armd.ik.result import IKResult
@@ -370,6 +371,28 @@ class Controller:
         else:
             self._call(self._loop.torque_off)
 
+    def teach(self, joints: Sequence[str] | None = None) -> tuple[str, ...]:
+        """Let ``joints`` go limp to be moved by hand (None: all but the base); the names of those now limp.
+
+        A running motion is braked first (it ends as preempted); the other joints hold. The arm
+        leaves teach by ``end_teach``, ``torque(True)`` or ``torque(False)``.
+        """
+        indices = teach_joints(self._arm, joints)
+        published = self._check(Command.TEACH)
+        if published.mode is Mode.MOVING:
+            self._loop.requests.put(StopRequest(reason="preempted"))
+            self._wait_until(lambda p: p.mode is not Mode.MOVING, HOLD_WAIT)
+        self._call(partial(self._loop.begin_teach, indices))
+        return tuple(self._arm.joint_names[i] for i in indices)
+
+    def end_teach(self) -> tuple[str, ...]:
+        """Leave teach: each limp joint's goal is set to its measured position, then torque comes back (no jump).
+
+        Returns the joints that were limp (none when not teaching).
+        """
+        limp = self._call(self._loop.end_teach)
+        return tuple(self._arm.joint_names[i] for i in limp)
+
     def clear_faults(self) -> None:
         """Reboot the faulted servos, re-apply their configuration, re-read them; the arm is left disabled.
 
@@ -395,6 +418,7 @@ class Controller:
             loop_hz=loop_hz,
             loop_jitter_ms=jitter,
             gripper_width=None if gripper is None else self._gripper_width(gripper),
+            teaching=tuple(self._arm.joint_names[i] for i in published.limp),
         )
 
     def _loop_timing(self) -> tuple[float | None, float | None]:

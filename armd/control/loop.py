@@ -1,7 +1,8 @@
 """The control loop's state machine: what runs in the loop thread, one ``step()`` per cycle.
 
-Modes (``Mode``): disabled (torque off) → holding → moving → holding; fault (latched until
-``clear_faults``; an emergency stop is a fault that enabling torque again also releases).
+Modes (``Mode``): disabled (torque off) → holding → moving → holding; teaching (some joints limp,
+moved by hand: ``armd.control.teach``); fault (latched until ``clear_faults``; an emergency stop is
+a fault that enabling torque again also releases).
 ``TRANSITIONS`` lists every change of mode the loop may make, and ``refusal`` every precondition of
 a command: the controller asks it before planning, the loop again before starting.
 Every cycle reads the servos, runs the fault checks, takes queued requests, advances the active
@@ -23,6 +24,7 @@ from enum import Enum
 import numpy as np
 
 from armd.arm import Arm
+from armd.control import teach
 from armd.control.faults import Fault, FaultMonitor, estop_fault, latched_error, only_estop
 from armd.control.requests import CallRequest, GripperRequest, Motion, MoveRequest, PathRequest, StopRequest
 from armd.errors import BusError, MotionError, TorqueOffError
@@ -46,15 +48,17 @@ class Mode(str, Enum):
     DISABLED = "disabled"  # torque off: the arm is limp
     HOLDING = "holding"  # torque on, no trajectory: holding the setpoint
     MOVING = "moving"  # following a trajectory: a motion, a brake or parking
+    TEACHING = "teaching"  # some joints limp, moved by hand; the others hold
     FAULT = "fault"  # a fault is latched: no motion until it is cleared
 
 
 # The one table of mode changes: from each mode, the modes the loop may enter (staying is always allowed).
 TRANSITIONS: dict[Mode, frozenset[Mode]] = {
     Mode.DISABLED: frozenset({Mode.HOLDING, Mode.FAULT}),  # torque on; a fault
-    Mode.HOLDING: frozenset({Mode.MOVING, Mode.DISABLED, Mode.FAULT}),  # a motion or parking; torque off; a fault
+    Mode.HOLDING: frozenset({Mode.MOVING, Mode.TEACHING, Mode.DISABLED, Mode.FAULT}),  # a motion, parking; teach; ...
     Mode.MOVING: frozenset({Mode.HOLDING, Mode.DISABLED, Mode.FAULT}),  # settled; torque off; a fault
-    Mode.FAULT: frozenset({Mode.DISABLED, Mode.HOLDING}),  # cleared (or torque off); an e-stop alone released
+    Mode.TEACHING: frozenset({Mode.HOLDING, Mode.DISABLED, Mode.FAULT}),  # teach ended; torque off; a fault
+    Mode.FAULT: frozenset({Mode.DISABLED, Mode.HOLDING, Mode.TEACHING}),  # cleared (or torque off); an e-stop released
 }
 
 
@@ -62,6 +66,7 @@ class Command(Enum):
     """What a caller may ask of the loop that has a precondition."""
 
     MOVE = "move"  # any motion: joints, reach (linear too), home, gripper
+    TEACH = "teach"  # some joints limp for teaching by hand
     TORQUE_ON = "torque on"
 
 
@@ -76,6 +81,7 @@ class Published:
     q_goal: np.ndarray | None
     faults: tuple[Fault, ...]
     bus_state: BusState | None
+    limp: tuple[int, ...] = ()  # the joints limp for teaching (indices)
 
 
 def refusal(
@@ -83,15 +89,18 @@ def refusal(
 ) -> MotionError | None:
     """Why ``command`` may not run in state ``now``, or None when it may: the preconditions, in one place.
 
-    A latched fault refuses everything but enabling torque after an e-stop alone. On a disabled arm,
-    a motion is refused when the config wants torque enabled explicitly, and either command when a
-    limp joint stands outside its range (it would never be jumped back to it).
+    A latched fault refuses everything but enabling torque after an e-stop alone. While teaching, a
+    motion is refused (limp joints cannot follow it). On a disabled arm, a motion or teach is refused
+    when the config wants torque enabled explicitly, and every command when a limp joint stands
+    outside its range (it would never be jumped back to it).
     """
     if now.faults and not (command is Command.TORQUE_ON and only_estop(now.faults)):
         return latched_error(now.faults)
+    if now.limp and command is Command.MOVE:
+        return teach.limp_error(arm, now.limp)
     if now.torque:
         return None
-    if command is Command.MOVE and settings.torque_explicit:
+    if command is not Command.TORQUE_ON and settings.torque_explicit:
         return TorqueOffError("torque is off and the config says it must be enabled explicitly (torque on)")
     return _outside_range(arm, now.bus_state)
 
@@ -151,6 +160,7 @@ class ControlLoop:
         self._faults: list[Fault] = []
         self._bus_state: BusState | None = None
         self._last_command = 0.0
+        self._limp: tuple[int, ...] = ()  # joints limp for teaching
 
     def begin(self) -> None:
         """Read the bus once: every servo holding → hold where they are, else disabled. Never moves."""
@@ -198,6 +208,8 @@ class ControlLoop:
             self._latch(self._monitor.bus_failed(error))
         else:
             self._bus_state = state
+            if self._limp and self._setpoint is not None:
+                self._setpoint = teach.follow_hand(self._setpoint, state.positions, self._limp)
             watched = self._setpoint if self._torque and self._mode is not Mode.FAULT else None
             self._latch(self._monitor.check(state, watched, now))
         self._take_requests(now)
@@ -385,6 +397,7 @@ class ControlLoop:
         self._interrupt_motion("stop")
         self._bus.torque(False)
         self._torque = False
+        self._limp = ()
         self._trajectory = None
         self._setpoint = None
         self._velocity = np.zeros(self._arm.dof)
@@ -420,7 +433,7 @@ class ControlLoop:
             try:
                 self.torque_off()
             except BusError:  # the servos that still answer were told; the others cannot be
-                self._torque, self._setpoint, self._trajectory = False, None, None
+                self._torque, self._setpoint, self._trajectory, self._limp = False, None, None, ()
             return
         if self._setpoint is not None:
             measured = self._bus_state.positions if self._bus_state is not None else self._setpoint
@@ -439,6 +452,7 @@ class ControlLoop:
             return
         ids = sorted({f.servo_id for f in self._faults if f.servo_id is not None})
         self._torque, self._setpoint, self._trajectory = False, None, None  # disabled, even if a step below fails
+        self._limp = ()
         self._bus.torque(False)
         if ids:
             self._bus.reboot(ids)
@@ -452,7 +466,7 @@ class ControlLoop:
     def _release_estop(self) -> None:
         """Unlatch an emergency stop (the only fault latched): hold, or stay disabled; nothing moves."""
         self._faults.clear()
-        self._enter(Mode.HOLDING if self._torque else Mode.DISABLED)
+        self._enter(Mode.TEACHING if self._limp else Mode.HOLDING if self._torque else Mode.DISABLED)
         self._version += 1
 
     def _start_gripper(self, request: GripperRequest, now: float) -> None:
@@ -489,6 +503,7 @@ class ControlLoop:
             q_goal=self._q_goal,
             faults=tuple(self._faults),
             bus_state=self._bus_state,
+            limp=self._limp,
         )
 
     def publish(self) -> None:
@@ -503,5 +518,52 @@ class ControlLoop:
             self._release_estop()
         self._check(Command.TORQUE_ON)
         self._last_command = self._clock()
+        if self._limp:
+            self.end_teach()
+        elif not self._torque:
+            self._enable()
+
+    def begin_teach(self, joints: tuple[int, ...]) -> None:
+        """Teach: torque on where needed (goal = present), then let ``joints`` go limp. Loop thread only.
+
+        The controller brakes a running motion first. Each cycle then sets the limp joints'
+        setpoints to where the hand put them (``teach.follow_hand``), so ``end_teach`` finds
+        goal = measured and nothing jumps.
+        """
+        self._check(Command.TEACH)
+        if self._mode is Mode.MOVING:
+            raise RuntimeError("teach: the arm is still moving (the controller stops it first)")
+        if self._limp:
+            self.end_teach()
         if not self._torque:
             self._enable()
+        self._bus.relax(list(joints))
+        self._limp = tuple(joints)
+        self._last_command = self._clock()
+        self._enter(Mode.TEACHING)
+        self._version += 1
+
+    def end_teach(self) -> tuple[int, ...]:
+        """Leave teach: torque back on the limp joints at their measured positions; the joints that were limp.
+
+        Refused (the arm stays in teach) while a fault other than an e-stop is latched, or while a
+        limp joint stands outside its range: it would never be jumped back to it.
+        """
+        limp = self._limp
+        if not limp:
+            return ()
+        if self._faults and not only_estop(self._faults):
+            raise latched_error(self._faults)
+        outside = _outside_range(self._arm, self._bus_state)
+        if outside is not None:
+            raise outside
+        self._bus.torque(True)  # the HAL writes goal = present on the limp servos, then torque on
+        state = self._bus.read_state()
+        self._bus_state = state
+        held = self._setpoint if self._setpoint is not None else state.positions
+        self._limp = ()
+        self._hold(teach.follow_hand(held, state.positions, limp))
+        self._q_goal = self._setpoint.copy() if self._setpoint is not None else None
+        self._setpoint_time = self._last_command = self._clock()
+        self._enter(Mode.FAULT if self._faults else Mode.HOLDING)
+        return limp

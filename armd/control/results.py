@@ -64,6 +64,7 @@ class ArmState:
     loop_hz: float | None
     loop_jitter_ms: float | None
     gripper_width: float | None  # None: no gripper, or it did not answer
+    teaching: tuple[str, ...] = ()  # the joints limp for teaching by hand
 
     @property
     def moving(self) -> bool:

@@ -354,6 +354,18 @@ class DynamixelBus:
             except BusError as exc:
                 raise BusError(f"torque is off, but applying the deferred configuration failed: {exc}") from exc
 
+    def relax(self, joints: list[int]) -> None:
+        """Torque off the servos of joint indices ``joints`` (a shadow with its primary); the others keep theirs.
+
+        For teaching by hand; ``torque(True)`` brings them back with goal = present.
+        """
+        chosen = set(joints)
+        with self.link.lock:
+            for plan in self.plans:
+                if plan.index in chosen and plan.role in (PRIMARY, SHADOW):
+                    self._write(plan, "Torque Enable", 0)
+                    self._known[plan.id].torque = False
+
     def _torque_on(self) -> None:
         """Refuse unless every servo answers, none is faulted or fighting and all can be held; then
         goal = present on every limp servo (shadows first, by their own id) and torque on. Servos

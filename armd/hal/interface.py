@@ -109,6 +109,9 @@ class ServoBus(Protocol):
     def torque(self, on: bool) -> None:
         """Enable or disable torque of every servo; enabling first sets goal = present (no jump)."""
 
+    def relax(self, joints: list[int]) -> None:
+        """Torque off the servos of these joint indices (primaries and shadows): limp there, the rest holds."""
+
     def reboot(self, ids: list[int]) -> None:
         """Reboot servos (clears latched hardware errors; they come back with torque off)."""
 

@@ -5,8 +5,8 @@ the controller method of the same name with typed values, and shapes the typed r
 contract's JSON (``armd.rpc.to_json``). The client (``armd.client.ArmClient``) has a method of the
 same name for each, and the CLI verbs (``armd.cli.service``) call those.
 
-Planning calls (reach, move_joints, home, gripper, torque, clear_faults) run on a small thread pool,
-so IK never blocks the event loop; ``stop``, ``state`` and ``config`` are quick and run inline, so a
+Planning calls (reach, move_joints, home, gripper, torque, clear_faults, teach, teach_stop) run on a
+small thread pool, so IK never blocks the event loop; ``stop``, ``state`` and ``config`` are quick and run inline, so a
 ``stop`` is never queued behind planning. A pending ``wait`` holds no thread: the motion's done
 callback settles an asyncio future.
 """
@@ -16,7 +16,7 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
-from collections.abc import Awaitable, Callable
+from collections.abc import Awaitable, Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from functools import partial
 from typing import Any, Protocol
@@ -35,7 +35,9 @@ log = logging.getLogger(__name__)
 
 PLANNER_THREADS = 4
 LOGGED_PARAMS_CHARS = 200
-LOGGED_METHODS = frozenset({"reach", "move_joints", "home", "gripper", "stop", "torque", "clear_faults"})
+LOGGED_METHODS = frozenset(
+    {"reach", "move_joints", "home", "gripper", "stop", "torque", "clear_faults", "teach", "teach_stop"}
+)
 
 
 class Session(Protocol):
@@ -100,6 +102,12 @@ class ControllerAPI(Protocol):
     def clear_faults(self) -> None:
         """Reboot the faulted servos and clear the latch."""
 
+    def teach(self, joints: Sequence[str] | None = None) -> tuple[str, ...]:
+        """Let joints go limp for teaching by hand (None: all but the base); InvalidParam("joints")."""
+
+    def end_teach(self) -> tuple[str, ...]:
+        """Leave teach, goal = measured before torque returns; the joints that were limp."""
+
     def state(self) -> ArmState:
         """The latest published state."""
 
@@ -126,6 +134,8 @@ class Methods:
             "clear_faults": self._clear_faults,
             "subscribe": self._subscribe,
             "config": self._config_method,
+            "teach": self._teach,
+            "teach_stop": self._teach_stop,
         }
         if self._has_gripper:
             self._table["gripper"] = self._gripper
@@ -235,6 +245,18 @@ class Methods:
         P.no_params("clear_faults", params)
         await self._plan(self.controller.clear_faults)
         return {"cleared": True}
+
+    async def _teach(self, params: Any, session: Session) -> dict[str, Any]:
+        """`teach`: the named joints (default all but the base) go limp; the state says which."""
+        joints = P.teach_params(params)
+        limp = await self._plan(self.controller.teach, joints)
+        return {"teaching": list(limp)}
+
+    async def _teach_stop(self, params: Any, session: Session) -> dict[str, Any]:
+        """`teach_stop`: torque back on the limp joints where the hand left them."""
+        P.no_params("teach_stop", params)
+        held = await self._plan(self.controller.end_teach)
+        return {"held": list(held)}
 
     async def _subscribe(self, params: Any, session: Session) -> dict[str, Any]:
         """`subscribe`: state notifications on this connection at rate_hz."""

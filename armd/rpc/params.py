@@ -143,6 +143,15 @@ class Params:
             raise invalid(name, f"must be one of {', '.join(choices)}; got {value!r}")
         return value
 
+    def names(self, name: str) -> tuple[str, ...] | None:
+        """A non-empty array of strings (joint names)."""
+        value = self._take(name)
+        if value is None:
+            return None
+        if not isinstance(value, list) or not value or not all(isinstance(item, str) for item in value):
+            raise invalid(name, f"must be a non-empty array of joint names, got {value!r}")
+        return tuple(value)
+
     def speed(self) -> float | None:
         """``speed``: a fraction of the configured limits, in (0, 1]."""
         value = self.number("speed")
@@ -269,6 +278,14 @@ def subscribe_params(params: Any) -> float:
     if not 0.0 < rate <= MAX_SUBSCRIBE_HZ:
         raise invalid("rate_hz", f"must be in (0, {MAX_SUBSCRIBE_HZ:g}] Hz, got {rate}")
     return rate
+
+
+def teach_params(params: Any) -> tuple[str, ...] | None:
+    """``teach``: the joints to make limp (None: all but the base)."""
+    p = Params("teach", params)
+    joints = p.names("joints")
+    p.finish()
+    return joints
 
 
 def no_params(method: str, params: Any) -> None:

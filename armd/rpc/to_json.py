@@ -68,6 +68,7 @@ def state(snapshot: ArmState, *, gripper: bool) -> dict[str, Any]:
         "servos": [servo(r) for r in snapshot.servos],
         "loop_hz": number(snapshot.loop_hz),
         "loop_jitter_ms": number(snapshot.loop_jitter_ms),
+        "teaching": list(snapshot.teaching),
     }
     if gripper:
         shaped["gripper_width"] = number(snapshot.gripper_width)

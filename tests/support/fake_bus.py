@@ -46,6 +46,7 @@ class FakeBus:
         self.temperature: dict[int, float] = {}
         self.voltage: dict[int, float] = {}
         self.stuck: set[int] = set()  # joint indices that no longer follow their goal
+        self.limp: set[int] = set()  # joint indices torqued off by relax() (moved by hand: set positions)
         self.read_fails = False
         self.closed = False
 
@@ -86,7 +87,7 @@ class FakeBus:
                     temperature=self.temperature.get(servo_id, NOMINAL_TEMPERATURE),
                     voltage=self.voltage.get(servo_id, NOMINAL_VOLTAGE),
                     hardware_error=self.hardware_error.get(servo_id, 0),
-                    torque=self.torque_on,
+                    torque=self.torque_on and index not in self.limp,
                 )
             )
         gripper = None
@@ -99,7 +100,7 @@ class FakeBus:
         sent = np.clip(q, self.spec.lower, self.spec.upper)
         self.writes.append(sent.copy())
         for i in range(len(sent)):
-            if i not in self.stuck:
+            if i not in self.stuck and i not in self.limp:
                 self.positions[i] = sent[i]
         return sent
 
@@ -116,6 +117,11 @@ class FakeBus:
     def torque(self, on: bool) -> None:
         self.calls.append(("torque", on))
         self.torque_on = on
+        self.limp.clear()
+
+    def relax(self, joints: list[int]) -> None:
+        self.calls.append(("relax", tuple(joints)))
+        self.limp.update(joints)
 
     def reboot(self, ids: list[int]) -> None:
         self.calls.append(("reboot", tuple(ids)))

@@ -8,7 +8,7 @@ loop thread: ``reach`` to a point with x > ``REACH_LIMIT`` is unreachable, a mot
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -79,6 +79,7 @@ class FakeController:
         self.pending: list[FakeMotion] = []
         self.state_reads = 0
         self.stops = 0
+        self.limp: tuple[str, ...] = ()
         self.plan_gate: threading.Event | None = None  # when set by a test, motion calls wait for it (slow planning)
         self.planning = threading.Event()  # set when a motion call starts (before the gate)
         self._lock = threading.Lock()
@@ -184,6 +185,18 @@ class FakeController:
         """Records the call and clears the fault."""
         self.calls.append(("clear_faults", {}))
         self.fault = None
+
+    def teach(self, joints: Sequence[str] | None = None) -> tuple[str, ...]:
+        """Records the call; the named joints (default all but the first) are "limp"."""
+        self.calls.append(("teach", {"joints": joints}))
+        self.limp = tuple(joints) if joints is not None else self._arm.joint_names[1:]
+        return self.limp
+
+    def end_teach(self) -> tuple[str, ...]:
+        """Records the call; the joints that were "limp"."""
+        self.calls.append(("end_teach", {}))
+        held, self.limp = self.limp, ()
+        return held
 
     def state(self) -> ArmState:
         """A state: moving while motions are pending; the faults set by the test."""

@@ -1,0 +1,84 @@
+"""End to end: `armd teach` against `armd serve --sim`, through the CLI and the socket methods it uses."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import signal
+import subprocess
+import sys
+from collections.abc import Iterator
+
+import pytest
+
+from armd.client import InvalidParams
+from armd.description.yaml_reader import bundled_dir
+from tests.support.service_process import REPO, START_TIMEOUT_S, Service, environment, running_service, wait_for
+
+
+@pytest.fixture(scope="module")
+def service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Service]:
+    """A simulated wx250s served from a copy of its config (so that poses can be written to it)."""
+    config = tmp_path_factory.mktemp("teach") / "arm.yaml"
+    shutil.copy(bundled_dir() / "wx250s.yaml", config)
+    with running_service("--sim", "--config", str(config)) as running:
+        yield running
+
+
+def mode(service: Service) -> str:
+    """The service's state name."""
+    with service.client() as client:
+        return client.state()["state"]
+
+
+def teach_in_background(service: Service) -> subprocess.Popen[str]:
+    """`armd teach` (waiting for Ctrl-C) in a subprocess, once the arm is teaching."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "armd", "teach", "--socket", service.socket],
+        cwd=REPO, env=environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    wait_for(lambda: process.poll() is not None or mode(service) == "teaching", what="the arm to be teaching")
+    assert process.poll() is None, process.communicate()
+    return process
+
+
+def test_teach_no_wait_then_stop_through_the_cli(service: Service) -> None:
+    started = service.cli("teach", "--joints", "elbow", "--no-wait", "--json")
+    assert started.returncode == 0, started.stderr
+    assert json.loads(started.stdout) == {"teaching": ["elbow"]}
+    with service.client() as client:
+        state = client.state()
+    assert state["state"] == "teaching" and state["teaching"] == ["elbow"]
+    refused = service.cli("home")
+    assert refused.returncode == 1 and "teaching: elbow limp" in refused.stderr
+    stopped = service.cli("teach", "--stop", "--json")
+    assert json.loads(stopped.stdout) == {"held": ["elbow"]}
+    assert mode(service) == "holding"
+
+
+def test_ctrl_c_ends_teach_holding(service: Service) -> None:
+    process = teach_in_background(service)
+    process.send_signal(signal.SIGINT)
+    out, err = process.communicate(timeout=START_TIMEOUT_S)
+    assert process.returncode == 0, err
+    assert "holding: shoulder, elbow" in out
+    with service.client() as client:
+        state = client.state()
+    assert state["state"] == "holding" and state["teaching"] == []
+
+
+def test_teach_ended_by_another_client_ends_the_watch(service: Service) -> None:
+    process = teach_in_background(service)
+    with service.client() as client:
+        assert client.teach_stop()["held"] == ["shoulder", "elbow", "forearm_roll", "wrist_angle", "wrist_rotate"]
+    out, err = process.communicate(timeout=START_TIMEOUT_S)
+    assert process.returncode == 0, err
+    assert "ended by another client" in out
+
+
+def test_teach_params_are_checked(service: Service) -> None:
+    with service.client() as client:
+        for params, param in (({"joints": "elbow"}, "joints"), ({"joints": ["knee"]}, "joints"), ({"x": 1}, "x")):
+            with pytest.raises(InvalidParams, match=param):
+                client.call("teach", params)
+    assert mode(service) == "holding"
