@@ -160,6 +160,18 @@ class ArmClient:
         """Reboot faulted servos and clear the latched fault; the arm is left disabled."""
         return self.call("clear_faults")
 
+    def poses(self) -> dict[str, Any]:
+        """The named poses the service knows: ``{"poses": {name: q}}``."""
+        return self.call("poses")
+
+    def set_pose(self, name: str, q: Sequence[float] | None = None) -> dict[str, Any]:
+        """Name joint angles q [rad] (default: the measured pose) for ``home(name)``; not written to any file."""
+        return self.call("set_pose", _drop_none({"name": name, "q": None if q is None else list(q)}))
+
+    def delete_pose(self, name: str) -> dict[str, Any]:
+        """Forget a named pose."""
+        return self.call("delete_pose", {"name": name})
+
     def teach(self, joints: Sequence[str] | None = None) -> dict[str, Any]:
         """Let ``joints`` go limp to move them by hand (default all but the base): ``{"teaching": [...]}``."""
         return self.call("teach", _drop_none({"joints": None if joints is None else list(joints)}))

@@ -1,11 +1,12 @@
 """The validated arm description: frozen dataclasses in SI units (m, rad, s), made by ``config``.
 
-Nothing here reads files or validates; ``armd.description`` builds these from YAML (and
-from URDF) and guarantees the invariants stated on each class.
+Nothing here reads files or validates (but for the rule a pose name follows); ``armd.description``
+builds these from YAML (and from URDF) and guarantees the invariants stated on each class.
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -148,6 +149,19 @@ class ServiceSpec:
     socket: str | None = None
     exit_policy: str = "hold"
     stop_timeout: float = 8.0
+
+
+POSE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_-]{0,63}")
+RESERVED_POSE_NAMES = ("rest",)  # the rest pose has a section of its own
+
+
+def check_pose_name(name: str) -> str:
+    """``name`` if it can name a pose, else ValueError saying what a name may be."""
+    if name in RESERVED_POSE_NAMES:
+        raise ValueError(f"pose name {name!r} is reserved (the rest pose is the config's 'rest:')")
+    if not POSE_NAME.fullmatch(name):
+        raise ValueError(f"pose name {name!r}: use letters, digits, '_' and '-', starting with a letter or '_'")
+    return name
 
 
 @dataclass(frozen=True)

@@ -27,6 +27,7 @@ VERBS: dict[str, tuple[str, str]] = {
     "gripper": ("armd.cli.service", "open or close the gripper, or set its width"),
     "serve": ("armd.cli.service", "run the service"),
     "teach": ("armd.cli.teach", "let joints go limp to move the arm by hand; Ctrl-C holds them"),
+    "pose": ("armd.cli.poses", "save the measured pose under a name, list or delete poses"),
     "sim-bus": ("armd.cli.sim_bus", "the simulated servo bus alone, on a pty (prints its device path)"),
     "scan": ("armd.cli.servos", "list every servo that answers on a port"),
     "setup-servo": ("armd.cli.servos", "give a new servo its id and baud rate"),

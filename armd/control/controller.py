@@ -29,7 +29,7 @@ from armd.ik.result import IKResult
 from armd.ik.target import Target
 from armd.motion.line import plan_line
 from armd.motion.profile import scaled_limits
-from armd.spec import EXIT_POLICIES, FAULT_POLICIES, ControllerSpec
+from armd.spec import EXIT_POLICIES, FAULT_POLICIES, ControllerSpec, check_pose_name
 
 JITTER_PERCENTILE = 99.0  # loop_jitter_ms is this percentile of |period − nominal|
 CALL_TIMEOUT = 5.0  # how long a caller waits for the loop to run a bus call [s]
@@ -60,6 +60,8 @@ class Controller:
         self._lower, self._upper = arm.lower, arm.upper
         self._stop_lock = threading.Lock()
         self._stops = 0  # stops asked for; each cancels the motions requested before it, planned or not
+        self._poses_lock = threading.Lock()
+        self._poses = {name: np.array(q, dtype=float) for name, q in arm.spec.poses.items()}  # replaced, never mutated
 
     @property
     def arm(self) -> Arm:
@@ -246,11 +248,42 @@ class Controller:
             if not self._arm.spec.rest:
                 raise InvalidParam("pose", "this arm has no rest pose configured")
             return self.move_joints(self._arm.rest, speed=speed, epoch=epoch)
-        poses = self._arm.spec.poses
+        poses = self._poses
         if pose not in poses:
             known = ", ".join(sorted(poses)) or "none"
             raise InvalidParam("pose", f"unknown pose {pose!r} (configured: {known})")
-        return self.move_joints(np.array(poses[pose], dtype=float), speed=speed, epoch=epoch)
+        return self.move_joints(poses[pose], speed=speed, epoch=epoch)
+
+    def poses(self) -> dict[str, np.ndarray]:
+        """The named poses the service knows [rad]: the config's, and those set since."""
+        return dict(self._poses)
+
+    def set_pose(self, name: str, q: np.ndarray | None = None) -> np.ndarray:
+        """Name joint angles q (None: the measured pose) for ``home(name)``; the angles named. Not written to a file.
+
+        InvalidParam("name") for a name a config could not hold, InvalidParam("q") outside the limits.
+        """
+        try:
+            check_pose_name(name)
+        except ValueError as error:
+            raise InvalidParam("name", str(error)) from None
+        if q is None:
+            bus_state = self._current().bus_state
+            q = None if bus_state is None else bus_state.positions
+            if q is None or not np.all(np.isfinite(q)):
+                raise InvalidParam("q", "no measured position of every joint to name; give q")
+        goal = self._check_goal(q)
+        with self._poses_lock:
+            self._poses = {**self._poses, name: goal.copy()}
+        return goal
+
+    def delete_pose(self, name: str) -> None:
+        """Forget a named pose; InvalidParam("name") listing the poses when there is none of that name."""
+        with self._poses_lock:
+            if name not in self._poses:
+                known = ", ".join(sorted(self._poses)) or "none"
+                raise InvalidParam("name", f"unknown pose {name!r} (poses: {known})")
+            self._poses = {key: value for key, value in self._poses.items() if key != name}
 
     def reach(
         self,

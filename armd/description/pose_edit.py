@@ -10,26 +10,14 @@ from __future__ import annotations
 
 import difflib
 import math
-import re
 from collections.abc import Sequence
 
 import yaml
 
 from armd.errors import ConfigError
 
-POSE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_-]{0,63}")
-RESERVED_NAMES = ("rest",)  # the rest pose has a section of its own
 DEGREE_DECIMALS = 2  # 0.01 deg, finer than a 4096-tick servo's 0.088 deg
 METRE_DECIMALS = 5  # 0.01 mm
-
-
-def check_pose_name(name: str) -> str:
-    """``name`` if it can name a pose, else ValueError saying what a name may be."""
-    if name in RESERVED_NAMES:
-        raise ValueError(f"pose name {name!r} is reserved (the rest pose is the config's 'rest:')")
-    if not POSE_NAME.fullmatch(name):
-        raise ValueError(f"pose name {name!r}: use letters, digits, '_' and '-', starting with a letter or '_'")
-    return name
 
 
 def pose_flow(joint_names: Sequence[str], q: Sequence[float], revolute: Sequence[bool]) -> str:

@@ -35,9 +35,10 @@ log = logging.getLogger(__name__)
 
 PLANNER_THREADS = 4
 LOGGED_PARAMS_CHARS = 200
-LOGGED_METHODS = frozenset(
-    {"reach", "move_joints", "home", "gripper", "stop", "torque", "clear_faults", "teach", "teach_stop"}
-)
+LOGGED_METHODS = frozenset({
+    "reach", "move_joints", "home", "gripper", "stop", "torque", "clear_faults", "teach", "teach_stop",
+    "set_pose", "delete_pose",
+})  # fmt: skip
 
 
 class Session(Protocol):
@@ -102,6 +103,15 @@ class ControllerAPI(Protocol):
     def clear_faults(self) -> None:
         """Reboot the faulted servos and clear the latch."""
 
+    def poses(self) -> dict[str, np.ndarray]:
+        """The named poses the service knows."""
+
+    def set_pose(self, name: str, q: np.ndarray | None = None) -> np.ndarray:
+        """Name joint angles (None: the measured pose); InvalidParam("name") or ("q")."""
+
+    def delete_pose(self, name: str) -> None:
+        """Forget a named pose; InvalidParam("name") for an unknown one."""
+
     def teach(self, joints: Sequence[str] | None = None) -> tuple[str, ...]:
         """Let joints go limp for teaching by hand (None: all but the base); InvalidParam("joints")."""
 
@@ -134,6 +144,9 @@ class Methods:
             "clear_faults": self._clear_faults,
             "subscribe": self._subscribe,
             "config": self._config_method,
+            "poses": self._poses,
+            "set_pose": self._set_pose,
+            "delete_pose": self._delete_pose,
             "teach": self._teach,
             "teach_stop": self._teach_stop,
         }
@@ -246,6 +259,27 @@ class Methods:
         await self._plan(self.controller.clear_faults)
         return {"cleared": True}
 
+    async def _poses(self, params: Any, session: Session) -> dict[str, Any]:
+        """`poses`: every named pose the service knows, by name [rad]."""
+        P.no_params("poses", params)
+        return {"poses": self._pose_book()}
+
+    def _pose_book(self) -> dict[str, Any]:
+        """The named poses as JSON: name -> angles."""
+        return {name: to_json.numbers(q) for name, q in sorted(self.controller.poses().items())}
+
+    async def _set_pose(self, params: Any, session: Session) -> dict[str, Any]:
+        """`set_pose`: name joint angles (default the measured pose) for `home`; the file is the caller's to write."""
+        p = P.set_pose_params(params, self.controller.arm.dof)
+        q = self.controller.set_pose(p.name, p.q)
+        return {"name": p.name, "q": to_json.numbers(q)}
+
+    async def _delete_pose(self, params: Any, session: Session) -> dict[str, Any]:
+        """`delete_pose`: forget a named pose."""
+        name = P.pose_name_params("delete_pose", params)
+        self.controller.delete_pose(name)
+        return {"deleted": name}
+
     async def _teach(self, params: Any, session: Session) -> dict[str, Any]:
         """`teach`: the named joints (default all but the base) go limp; the state says which."""
         joints = P.teach_params(params)
@@ -265,9 +299,9 @@ class Methods:
         return {"rate_hz": rate}
 
     async def _config_method(self, params: Any, session: Session) -> dict[str, Any]:
-        """`config`: the arm's description, computed once."""
+        """`config`: the arm's description, computed once, with the poses as they are now."""
         P.no_params("config", params)
-        return self._config
+        return {**self._config, "poses": self._pose_book()}
 
 
 async def _done(motion: MotionHandle) -> None:

@@ -288,6 +288,35 @@ def teach_params(params: Any) -> tuple[str, ...] | None:
     return joints
 
 
+@dataclass(frozen=True)
+class SetPoseParams:
+    """``set_pose``: a name, and joint angles [rad] (None: the measured pose)."""
+
+    name: str
+    q: np.ndarray | None
+
+
+def set_pose_params(params: Any, dof: int) -> SetPoseParams:
+    """``set_pose``: ``name`` (required) and optional ``q`` of ``dof`` finite angles."""
+    p = Params("set_pose", params)
+    name = p.string("name")
+    if name is None:
+        raise invalid("name", "is required (a pose name)")
+    q = p.vector("q", dof)
+    p.finish()
+    return SetPoseParams(name, None if q is None else np.array(q))
+
+
+def pose_name_params(method: str, params: Any) -> str:
+    """``delete_pose``: ``name`` (required)."""
+    p = Params(method, params)
+    name = p.string("name")
+    if name is None:
+        raise invalid("name", "is required (a pose name)")
+    p.finish()
+    return name
+
+
 def no_params(method: str, params: Any) -> None:
     """Methods that take none: absent, {} or [] only."""
     Params(method, params).finish()

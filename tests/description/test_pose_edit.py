@@ -8,8 +8,9 @@ from pathlib import Path
 import pytest
 
 from armd.description.locate import bundled_dir
-from armd.description.pose_edit import check_pose_name, pose_flow, unified_diff, with_pose, without_pose
+from armd.description.pose_edit import pose_flow, unified_diff, with_pose, without_pose
 from armd.description.yaml_reader import load_spec
+from armd.spec import check_pose_name
 from tests.support.configs import VALID, write
 
 NAMES = ("j1", "j2")

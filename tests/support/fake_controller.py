@@ -186,6 +186,19 @@ class FakeController:
         self.calls.append(("clear_faults", {}))
         self.fault = None
 
+    def poses(self) -> dict[str, np.ndarray]:
+        """The spec's poses."""
+        return {name: np.array(q) for name, q in self._arm.spec.poses.items()}
+
+    def set_pose(self, name: str, q: np.ndarray | None = None) -> np.ndarray:
+        """Records the call."""
+        self.calls.append(("set_pose", {"name": name, "q": q}))
+        return np.zeros(self._arm.dof) if q is None else q
+
+    def delete_pose(self, name: str) -> None:
+        """Records the call."""
+        self.calls.append(("delete_pose", {"name": name}))
+
     def teach(self, joints: Sequence[str] | None = None) -> tuple[str, ...]:
         """Records the call; the named joints (default all but the first) are "limp"."""
         self.calls.append(("teach", {"joints": joints}))

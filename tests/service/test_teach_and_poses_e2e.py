@@ -1,4 +1,4 @@
-"""End to end: `armd teach` against `armd serve --sim`, through the CLI and the socket methods it uses."""
+"""End to end: `armd teach` and `armd pose` against `armd serve --sim`, through the CLI and the socket methods."""
 
 from __future__ import annotations
 
@@ -8,7 +8,9 @@ import signal
 import subprocess
 import sys
 from collections.abc import Iterator
+from pathlib import Path
 
+import numpy as np
 import pytest
 
 from armd.client import InvalidParams
@@ -82,3 +84,52 @@ def test_teach_params_are_checked(service: Service) -> None:
             with pytest.raises(InvalidParams, match=param):
                 client.call("teach", params)
     assert mode(service) == "holding"
+
+
+def config_path(service: Service) -> Path:
+    """The config file the service runs."""
+    with service.client() as client:
+        return Path(client.config()["source"])
+
+
+def test_pose_save_writes_the_measured_pose_keeping_comments_and_home_goes_there(service: Service) -> None:
+    q = [0.2, -0.3, 0.4, 0.1, 0.3, -0.2]
+    assert service.cli("joints", *map(str, q), "--speed", "1").returncode == 0
+    path = config_path(service)
+    before = path.read_text()
+    saved = service.cli("pose", "save", "bench_top", "--json")
+    assert saved.returncode == 0, saved.stderr
+    result = json.loads(saved.stdout)
+    assert result["name"] == "bench_top" and result["file"] == str(path)
+    assert "+  bench_top: {waist: 11.4" in result["diff"]
+    after = path.read_text()
+    assert after.startswith(before.split("\nposes:")[0])  # comments and layout above the poses kept
+    listed = json.loads(service.cli("pose", "list", "--json").stdout)["poses"]
+    np.testing.assert_allclose(listed["bench_top"], q, atol=0.002)
+    assert service.cli("home", "--speed", "1").returncode == 0
+    home = service.cli("home", "bench_top", "--speed", "1", "--json")
+    assert home.returncode == 0, home.stderr
+    np.testing.assert_allclose(json.loads(home.stdout)["measured_q"], q, atol=0.01)
+
+
+def test_pose_delete_removes_it_from_the_file_and_the_service(service: Service) -> None:
+    assert service.cli("pose", "save", "doomed").returncode == 0
+    deleted = service.cli("pose", "delete", "doomed")
+    assert deleted.returncode == 0, deleted.stderr
+    assert "-  doomed:" in deleted.stdout
+    assert "doomed" not in config_path(service).read_text()
+    refused = service.cli("home", "doomed")
+    assert refused.returncode == 2 and "unknown pose 'doomed'" in refused.stderr
+
+
+def test_pose_save_refuses_bad_names_and_bundled_configs_changing_nothing(service: Service) -> None:
+    path = config_path(service)
+    before = path.read_text()
+    bad = service.cli("pose", "save", "rest")
+    assert bad.returncode == 2 and "reserved" in bad.stderr
+    bundled = service.cli("pose", "save", "spot", "--config", str(bundled_dir() / "wx250s.yaml"))
+    assert bundled.returncode == 2 and "bundled config" in bundled.stderr
+    missing = service.cli("pose", "delete", "never_saved")
+    assert missing.returncode == 2 and "no pose 'never_saved'" in missing.stderr
+    assert path.read_text() == before
+    assert "spot" not in json.loads(service.cli("pose", "list", "--json").stdout)["poses"]
