@@ -160,6 +160,12 @@ class ArmClient:
         """Reboot faulted servos and clear the latched fault; the arm is left disabled."""
         return self.call("clear_faults")
 
+    def play(
+        self, recording: str, *, speed: float | None = None, loop: int | None = None, wait: bool = True
+    ) -> dict[str, Any]:
+        """Play a recording (the text of an ``armd record`` file) ``loop`` times at ``speed`` (1 = as recorded)."""
+        return self.call("play", _drop_none({"recording": recording, "speed": speed, "loop": loop, "wait": wait}))
+
     def poses(self) -> dict[str, Any]:
         """The named poses the service knows: ``{"poses": {name: q}}``."""
         return self.call("poses")

@@ -28,6 +28,8 @@ VERBS: dict[str, tuple[str, str]] = {
     "serve": ("armd.cli.service", "run the service"),
     "teach": ("armd.cli.teach", "let joints go limp to move the arm by hand; Ctrl-C holds them"),
     "pose": ("armd.cli.poses", "save the measured pose under a name, list or delete poses"),
+    "record": ("armd.cli.record", "record the measured joint positions to a CSV file"),
+    "play": ("armd.cli.record", "play a recording (a joint move to its start, then within the limits)"),
     "sim-bus": ("armd.cli.sim_bus", "the simulated servo bus alone, on a pty (prints its device path)"),
     "scan": ("armd.cli.servos", "list every servo that answers on a port"),
     "setup-servo": ("armd.cli.servos", "give a new servo its id and baud rate"),

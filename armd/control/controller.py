@@ -21,14 +21,17 @@ import numpy as np
 from armd.arm import Arm
 from armd.control.loop import GRIPPER_TOLERANCE, Command, ControlLoop, Mode, Published, refusal
 from armd.control.requests import CallRequest, GripperRequest, Motion, MoveRequest, PathRequest, StopRequest
-from armd.control.results import ArmState, GripperResult, JointResult, MotionResult, ReachResult
+from armd.control.results import ArmState, GripperResult, JointResult, MotionResult, PlayResult, ReachResult
 from armd.control.teach import teach_joints
 from armd.errors import InvalidParam, MotionInterrupted, UnreachableError
 from armd.hal.interface import ServoBus
 from armd.ik.result import IKResult
 from armd.ik.target import Target
 from armd.motion.line import plan_line
-from armd.motion.profile import scaled_limits
+from armd.motion.playback import plan_playback
+from armd.motion.profile import Trajectory, plan_joint_move, scaled_limits
+from armd.motion.recording import Recording
+from armd.motion.sequence import TrajectorySequence
 from armd.spec import EXIT_POLICIES, FAULT_POLICIES, ControllerSpec, check_pose_name
 
 JITTER_PERCENTILE = 99.0  # loop_jitter_ms is this percentile of |period − nominal|
@@ -336,15 +339,7 @@ class Controller:
             pose = self._arm.fk(closest.q)
             target = pose[:3, 3]
             rotation = pose[:3, :3] if rotation is not None else None
-        published = self._current()
-        if published.mode is Mode.MOVING:
-            self._loop.requests.put(StopRequest(reason="preempted"))
-            published = self._wait_until(lambda p: p.mode is not Mode.MOVING, HOLD_WAIT)
-        if not published.torque:
-            self._check_not_stopped(epoch, "reach")  # a stop since: no torque on for a motion that will not run
-            self.torque(True)
-            published = self._wait_until(lambda p: p.torque, CALL_TIMEOUT)
-        self._check(Command.MOVE)
+        published = self._hold_point(epoch, "reach")
         velocity, acceleration = scaled_limits(self._arm, scale)
         trajectory, last = plan_line(
             self._arm, published.setpoint, target, velocity, acceleration, rotation=rotation, axis=axis
@@ -352,6 +347,65 @@ class Controller:
         goal = trajectory.goal.copy()
         motion = Motion("reach", partial(self._reach_result, target, goal, last))
         return self._submit(PathRequest(motion, trajectory, published.version), epoch)
+
+    def _hold_point(self, epoch: int, kind: str) -> Published:
+        """Bring the arm to a hold a caller can plan a path from: brake a running motion, enable torque if needed."""
+        published = self._current()
+        if published.mode is Mode.MOVING:
+            self._loop.requests.put(StopRequest(reason="preempted"))
+            published = self._wait_until(lambda p: p.mode is not Mode.MOVING, HOLD_WAIT)
+        if not published.torque:
+            self._check_not_stopped(epoch, kind)  # a stop since: no torque on for a motion that will not run
+            self.torque(True)
+            published = self._wait_until(lambda p: p.torque, CALL_TIMEOUT)
+        return self._check(Command.MOVE)
+
+    def play(self, recording: Recording, *, speed: float = 1.0, loops: int = 1, epoch: int | None = None) -> Motion:
+        """Play a recording ``loops`` times at ``speed`` (1 = as recorded), time-stretched to the joint limits.
+
+        A synchronised joint move at the config's speed brings the arm to the first sample (never a
+        jump); between loops another brings it from the last sample back to the first. The whole is
+        one trajectory, queued like any path: ``stop`` brakes it at once. InvalidParam("recording")
+        when a sample lies outside the limits or the joints differ from the arm's.
+        """
+        epoch = self._epoch(epoch)
+        if loops < 1:
+            raise InvalidParam("loop", f"must be at least 1, got {loops}")
+        self._check_recording(recording)
+        self._check(Command.MOVE)
+        velocity, acceleration = scaled_limits(self._arm, 1.0)
+        playback = plan_playback(recording, velocity, acceleration, speed)
+        published = self._hold_point(epoch, "play")
+        approach_limits = scaled_limits(self._arm, self.settings.speed)
+        first, last = recording.q[0], recording.q[-1]
+        parts: list[Trajectory] = [plan_joint_move(published.setpoint, first, *approach_limits), playback]
+        for _ in range(loops - 1):
+            parts += [plan_joint_move(last, first, *approach_limits), playback]
+        trajectory = TrajectorySequence(parts)
+        finish = partial(self._play_result, last.copy(), trajectory.duration, playback.slowed, loops)
+        return self._submit(PathRequest(Motion("play", finish), trajectory, published.version), epoch)
+
+    def _check_recording(self, recording: Recording) -> None:
+        """InvalidParam("recording") unless its joints are the arm's and every sample lies within the limits."""
+        if tuple(recording.joint_names) != tuple(self._arm.joint_names):
+            raise InvalidParam("recording", f"its joints are {', '.join(recording.joint_names)}, not this arm's")
+        low = np.any(recording.q < self._lower, axis=1)
+        high = np.any(recording.q > self._upper, axis=1)
+        outside = np.flatnonzero(low | high)
+        if outside.size:
+            sample = int(outside[0])
+            joint = int(np.flatnonzero((recording.q[sample] < self._lower) | (recording.q[sample] > self._upper))[0])
+            raise InvalidParam(
+                "recording",
+                f"sample {sample + 1} (t {recording.t[sample]:g} s): joint {self._arm.joint_names[joint]} "
+                f"{recording.q[sample, joint]:g} is outside [{self._lower[joint]:g}, {self._upper[joint]:g}]",
+            )
+
+    def _play_result(
+        self, goal: np.ndarray, duration: float, slowed: float, loops: int, measured: np.ndarray
+    ) -> PlayResult:
+        """The result of a finished playback."""
+        return PlayResult(goal, measured, self._tool_position(measured), duration, slowed, loops)
 
     def gripper(self, *, action: str | None = None, width: float | None = None, epoch: int | None = None) -> Motion:
         """Open or close (``action``), else go to ``width`` [m]; closing on an object stops there and holds it."""
@@ -452,6 +506,7 @@ class Controller:
             loop_jitter_ms=jitter,
             gripper_width=None if gripper is None else self._gripper_width(gripper),
             teaching=tuple(self._arm.joint_names[i] for i in published.limp),
+            time=None if bus_state is None else bus_state.timestamp,
         )
 
     def _loop_timing(self) -> tuple[float | None, float | None]:

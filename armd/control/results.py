@@ -37,6 +37,18 @@ class ReachResult:
 
 
 @dataclass(frozen=True)
+class PlayResult:
+    """A finished ``play``: where it ended, measured, and how it was timed."""
+
+    q: np.ndarray
+    measured_q: np.ndarray
+    measured_position: np.ndarray | None
+    duration: float  # of the whole motion, the approach included [s]
+    slowed: float  # how much slower than asked the joint limits made the playback (1.0: not at all)
+    loops: int
+
+
+@dataclass(frozen=True)
 class GripperResult:
     """A finished gripper motion; ``holding`` when it stopped short of its goal (on an object)."""
 
@@ -47,7 +59,7 @@ class GripperResult:
     holding: bool
 
 
-MotionResult = JointResult | ReachResult | GripperResult
+MotionResult = JointResult | ReachResult | GripperResult | PlayResult
 
 
 @dataclass(frozen=True)
@@ -65,6 +77,7 @@ class ArmState:
     loop_jitter_ms: float | None
     gripper_width: float | None  # None: no gripper, or it did not answer
     teaching: tuple[str, ...] = ()  # the joints limp for teaching by hand
+    time: float | None = None  # when the servos were read [s, monotonic clock]; None before the first read
 
     @property
     def moving(self) -> bool:

@@ -5,10 +5,10 @@ the controller method of the same name with typed values, and shapes the typed r
 contract's JSON (``armd.rpc.to_json``). The client (``armd.client.ArmClient``) has a method of the
 same name for each, and the CLI verbs (``armd.cli.service``) call those.
 
-Planning calls (reach, move_joints, home, gripper, torque, clear_faults, teach, teach_stop) run on a
-small thread pool, so IK never blocks the event loop; ``stop``, ``state`` and ``config`` are quick and run inline, so a
-``stop`` is never queued behind planning. A pending ``wait`` holds no thread: the motion's done
-callback settles an asyncio future.
+Planning calls (reach, move_joints, home, gripper, play, torque, clear_faults, teach, teach_stop) run
+on a small thread pool, so IK never blocks the event loop; ``stop``, ``state`` and ``config`` are
+quick and run inline, so a ``stop`` is never queued behind planning. A pending ``wait`` holds no
+thread: the motion's done callback settles an asyncio future.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ from armd.arm import Arm
 from armd.control.results import ArmState, MotionResult
 from armd.errors import InvalidParam, MotionError
 from armd.ik.target import Target
+from armd.motion.recording import Recording
 from armd.rpc import params as P
 from armd.rpc import to_json
 from armd.rpc.jsonrpc import INTERNAL_ERROR, INVALID_PARAMS, METHOD_NOT_FOUND, RPCError
@@ -36,7 +37,7 @@ log = logging.getLogger(__name__)
 PLANNER_THREADS = 4
 LOGGED_PARAMS_CHARS = 200
 LOGGED_METHODS = frozenset({
-    "reach", "move_joints", "home", "gripper", "stop", "torque", "clear_faults", "teach", "teach_stop",
+    "reach", "move_joints", "home", "gripper", "play", "stop", "torque", "clear_faults", "teach", "teach_stop",
     "set_pose", "delete_pose",
 })  # fmt: skip
 
@@ -103,6 +104,11 @@ class ControllerAPI(Protocol):
     def clear_faults(self) -> None:
         """Reboot the faulted servos and clear the latch."""
 
+    def play(
+        self, recording: Recording, *, speed: float = 1.0, loops: int = 1, epoch: int | None = None
+    ) -> MotionHandle:
+        """Start playing a recording; InvalidParam("recording") for a sample outside the limits."""
+
     def poses(self) -> dict[str, np.ndarray]:
         """The named poses the service knows."""
 
@@ -144,6 +150,7 @@ class Methods:
             "clear_faults": self._clear_faults,
             "subscribe": self._subscribe,
             "config": self._config_method,
+            "play": self._play,
             "poses": self._poses,
             "set_pose": self._set_pose,
             "delete_pose": self._delete_pose,
@@ -228,6 +235,16 @@ class Methods:
         """`home`: the rest pose, or a named pose."""
         p = P.home_params(params)
         start = partial(self.controller.home, p.pose, speed=p.speed, epoch=self.controller.stop_count)
+        return await self._motion(start, p.wait)
+
+    async def _play(self, params: Any, session: Session) -> dict[str, Any]:
+        """`play`: a recording's text, parsed and checked at the wire; approached, then followed by the loop."""
+        arm = self.controller.arm
+        revolute = [joint.type == "revolute" for joint in arm.spec.joints]
+        p = P.play_params(params, arm.joint_names, revolute)
+        start = partial(
+            self.controller.play, p.recording, speed=p.speed, loops=p.loops, epoch=self.controller.stop_count
+        )
         return await self._motion(start, p.wait)
 
     async def _gripper(self, params: Any, session: Session) -> dict[str, Any]:

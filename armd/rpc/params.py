@@ -10,17 +10,22 @@ judge (a joint outside its limits, a pose name, a gripper width) the controller 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from armd.errors import ConfigError
 from armd.ik.target import AXIS, POSE, POSITION, Target
 from armd.kinematics.transforms import is_rotation, rpy_to_matrix
+from armd.motion.playback import SPEED_RANGE as PLAY_SPEED_RANGE
+from armd.motion.recording import Recording, parse_recording
 from armd.rpc.jsonrpc import INVALID_PARAMS, RPCError
 
 MAX_SUBSCRIBE_HZ = 100.0
 GRIPPER_ACTIONS = ("open", "close")
+MAX_PLAY_LOOPS = 1000
 
 
 class ParamError(RPCError):
@@ -315,6 +320,38 @@ def pose_name_params(method: str, params: Any) -> str:
         raise invalid("name", "is required (a pose name)")
     p.finish()
     return name
+
+
+@dataclass(frozen=True)
+class PlayParams:
+    """``play``: a recording (parsed and checked), its speed factor, how many times, and wait."""
+
+    recording: Recording
+    speed: float
+    loops: int
+    wait: bool
+
+
+def play_params(params: Any, joint_names: Sequence[str], revolute: Sequence[bool]) -> PlayParams:
+    """``play``: ``recording`` (the text of a format-1 recording of this arm), ``speed``, ``loop`` (≥ 1), ``wait``."""
+    p = Params("play", params)
+    text = p.string("recording")
+    if text is None:
+        raise invalid("recording", "is required (the text of an armd recording)")
+    try:
+        recording = parse_recording(text, "recording", joint_names, revolute)
+    except ConfigError as error:
+        raise invalid("recording", "; ".join(error.problems)) from None
+    speed = p.number("speed")
+    low, high = PLAY_SPEED_RANGE
+    if speed is not None and not low <= speed <= high:
+        raise invalid("speed", f"must be within {low:g}..{high:g} (1 = as recorded), got {speed}")
+    loops = p.number("loop")
+    if loops is not None and (loops != int(loops) or not 1 <= loops <= MAX_PLAY_LOOPS):
+        raise invalid("loop", f"must be a whole number in 1..{MAX_PLAY_LOOPS}, got {loops}")
+    wait = bool(p.boolean("wait", True))
+    p.finish()
+    return PlayParams(recording, 1.0 if speed is None else speed, 1 if loops is None else int(loops), wait)
 
 
 def no_params(method: str, params: Any) -> None:

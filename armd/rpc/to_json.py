@@ -69,6 +69,7 @@ def state(snapshot: ArmState, *, gripper: bool) -> dict[str, Any]:
         "loop_hz": number(snapshot.loop_hz),
         "loop_jitter_ms": number(snapshot.loop_jitter_ms),
         "teaching": list(snapshot.teaching),
+        "time": number(snapshot.time),
     }
     if gripper:
         shaped["gripper_width"] = number(snapshot.gripper_width)

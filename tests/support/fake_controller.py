@@ -16,9 +16,10 @@ import numpy as np
 from armd.arm import Arm
 from armd.control.faults import Fault
 from armd.control.loop import Mode
-from armd.control.results import ArmState, GripperResult, JointResult, MotionResult, ReachResult
+from armd.control.results import ArmState, GripperResult, JointResult, MotionResult, PlayResult, ReachResult
 from armd.errors import FaultLatchedError, InvalidParam, MotionInterrupted, UnreachableError
 from armd.ik.target import Target
+from armd.motion.recording import Recording
 from armd.spec import ArmSpec
 
 REACH_LIMIT = 0.5
@@ -185,6 +186,12 @@ class FakeController:
         """Records the call and clears the fault."""
         self.calls.append(("clear_faults", {}))
         self.fault = None
+
+    def play(self, recording: Recording, *, speed: float = 1.0, loops: int = 1, epoch: int | None = None) -> FakeMotion:
+        """Records the call; ends at the last sample."""
+        last = recording.q[-1]
+        result = PlayResult(last, last, None, float(recording.t[-1] - recording.t[0]) / speed, 1.0, loops)
+        return self._start("play", {"samples": len(recording.t), "speed": speed, "loops": loops}, result, epoch)
 
     def poses(self) -> dict[str, np.ndarray]:
         """The spec's poses."""
