@@ -126,10 +126,14 @@ class ArmClient:
         linear: bool = False,
         allow_closest: bool = False,
         wait: bool = True,
+        relative: str | None = None,
     ) -> dict[str, Any]:
-        """Move the tool to ``position`` [m] (optionally an orientation); the result per the contract."""
-        params = {"position": position, "rpy": rpy, "rotation": rotation, "axis": axis, "speed": speed}
-        params.update(linear=linear, allow_closest=allow_closest, wait=wait)
+        """Move the tool to ``position`` [m] (optionally an orientation); the result per the contract.
+
+        ``relative`` "base" or "tool": ``position`` is an offset from the tool's measured position, in that frame.
+        """
+        params: dict[str, Any] = {"position": position, "rpy": rpy, "rotation": rotation, "axis": axis}
+        params.update(speed=speed, linear=linear, allow_closest=allow_closest, wait=wait, relative=relative)
         return self.call("reach", _drop_none(params))
 
     def move_joints(self, q: Sequence[float], *, speed: float | None = None, wait: bool = True) -> dict[str, Any]:

@@ -58,6 +58,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _add_motion_options(reach)
     reach.add_argument("--linear", action="store_true", help="move the tool along a straight line")
     reach.add_argument("--closest", action="store_true", help="if out of reach, go to the closest pose (exit 4)")
+    reach.add_argument("--relative", action="store_true", help="X Y Z is an offset from the tool's position [m]")
+    reach.add_argument("--frame", choices=("base", "tool"), default="base",
+                       help="the axes of a --relative offset: the base's (default) or the tool's")
     reach.add_argument("--sim", action="store_true", help="run a private service on a simulated arm, then exit")
     add_config_option(reach)
 
@@ -193,13 +196,14 @@ def _reach(args: argparse.Namespace, client: ArmClient) -> int:
     target = target_of(args)
     axis = (0.0, 0.0, -1.0) if args.point_down else args.axis
     wait = not args.no_wait
-    progress = Progress(target) if wait and not args.json and sys.stderr.isatty() else None
+    relative = args.frame if args.relative else None
+    progress = Progress(target) if wait and not relative and not args.json and sys.stderr.isatty() else None
     if progress is not None:
         client.subscribe(PROGRESS_HZ, progress.update)
     try:
         result = client.reach(
             target, rpy=args.rpy, axis=axis, speed=args.speed, linear=args.linear,
-            allow_closest=args.closest, wait=wait,
+            allow_closest=args.closest, wait=wait, relative=relative,
         )  # fmt: skip
     finally:
         if progress is not None:

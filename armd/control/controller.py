@@ -13,6 +13,7 @@ import contextlib
 import threading
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from functools import partial
 from typing import Any
 
@@ -316,6 +317,30 @@ class Controller:
             return self._reach_linear(position, rotation, axis, result, scale, epoch)
         goal = np.asarray(result.q, dtype=float)
         return self._move(goal, scale, "reach", partial(self._reach_result, position, goal, result), epoch)
+
+    def reach_relative(
+        self,
+        frame: str,
+        offset: Target,
+        *,
+        speed: float | None = None,
+        linear: bool = False,
+        allow_closest: bool = False,
+        epoch: int | None = None,
+    ) -> Motion:
+        """Reach the measured tool position moved by ``offset.position`` [m] in ``frame``: base, or tool (its axes).
+
+        The offset's orientation, if any, is absolute (in the base frame), as for ``reach``.
+        """
+        if frame not in ("base", "tool"):
+            raise InvalidParam("relative", f"must be base or tool, got {frame!r}")
+        q = self._measured_q(self._current())
+        if not np.all(np.isfinite(q)):
+            raise InvalidParam("relative", "no measured position of every joint to move from")
+        pose = self._arm.fk(q)
+        step = offset.position if frame == "base" else pose[:3, :3] @ offset.position
+        target = replace(offset, position=pose[:3, 3] + step)
+        return self.reach(target, speed=speed, linear=linear, allow_closest=allow_closest, epoch=epoch)
 
     def _reach_result(self, target: np.ndarray, goal: np.ndarray, ik: IKResult, measured: np.ndarray) -> ReachResult:
         """The contract's reach result: the solver's figures, then the pose measured from the servos."""

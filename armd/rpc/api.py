@@ -84,6 +84,18 @@ class ControllerAPI(Protocol):
     ) -> MotionHandle:
         """Start a reach (IK in the caller's thread); UnreachableError unless allow_closest."""
 
+    def reach_relative(
+        self,
+        frame: str,
+        offset: Target,
+        *,
+        speed: float | None = None,
+        linear: bool = False,
+        allow_closest: bool = False,
+        epoch: int | None = None,
+    ) -> MotionHandle:
+        """Start a reach to the tool's position plus ``offset.position`` in ``frame`` (base | tool)."""
+
     def move_joints(self, q: np.ndarray, *, speed: float | None = None, epoch: int | None = None) -> MotionHandle:
         """Start a joint-space move; InvalidParam("q") outside the limits."""
 
@@ -219,8 +231,9 @@ class Methods:
         that comes while the request waits for a planner thread or is being planned cancels it.
         """
         p = P.reach_params(params)
+        reach = self.controller.reach if p.relative is None else partial(self.controller.reach_relative, p.relative)
         start = partial(
-            self.controller.reach, p.target, speed=p.speed, linear=p.linear, allow_closest=p.allow_closest,
+            reach, p.target, speed=p.speed, linear=p.linear, allow_closest=p.allow_closest,
             epoch=self.controller.stop_count,
         )  # fmt: skip
         return await self._motion(start, p.wait)

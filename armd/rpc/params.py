@@ -26,6 +26,7 @@ from armd.rpc.jsonrpc import INVALID_PARAMS, RPCError
 MAX_SUBSCRIBE_HZ = 100.0
 GRIPPER_ACTIONS = ("open", "close")
 MAX_PLAY_LOOPS = 1000
+RELATIVE_FRAMES = ("base", "tool")
 
 
 class ParamError(RPCError):
@@ -50,6 +51,7 @@ class ReachParams:
     linear: bool
     allow_closest: bool
     wait: bool
+    relative: str | None = None  # "base" | "tool": position is an offset from the tool, in that frame
 
 
 @dataclass(frozen=True)
@@ -220,8 +222,9 @@ def reach_params(params: Any) -> ReachParams:
     linear = bool(p.boolean("linear", False))
     allow_closest = bool(p.boolean("allow_closest", False))
     wait = bool(p.boolean("wait", True))
+    relative = p.string("relative", RELATIVE_FRAMES)
     p.finish()
-    return ReachParams(target, speed, linear, allow_closest, wait)
+    return ReachParams(target, speed, linear, allow_closest, wait, relative)
 
 
 def move_joints_params(params: Any, dof: int) -> MoveJointsParams:

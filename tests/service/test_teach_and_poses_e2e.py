@@ -133,3 +133,14 @@ def test_pose_save_refuses_bad_names_and_bundled_configs_changing_nothing(servic
     assert missing.returncode == 2 and "no pose 'never_saved'" in missing.stderr
     assert path.read_text() == before
     assert "spot" not in json.loads(service.cli("pose", "list", "--json").stdout)["poses"]
+
+
+def test_reach_relative_moves_the_tool_by_the_offset(service: Service) -> None:
+    with service.client() as client:
+        before = np.array(client.state()["tool_position"])
+    moved = service.cli("reach", "--relative", "0", "0", "0.02", "--speed", "1", "--json")
+    assert moved.returncode == 0, moved.stderr
+    after = np.array(json.loads(moved.stdout)["measured_position"])
+    np.testing.assert_allclose(after - before, [0.0, 0.0, 0.02], atol=0.002)
+    bad = service.cli("reach", "--relative", "0", "0", "0.02", "--frame", "world")
+    assert bad.returncode == 2 and "invalid choice" in bad.stderr

@@ -140,6 +140,20 @@ class FakeController:
         result = ReachResult(q, reached, 1e-5 if reached else 0.1, 0.0, np.array(position), 2e-4)
         return self._start("reach", kwargs, result, epoch)
 
+    def reach_relative(
+        self,
+        frame: str,
+        offset: Target,
+        *,
+        speed: float | None = None,
+        linear: bool = False,
+        allow_closest: bool = False,
+        epoch: int | None = None,
+    ) -> FakeMotion:
+        """Records the frame, then reaches the offset as if from the origin."""
+        self.calls.append(("reach_relative", {"frame": frame}))
+        return self.reach(offset, speed=speed, linear=linear, allow_closest=allow_closest, epoch=epoch)
+
     def move_joints(self, q: np.ndarray, *, speed: float | None = None, epoch: int | None = None) -> FakeMotion:
         """Refuses angles outside the limits naming q, like the controller."""
         for name, angle, low, high in zip(self._arm.joint_names, q, self._arm.lower, self._arm.upper, strict=True):
