@@ -170,6 +170,14 @@ class ArmClient:
         """Play a recording (the text of an ``armd record`` file) ``loop`` times at ``speed`` (1 = as recorded)."""
         return self.call("play", _drop_none({"recording": recording, "speed": speed, "loop": loop, "wait": wait}))
 
+    def servo(
+        self, q: Sequence[float] | None = None, *, position: Sequence[float] | None = None,
+        rpy: Sequence[float] | None = None,
+    ) -> dict[str, Any]:
+        """One streamed setpoint: joint angles q [rad], or a tool ``position`` [m] (and ``rpy``); keep them coming
+        (no setpoint for 100 ms: the arm brakes and holds). ``{"q": goal}``."""
+        return self.call("servo", _drop_none({"q": q, "position": position, "rpy": rpy}))
+
     def poses(self) -> dict[str, Any]:
         """The named poses the service knows: ``{"poses": {name: q}}``."""
         return self.call("poses")

@@ -38,6 +38,8 @@ from armd.spec import EXIT_POLICIES, FAULT_POLICIES, ControllerSpec, check_pose_
 JITTER_PERCENTILE = 99.0  # loop_jitter_ms is this percentile of |period − nominal|
 CALL_TIMEOUT = 5.0  # how long a caller waits for the loop to run a bus call [s]
 HOLD_WAIT = 10.0  # how long a linear move waits for a preempted motion to brake [s]
+SERVO_HOLD_AFTER = 0.1  # a streamed setpoint not followed by another within this: the arm brakes and holds [s]
+SERVO_STEP_TIME = 0.1  # a streamed setpoint lies at most this long at full speed from the current goal [s]
 
 
 class Controller:
@@ -372,6 +374,44 @@ class Controller:
         goal = trajectory.goal.copy()
         motion = Motion("reach", partial(self._reach_result, target, goal, last))
         return self._submit(PathRequest(motion, trajectory, published.version), epoch)
+
+    def servo(
+        self, q: np.ndarray | None = None, target: Target | None = None, *, epoch: int | None = None
+    ) -> np.ndarray:
+        """A streamed setpoint: joint angles ``q`` or a Cartesian ``target`` (IK seeded by the current goal).
+
+        Each is checked against the limits and a maximum step from the current goal (each joint's
+        velocity limit times SERVO_STEP_TIME), then joined at full speed from wherever the arm is;
+        with no setpoint for SERVO_HOLD_AFTER the arm brakes and holds. Returns the joint goal [rad].
+        """
+        epoch = self._epoch(epoch)
+        published = self._check(Command.MOVE)
+        reference = published.q_goal if published.mode is Mode.MOVING and published.q_goal is not None else None
+        if reference is None:
+            reference = published.setpoint if published.setpoint is not None else self._measured_q(published)
+        if target is not None:
+            result = self._arm.ik(target.position, target.rotation, axis=target.axis, seed=reference)
+            if not result.success:
+                raise UnreachableError(
+                    f"servo: the setpoint is out of reach (closest {result.position_error * 1000:.1f} mm); ignored",
+                    {"closest_distance": float(result.position_error), "q": [float(x) for x in result.q]},
+                )
+            q = np.asarray(result.q, dtype=float)
+        if q is None:
+            raise InvalidParam("q", "give joint angles q or a Cartesian position")
+        goal = self._check_goal(q)
+        velocity, acceleration = scaled_limits(self._arm, 1.0)
+        steps = np.abs(goal - reference)
+        too_far = np.flatnonzero(steps > velocity * SERVO_STEP_TIME)
+        if too_far.size:
+            i = int(too_far[0])
+            raise InvalidParam(
+                "q", f"joint {self._arm.joint_names[i]} would step {steps[i]:.3f} rad from its goal, over the maximum "
+                f"{velocity[i] * SERVO_STEP_TIME:.3f} rad: stream smaller steps",
+            )  # fmt: skip
+        motion = Motion("servo", partial(self._joint_result, goal))
+        self._submit(MoveRequest(motion, goal, velocity, acceleration, hold_after=SERVO_HOLD_AFTER), epoch)
+        return goal
 
     def _hold_point(self, epoch: int, kind: str) -> Published:
         """Bring the arm to a hold a caller can plan a path from: brake a running motion, enable torque if needed."""

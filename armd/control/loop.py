@@ -161,6 +161,7 @@ class ControlLoop:
         self._bus_state: BusState | None = None
         self._last_command = 0.0
         self._limp: tuple[int, ...] = ()  # joints limp for teaching
+        self._stream_deadline: float | None = None  # a streamed setpoint's hold time: brake if none follows by then
 
     def begin(self) -> None:
         """Read the bus once: every servo holding → hold where they are, else disabled. Never moves."""
@@ -236,6 +237,9 @@ class ControlLoop:
             else:
                 self._last_command = now
                 self._parking = False
+                self._stream_deadline = None
+                if isinstance(request, MoveRequest) and request.hold_after is not None:
+                    self._stream_deadline = now + request.hold_after
                 self._accept(request, now)
 
     def _accept(self, request: MoveRequest | PathRequest | GripperRequest, now: float) -> None:
@@ -329,6 +333,7 @@ class ControlLoop:
         not restart motion).
         """
         self._parking = False
+        self._stream_deadline = None
         self._interrupt_motion(request.reason)
         if self._gripper_motion is not None:
             self._gripper_motion.interrupt(request.reason)
@@ -349,6 +354,8 @@ class ControlLoop:
         idle = self.settings.idle_timeout
         if idle is not None and self._mode is Mode.HOLDING and now - self._last_command >= idle:
             self._park(now)
+        if self._stream_deadline is not None and now >= self._stream_deadline:
+            self._stop(StopRequest(reason="stop"))  # the stream of setpoints stopped: brake and hold
         if self._trajectory is not None:
             self._trajectory_elapsed += min(now - self._setpoint_time, self._period * LATE_CYCLE_STEPS)
             self._setpoint, self._velocity = self._trajectory.sample(self._trajectory_elapsed)

@@ -90,6 +90,7 @@ class MoveRequest:
     goal: np.ndarray
     velocity: np.ndarray
     acceleration: np.ndarray
+    hold_after: float | None = None  # a streamed setpoint: brake and hold if no request follows within this [s]
 
 
 @dataclass

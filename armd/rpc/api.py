@@ -5,7 +5,7 @@ the controller method of the same name with typed values, and shapes the typed r
 contract's JSON (``armd.rpc.to_json``). The client (``armd.client.ArmClient``) has a method of the
 same name for each, and the CLI verbs (``armd.cli.service``) call those.
 
-Planning calls (reach, move_joints, home, gripper, play, torque, clear_faults, teach, teach_stop) run
+Planning calls (reach, move_joints, home, gripper, play, servo, torque, clear_faults, teach, teach_stop) run
 on a small thread pool, so IK never blocks the event loop; ``stop``, ``state`` and ``config`` are
 quick and run inline, so a ``stop`` is never queued behind planning. A pending ``wait`` holds no
 thread: the motion's done callback settles an asyncio future.
@@ -121,6 +121,11 @@ class ControllerAPI(Protocol):
     ) -> MotionHandle:
         """Start playing a recording; InvalidParam("recording") for a sample outside the limits."""
 
+    def servo(
+        self, q: np.ndarray | None = None, target: Target | None = None, *, epoch: int | None = None
+    ) -> np.ndarray:
+        """Queue a streamed setpoint (checked against limits and the maximum step); the joint goal."""
+
     def poses(self) -> dict[str, np.ndarray]:
         """The named poses the service knows."""
 
@@ -163,6 +168,7 @@ class Methods:
             "subscribe": self._subscribe,
             "config": self._config_method,
             "play": self._play,
+            "servo": self._servo,
             "poses": self._poses,
             "set_pose": self._set_pose,
             "delete_pose": self._delete_pose,
@@ -288,6 +294,12 @@ class Methods:
         P.no_params("clear_faults", params)
         await self._plan(self.controller.clear_faults)
         return {"cleared": True}
+
+    async def _servo(self, params: Any, session: Session) -> dict[str, Any]:
+        """`servo`: one streamed setpoint (not logged: clients send up to the loop rate); answers once queued."""
+        p = P.servo_params(params, self.controller.arm.dof)
+        goal = await self._plan(self.controller.servo, p.q, p.target, epoch=self.controller.stop_count)
+        return {"q": to_json.numbers(goal)}
 
     async def _poses(self, params: Any, session: Session) -> dict[str, Any]:
         """`poses`: every named pose the service knows, by name [rad]."""

@@ -357,6 +357,32 @@ def play_params(params: Any, joint_names: Sequence[str], revolute: Sequence[bool
     return PlayParams(recording, 1.0 if speed is None else speed, 1 if loops is None else int(loops), wait)
 
 
+@dataclass(frozen=True)
+class ServoParams:
+    """``servo``: exactly one of joint angles ``q`` [rad] and a Cartesian ``target``."""
+
+    q: np.ndarray | None
+    target: Target | None
+
+
+def servo_params(params: Any, dof: int) -> ServoParams:
+    """``servo``: ``q`` (dof angles), or ``position`` [x, y, z] with an optional ``rpy``."""
+    p = Params("servo", params)
+    if p.has("q") == p.has("position"):
+        raise invalid("q", "give exactly one of q (joint angles) and position (a tool point)")
+    q = p.vector("q", dof)
+    position = p.vector("position", 3)
+    rpy = p.vector("rpy", 3)
+    if rpy is not None and position is None:
+        raise invalid("rpy", "goes with position, not with q")
+    p.finish()
+    if position is None:
+        return ServoParams(np.array(q), None)
+    if rpy is None:
+        return ServoParams(None, Target(POSITION, np.array(position)))
+    return ServoParams(None, Target(POSE, np.array(position), rotation=rpy_to_matrix(*rpy)))
+
+
 def no_params(method: str, params: Any) -> None:
     """Methods that take none: absent, {} or [] only."""
     Params(method, params).finish()

@@ -1,4 +1,4 @@
-"""The params of teach, set_pose, delete_pose, play and a relative reach: each refusal names its param."""
+"""The params of teach, set_pose, delete_pose, play, servo and a relative reach: each refusal names its param."""
 
 from __future__ import annotations
 
@@ -21,6 +21,9 @@ CASES = {
                           "recording"),
     "play too fast": (lambda: P.play_params({"recording": GOOD, "speed": 11}, NAMES, REVOLUTE), "speed"),
     "play half a loop": (lambda: P.play_params({"recording": GOOD, "loop": 1.5}, NAMES, REVOLUTE), "loop"),
+    "servo with q and position": (lambda: P.servo_params({"q": [0, 0], "position": [0, 0, 0]}, 2), "q"),
+    "servo with neither": (lambda: P.servo_params({}, 2), "q"),
+    "servo rpy with q": (lambda: P.servo_params({"q": [0, 0], "rpy": [0, 0, 0]}, 2), "rpy"),
     "reach relative to the world": (lambda: P.reach_params({"position": [0, 0, 0], "relative": "world"}), "relative"),
 }
 
@@ -40,3 +43,4 @@ def test_good_params_are_read_as_typed_values() -> None:
     assert P.teach_params({"joints": ["b"]}) == ("b",)
     assert P.teach_params(None) is None
     assert P.reach_params({"position": [0, 0, 0.01], "relative": "tool"}).relative == "tool"
+    assert P.servo_params({"position": [0.1, 0, 0.2], "rpy": [0, 0, 0]}, 2).target.rotation.shape == (3, 3)

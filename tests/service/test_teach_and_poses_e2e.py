@@ -7,6 +7,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -16,6 +17,8 @@ import pytest
 from armd.client import InvalidParams
 from armd.description.yaml_reader import bundled_dir
 from tests.support.service_process import REPO, START_TIMEOUT_S, Service, environment, running_service, wait_for
+
+STREAM_PERIOD_S = 0.02
 
 
 @pytest.fixture(scope="module")
@@ -144,3 +147,23 @@ def test_reach_relative_moves_the_tool_by_the_offset(service: Service) -> None:
     np.testing.assert_allclose(after - before, [0.0, 0.0, 0.02], atol=0.002)
     bad = service.cli("reach", "--relative", "0", "0", "0.02", "--frame", "world")
     assert bad.returncode == 2 and "invalid choice" in bad.stderr
+
+
+def test_servo_setpoints_stream_then_the_arm_holds(service: Service) -> None:
+    with service.client() as client:
+        start = np.array(client.state()["q"])
+        step = np.zeros(len(start))
+        step[0] = 0.02
+        for k in range(1, 16):
+            client.servo((start + k * step).tolist())
+            time.sleep(STREAM_PERIOD_S)  # a client streaming at 50 Hz (a late one only makes the arm brake sooner)
+
+        def held_further_on() -> bool:
+            state = client.state()
+            return state["state"] == "holding" and state["q_goal"][0] > start[0] + 0.05
+
+        wait_for(held_further_on, what=f"the arm to follow the stream, then hold (from {start[0]})")
+        state = client.state()
+        assert state["q"][0] <= start[0] + 15 * 0.02 + 0.01
+        with pytest.raises(InvalidParams, match="would step"):
+            client.servo((np.array(state["q"]) + 20 * step).tolist())

@@ -207,6 +207,13 @@ class FakeController:
         result = PlayResult(last, last, None, float(recording.t[-1] - recording.t[0]) / speed, 1.0, loops)
         return self._start("play", {"samples": len(recording.t), "speed": speed, "loops": loops}, result, epoch)
 
+    def servo(
+        self, q: np.ndarray | None = None, target: Target | None = None, *, epoch: int | None = None
+    ) -> np.ndarray:
+        """Records the call; the goal is q (or zeros for a Cartesian setpoint)."""
+        self.calls.append(("servo", {"q": q, "target": target}))
+        return np.zeros(self._arm.dof) if q is None else q
+
     def poses(self) -> dict[str, np.ndarray]:
         """The spec's poses."""
         return {name: np.array(q) for name, q in self._arm.spec.poses.items()}
