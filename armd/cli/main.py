@@ -28,6 +28,7 @@ VERBS: dict[str, tuple[str, str]] = {
     "serve": ("armd.cli.service", "run the service"),
     "teach": ("armd.cli.teach", "let joints go limp to move the arm by hand; Ctrl-C holds them"),
     "pose": ("armd.cli.poses", "save the measured pose under a name, list or delete poses"),
+    "jog": ("armd.cli.jog", "move the tool or one joint with keys"),
     "record": ("armd.cli.record", "record the measured joint positions to a CSV file"),
     "play": ("armd.cli.record", "play a recording (a joint move to its start, then within the limits)"),
     "sim-bus": ("armd.cli.sim_bus", "the simulated servo bus alone, on a pty (prints its device path)"),

@@ -167,3 +167,27 @@ def test_servo_setpoints_stream_then_the_arm_holds(service: Service) -> None:
         assert state["q"][0] <= start[0] + 15 * 0.02 + 0.01
         with pytest.raises(InvalidParams, match="would step"):
             client.servo((np.array(state["q"]) + 20 * step).tolist())
+
+
+def jog(service: Service, keys: str, *options: str) -> subprocess.CompletedProcess[str]:
+    """`armd jog` with scripted keys on stdin."""
+    return subprocess.run(
+        [sys.executable, "-m", "armd", "jog", *options, "--socket", service.socket], input=keys,
+        cwd=REPO, env=environment(), capture_output=True, text=True, timeout=START_TIMEOUT_S,
+    )  # fmt: skip
+
+
+def test_jog_keys_move_one_joint_and_the_tool(service: Service) -> None:
+    with service.client() as client:
+        before = np.array(client.state()["q"])
+    joint = jog(service, "2+q", "--speed", "1")
+    assert joint.returncode == 0, joint.stderr
+    with service.client() as client:
+        moved = client.state()
+    assert moved["q"][1] == pytest.approx(before[1] + np.radians(5.0), abs=0.01)
+    assert "*shoulder" in joint.stdout.splitlines()[-1]
+    up = jog(service, "zz", "--speed", "1", "--step", "0.01")
+    assert up.returncode == 0, up.stderr
+    with service.client() as client:
+        after = np.array(client.state()["tool_position"])
+    np.testing.assert_allclose(after - np.array(moved["tool_position"]), [0.0, 0.0, 0.02], atol=0.004)
