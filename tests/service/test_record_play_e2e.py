@@ -27,6 +27,12 @@ def service() -> Iterator[Service]:
         yield running
 
 
+@pytest.fixture(autouse=True)
+def unfaulted(service: Service) -> None:
+    """Each test starts without a fault left latched by a test before it."""
+    service.clear_left_faults()
+
+
 def write_recording(path: Path, t: np.ndarray, q: np.ndarray) -> None:
     """A recording file of these samples."""
     with path.open("w") as stream:

@@ -30,6 +30,12 @@ def service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Service]:
         yield running
 
 
+@pytest.fixture(autouse=True)
+def unfaulted(service: Service) -> None:
+    """Each test starts without a fault left latched by a test before it."""
+    service.clear_left_faults()
+
+
 def mode(service: Service) -> str:
     """The service's state name."""
     with service.client() as client:

@@ -64,6 +64,12 @@ class Service:
             cwd=REPO, env=environment(), capture_output=True, text=True, timeout=START_TIMEOUT_S,
         )  # fmt: skip
 
+    def clear_left_faults(self) -> None:
+        """Clear a fault latched before now (a bus timeout on a busy machine), so the next test starts clean."""
+        with self.client() as client:
+            if client.state()["faults"]:
+                client.clear_faults()
+
     def terminate(self) -> tuple[int, str]:
         """SIGTERM; (exit code, everything it logged)."""
         self.process.terminate()
