@@ -81,7 +81,8 @@ def test_play_goes_to_the_start_then_ends_at_the_last_sample(service: Service, t
     write_recording(path, t, q)
     assert service.cli("home", "--speed", "1").returncode == 0
     played = service.cli("play", str(path), "--json")
-    assert played.returncode == 0, played.stderr
+    with service.client() as client:
+        assert played.returncode == 0, (played.stdout, client.state()["faults"])
     result = json.loads(played.stdout)
     np.testing.assert_allclose(result["measured_q"], q[-1], atol=0.01)
     assert result["loops"] == 1 and result["slowed"] >= 1.0
