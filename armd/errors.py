@@ -1,6 +1,26 @@
-"""The exception hierarchy: one root, one subclass per kind of failure the user must tell apart."""
+"""The exception hierarchy: one root, one subclass per kind of failure the user must tell apart.
+
+Also the one did-you-mean helper, for every message that names an unknown key, value or param.
+"""
 
 from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable
+
+SUGGESTION_CUTOFF = 0.6
+"""difflib similarity above which a misspelt name gets a suggestion."""
+
+
+def suggestion(word: str, candidates: Iterable[str]) -> str:
+    """A ``(did you mean 'x'?)`` hint for a misspelt name, or the list of valid names."""
+    options = sorted(candidates)
+    close = difflib.get_close_matches(word, options, n=1, cutoff=SUGGESTION_CUTOFF)
+    if close:
+        return f" (did you mean '{close[0]}'?)"
+    if options:
+        return f" (expected one of: {', '.join(options)})"
+    return ""
 
 
 class ArmdError(Exception):

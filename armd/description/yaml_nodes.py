@@ -9,7 +9,6 @@ are collected, not raised one by one, so that a user sees all of them at once, e
 
 from __future__ import annotations
 
-import difflib
 import math
 import re
 from collections.abc import Iterable
@@ -17,7 +16,7 @@ from pathlib import Path
 
 import yaml
 
-from armd.errors import ConfigError
+from armd.errors import ConfigError, suggestion
 
 _NUMBER = re.compile(r"[+-]?(?:\d(?:_?\d)*(?:\.(?:\d(?:_?\d)*)?)?|\.\d(?:_?\d)*)(?:[eE][+-]?\d+)?")
 _INTEGER = re.compile(r"[+-]?\d(?:_?\d)*")
@@ -26,7 +25,6 @@ _NON_FINITE = {".inf", ".nan", "inf", "nan", "infinity"}
 _BOOL_TAG = "tag:yaml.org,2002:bool"
 _NULL_TAG = "tag:yaml.org,2002:null"
 _MERGE_TAG = "tag:yaml.org,2002:merge"
-_SUGGESTION_CUTOFF = 0.6  # difflib similarity above which a misspelt name gets a suggestion
 
 
 def child(path: str, key: str | int) -> str:
@@ -34,17 +32,6 @@ def child(path: str, key: str | int) -> str:
     if isinstance(key, int):
         return f"{path}[{key}]"
     return f"{path}.{key}" if path else key
-
-
-def suggestion(word: str, candidates: Iterable[str]) -> str:
-    """A ``(did you mean 'x'?)`` hint for a misspelt name, or the list of valid names."""
-    options = sorted(candidates)
-    close = difflib.get_close_matches(word, options, n=1, cutoff=_SUGGESTION_CUTOFF)
-    if close:
-        return f" (did you mean '{close[0]}'?)"
-    if options:
-        return f" (expected one of: {', '.join(options)})"
-    return ""
 
 
 class Problems:

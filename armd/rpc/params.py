@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from armd.errors import suggestion
 from armd.rpc.jsonrpc import INVALID_PARAMS, RPCError
 
 MAX_SUBSCRIBE_HZ = 100.0
@@ -100,7 +101,7 @@ class Params:
         """Refuse params this method does not take."""
         unknown = sorted(set(self._params) - self._read)
         if unknown:
-            raise invalid(unknown[0], "unknown param")
+            raise invalid(unknown[0], f"unknown param{suggestion(unknown[0], self._read)}")
 
 
 def finite(name: str, value: Any) -> float:
