@@ -32,6 +32,7 @@ from armd.spec import EXIT_POLICIES, FAULT_POLICIES, ControllerSpec
 JITTER_PERCENTILE = 99.0  # loop_jitter_ms is this percentile of |period − nominal|
 CALL_TIMEOUT = 5.0  # how long a caller waits for the loop to run a bus call [s]
 HOLD_WAIT = 10.0  # how long a linear move waits for a preempted motion to brake [s]
+REST_POSE = "rest"  # the name `home` takes for the config's rest pose, beside the named poses
 
 
 def _finite_list(values: Any) -> list[float | None] | None:
@@ -260,14 +261,14 @@ class Controller:
         return [float(x) for x in self._arm.fk(q)[:3, 3]]
 
     def home(self, pose: str | None = None, *, speed: float | None = None) -> Motion:
-        """Move to a named pose, or the rest pose when ``pose`` is None."""
-        if pose is None:
+        """Move to a named pose, or the rest pose when ``pose`` is None or ``"rest"``."""
+        poses = self._arm.spec.poses
+        if pose is None or (pose == REST_POSE and pose not in poses):
             if not self._arm.spec.rest:
                 raise ValueError("pose: this arm has no rest pose configured")
             return self.move_joints(self._arm.rest, speed=speed)
-        poses = self._arm.spec.poses
         if pose not in poses:
-            known = ", ".join(sorted(poses)) or "none"
+            known = ", ".join([REST_POSE, *sorted(poses)])
             raise ValueError(f"pose: unknown pose {pose!r} (configured: {known})")
         return self.move_joints(poses[pose], speed=speed)
 

@@ -265,3 +265,13 @@ def test_gripper_closes_and_goes_to_a_width() -> None:
         until_done(controller, sim, opening)
         assert opening.wait(0)["measured_width"] == pytest.approx(0.05, abs=0.001)
         assert controller.state()["gripper_width"] == pytest.approx(0.05, abs=0.001)
+
+
+def test_home_names_rest_among_the_poses_and_takes_it() -> None:
+    with controlled("wx250s") as (controller, sim, arm):
+        controller.start(thread=False)
+        with pytest.raises(ValueError, match=r"unknown pose 'nosuch' \(configured: rest, home, sleep\)"):
+            controller.home("nosuch")
+        until_done(controller, sim, controller.home("home"))
+        until_done(controller, sim, controller.home("rest"))
+        assert np.allclose(controller.state()["q"], arm.rest, atol=5 * TICK)
