@@ -298,7 +298,8 @@ class _ArmReader:
             self.r.error(
                 values["upper"],
                 child(path, "upper"),
-                f"must be greater than lower (got {_fmt(upper)} <= {_fmt(lower)})",
+                f"must be greater than lower (got {_fmt_joint_value(upper, joint_type)} <= "
+                f"{_fmt_joint_value(lower, joint_type)})",
             )
             return None
         if len(read) < len(LIMIT_KEYS) or None in read.values():

@@ -134,7 +134,12 @@ ERROR_CASES = {
     "lower not below upper": (
         ("lower: -1.5, upper: 1.5", "lower: 1.2, upper: 0.5"),
         "upper: |0.5",
-        "joints[1].limits.upper: must be greater than lower (got 0.5 <= 1.2)",
+        "joints[1].limits.upper: must be greater than lower (got 0.5 rad = 28.6479deg <= 1.2 rad = 68.7549deg)",
+    ),
+    "lower not below upper, written in degrees": (
+        ("lower: -1.5, upper: 1.5", "lower: 100deg, upper: 50deg"),
+        "upper: |50deg",
+        "joints[1].limits.upper: must be greater than lower (got 0.872665 rad = 50deg <= 1.74533 rad = 100deg)",
     ),
     "zero axis": (
         ("axis: [0, 1, 0]", "axis: [0, 0, 0]"),
