@@ -9,6 +9,8 @@ import sys
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
+    from pathlib import Path
+
     from armd.spec import ArmSpec
 
 INVALID_PARAMS = -32602
@@ -71,8 +73,21 @@ def load_config(args: argparse.Namespace) -> ArmSpec | None:
     from armd.errors import ConfigError
 
     try:
-        return load_spec(resolve_config(args.config))
+        path = resolve_config(args.config)
+        if path.suffix.lower() == ".urdf":
+            report_error(args, urdf_config_message(path), INVALID_PARAMS, {"path": str(path)})
+            return None
+        return load_spec(path)
     except ConfigError as exc:
         message = f"{exc}\n{len(exc.problems)} problem(s) found."
         report_error(args, message, INVALID_PARAMS, {"problems": exc.problems})
         return None
+
+
+def urdf_config_message(path: Path) -> str:
+    """What to do with a URDF given where an armd config is expected: convert it, or load it from Python."""
+    return (
+        f"{path} is a URDF, not an armd config: convert it with "
+        f"`armd urdf2yaml {path} --base BASE_LINK --tip TIP_LINK -o arm.yaml` (then add the servos), "
+        f"or load it from Python with armd.load_arm({str(path)!r}, base=..., tip=...)"
+    )

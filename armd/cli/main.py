@@ -8,9 +8,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
+import re
 import sys
 
-from armd.cli.common import EXIT_INTERRUPTED, EXIT_USAGE
+from armd import __version__
+from armd.cli.common import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_USAGE
 
 # verb -> (module that defines it, one-line summary)
 VERBS: dict[str, tuple[str, str]] = {
@@ -34,13 +37,29 @@ VERBS: dict[str, tuple[str, str]] = {
 }
 
 
+NEGATIVE_VALUE = re.compile(r"^-(\d+\.?\d*|\.\d+)(e[-+]?\d+)?\s*(deg)?$", re.IGNORECASE)
+"""A negative number, possibly with an exponent or a ``deg`` suffix (``-20deg``, ``-1e-3``): a value, not an option."""
+
+
+class ArmdParser(argparse.ArgumentParser):
+    """argparse taking ``-20deg`` and ``-1e-3`` for values (argparse alone knows only ``-20`` and ``-.5``).
+
+    Its subcommand parsers are of this class too (argparse makes them with the parent's class).
+    """
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        self._negative_number_matcher = NEGATIVE_VALUE
+
+
 def build_parser(verb: str | None) -> argparse.ArgumentParser:
     """The parser with the given verb's subcommand registered (all verbs only for --help)."""
-    parser = argparse.ArgumentParser(
+    parser = ArmdParser(
         prog="armd",
         description="Control daemon and tools for Dynamixel robot arms.",
         epilog="Run `armd VERB --help` for a verb's options.",
     )
+    parser.add_argument("--version", action="version", version=f"armd {__version__}")
     subparsers = parser.add_subparsers(dest="verb", metavar="VERB")
     modules = {VERBS[verb][0]} if verb in VERBS else {module for module, _ in VERBS.values()}
     for module in sorted(modules):
@@ -58,9 +77,25 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return EXIT_USAGE
     try:
-        return int(args.func(args))
+        code = int(args.func(args))
+        sys.stdout.flush()
+        return code
     except KeyboardInterrupt:
         return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        return _reader_gone()
+
+
+def _reader_gone() -> int:
+    """The reader of stdout went away (``armd state | head -1``): stop quietly, exit 1.
+
+    stdout is pointed at /dev/null so that the interpreter's last flush of what is still buffered
+    does not fail a second time at exit.
+    """
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
+    return EXIT_FAILURE
 
 
 if __name__ == "__main__":

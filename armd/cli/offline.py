@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 import math
-from typing import Any
+import sys
+from typing import TYPE_CHECKING, Any
 
 from armd.cli.common import (
     EXIT_OK,
@@ -18,6 +19,9 @@ from armd.cli.common import (
     print_json,
     report_error,
 )
+
+if TYPE_CHECKING:
+    from armd.spec import ArmSpec
 
 UNREACHABLE = -32001
 
@@ -45,7 +49,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     ik.set_defaults(func=run_ik)
 
     check = subparsers.add_parser("check", help="validate a config", description="Validate a config and summarise it.")
-    check.add_argument("config", metavar="CONFIG", help="a path or a bundled name")
+    check.add_argument(
+        "config_path", nargs="?", metavar="CONFIG", help="a path or a bundled name (default: as --config)"
+    )
+    add_config_option(check)
     check.set_defaults(func=run_check)
 
 
@@ -85,13 +92,44 @@ def run_fk(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     pose = arm.fk(q)
     rpy = matrix_to_rpy(pose[:3, :3])
+    outside = outside_limits(spec, q)
     if args.json:
-        print_json({"position": pose[:3, 3].tolist(), "rotation": pose[:3, :3].tolist(), "rpy": list(rpy)})
+        print_json(
+            {
+                "position": pose[:3, 3].tolist(),
+                "rotation": pose[:3, :3].tolist(),
+                "rpy": list(rpy),
+                "outside_limits": outside,
+            }
+        )
     else:
+        for joint in outside:
+            sys.stderr.write(f"armd: warning: {limit_text(spec, joint)}; the pose is computed anyway\n")
         x, y, z = pose[:3, 3]
         print(f"position  x {x:+.4f}  y {y:+.4f}  z {z:+.4f}  m")
         print("rpy       " + "  ".join(f"{math.degrees(a):+.2f}" for a in rpy) + "  deg")
     return EXIT_OK
+
+
+def outside_limits(spec: ArmSpec, q: Any) -> list[dict[str, Any]]:
+    """The joints of ``q`` outside their limits: name, value and range [rad or m] (``fk --json``)."""
+    return [
+        {"joint": joint.name, "value": float(value), "lower": joint.limits.lower, "upper": joint.limits.upper}
+        for joint, value in zip(spec.joints, q, strict=True)
+        if not joint.limits.lower <= value <= joint.limits.upper
+    ]
+
+
+def limit_text(spec: ArmSpec, entry: dict[str, Any]) -> str:
+    """One ``outside_limits`` entry for people: radians with degrees beside them (metres if prismatic)."""
+    joint = next(j for j in spec.joints if j.name == entry["joint"])
+    value, lower, upper = entry["value"], entry["lower"], entry["upper"]
+    if joint.type == "prismatic":
+        return f"{joint.name} at {value:.4f} m is outside its limits {lower:.4f}..{upper:.4f} m"
+    return (
+        f"{joint.name} at {value:.4f} rad ({math.degrees(value):.1f} deg) is outside its limits "
+        f"{lower:.4f}..{upper:.4f} rad ({math.degrees(lower):.1f}..{math.degrees(upper):.1f} deg)"
+    )
 
 
 def run_ik(args: argparse.Namespace) -> int:
@@ -118,6 +156,7 @@ def run_ik(args: argparse.Namespace) -> int:
                 "position_error": float(result.position_error),
                 "rotation_error": float(result.rotation_error),
                 "iterations": int(result.iterations),
+                "timed_out": bool(result.timed_out),
             }
         )
     else:
@@ -127,6 +166,8 @@ def run_ik(args: argparse.Namespace) -> int:
             f"{verdict}: position error {result.position_error * 1000:.3f} mm, "
             f"rotation error {math.degrees(result.rotation_error):.3f} deg, {result.iterations} iterations"
         )
+        if result.timed_out:
+            print(f"timed out: the solve was cut short by ik.time_limit ({arm.spec.ik.time_limit:g} s)")
     return EXIT_OK if result.success else EXIT_UNREACHABLE
 
 
@@ -140,6 +181,10 @@ def run_check(args: argparse.Namespace) -> int:
     """Print the summary of a valid config, or every problem found (exit 2)."""
     from armd.cli.check import summarize
 
+    if args.config_path is not None and args.config is not None:
+        report_error(args, "check: give the config as CONFIG or as --config, not both", INVALID_PARAMS)
+        return EXIT_USAGE
+    args.config = args.config_path or args.config
     spec = load_config(args)
     if spec is None:
         return EXIT_USAGE

@@ -8,6 +8,7 @@ band and q_ref, which fade to nothing at a solution anyway, act through the seed
 
 from __future__ import annotations
 
+import importlib
 import time
 
 import numpy as np
@@ -15,6 +16,12 @@ import numpy as np
 from armd.ik.objective import Attempt, Objective
 
 _STEP_TOLERANCE = 1e-12  # scipy's xtol/ftol/gtol: stop on our tolerances (checked after), not theirs
+
+
+def import_least_squares() -> None:
+    """Import scipy.optimize ahead of a solve: cold, it takes a third of a second, which must not
+    count against the solve's ``time_limit``."""
+    importlib.import_module("scipy.optimize")
 
 
 def solve_scipy(
@@ -26,7 +33,7 @@ def solve_scipy(
     only checked before and after (scipy cannot be interrupted); ``max_iterations`` bounds its
     function evaluations instead.
     """
-    from scipy.optimize import least_squares  # imported here: it costs a third of a second
+    from scipy.optimize import least_squares  # imported ahead by import_least_squares
 
     cache: dict[bytes, object] = {}
 

@@ -24,7 +24,7 @@ import numpy as np
 from armd.ik.ccd import solve_ccd
 from armd.ik.context import context_of
 from armd.ik.jt import solve_jt
-from armd.ik.least_squares import solve_scipy
+from armd.ik.least_squares import import_least_squares, solve_scipy
 from armd.ik.lm import solve_lm
 from armd.ik.objective import Attempt, Evaluation, Objective
 from armd.ik.priority import prioritise
@@ -210,6 +210,8 @@ def solve(
     settings = make_settings(context.settings, options) if options else context.settings
     start = make_seed(seed, context.lower, context.upper, context.rest)
     local, iteration_factor = METHODS[method]
+    if local is solve_scipy:
+        import_least_squares()  # before run_attempts starts the clock
     objective = Objective(context.chain, target, settings, context.limits(settings.limit_margin), q_ref=start)
     budget = settings.max_iterations * iteration_factor
     outcome = run_attempts(objective, context.starts(start, settings.restarts), local, budget)
