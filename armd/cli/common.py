@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from pathlib import Path
 
+    from armd.errors import ConfigError
     from armd.spec import ArmSpec
 
 INVALID_PARAMS = -32602
@@ -79,9 +80,14 @@ def load_config(args: argparse.Namespace) -> ArmSpec | None:
             return None
         return load_spec(path)
     except ConfigError as exc:
-        message = f"{exc}\n{len(exc.problems)} problem(s) found."
-        report_error(args, message, INVALID_PARAMS, {"problems": exc.problems})
+        report_config_error(args, exc)
         return None
+
+
+def report_config_error(args: argparse.Namespace, error: ConfigError) -> None:
+    """Every problem of a config, one per line, and how many (exit 2 follows)."""
+    message = f"{error}\n{len(error.problems)} problem(s) found."
+    report_error(args, message, INVALID_PARAMS, {"problems": error.problems})
 
 
 def urdf_config_message(path: Path) -> str:

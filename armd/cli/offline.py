@@ -17,6 +17,7 @@ from armd.cli.common import (
     finite_float,
     load_config,
     print_json,
+    report_config_error,
     report_error,
 )
 
@@ -178,8 +179,10 @@ def joint_table(names: tuple[str, ...], q: Any) -> str:
 
 
 def run_check(args: argparse.Namespace) -> int:
-    """Print the summary of a valid config, or every problem found (exit 2)."""
+    """Print the summary of a valid config, or every problem found (exit 2), the service's own checks included."""
     from armd.cli.check import summarize
+    from armd.errors import ConfigError
+    from armd.hal.servo_setup import range_problems
 
     if args.config_path is not None and args.config is not None:
         report_error(args, "check: give the config as CONFIG or as --config, not both", INVALID_PARAMS)
@@ -187,6 +190,10 @@ def run_check(args: argparse.Namespace) -> int:
     args.config = args.config_path or args.config
     spec = load_config(args)
     if spec is None:
+        return EXIT_USAGE
+    problems = range_problems(spec)
+    if problems:
+        report_config_error(args, ConfigError(problems))
         return EXIT_USAGE
     print(summarize(spec))
     return EXIT_OK

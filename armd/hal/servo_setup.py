@@ -92,23 +92,49 @@ class ServoPlan:
         return int(value)
 
 
-def tick_range(servo: ServoSpec, lower: float, upper: float, where: str) -> tuple[int, int]:
-    """The Goal Position ticks of a joint range for ``servo``; ConfigError if outside 0..4095.
+def _tick_ends(servo: ServoSpec, lower: float, upper: float) -> tuple[int, int]:
+    """The Goal Position ticks of a joint range's ends for ``servo``, one tick past the seam pulled in.
 
     A range end one tick beyond (a full ±180° range ends at tick 4096) is pulled in to the last
     tick rather than refused; the HAL clips goals to these ticks as well.
     """
     ends = sorted((joint_to_ticks(lower, servo), joint_to_ticks(upper, servo)))
-    ends = [max(ends[0], 0) if ends[0] >= -SEAM_TOLERANCE_TICKS else ends[0],
-            min(ends[1], MAX_TICK) if ends[1] <= MAX_TICK + SEAM_TOLERANCE_TICKS else ends[1]]
-    if ends[0] < 0 or ends[1] > MAX_TICK:
-        raise ConfigError(
-            [
-                f"{where}: servo {servo.id}: range {math.degrees(lower):.1f}..{math.degrees(upper):.1f} deg maps "
-                f"to ticks {ends[0]}..{ends[1]}, outside the servo's 0..{MAX_TICK}: change its offset or the limits"
-            ]
-        )
-    return ends[0], ends[1]
+    return (max(ends[0], 0) if ends[0] >= -SEAM_TOLERANCE_TICKS else ends[0],
+            min(ends[1], MAX_TICK) if ends[1] <= MAX_TICK + SEAM_TOLERANCE_TICKS else ends[1])
+
+
+def _range_problem(servo: ServoSpec, lower: float, upper: float, where: str) -> str | None:
+    """Why a joint range does not fit in ``servo``'s 0..4095 ticks, or None when it does."""
+    first, last = _tick_ends(servo, lower, upper)
+    if first >= 0 and last <= MAX_TICK:
+        return None
+    return (
+        f"{where}: servo {servo.id}: range {math.degrees(lower):.1f}..{math.degrees(upper):.1f} deg maps "
+        f"to ticks {first}..{last}, outside the servo's 0..{MAX_TICK}: change its offset or the limits"
+    )
+
+
+def tick_range(servo: ServoSpec, lower: float, upper: float, where: str) -> tuple[int, int]:
+    """The Goal Position ticks of a joint range for ``servo``; ConfigError if outside 0..4095."""
+    problem = _range_problem(servo, lower, upper, where)
+    if problem is not None:
+        raise ConfigError([problem])
+    return _tick_ends(servo, lower, upper)
+
+
+def range_problems(spec: ArmSpec) -> list[str]:
+    """Every servo whose range does not fit in its ticks: what ``armd check`` and the HAL both refuse.
+
+    A shadow obeys its primary's Goal Position ticks, so only primaries and the gripper are checked;
+    joints without a servo are left to ``build_plans`` (``check`` accepts them for fk/ik use).
+    """
+    ranges = [(joint.servos[0], joint.limits.lower, joint.limits.upper, f"joints[{index}] ({joint.name})")
+              for index, joint in enumerate(spec.joints) if joint.servos]
+    if spec.gripper is not None:
+        low, high = sorted((spec.gripper.open_angle, spec.gripper.closed_angle))
+        ranges.append((spec.gripper.servo, low, high, "gripper"))
+    problems = (_range_problem(*entry) for entry in ranges)
+    return [problem for problem in problems if problem is not None]
 
 
 def _speed_units(table: ControlTable, speed: float) -> int:
@@ -169,6 +195,9 @@ def _plan(
 
 def build_plans(spec: ArmSpec) -> tuple[ServoPlan, ...]:
     """Every servo's plan: primaries (joint order), then the gripper, then shadows; ConfigError if unsafe."""
+    problems = range_problems(spec)
+    if problems:
+        raise ConfigError(problems)
     primaries: list[ServoPlan] = []
     shadows: list[ServoPlan] = []
     for index, joint in enumerate(spec.joints):
