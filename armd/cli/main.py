@@ -32,6 +32,7 @@ VERBS: dict[str, tuple[str, str]] = {
     "sim-bus": ("armd.cli.sim_bus", "the simulated servo bus alone, on a pty (prints its device path)"),
     "scan": ("armd.cli.servos", "list every servo that answers on a port"),
     "setup-servo": ("armd.cli.servos", "give a new servo its id and baud rate"),
+    "find-port": ("armd.cli.ports", "find the serial device of an adapter (unplug it, replug it)"),
     "urdf2yaml": ("armd.cli.urdf", "a URDF chain as a commented armd config"),
     "yaml2urdf": ("armd.cli.urdf", "an armd config as a URDF, for URDF viewers"),
 }

@@ -7,6 +7,8 @@ import sys
 from typing import Any
 
 from armd.cli.common import EXIT_FAILURE, EXIT_OK, add_json_option, print_json, report_error
+from armd.cli.ports import PORT_PATTERNS, candidate_ports
+from armd.cli.progress import ProgressLine
 
 DEFAULT_SCAN_BAUDRATE = 1_000_000
 FACTORY_BAUDRATE = 57_600
@@ -23,7 +25,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Ping every id on the port and show each servo's model, firmware, torque, position, "
         "homing offset, drive mode and hardware error. Nothing is written.",
     )
-    scan.add_argument("--port", required=True, metavar="P", help="serial device, e.g. /dev/ttyUSB0")
+    likely = " and ".join(PORT_PATTERNS)
+    scan.add_argument("--port", metavar="P", help=f"serial device, e.g. /dev/ttyUSB0 (default: try every {likely})")
     rates = scan.add_mutually_exclusive_group()
     rates.add_argument("--baud", type=int, metavar="B", help=f"baud rate (default {DEFAULT_SCAN_BAUDRATE})")
     rates.add_argument("--all-bauds", action="store_true", help="try every Dynamixel baud rate (slow)")
@@ -52,30 +55,83 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_scan(args: argparse.Namespace) -> int:
-    """Print every servo found on the port, one line each."""
-    from armd.errors import BusError
-    from armd.hal.scan import ALL_BAUDRATES, scan_port
+    """Print every servo found on the port (or on every likely port), one line each."""
+    from armd.hal.scan import ALL_BAUDRATES
 
     rates = ALL_BAUDRATES if args.all_bauds else (args.baud or DEFAULT_SCAN_BAUDRATE,)
-    try:
-        entries = scan_port(args.port, rates)
-    except BusError as exc:
-        report_error(args, str(exc), BUS_FAILURE)
+    ports = [args.port] if args.port else candidate_ports()
+    if not ports:
+        report_error(args, f"no --port given and no {' or '.join(PORT_PATTERNS)} exists: plug the adapter in, "
+                     "or find its device with `armd find-port`", BUS_FAILURE)
+        return EXIT_FAILURE
+    if not args.port and not args.json:
+        sys.stderr.write(f"armd: no --port given: trying {', '.join(ports)}\n")
+    found = _scan_ports(args, ports, rates)
+    if found is None:
         return EXIT_FAILURE
     if args.json:
-        print_json({"servos": [_entry_json(e) for e in entries]})
+        print_json({"ports": ports, "servos": [{**_entry_json(e), "port": port} for port, e in found]})
         return EXIT_OK
-    if not entries:
-        sys.stderr.write(f"armd: no servo answered on {args.port} at {', '.join(str(r) for r in rates)} baud\n")
+    if not found:
+        sys.stderr.write(f"armd: {_nobody_answered(args, ports, rates)}\n")
         return EXIT_FAILURE
-    print(f"{'id':>3}  {'model':<11} {'fw':>3} {'baud':>8}  torque {'position':>8} {'homing':>7} drive  hw error")
-    for e in entries:
+    print(f"{'id':>3}  {'model':<11} {'fw':>3} {'baud':>8}  torque {'position':>8} {'homing':>7} drive  hw error"
+          + ("  port" if not args.port else ""))
+    for port, e in found:
         model = e.model or f"#{e.model_number}"
         print(
             f"{e.id:>3}  {model:<11} {e.firmware:>3} {e.baudrate:>8}  {'on ' if e.torque else 'off':<6} "
             f"{e.position_ticks:>8} {e.homing_offset:>7} 0x{e.drive_mode:02X}   {_hardware_text(e.hardware_error)}"
+            + (f"  {port}" if not args.port else "")
         )
     return EXIT_OK
+
+
+def _scan_ports(args: argparse.Namespace, ports: list[str], rates: tuple[int, ...]) -> list[tuple[str, Any]] | None:
+    """(port, ScanEntry) for every servo found, with progress on a terminal; None after a port error
+    on the one port asked for (a likely port that cannot be opened is only reported)."""
+    from armd.errors import BusError
+    from armd.hal.scan import scan_port
+
+    progress = ScanProgress(len(ports) * len(rates), enabled=False if args.json else None)
+    found: list[tuple[str, Any]] = []
+    for port in ports:
+        progress.port, progress.found_before = port, len(found)
+        try:
+            found += [(port, entry) for entry in scan_port(port, rates, on_rate=progress)]
+        except BusError as exc:
+            progress.line.clear()
+            if args.port:
+                report_error(args, str(exc), BUS_FAILURE)
+                return None
+            sys.stderr.write(f"armd: {port}: {exc}\n")
+    progress.line.clear()
+    return found
+
+
+class ScanProgress:
+    """The scan's progress line on a terminal: baud rates tried (over every port) and servos found."""
+
+    def __init__(self, steps: int, enabled: bool | None) -> None:
+        self.line = ProgressLine(steps, enabled=enabled)
+        self.tried = 0
+        self.port = ""
+        self.found_before = 0
+
+    def __call__(self, rate: int, entries: list[Any]) -> None:
+        """One more rate tried on ``port`` (scan_port's ``on_rate``)."""
+        self.tried += 1
+        found = self.found_before + len(entries)
+        self.line.update(self.tried, f"{self.port} at {rate} baud: {found} servo(s) found")
+
+
+def _nobody_answered(args: argparse.Namespace, ports: list[str], rates: tuple[int, ...]) -> str:
+    """The message for an empty scan; at one baud rate it suggests --all-bauds (servos may be at another)."""
+    message = f"no servo answered on {', '.join(ports)} at {', '.join(str(r) for r in rates)} baud"
+    if args.all_bauds:
+        return message
+    port = f" --port {args.port}" if args.port else ""
+    return f"{message}; if the servos are set to another baud rate, try `armd scan{port} --all-bauds` (every rate)"
 
 
 def _hardware_text(bits: int) -> str:

@@ -7,7 +7,7 @@ silently broken. Nothing is written.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 from dynamixel_sdk import PortHandler
 
@@ -59,8 +59,16 @@ def scan_link(link: SdkLink) -> list[ScanEntry]:
     return entries
 
 
-def scan_port(port: str, baudrates: Iterable[int], timing: Timing | None = None) -> list[ScanEntry]:
-    """Scan ``port`` at each of ``baudrates`` (armd scan); the port is opened exclusively and released."""
+def scan_port(
+    port: str,
+    baudrates: Iterable[int],
+    timing: Timing | None = None,
+    on_rate: Callable[[int, list[ScanEntry]], None] | None = None,
+) -> list[ScanEntry]:
+    """Scan ``port`` at each of ``baudrates`` (armd scan); the port is opened exclusively and released.
+
+    ``on_rate(rate, found so far)`` is called after each rate (for a progress display).
+    """
     rates = tuple(baudrates)
     link = SdkLink(port, rates[0], timing)
     entries: list[ScanEntry] = []
@@ -68,6 +76,8 @@ def scan_port(port: str, baudrates: Iterable[int], timing: Timing | None = None)
         for rate in rates:
             link.set_baudrate(rate)
             entries += scan_link(link)
+            if on_rate is not None:
+                on_rate(rate, entries)
     finally:
         link.close()
     return entries

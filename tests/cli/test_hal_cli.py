@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import io
 import json
+import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 
 import pytest
 
@@ -94,3 +97,71 @@ def test_the_cli_default_is_the_factory_baud_rate() -> None:
     from armd.hal import provision
 
     assert FACTORY_BAUDRATE == provision.FACTORY_BAUDRATE == FACTORY_BAUD
+
+
+class Terminal(io.StringIO):
+    """A stderr that says it is a terminal, to see what a person at one would see."""
+
+    def isatty(self) -> bool:
+        return True
+
+
+@pytest.fixture
+def likely_ports(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """The likely-port patterns pointed at an empty directory the test fills with links to ptys."""
+    import armd.cli.ports as ports
+
+    monkeypatch.setattr(ports, "PORT_PATTERNS", (str(tmp_path / "ttyUSB*"), str(tmp_path / "ttyACM*")))
+    return tmp_path
+
+
+def test_scan_without_a_port_tries_the_likely_ones_and_says_which(
+    likely_ports: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with factory_bus(1) as (pty, _), factory_bus(2) as (other, _):
+        (likely_ports / "ttyACM0").symlink_to(pty.device)
+        (likely_ports / "ttyUSB0").symlink_to(other.device)
+        assert main(["scan", "--baud", str(FACTORY_BAUD)]) == 0
+        out, err = capsys.readouterr()
+    assert f"trying {likely_ports / 'ttyUSB0'}, {likely_ports / 'ttyACM0'}" in err
+    rows = [line.split() for line in out.splitlines()[1:]]
+    expected = [(2, str(likely_ports / "ttyUSB0")), (1, str(likely_ports / "ttyACM0"))]
+    assert [(int(row[0]), row[-1]) for row in rows] == expected
+
+
+def test_scan_without_a_port_and_no_likely_device_says_how_to_find_it(
+    likely_ports: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["scan"]) == 1
+    assert "armd find-port" in capsys.readouterr().err
+
+
+def test_scan_at_the_wrong_baud_rate_suggests_all_bauds(capsys: pytest.CaptureFixture[str]) -> None:
+    with factory_bus(1) as (pty, _):
+        assert main(["scan", "--port", pty.device, "--baud", str(FAST_BAUD)]) == 1
+        assert f"try `armd scan --port {pty.device} --all-bauds`" in capsys.readouterr().err
+
+
+def test_scan_shows_progress_on_a_terminal_only(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import armd.hal.scan as scan
+
+    monkeypatch.setattr(scan, "ALL_BAUDRATES", (FACTORY_BAUD, FAST_BAUD))
+    with factory_bus(1) as (pty, _):
+        terminal = Terminal()
+        monkeypatch.setattr(sys, "stderr", terminal)
+        assert main(["scan", "--port", pty.device, "--all-bauds"]) == 0
+        shown = terminal.getvalue()
+        assert f"1/2 {pty.device} at {FACTORY_BAUD} baud: 1 servo(s) found" in shown
+        assert f"2/2 {pty.device} at {FAST_BAUD} baud: 1 servo(s) found" in shown
+        assert shown.endswith("\r\x1b[K")  # erased before the table
+        terminal.seek(0)
+        terminal.truncate()
+        assert main(["scan", "--port", pty.device, "--all-bauds", "--json"]) == 0
+        assert terminal.getvalue() == ""
+        monkeypatch.undo()
+        monkeypatch.setattr(scan, "ALL_BAUDRATES", (FACTORY_BAUD, FAST_BAUD))
+        capsys.readouterr()
+        assert main(["scan", "--port", pty.device, "--all-bauds"]) == 0
+        assert capsys.readouterr().err == ""  # a pipe, not a terminal

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import fnmatch
 import os
 import re
 import shutil
@@ -10,6 +11,7 @@ import subprocess
 import sys
 import tempfile
 from collections.abc import Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
@@ -80,23 +82,78 @@ def _rule_fields(line: str) -> list[tuple[str, str, str]]:
     return re.findall(r'([A-Z_]+(?:\{[^}]+\})?)\s*(==|!=|\+=|=|:=)\s*"([^"]*)"', line)
 
 
-def test_the_udev_rule_matches_the_u2d2_and_sets_link_latency_and_group() -> None:
-    rules = [line for line in RULE.read_text().splitlines() if line.strip() and not line.startswith("#")]
-    assert len(rules) == 1
-    fields = _rule_fields(rules[0])
-    assert ", ".join(f'{key}{op}"{value}"' for key, op, value in fields) == rules[0]  # every token parsed
-    assignments = {(key, op, value) for key, op, value in fields}
-    assert {
-        ("SUBSYSTEM", "==", "tty"),
-        ("ATTRS{idVendor}", "==", "0403"),
-        ("ATTRS{idProduct}", "==", "6014"),
-        ("ATTR{device/latency_timer}", "=", "1"),
-        ("SYMLINK", "+=", "dynamixel"),
-        ("GROUP", "=", "dialout"),
-        ("MODE", "=", "0660"),
-        ("TAG", "+=", "systemd"),
-        ("ENV{ID_MM_DEVICE_IGNORE}", "=", "1"),
-    } <= assignments
+@dataclass
+class UdevResult:
+    """What the rules did to one device: its links, group, mode, tags, sysfs writes and properties."""
+
+    symlinks: list[str] = field(default_factory=list)
+    tags: list[str] = field(default_factory=list)
+    assigned: dict[str, str] = field(default_factory=dict)
+    env: dict[str, str] = field(default_factory=dict)
+
+
+def apply_rules(text: str, attrs: dict[str, str], env: dict[str, str]) -> UdevResult:
+    """Run the rules (the subset of udev's language they use) on a tty device with these USB attributes."""
+    result = UdevResult(env=dict(env, SUBSYSTEM="tty", ACTION="add"))
+    skipping_to = None
+    for line in (ln for ln in text.splitlines() if ln.strip() and not ln.startswith("#")):
+        fields = _rule_fields(line)
+        assert ", ".join(f'{key}{op}"{value}"' for key, op, value in fields) == line  # every token parsed
+        if line.startswith("LABEL="):
+            skipping_to = None if fields[0][2] == skipping_to else skipping_to
+            continue
+        if skipping_to is not None:
+            continue
+
+        def value_of(key: str) -> str:
+            if key.startswith("ATTRS{"):
+                return attrs.get(key[6:-1], "")
+            return result.env.get(key[4:-1] if key.startswith("ENV{") else key, "")
+
+        matches = [(key, op, v) for key, op, v in fields if op in ("==", "!=")]
+        if not all(fnmatch.fnmatchcase(value_of(k), v) == (op == "==") for k, op, v in matches):
+            continue
+        for key, op, value in fields:
+            value = re.sub(r"\$env\{(\w+)\}", lambda m: result.env.get(m.group(1), ""), value)
+            if key == "GOTO":
+                skipping_to = value
+            elif key == "SYMLINK" and op == "+=":
+                result.symlinks.append(value)
+            elif key == "TAG" and op == "+=":
+                result.tags.append(value)
+            elif key.startswith("ENV{") and op == "=":
+                result.env[key[4:-1]] = value
+            elif op == "=":
+                result.assigned[key] = value
+    return result
+
+
+ADAPTERS = {
+    # name: (idVendor, idProduct, serial number, gets /dev/dynamixel, FTDI latency timer)
+    "U2D2": ("0403", "6014", "FT6Z5ABC", True, True),
+    "OpenRB-150": ("2f5d", "2202", "3E1A9C0D", True, False),
+    "OpenCR": ("0483", "5740", "FFFFFFFEFFFF", True, False),
+    "FTDI FT232R": ("0403", "6001", "A50285BI", False, True),
+    "FTDI FT231X": ("0403", "6015", "DN05XYZ1", False, True),
+    "CH340": ("1a86", "7523", "", False, False),
+}
+
+
+@pytest.mark.parametrize("name", list(ADAPTERS))
+def test_the_udev_rules_give_each_adapter_its_group_links_and_latency(name: str) -> None:
+    vendor, product, serial, dynamixel_link, ftdi = ADAPTERS[name]
+    env = {"ID_SERIAL_SHORT": serial} if serial else {}
+    done = apply_rules(RULE.read_text(), {"idVendor": vendor, "idProduct": product}, env)
+    assert (done.assigned.get("GROUP"), done.assigned.get("MODE")) == ("dialout", "0660")
+    assert "systemd" in done.tags and done.env["ID_MM_DEVICE_IGNORE"] == "1"
+    assert ("dynamixel" in done.symlinks) == dynamixel_link
+    assert done.assigned.get("ATTR{device/latency_timer}") == ("1" if ftdi else None)
+    assert [link for link in done.symlinks if link.startswith("ttyDXL")] == ([f"ttyDXL-{serial}"] if serial else [])
+
+
+def test_the_udev_rules_leave_other_serial_devices_alone() -> None:
+    done = apply_rules(RULE.read_text(), {"idVendor": "10c4", "idProduct": "ea60"}, {"ID_SERIAL_SHORT": "0001"})
+    assert (done.symlinks, done.tags, done.assigned) == ([], [], {})
 
 
 @pytest.fixture
