@@ -123,7 +123,7 @@ class _Reader:
         if len(numbers) != 3 or not all(math.isfinite(n) for n in numbers):
             self.problem(element, where, f'<{element.tag} {attribute}="{value}">: expected three finite numbers')
             return None
-        return numbers  # type: ignore[return-value]
+        return numbers
 
     def origin(self, element: Element, where: str) -> Origin | None:
         """The <origin> child of a joint (identity when absent), None if malformed."""
@@ -312,7 +312,7 @@ class _Importer:
         tool_origin = compose(pending)
         tool_notes = (f"tool frame '{tip}' folds the fixed joint(s) {', '.join(folded)}",) if folded else ()
         rest = tuple(min(max(0.0, j.limits.lower), j.limits.upper) for j in specs)
-        spec = ArmSpec(
+        arm = ArmSpec(
             name=self.root.attrib.get("name") or Path(self.source).stem,
             joints=tuple(specs),
             base=base,
@@ -320,7 +320,7 @@ class _Importer:
             rest=rest,
             source=self.source,
         )
-        return UrdfImport(spec, self._left_out(path, joints), joint_notes, tool_notes)
+        return UrdfImport(arm, self._left_out(path, joints), joint_notes, tool_notes)
 
     def _moving(self, joint: _Joint, where: str, origin: Origin) -> JointSpec | None:
         """The armd joint of a URDF joint on the chain that is not fixed, or None after recording why not."""
@@ -365,6 +365,8 @@ class _Importer:
                 else 'a continuous joint needs <limit velocity="..."/>: armd needs a speed limit',
             )
             return None
+        lower: float | None
+        upper: float | None
         if joint.type == "continuous":
             lower, upper = -CONTINUOUS_LIMIT, CONTINUOUS_LIMIT
         else:

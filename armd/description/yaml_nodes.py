@@ -122,7 +122,7 @@ class NodeReader:
             self.error(node, path, f"must be a mapping (got {_describe(node)})")
             return None
         seen: dict[str, yaml.Node] = {}
-        pairs = []
+        pairs: list[tuple[yaml.Node, yaml.Node]] = []
         for key, value in node.value:
             if key.tag == _MERGE_TAG:
                 self.error(key, path, "merge keys ('<<') are not supported; write the keys out")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 from pathlib import Path
+from typing import Any, TypeVar
 
 import yaml
 
@@ -92,6 +93,15 @@ class _Joint:
     spec: JointSpec | None = None
 
 
+_T = TypeVar("_T")
+
+
+def _read(value: _T | None) -> _T:
+    """A value the reader's bookkeeping says is there (no problem recorded, or set along with another)."""
+    assert value is not None, "a value is missing although no problem was recorded"
+    return value
+
+
 def _fmt(value: float) -> str:
     """A number for a message, short but exact enough to recognise."""
     return f"{value:.6g}"
@@ -139,12 +149,12 @@ class _ArmReader:
         if self.r.problems:
             return None
         return ArmSpec(
-            name=name,
-            joints=tuple(j.spec for j in joints),
+            name=_read(name),
+            joints=tuple(_read(j.spec) for j in joints),
             base=base_name,
             base_origin=base_origin,
             tool=tool,
-            rest=rest,
+            rest=_read(rest),
             poses=poses,
             ik=ik,
             gripper=gripper,
@@ -172,7 +182,7 @@ class _ArmReader:
         if values is None:
             return None
         xyz = self.r.vector(values["xyz"], child(path, "xyz")) if "xyz" in values else None
-        rpy = (0.0, 0.0, 0.0)
+        rpy: tuple[float, float, float] | None = (0.0, 0.0, 0.0)
         if "rpy" in values:
             rpy = self.r.vector(values["rpy"], child(path, "rpy"), angle=True)
         if xyz is None or rpy is None:
@@ -192,7 +202,7 @@ class _ArmReader:
 
     def _base(self, node: yaml.Node | None) -> tuple[str, Origin]:
         """The base frame's name and where the arm is mounted in it."""
-        default = ArmSpec.__dataclass_fields__["base"].default
+        default = str(ArmSpec.__dataclass_fields__["base"].default)
         if node is None:
             return default, Origin()
         values = self.r.mapping(node, "base", ("name", "origin")) or {}
@@ -208,7 +218,7 @@ class _ArmReader:
         defaults = ToolSpec()
         name = self.r.text(values["name"], "tool.name") if "name" in values else defaults.name
         origin = self._origin(values.get("origin"), "tool.origin")
-        approach = defaults.approach
+        approach: tuple[float, float, float] | None = defaults.approach
         if "approach" in values:
             approach = self._direction_vector(values["approach"], "tool.approach")
         return ToolSpec(
@@ -240,7 +250,7 @@ class _ArmReader:
                     )
                     joint.name = None
                 else:
-                    first_line[joint.name] = joint.name_node.start_mark.line + 1
+                    first_line[joint.name] = _read(joint.name_node).start_mark.line + 1
             joints.append(joint)
         return joints
 
@@ -266,7 +276,14 @@ class _ArmReader:
         if "limits" in values:
             joint.limits = self._limits(values["limits"], child(path, "limits"), joint.type)
         servos = self._servos(values.get("servo"), values.get("shadows"), path)
-        if None not in (joint.name, joint.type, origin, axis, joint.limits, servos):
+        if (
+            joint.name is not None
+            and joint.type is not None
+            and origin is not None
+            and axis is not None
+            and joint.limits is not None
+            and servos is not None
+        ):
             joint.spec = JointSpec(
                 name=joint.name,
                 type=joint.type,
@@ -283,15 +300,16 @@ class _ArmReader:
         if values is None:
             return None
         positions_are_angles = joint_type != "prismatic"
-        read = {}
+        read: dict[str, float | None] = {}
         for key in LIMIT_KEYS:
             if key not in values:
                 continue
             is_angle = positions_are_angles and key in ("lower", "upper")
             read[key] = self.r.number(values[key], child(path, key), angle=is_angle)
         for key in ("velocity", "acceleration"):
-            if read.get(key) is not None and read[key] <= 0:
-                self._must_be_positive(values[key], child(path, key), read[key])
+            value = read.get(key)
+            if value is not None and value <= 0:
+                self._must_be_positive(values[key], child(path, key), value)
                 read[key] = None
         lower, upper = read.get("lower"), read.get("upper")
         if lower is not None and upper is not None and upper <= lower:
@@ -302,9 +320,10 @@ class _ArmReader:
                 f"{_fmt_joint_value(lower, joint_type)})",
             )
             return None
-        if len(read) < len(LIMIT_KEYS) or None in read.values():
+        complete = {key: value for key, value in read.items() if value is not None}
+        if len(complete) < len(LIMIT_KEYS):
             return None
-        return Limits(**read)
+        return Limits(**complete)
 
     def _servos(
         self, servo: yaml.Node | None, shadows: yaml.Node | None, joint_path: str
@@ -328,9 +347,10 @@ class _ArmReader:
         for index, item in enumerate(items or []):
             item_path = child(shadow_path, index)
             followers.append(self._servo(item, item_path, primary=primary, shadow=True))
-        if primary is None or items is None or None in followers:
+        read = [follower for follower in followers if follower is not None]
+        if primary is None or items is None or len(read) < len(followers):
             return None
-        return (primary, *followers)
+        return (primary, *read)
 
     def _servo(
         self, node: yaml.Node, path: str, *, primary: ServoSpec | None, shadow: bool = False
@@ -344,15 +364,15 @@ class _ArmReader:
         model = primary.model if primary else None
         if "model" in values:
             model = self.r.choice(values["model"], child(path, "model"), MODEL_NUMBERS)
-        direction = primary.direction if primary else 1
+        direction: int | None = primary.direction if primary else 1
         if "direction" in values:
             direction = self._direction(values["direction"], child(path, "direction"))
         # A shadow's offset is in its own frame: a mirrored mount (opposite direction) sees the
         # primary's offset mirrored too, so the default is direction_s · direction_p · offset_p.
-        offset = primary.offset * primary.direction * (direction or 1) if primary else 0.0
+        offset: float | None = primary.offset * primary.direction * (direction or 1) if primary else 0.0
         if "offset" in values:
             offset = self.r.number(values["offset"], child(path, "offset"), angle=True)
-        if None in (servo_id, model, offset, direction) or (shadow and primary is None):
+        if servo_id is None or model is None or offset is None or direction is None or (shadow and primary is None):
             return None
         follows = primary.id if shadow and primary else None
         return ServoSpec(
@@ -430,7 +450,7 @@ class _ArmReader:
             ok = False
         if not ok or len(by_name) != len(joints):
             return None
-        return tuple(values[j.name] for j in joints)
+        return tuple(values[_read(j.name)] for j in joints)
 
     def _poses(self, node: yaml.Node | None, joints: list[_Joint]) -> dict[str, tuple[float, ...]]:
         """Named known-good poses, each a full pose."""
@@ -451,9 +471,10 @@ class _ArmReader:
             return IKSettings()
         names = [f.name for f in fields(IKSettings)]
         values = self.r.mapping(node, "ik", names) or {}
-        settings = {}
+        settings: dict[str, Any] = {}  # int or float per field, checked above
         for key, value_node in values.items():
             path = child("ik", key)
+            value: float | None
             if key in _INTEGER_IK:
                 value = self._integer_at_least(value_node, path, _INTEGER_IK[key])
             else:
@@ -540,7 +561,7 @@ class _ArmReader:
             return defaults
         values = self.r.mapping(node, "bus", ("port", "baudrate", "protocol")) or {}
         port = self.r.text(values["port"], "bus.port") if "port" in values else defaults.port
-        baudrate = defaults.baudrate
+        baudrate: int | None = defaults.baudrate
         if "baudrate" in values:
             baudrate = self.r.integer(values["baudrate"], "bus.baudrate")
             if baudrate is not None and baudrate not in BAUD_RATES:
@@ -551,7 +572,7 @@ class _ArmReader:
                     f"must be a Dynamixel baud rate, one of {rates} (got {baudrate})",
                 )
                 baudrate = None
-        protocol = defaults.protocol
+        protocol: float | None = defaults.protocol
         if "protocol" in values:
             protocol = self.r.number(values["protocol"], "bus.protocol")
             if protocol is not None and protocol != PROTOCOL_VERSION:
@@ -576,6 +597,7 @@ class _ArmReader:
         settings: dict = {}
         for key, value_node in values.items():
             path = child("controller", key)
+            value: str | bool | float | None
             if key == "fault_policy":
                 value = self.r.choice(value_node, path, FAULT_POLICIES)
             elif key == "torque_explicit":
@@ -583,13 +605,14 @@ class _ArmReader:
             elif key in _INTEGER_CONTROLLER:
                 value = self._integer_at_least(value_node, path, _INTEGER_CONTROLLER[key])
             else:
-                value = self.r.number(value_node, path, angle=key in _ANGLE_CONTROLLER)
-                if value is not None and value <= 0:
-                    self._must_be_positive(value_node, path, value)
-                    value = None
-                elif value is not None and key == "speed" and value > 1:
-                    self.r.error(value_node, path, f"must be at most 1, a fraction of the limits (got {_fmt(value)})")
-                    value = None
+                number = self.r.number(value_node, path, angle=key in _ANGLE_CONTROLLER)
+                if number is not None and number <= 0:
+                    self._must_be_positive(value_node, path, number)
+                    number = None
+                elif number is not None and key == "speed" and number > 1:
+                    self.r.error(value_node, path, f"must be at most 1, a fraction of the limits (got {_fmt(number)})")
+                    number = None
+                value = number
             if value is not None:
                 settings[key] = value
         low, high = settings.get("voltage_min"), settings.get("voltage_max")
@@ -604,10 +627,10 @@ class _ArmReader:
             return defaults
         values = self.r.mapping(node, "service", SERVICE_KEYS) or {}
         socket = self.r.text(values["socket"], "service.socket") if "socket" in values else None
-        exit_policy = defaults.exit_policy
+        exit_policy: str | None = defaults.exit_policy
         if "exit_policy" in values:
             exit_policy = self.r.choice(values["exit_policy"], "service.exit_policy", EXIT_POLICIES)
-        stop_timeout = defaults.stop_timeout
+        stop_timeout: float | None = defaults.stop_timeout
         if "stop_timeout" in values:
             stop_timeout = self.r.number(values["stop_timeout"], "service.stop_timeout")
             if stop_timeout is not None and stop_timeout <= 0:
