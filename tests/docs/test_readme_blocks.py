@@ -22,7 +22,16 @@ from pathlib import Path
 
 import pytest
 
-from tests.support.service_process import REPO, START_TIMEOUT_S, Service, environment, running_service, sim_bus
+from armd.errors import ArmdError
+from tests.support.service_process import (
+    REPO,
+    START_TIMEOUT_S,
+    Service,
+    environment,
+    running_service,
+    sim_bus,
+    wait_for,
+)
 
 README = REPO / "README.md"
 FENCE = re.compile(r"^```(?P<info>[\w-]*)\n(?P<body>.*?)^```$", re.MULTILINE | re.DOTALL)
@@ -69,11 +78,24 @@ def commands(block: Block) -> list[str]:
 def service() -> Iterator[Service]:
     """One service on a simulated arm (the bundled default) for the blocks that talk to one."""
     with running_service("--sim") as running:
+        wait_for(lambda: running.process.poll() is not None or _serves(running), what="the service's first state")
+        assert running.process.poll() is None, f"the service did not start: {running.log()}"
         yield running
 
 
+def _serves(service: Service) -> bool:
+    """Whether the service answers ``state`` (it binds its socket before its bus is up)."""
+    try:
+        with service.client() as client:
+            client.state()
+    except ArmdError:
+        return False
+    return True
+
+
 def run(argv: list[str], cwd: Path, service: Service) -> subprocess.CompletedProcess[str]:
-    """A process as a user would run it, with $ARMD_SOCKET pointing at the simulated service."""
+    """A process as a user would run it, with $ARMD_SOCKET pointing at the simulated service (still running)."""
+    assert service.process.poll() is None, f"the service exited ({service.process.returncode}): {service.log()}"
     return subprocess.run(
         argv, cwd=cwd, env=environment({"ARMD_SOCKET": service.socket}),
         capture_output=True, text=True, timeout=START_TIMEOUT_S,
