@@ -6,11 +6,32 @@ from URDF) and guarantees the invariants stated on each class.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 JOINT_TYPES = ("revolute", "prismatic")
+
+
+def _number_text(value: float) -> str:
+    """A number for a message, short but exact enough to recognise."""
+    return f"{value:.6g}"
+
+
+def joint_value_text(value: float, joint_type: str | None) -> str:
+    """A joint value for a message: metres, or radians with degrees beside them, whichever the user wrote."""
+    if joint_type == "prismatic":
+        return f"{_number_text(value)} m"
+    return f"{_number_text(value)} rad = {_number_text(math.degrees(value))}deg"
+
+
+def joint_range_text(lower: float, upper: float, joint_type: str | None) -> str:
+    """A joint's position range for a message, in the units of ``joint_value_text``."""
+    if joint_type == "prismatic":
+        return f"{_number_text(lower)}..{_number_text(upper)} m"
+    degrees = f"{_number_text(math.degrees(lower))}..{_number_text(math.degrees(upper))}deg"
+    return f"{_number_text(lower)}..{_number_text(upper)} rad = {degrees}"
 EXIT_POLICIES = ("hold", "park")
 
 

@@ -122,15 +122,13 @@ def outside_limits(spec: ArmSpec, q: Any) -> list[dict[str, Any]]:
 
 
 def limit_text(spec: ArmSpec, entry: dict[str, Any]) -> str:
-    """One ``outside_limits`` entry for people: radians with degrees beside them (metres if prismatic)."""
-    joint = next(j for j in spec.joints if j.name == entry["joint"])
-    value, lower, upper = entry["value"], entry["lower"], entry["upper"]
-    if joint.type == "prismatic":
-        return f"{joint.name} at {value:.4f} m is outside its limits {lower:.4f}..{upper:.4f} m"
-    return (
-        f"{joint.name} at {value:.4f} rad ({math.degrees(value):.1f} deg) is outside its limits "
-        f"{lower:.4f}..{upper:.4f} rad ({math.degrees(lower):.1f}..{math.degrees(upper):.1f} deg)"
-    )
+    """One ``outside_limits`` entry for people, in radians and degrees (metres for a prismatic joint)."""
+    from armd.spec import joint_range_text, joint_value_text
+
+    joint_type = next(j.type for j in spec.joints if j.name == entry["joint"])
+    value = joint_value_text(entry["value"], joint_type)
+    limits = joint_range_text(entry["lower"], entry["upper"], joint_type)
+    return f"{entry['joint']} at {value} is outside its limits {limits}"
 
 
 def run_ik(args: argparse.Namespace) -> int:

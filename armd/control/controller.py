@@ -27,7 +27,7 @@ from armd.hal.interface import ServoBus
 from armd.kinematics.transforms import is_rotation
 from armd.motion.line import plan_line
 from armd.motion.profile import scaled_limits
-from armd.spec import EXIT_POLICIES, FAULT_POLICIES, ControllerSpec
+from armd.spec import EXIT_POLICIES, FAULT_POLICIES, ControllerSpec, joint_range_text, joint_value_text
 
 JITTER_PERCENTILE = 99.0  # loop_jitter_ms is this percentile of |period − nominal|
 CALL_TIMEOUT = 5.0  # how long a caller waits for the loop to run a bus call [s]
@@ -196,9 +196,12 @@ class Controller:
     def _check_goal(self, q: Any) -> np.ndarray:
         """q as dof finite angles within the joint limits, or ValueError naming the joint and its range."""
         q = _vector("q", q, self._arm.dof)
-        for name, value, low, high in zip(self._arm.joint_names, q, self._lower, self._upper, strict=True):
+        for joint, value, low, high in zip(self._arm.spec.joints, q, self._lower, self._upper, strict=True):
             if not low <= value <= high:
-                raise ValueError(f"q: joint {name} {value:g} rad is outside [{low:g}, {high:g}]")
+                raise ValueError(
+                    f"q: joint {joint.name} {joint_value_text(value, joint.type)} is outside its limits "
+                    f"{joint_range_text(low, high, joint.type)}"
+                )
         return q
 
     def _check_ready(self) -> Published:
@@ -216,14 +219,14 @@ class Controller:
         """Refuse torque-on while a limp joint stands outside its range: it would never be jumped back to it."""
         if published.bus_state is None:
             return
-        for name, value, low, high in zip(
-            self._arm.joint_names, published.bus_state.positions, self._lower, self._upper, strict=True
+        for joint, value, low, high in zip(
+            self._arm.spec.joints, published.bus_state.positions, self._lower, self._upper, strict=True
         ):
             if not low <= value <= high and math.isfinite(value):
                 raise TorqueOffError(
-                    f"torque on refused: joint {name} is at {value:.3f} rad, outside its range [{low:g}, {high:g}]; "
-                    "move it back into range by hand first",
-                    {"joint": name, "q": float(value), "lower": float(low), "upper": float(high)},
+                    f"torque on refused: joint {joint.name} is at {joint_value_text(value, joint.type)}, outside its "
+                    f"range {joint_range_text(low, high, joint.type)}; move it back into range by hand first",
+                    {"joint": joint.name, "q": float(value), "lower": float(low), "upper": float(high)},
                 )
 
     def _measured_q(self, published: Published) -> np.ndarray:

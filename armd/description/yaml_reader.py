@@ -38,6 +38,8 @@ from armd.spec import (
     ServiceSpec,
     ServoSpec,
     ToolSpec,
+    joint_range_text,
+    joint_value_text,
 )
 
 __all__ = [
@@ -105,21 +107,6 @@ def _read(value: _T | None) -> _T:
 def _fmt(value: float) -> str:
     """A number for a message, short but exact enough to recognise."""
     return f"{value:.6g}"
-
-
-def _fmt_joint_value(value: float, joint_type: str | None) -> str:
-    """A joint value with its unit; revolute values also in degrees, as people read servo specs."""
-    if joint_type == "prismatic":
-        return f"{_fmt(value)} m"
-    return f"{_fmt(value)} rad = {_fmt(math.degrees(value))}deg"
-
-
-def _fmt_range(limits: Limits, joint_type: str | None) -> str:
-    """A joint's position range with its unit (degrees too for revolute joints)."""
-    if joint_type == "prismatic":
-        return f"{_fmt(limits.lower)}..{_fmt(limits.upper)} m"
-    degrees = f"{_fmt(math.degrees(limits.lower))}..{_fmt(math.degrees(limits.upper))}deg"
-    return f"{_fmt(limits.lower)}..{_fmt(limits.upper)} rad = {degrees}"
 
 
 class _ArmReader:
@@ -316,8 +303,8 @@ class _ArmReader:
             self.r.error(
                 values["upper"],
                 child(path, "upper"),
-                f"must be greater than lower (got {_fmt_joint_value(upper, joint_type)} <= "
-                f"{_fmt_joint_value(lower, joint_type)})",
+                f"must be greater than lower (got {joint_value_text(upper, joint_type)} <= "
+                f"{joint_value_text(lower, joint_type)})",
             )
             return None
         complete = {key: value for key, value in read.items() if value is not None}
@@ -438,8 +425,8 @@ class _ArmReader:
                 self.r.error(
                     value_node,
                     field,
-                    f"outside the joint limits (got {_fmt_joint_value(value, joint.type)}, "
-                    f"limits {_fmt_range(limits, joint.type)})",
+                    f"outside the joint limits (got {joint_value_text(value, joint.type)}, "
+                    f"limits {joint_range_text(limits.lower, limits.upper, joint.type)})",
                 )
                 ok = False
             values[key.value] = value

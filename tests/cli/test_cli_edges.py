@@ -48,8 +48,7 @@ def test_rpy_takes_negative_angles_in_degrees_and_exponents(capsys):
 def test_fk_outside_the_limits_warns_in_both_units(capsys):
     assert main(["fk", "0", "200deg", "0", "0", "0", "0", "--config", "wx250s"]) == 0
     err = capsys.readouterr().err
-    assert "warning: shoulder at 3.4907 rad (200.0 deg) is outside its limits" in err
-    assert "(-108.0..114.0 deg)" in err
+    assert "warning: shoulder at 3.49066 rad = 200deg is outside its limits -1.88496..1.98968 rad = -108..114deg" in err
 
 
 def test_fk_json_flags_the_joints_outside_the_limits(capsys):

@@ -105,7 +105,7 @@ def test_torque_explicit_refuses_motion_on_a_disabled_arm_at_once() -> None:
 @pytest.mark.parametrize(
     ("call", "message"),
     [
-        (lambda c: c.move_joints([0, 0, 2.5, 0, 0, 0]), "q: joint elbow 2.5 rad is outside"),
+        (lambda c: c.move_joints([0, 0, 2.5, 0, 0, 0]), "q: joint elbow 2.5 rad = 143.239deg is outside its limits"),
         (lambda c: c.move_joints([0, 0, 0]), "q: expected 6 numbers"),
         (lambda c: c.move_joints([0, 0, float("nan"), 0, 0, 0]), "q: contains NaN"),
         (lambda c: c.move_joints(GOAL, speed=1.5), "speed: must be in (0, 1]"),
@@ -458,7 +458,7 @@ def test_torque_on_is_refused_naming_a_joint_left_outside_its_range() -> None:
     outside = np.array(ARM.rest)
     outside[2] = ARM.upper[2] + 0.2  # the elbow, pushed past its limit by hand while limp
     controller, bus, _clock = make(positions=outside)
-    with pytest.raises(TorqueOffError, match=r"joint elbow is at [0-9.]+ rad, outside its range"):
+    with pytest.raises(TorqueOffError, match=r"joint elbow is at [0-9.]+ rad = [0-9.]+deg, outside its range"):
         controller.move_joints(ARM.rest)
     with pytest.raises(TorqueOffError, match="joint elbow"):
         controller.torque(True)
