@@ -11,6 +11,7 @@ import math
 import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from armd.cli.common import (
@@ -26,6 +27,7 @@ from armd.cli.common import (
     finite_float,
     print_json,
     report_error,
+    urdf_config_message,
 )
 from armd.cli.main import VERBS
 from armd.cli.offline import add_orientation_options, add_position_arguments, joint_table, target_of
@@ -434,7 +436,10 @@ def _fault_line(fault: dict[str, Any]) -> str:
 
 
 def run_serve(args: argparse.Namespace) -> int:
-    """The long-running service (see armd.service.daemon)."""
+    """The long-running service (see armd.service.daemon); a URDF config is refused with the way to convert it."""
     from armd.service.daemon import serve
 
+    if args.config is not None and args.config.lower().endswith(".urdf"):
+        report_error(args, urdf_config_message(Path(args.config)), INVALID_PARAMS, {"path": args.config})
+        return EXIT_USAGE
     return serve(config=args.config, sim=args.sim, port=args.port, socket=args.socket)

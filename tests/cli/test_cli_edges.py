@@ -90,6 +90,12 @@ def test_a_urdf_config_says_to_convert_it(capsys):
     assert "YAML" not in err
 
 
+def test_serve_with_a_urdf_config_says_to_convert_it(capsys):
+    assert main(["serve", "--config", str(UR5)]) == 2
+    err = capsys.readouterr().err
+    assert "is a URDF, not an armd config" in err and "Traceback" not in err
+
+
 # -- 11: --version, check's default config, the package's names --------------------------------
 
 
