@@ -93,12 +93,22 @@ def _serves(service: Service) -> bool:
     return True
 
 
-def run(argv: list[str], cwd: Path, service: Service) -> subprocess.CompletedProcess[str]:
-    """A process as a user would run it, with $ARMD_SOCKET pointing at the simulated service (still running)."""
-    assert service.process.poll() is None, f"the service exited ({service.process.returncode}): {service.log()}"
+SERVICE_VERBS = {"state", "stop", "home", "joints", "torque", "clear", "gripper", "reach"}
+
+
+def needs_service(argv: list[str]) -> bool:
+    """Whether an ``armd`` command talks to a running service (``--sim`` starts its own)."""
+    return argv[1] in SERVICE_VERBS and "--sim" not in argv
+
+
+def run(argv: list[str], cwd: Path, service: Service | None = None) -> subprocess.CompletedProcess[str]:
+    """A process as a user would run it; with a service, $ARMD_SOCKET points at it (and it must still run)."""
+    extra = {}
+    if service is not None:
+        assert service.process.poll() is None, f"the service exited ({service.process.returncode}): {service.log()}"
+        extra["ARMD_SOCKET"] = service.socket
     return subprocess.run(
-        argv, cwd=cwd, env=environment({"ARMD_SOCKET": service.socket}),
-        capture_output=True, text=True, timeout=START_TIMEOUT_S,
+        argv, cwd=cwd, env=environment(extra), capture_output=True, text=True, timeout=START_TIMEOUT_S,
     )  # fmt: skip
 
 
@@ -106,16 +116,35 @@ def test_every_block_says_how_it_runs() -> None:
     assert BLOCKS and {b.kind for b in BLOCKS} <= KINDS, [(b.line, b.kind) for b in BLOCKS]
 
 
+# The shell blocks come first: their `--sim` commands run before the shared service starts, so that
+# no two simulated arms compete for the machine.
+@pytest.mark.parametrize("block", blocks_of("sh"))
+def test_shell_blocks_run(block: Block, request: pytest.FixtureRequest, tmp_path: Path) -> None:
+    shutil.copy(REPO / "tests" / "support" / "urdf" / "ur5.urdf", tmp_path / "arm.urdf")  # base_link .. tool0
+    for command in commands(block):
+        if command.startswith(NOT_RUN_HERE):
+            for word in shlex.split(command):
+                if "/" in word and not word.startswith(("/", "$", "-")):
+                    assert (REPO / word).exists(), f"line {block.line}: {command}: no {word} in the repository"
+            continue
+        argv = shlex.split(command)
+        assert argv[0] == "armd", f"line {block.line}: a command this test does not know how to run: {command}"
+        service = request.getfixturevalue("service") if needs_service(argv) else None
+        done = run([sys.executable, "-m", "armd", *argv[1:]], tmp_path, service)
+        assert done.returncode == 0, f"line {block.line}: {command}: {done.stderr}"
+
+
 @pytest.mark.parametrize("block", blocks_of("python"))
-def test_python_blocks_run(block: Block, service: Service, tmp_path: Path) -> None:
+def test_python_blocks_run(block: Block, request: pytest.FixtureRequest, tmp_path: Path) -> None:
+    service = request.getfixturevalue("service") if "ArmClient" in block.body else None
     done = run([sys.executable, "-c", block.body], tmp_path, service)
     assert done.returncode == 0, done.stderr
 
 
 @pytest.mark.parametrize("block", blocks_of("yaml"))
-def test_yaml_blocks_are_valid_configs(block: Block, service: Service, tmp_path: Path) -> None:
+def test_yaml_blocks_are_valid_configs(block: Block, tmp_path: Path) -> None:
     (tmp_path / "arm.yaml").write_text(block.body)
-    done = run([sys.executable, "-m", "armd", "check", "arm.yaml"], tmp_path, service)
+    done = run([sys.executable, "-m", "armd", "check", "arm.yaml"], tmp_path)
     assert done.returncode == 0, done.stderr
 
 
@@ -136,18 +165,3 @@ def test_sim_bus_blocks_are_accepted_by_the_simulated_bus(block: Block) -> None:
     lines = [part for line in block.body.splitlines() for part in re.split(r"\s{2,}", line.strip()) if part]
     with sim_bus(REPO / "config" / "wx250s.yaml") as bus:
         assert [bus.command(line) for line in lines] == [f"ok {line}" for line in lines]
-
-
-@pytest.mark.parametrize("block", blocks_of("sh"))
-def test_shell_blocks_run(block: Block, service: Service, tmp_path: Path) -> None:
-    shutil.copy(REPO / "tests" / "support" / "urdf" / "ur5.urdf", tmp_path / "arm.urdf")  # base_link .. tool0
-    for command in commands(block):
-        if command.startswith(NOT_RUN_HERE):
-            for word in shlex.split(command):
-                if "/" in word and not word.startswith(("/", "$", "-")):
-                    assert (REPO / word).exists(), f"line {block.line}: {command}: no {word} in the repository"
-            continue
-        argv = shlex.split(command)
-        assert argv[0] == "armd", f"line {block.line}: a command this test does not know how to run: {command}"
-        done = run([sys.executable, "-m", "armd", *argv[1:]], tmp_path, service)
-        assert done.returncode == 0, f"line {block.line}: {command}: {done.stderr}"
