@@ -28,11 +28,12 @@ from armd.ik.result import IKResult
 from armd.ik.target import Target
 from armd.motion.line import plan_line
 from armd.motion.profile import scaled_limits
-from armd.spec import EXIT_POLICIES, FAULT_POLICIES, ControllerSpec
+from armd.spec import EXIT_POLICIES, FAULT_POLICIES, ControllerSpec, joint_range_text, joint_value_text
 
 JITTER_PERCENTILE = 99.0  # loop_jitter_ms is this percentile of |period − nominal|
 CALL_TIMEOUT = 5.0  # how long a caller waits for the loop to run a bus call [s]
 HOLD_WAIT = 10.0  # how long a linear move waits for a preempted motion to brake [s]
+REST_POSE = "rest"  # the name `home` takes for the config's rest pose, beside the named poses
 
 
 class Controller:
@@ -189,9 +190,13 @@ class Controller:
     def _check_goal(self, q: np.ndarray) -> np.ndarray:
         """q when every angle lies within its joint's limits, else InvalidParam naming the joint and its range."""
         q = np.asarray(q, dtype=float)
-        for name, value, low, high in zip(self._arm.joint_names, q, self._lower, self._upper, strict=True):
+        for joint, value, low, high in zip(self._arm.spec.joints, q, self._lower, self._upper, strict=True):
             if not low <= value <= high:
-                raise InvalidParam("q", f"joint {name} {value:g} rad is outside [{low:g}, {high:g}]")
+                raise InvalidParam(
+                    "q",
+                    f"joint {joint.name} {joint_value_text(value, joint.type)} is outside its limits "
+                    f"{joint_range_text(low, high, joint.type)}",
+                )
         return q
 
     def _check(self, command: Command) -> Published:
@@ -240,14 +245,14 @@ class Controller:
         return np.asarray(self._arm.fk(q)[:3, 3], dtype=float)
 
     def home(self, pose: str | None = None, *, speed: float | None = None, epoch: int | None = None) -> Motion:
-        """Move to a named pose, or the rest pose when ``pose`` is None."""
-        if pose is None:
+        """Move to a named pose, or the rest pose when ``pose`` is None or ``"rest"``."""
+        poses = self._arm.spec.poses
+        if pose is None or (pose == REST_POSE and pose not in poses):
             if not self._arm.spec.rest:
                 raise InvalidParam("pose", "this arm has no rest pose configured")
             return self.move_joints(self._arm.rest, speed=speed, epoch=epoch)
-        poses = self._arm.spec.poses
         if pose not in poses:
-            known = ", ".join(sorted(poses)) or "none"
+            known = ", ".join([REST_POSE, *sorted(poses)])
             raise InvalidParam("pose", f"unknown pose {pose!r} (configured: {known})")
         return self.move_joints(np.array(poses[pose], dtype=float), speed=speed, epoch=epoch)
 

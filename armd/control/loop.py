@@ -28,7 +28,7 @@ from armd.control.requests import CallRequest, GripperRequest, Motion, MoveReque
 from armd.errors import BusError, MotionError, TorqueOffError
 from armd.hal.interface import BusState, ServoBus
 from armd.motion.profile import Trajectory, full_acceleration, plan_joint_move, plan_stop, scaled_limits
-from armd.spec import ControllerSpec
+from armd.spec import ControllerSpec, joint_range_text, joint_value_text
 
 log = logging.getLogger(__name__)
 
@@ -100,12 +100,12 @@ def _outside_range(arm: Arm, bus_state: BusState | None) -> TorqueOffError | Non
     """Refuse torque-on while a limp joint stands outside its range, naming the joint, its angle and its range."""
     if bus_state is None:
         return None
-    for name, value, low, high in zip(arm.joint_names, bus_state.positions, arm.lower, arm.upper, strict=True):
+    for joint, value, low, high in zip(arm.spec.joints, bus_state.positions, arm.lower, arm.upper, strict=True):
         if not low <= value <= high and math.isfinite(value):
             return TorqueOffError(
-                f"torque on refused: joint {name} is at {value:.3f} rad, outside its range [{low:g}, {high:g}]; "
-                "move it back into range by hand first",
-                {"joint": name, "q": float(value), "lower": float(low), "upper": float(high)},
+                f"torque on refused: joint {joint.name} is at {joint_value_text(value, joint.type)}, outside its "
+                f"range {joint_range_text(low, high, joint.type)}; move it back into range by hand first",
+                {"joint": joint.name, "q": float(value), "lower": float(low), "upper": float(high)},
             )
     return None
 

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from armd.errors import suggestion
 from armd.ik.target import AXIS, POSE, POSITION, Target
 from armd.kinematics.transforms import is_rotation, rpy_to_matrix
 from armd.rpc.jsonrpc import INVALID_PARAMS, RPCError
@@ -154,7 +155,7 @@ class Params:
         """Refuse params this method does not take."""
         unknown = sorted(set(self._params) - self._read)
         if unknown:
-            raise invalid(unknown[0], "unknown param")
+            raise invalid(unknown[0], f"unknown param{suggestion(unknown[0], self._read)}")
 
 
 def finite(name: str, value: Any) -> float:

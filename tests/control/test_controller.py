@@ -109,8 +109,8 @@ def test_torque_explicit_refuses_motion_on_a_disabled_arm_at_once() -> None:
 @pytest.mark.parametrize(
     ("call", "message"),
     [
-        (lambda c: c.move_joints(np.array([0, 0, 2.5, 0, 0, 0])), "q: joint elbow 2.5 rad is outside"),
-        (lambda c: c.move_joints(np.array([0, 0, np.nan, 0, 0, 0])), "q: joint elbow nan rad is outside"),
+        (lambda c: c.move_joints(np.array([0, 0, 2.5, 0, 0, 0])), "q: joint elbow 2.5 rad = 143.239deg is outside its"),
+        (lambda c: c.move_joints(np.array([0, 0, np.nan, 0, 0, 0])), "q: joint elbow nan rad"),
         (lambda c: c.home("nowhere"), "pose: unknown pose 'nowhere'"),
         (lambda c: c.gripper(width=0.5), "width: must be a number in [0.03, 0.074]"),
     ],
@@ -455,7 +455,7 @@ def test_torque_on_is_refused_naming_a_joint_left_outside_its_range() -> None:
     outside = np.array(ARM.rest)
     outside[2] = ARM.upper[2] + 0.2  # the elbow, pushed past its limit by hand while limp
     controller, bus, _clock = make(positions=outside)
-    with pytest.raises(TorqueOffError, match=r"joint elbow is at [0-9.]+ rad, outside its range"):
+    with pytest.raises(TorqueOffError, match=r"joint elbow is at [0-9.]+ rad = [0-9.]+deg, outside its range"):
         controller.move_joints(ARM.rest)
     with pytest.raises(TorqueOffError, match="joint elbow"):
         controller.torque(True)
