@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from armd.dynamixel.models import MODEL_INPUT_VOLTAGE, UNKNOWN_MODEL_VOLTAGE
 from armd.errors import FaultLatchedError
 from armd.hal.bus_errors import describe_hardware_error
 from armd.hal.interface import BusState
@@ -21,13 +22,6 @@ FAULT_REASONS = ("missing", "comm", "hardware_error", "overheating", "voltage", 
 ESTOP = "estop"
 """The reason of the fault an emergency stop latches; enabling torque again releases it."""
 
-# Rated input voltage ranges [V] of the models armd knows (e-Manual specifications).
-MODEL_INPUT_VOLTAGE = {
-    "XM430-W350": (10.0, 14.8),
-    "XL430-W250": (6.5, 12.0),
-    "XL330-M288": (3.7, 6.0),
-}
-UNKNOWN_MODEL_VOLTAGE = (0.0, math.inf)  # a model without rated range is not voltage-checked
 
 
 @dataclass(frozen=True)

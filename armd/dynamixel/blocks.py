@@ -1,14 +1,15 @@
 """Register blocks: reading several registers in one transaction and decoding them.
 
 Everything is computed from the control table (addresses, sizes, signedness), so no offset is
-written by hand. ``BlockDecoder`` decodes a block in one ``struct.unpack`` (the hot path);
-``register_value`` picks one register out of a block (configuration, scan).
+written by hand. ``RegisterBlock`` decodes a block in one ``struct.unpack`` (the HAL's hot path)
+and packs one into a servo's memory (the simulator's Present registers), so both sides share one
+layout; ``register_value`` picks one register out of a block (configuration, scan).
 """
 
 from __future__ import annotations
 
 import struct
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 
 from armd.dynamixel.control_table import ControlTable
 
@@ -18,8 +19,8 @@ STRUCT_CODES = {(1, False): "B", (1, True): "b", (2, False): "H", (2, True): "h"
 """struct format code of a little-endian register by (size, signed)."""
 
 
-class BlockDecoder:
-    """Decodes the registers ``names`` of ``table`` out of the block [start, start + size)."""
+class RegisterBlock:
+    """The registers ``names`` of ``table`` in the block [start, start + size): decoded or packed in one go."""
 
     def __init__(self, table: ControlTable, start: int, size: int, names: Iterable[str]) -> None:
         registers = sorted((table[name] for name in names), key=lambda reg: reg.address)
@@ -31,14 +32,30 @@ class BlockDecoder:
             cursor = reg.end
         fmt += "x" * (start + size - cursor)
         self.names = tuple(reg.name for reg in registers)
+        self.start = start
         self.size = size
         self._struct = struct.Struct(fmt)
+        self._bounds = tuple(_bounds(reg.size, reg.signed) for reg in registers)
 
     def decode(self, data: bytes) -> dict[str, int]:
         """Register name → value; ValueError if ``data`` is not exactly the block."""
         if len(data) != self.size:
             raise ValueError(f"expected a block of {self.size} bytes, got {len(data)}")
         return dict(zip(self.names, self._struct.unpack(data), strict=True))
+
+    def pack_into(self, memory: bytearray, values: Sequence[int]) -> None:
+        """Store ``values`` (one per name, in address order) at the block's address, each saturated to its width.
+
+        Gaps inside the block are written as zero, as they read.
+        """
+        saturated = [min(max(v, low), high) for v, (low, high) in zip(values, self._bounds, strict=True)]
+        self._struct.pack_into(memory, self.start, *saturated)
+
+
+def _bounds(size: int, signed: bool) -> tuple[int, int]:
+    """The smallest and largest value a register of ``size`` bytes holds."""
+    bits = 8 * size
+    return (-(1 << (bits - 1)), (1 << (bits - 1)) - 1) if signed else (0, (1 << bits) - 1)
 
 
 def register_value(table: ControlTable, name: str, block: bytes, block_start: int) -> int:

@@ -1,9 +1,10 @@
 """Control tables of the X-series servos armd supports, as data: the one source of register facts.
 
 Register names are the ROBOTIS e-Manual's ("Goal Position", "Present Current"); addresses, sizes,
-access, EEPROM/RAM area, defaults, value ranges and signedness come from the e-Manual tables of
-XM430-W350, XL430-W250 and XL330-M288 (see /work/shared/reference/DYNAMIXEL.md §2). Both the HAL
-and the simulated servos read these tables, so a fact is written here once.
+access, EEPROM/RAM area, value ranges and signedness come from the e-Manual tables of
+XM430-W350, XL430-W250 and XL330-M288; what differs between models (defaults, ranges, the
+Indirect banks) comes from ``armd.dynamixel.models``. Both the HAL and the simulated servos read
+these tables, so a fact is written here once.
 
 Usage::
 
@@ -14,8 +15,8 @@ Usage::
 
 Defaults are power-up values of current firmware; a real servo's values should be read back,
 never assumed (Velocity Limit defaults, for one, changed in firmware v42). The tables follow
-current firmware (Startup Configuration and Backup Ready present on all three models); the
-Indirect Address/Data items (168 onward) are not listed, so reads there get Access Error.
+current firmware (Startup Configuration and Backup Ready present on all three models). Indirect
+Address n (2 bytes) holds the address whose byte Indirect Data n stands for (see ``armd.sim.servo``).
 A read may span the reserved gaps between items (they read as 0), so one block read of
 64-147 gets torque, hardware error, moving, current/load, velocity, position, voltage and
 temperature at once.
@@ -28,7 +29,7 @@ from dataclasses import dataclass, field
 from enum import IntEnum, IntFlag
 from functools import cached_property
 
-from armd.dynamixel.models import MODEL_NUMBERS
+from armd.dynamixel.models import MODEL_NUMBERS, MODELS, ServoModel
 
 READ_ONLY = "R"
 READ_WRITE = "RW"
@@ -180,59 +181,45 @@ class ControlTable:
         return self._by_address.get(address)
 
 
-def _x_series_registers(
-    *,
-    defaults: dict[str, int],
-    voltage_range: tuple[int, int],
-    velocity_limit_max: int,
-    current_limit_max: int | None,
-    baud_max: int,
-    modes: tuple[int, ...],
-    firmware: int,
-    model_number: int,
-    extra_eeprom: tuple[Register, ...] = (),
-    present_load: bool = False,
-) -> tuple[Register, ...]:
-    """The X-series register list with one model's defaults and ranges filled in."""
-    d = defaults
+def _x_series_registers(model: ServoModel) -> tuple[Register, ...]:
+    """The X-series register list with ``model``'s defaults and ranges filled in."""
+    d = model.register_defaults
     e, ram, r, rw = True, False, READ_ONLY, READ_WRITE
     gain = (0, 16383)
     position_span = 1_048_575
     current_regs: tuple[Register, ...] = ()
     goal_current: tuple[Register, ...] = ()
-    if current_limit_max is not None:
-        current_regs = (
-            Register("Current Limit", 38, 2, rw, e, d["Current Limit"], 0, current_limit_max),
-        )
-        goal_current = (
-            Register("Goal Current", 102, 2, rw, ram, d["Current Limit"], -current_limit_max, current_limit_max,
-                     signed=True),
-        )
-    present_current_name = "Present Load" if present_load else "Present Current"
-    baud_choices = tuple(v for v in BAUD_RATES if v <= baud_max)
+    if model.current_limit_max is not None:
+        limit = model.current_limit_max
+        current_regs = (Register("Current Limit", 38, 2, rw, e, d["Current Limit"], 0, limit),)
+        goal_current = (Register("Goal Current", 102, 2, rw, ram, d["Current Limit"], -limit, limit, signed=True),)
+    pwm_slope = (Register("PWM Slope", 62, 1, rw, e, 140, 1, 255),) if model.has_pwm_slope else ()
+    present_current_name = "Present Current" if model.has_current_sensing else "Present Load"
+    baud_choices = tuple(v for v in BAUD_RATES if v <= model.baud_max)
+    velocity_max = model.velocity_limit_max
     regs = (
-        Register("Model Number", 0, 2, r, e, model_number, 0, 0xFFFF),
+        Register("Model Number", 0, 2, r, e, model.model_number, 0, 0xFFFF),
         Register("Model Information", 2, 4, r, e, 0, 0, 0xFFFFFFFF),
-        Register("Firmware Version", 6, 1, r, e, firmware, 0, 0xFF),
+        Register("Firmware Version", 6, 1, r, e, model.firmware, 0, 0xFF),
         Register("ID", 7, 1, rw, e, 1, 0, 252),
-        Register("Baud Rate", 8, 1, rw, e, 1, 0, baud_max, choices=baud_choices),
+        Register("Baud Rate", 8, 1, rw, e, 1, 0, model.baud_max, choices=baud_choices),
         Register("Return Delay Time", 9, 1, rw, e, 250, 0, 254),
         Register("Drive Mode", 10, 1, rw, e, 0, 0, 0x0D),
-        Register("Operating Mode", 11, 1, rw, e, 3, 0, 16, choices=modes),
+        Register("Operating Mode", 11, 1, rw, e, 3, 0, 16, choices=model.operating_modes),
         Register("Secondary ID", 12, 1, rw, e, 255, 0, 255),
         Register("Protocol Type", 13, 1, rw, e, 2, 1, 2),
         Register("Homing Offset", 20, 4, rw, e, 0, -1_044_479, 1_044_479, signed=True),
         Register("Moving Threshold", 24, 4, rw, e, 10, 0, 1023),
         Register("Temperature Limit", 31, 1, rw, e, d["Temperature Limit"], 0, 100),
-        Register("Max Voltage Limit", 32, 2, rw, e, d["Max Voltage Limit"], *voltage_range),
-        Register("Min Voltage Limit", 34, 2, rw, e, d["Min Voltage Limit"], *voltage_range),
+        Register("Max Voltage Limit", 32, 2, rw, e, d["Max Voltage Limit"], *model.voltage_limit_range),
+        Register("Min Voltage Limit", 34, 2, rw, e, d["Min Voltage Limit"], *model.voltage_limit_range),
         Register("PWM Limit", 36, 2, rw, e, 885, 0, 885),
         *current_regs,
-        Register("Velocity Limit", 44, 4, rw, e, d["Velocity Limit"], 0, velocity_limit_max),
+        Register("Velocity Limit", 44, 4, rw, e, d["Velocity Limit"], 0, velocity_max),
         Register("Max Position Limit", 48, 4, rw, e, 4095, 0, 4095),
         Register("Min Position Limit", 52, 4, rw, e, 0, 0, 4095),
         Register("Startup Configuration", 60, 1, rw, e, 0, 0, 3),
-        *extra_eeprom,
+        *pwm_slope,
         Register("Shutdown", 63, 1, rw, e, d["Shutdown"], 0, 0xFF),
         Register("Torque Enable", 64, 1, rw, ram, 0, 0, 1),
         Register("LED", 65, 1, rw, ram, 0, 0, 1),
@@ -249,8 +236,7 @@ def _x_series_registers(
         Register("Bus Watchdog", 98, 1, rw, ram, 0, 0, 127, signed=True),
         Register("Goal PWM", 100, 2, rw, ram, 885, -885, 885, signed=True),
         *goal_current,
-        Register("Goal Velocity", 104, 4, rw, ram, 0, -velocity_limit_max, velocity_limit_max,
-                 signed=True),
+        Register("Goal Velocity", 104, 4, rw, ram, 0, -velocity_max, velocity_max, signed=True),
         Register("Profile Acceleration", 108, 4, rw, ram, 0, 0, 32767),
         Register("Profile Velocity", 112, 4, rw, ram, 0, 0, 32767),
         Register("Goal Position", 116, 4, rw, ram, 0, -position_span, position_span, signed=True),
@@ -266,73 +252,38 @@ def _x_series_registers(
         Register("Present Input Voltage", 144, 2, r, ram, 0, 0, 0xFFFF),
         Register("Present Temperature", 146, 1, r, ram, 0, 0, 0xFF),
         Register("Backup Ready", 147, 1, r, ram, 0, 0, 1),
+        *_indirect_registers(model),
     )
     return tuple(sorted(regs, key=lambda reg: reg.address))
 
 
-XM430_W350 = ControlTable(
-    "XM430-W350",
-    MODEL_NUMBERS["XM430-W350"],
-    _x_series_registers(
-        defaults={
-            "Temperature Limit": 80, "Max Voltage Limit": 160, "Min Voltage Limit": 95,
-            "Current Limit": 1193, "Velocity Limit": 200, "Shutdown": 0x34,
-            "Velocity I Gain": 1920, "Velocity P Gain": 100, "Position D Gain": 0,
-            "Position I Gain": 0, "Position P Gain": 800,
-        },
-        voltage_range=(95, 160),
-        velocity_limit_max=1023,
-        current_limit_max=1193,
-        baud_max=7,
-        modes=(0, 1, 3, 4, 5, 16),
-        firmware=48,
-        model_number=MODEL_NUMBERS["XM430-W350"],
-    ),
-)
+def _indirect_registers(model: ServoModel) -> tuple[Register, ...]:
+    """Indirect Address n (2 bytes, default: its own data byte) and Indirect Data n (1 byte) of ``model``."""
+    regs: list[Register] = []
+    number = 1
+    for bank in model.indirect_banks:
+        for k in range(bank.count):
+            data = bank.data + k
+            regs.append(Register(indirect_address_name(number), bank.address + 2 * k, 2, READ_WRITE, False,
+                                 data, EEPROM_END, model.indirect_target_max))
+            regs.append(Register(indirect_data_name(number), data, 1, READ_WRITE, False, 0, 0, 0xFF))
+            number += 1
+    return tuple(regs)
 
-XL430_W250 = ControlTable(
-    "XL430-W250",
-    MODEL_NUMBERS["XL430-W250"],
-    _x_series_registers(
-        defaults={
-            "Temperature Limit": 72, "Max Voltage Limit": 140, "Min Voltage Limit": 60,
-            "Velocity Limit": 265, "Shutdown": 0x34,
-            "Velocity I Gain": 1000, "Velocity P Gain": 100, "Position D Gain": 4000,
-            "Position I Gain": 0, "Position P Gain": 640,
-        },
-        voltage_range=(60, 140),
-        velocity_limit_max=1023,
-        current_limit_max=None,
-        baud_max=7,
-        modes=(1, 3, 4, 16),
-        firmware=48,
-        model_number=MODEL_NUMBERS["XL430-W250"],
-        present_load=True,
-    ),
-)
 
-XL330_M288 = ControlTable(
-    "XL330-M288",
-    MODEL_NUMBERS["XL330-M288"],
-    _x_series_registers(
-        defaults={
-            "Temperature Limit": 70, "Max Voltage Limit": 70, "Min Voltage Limit": 35,
-            "Current Limit": 1750, "Velocity Limit": 445, "Shutdown": 0x35,
-            "Velocity I Gain": 1600, "Velocity P Gain": 180, "Position D Gain": 0,
-            "Position I Gain": 0, "Position P Gain": 400,
-        },
-        voltage_range=(31, 70),
-        velocity_limit_max=2047,
-        current_limit_max=1750,
-        baud_max=6,
-        modes=(0, 1, 3, 4, 5, 16),
-        firmware=52,
-        model_number=MODEL_NUMBERS["XL330-M288"],
-        extra_eeprom=(Register("PWM Slope", 62, 1, READ_WRITE, True, 140, 1, 255),),
-    ),
-)
+def indirect_address_name(number: int) -> str:
+    """The register name of Indirect Address ``number`` (1-based, as in the e-Manual)."""
+    return f"Indirect Address {number}"
 
-TABLES: dict[str, ControlTable] = {t.model: t for t in (XM430_W350, XL430_W250, XL330_M288)}
+
+def indirect_data_name(number: int) -> str:
+    """The register name of Indirect Data ``number`` (1-based)."""
+    return f"Indirect Data {number}"
+
+
+TABLES: dict[str, ControlTable] = {
+    m.name: ControlTable(m.name, m.model_number, _x_series_registers(m)) for m in MODELS.values()
+}
 """Every supported model's control table, by model name."""
 
 

@@ -3,14 +3,15 @@
 A servo's calibration (``armd.spec.ServoSpec``) says joint angle q = direction * (servo angle −
 offset), where servo angle 0 is the centre tick; hence servo angle = direction * q + offset
 (direction is ±1). Positions: 4096 ticks per turn, tick 2048 at servo angle 0. Velocities:
-0.229 rpm per unit. Currents: 2.69 mA per unit on XM430, 1 mA on XL330; XL430 has no current
-sensing and reports Present Load in 0.1 % of its maximum output instead.
+0.229 rpm per unit. Currents: amps per unit by model (``armd.dynamixel.models``); a model
+without current sensing (XL430) reports Present Load in 0.1 % of its maximum output instead.
 """
 
 from __future__ import annotations
 
 import math
 
+from armd.dynamixel.models import model_facts
 from armd.spec import ServoSpec
 
 TICKS_PER_TURN = 4096
@@ -20,11 +21,8 @@ RAD_PER_TICK = 2.0 * math.pi / TICKS_PER_TURN
 VELOCITY_UNIT_RPM = 0.229
 RAD_S_PER_VELOCITY_UNIT = VELOCITY_UNIT_RPM * 2.0 * math.pi / 60.0
 
-AMPS_PER_CURRENT_UNIT: dict[str, float] = {
-    "XM430-W350": 2.69e-3,
-    "XL330-M288": 1.0e-3,
-}
-"""Models with current sensing → amps per unit of Current Limit / Goal / Present Current."""
+VOLTS_PER_UNIT = 0.1
+"""Present Input Voltage and the voltage limits: 1 unit = 0.1 V."""
 
 LOAD_FRACTION_PER_UNIT = 0.001
 """Present Load (XL430-W250): 1 unit = 0.1 % of the maximum output."""
@@ -82,7 +80,7 @@ def units_to_velocity(units: int | float) -> float:
 
 def has_current_sensing(model: str) -> bool:
     """Whether ``model`` reports Present Current (else Present Load, as XL430-W250 does)."""
-    return model in AMPS_PER_CURRENT_UNIT
+    return model_facts(model).has_current_sensing
 
 
 def current_to_units(amps: float, model: str) -> int:
@@ -102,9 +100,7 @@ def units_to_load(units: int | float) -> float:
 
 def _amps_per_unit(model: str) -> float:
     """Amps per current unit of ``model``; a clear error for models without current sensing."""
-    try:
-        return AMPS_PER_CURRENT_UNIT[model]
-    except KeyError:
-        raise ValueError(
-            f"{model} has no current sensing (it reports Present Load instead)"
-        ) from None
+    amps = model_facts(model).amps_per_current_unit
+    if amps is None:
+        raise ValueError(f"{model} has no current sensing (it reports Present Load instead)")
+    return amps

@@ -24,10 +24,8 @@ from dynamixel_sdk import (
 )
 
 from armd.dynamixel.control_table import HardwareError
+from armd.dynamixel.protocol import ALERT_BIT, ERROR_NUMBER_MASK
 from armd.errors import BusError
-
-ALERT_BIT = 0x80
-ERROR_NUMBER_MASK = 0x7F
 
 ERROR_NUMBERS: dict[int, str] = {
     0x01: "Result Fail (the instruction could not be processed)",
@@ -78,7 +76,7 @@ class CorruptReply(BusFault):
 class ServoErrorReply(BusFault):
     """The servo answered with a Protocol 2.0 error number (``number``)."""
 
-    def __init__(self, servo_id: int, sentence: str, number: int) -> None:
+    def __init__(self, servo_id: int | None, sentence: str, number: int) -> None:
         self.number = number
         super().__init__(servo_id, sentence)
 

@@ -31,7 +31,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from armd.dynamixel.blocks import CONFIG_FIRST, CONFIG_LAST, BlockDecoder, block_span, register_value
+from armd.dynamixel.blocks import CONFIG_FIRST, CONFIG_LAST, RegisterBlock, block_span, register_value
 from armd.dynamixel.control_table import (
     RETURN_DELAY_UNIT_S,
     TICKS_PER_TURN,
@@ -39,7 +39,9 @@ from armd.dynamixel.control_table import (
     Register,
     model_name,
 )
+from armd.dynamixel.models import model_facts
 from armd.dynamixel.units import (
+    VOLTS_PER_UNIT,
     has_current_sensing,
     joint_to_ticks,
     ticks_to_joint,
@@ -67,11 +69,8 @@ STATE_FIRST, STATE_LAST = "Moving", "Present Temperature"
 """The contiguous Present block read every cycle."""
 STATUS_FIRST, STATUS_LAST = "Torque Enable", "Hardware Error Status"
 """The block holding torque and hardware error state (not contiguous with the Present block)."""
-FAST_SYNC_READ_MIN_FIRMWARE = {"XM430-W350": 45, "XL430-W250": 45, "XL330-M288": 46}
-"""Firmware versions from which each model answers Fast Sync Read (DYNAMIXEL.md §1.2)."""
 DEFAULT_STATUS_EVERY = 10
 """Read Torque Enable / Hardware Error Status at least every this many cycles."""
-VOLTS_PER_UNIT = 0.1
 SHADOW_DISAGREEMENT_RAD = math.radians(5.0)
 """A shadow further than this from its primary is reported (the pair is fighting or slipped)."""
 STATUS_RETURN_ALL = 2
@@ -134,7 +133,7 @@ class DynamixelBus:
         self._status_span = block_span(table, STATUS_FIRST, STATUS_LAST)
         self._config_span = block_span(table, CONFIG_FIRST, CONFIG_LAST)
         self._check_common_layout()
-        self._decoders = {p.id: BlockDecoder(p.table, *self._state_span, _state_registers(p)) for p in self.plans}
+        self._decoders = {p.id: RegisterBlock(p.table, *self._state_span, _state_registers(p)) for p in self.plans}
 
     # ----- lifecycle --------------------------------------------------------------------------
 
@@ -214,21 +213,21 @@ class DynamixelBus:
         slots = self.link.sync_read(address, size, ids, fast=self.fast_read)
         for dxl_id in ids:
             slot = slots.get(dxl_id)
-            if slot is None or not slot.ok:
+            data = slot.data if slot is not None and slot.ok else None
+            if data is None:
                 try:
-                    reply = self.link.read(dxl_id, address, size, "reading torque and hardware error status")
+                    data = self.link.read(dxl_id, address, size, "reading torque and hardware error status").data
                 except BusFault:
                     continue
-                slot = SlotResult(reply.data, reply.error)
             table = self.by_id[dxl_id].table
             known = self._known[dxl_id]
-            known.torque = bool(register_value(table, "Torque Enable", slot.data, address))
-            known.hardware_error = register_value(table, "Hardware Error Status", slot.data, address)
+            known.torque = bool(register_value(table, "Torque Enable", data, address))
+            known.hardware_error = register_value(table, "Hardware Error Status", data, address)
 
     def _reading(self, plan: ServoPlan, slot: SlotResult) -> ServoReading:
         """One servo's SI feedback from its Present block slot."""
         known = self._known[plan.id]
-        if not slot.ok:
+        if slot.data is None or slot.fault is not None:
             return ServoReading(id=plan.id, joint=plan.joint, ok=False, torque=known.torque,
                                 hardware_error=known.hardware_error, error=str(slot.fault),
                                 silent=isinstance(slot.fault, ServoTimeout))
@@ -377,7 +376,10 @@ class DynamixelBus:
         self._check_holdable(limp)
         order = [p for p in limp if p.role == SHADOW] + [p for p in limp if p.role != SHADOW]
         for plan in order:
-            self._write(plan, "Goal Position", self._known[plan.id].ticks)
+            ticks = self._known[plan.id].ticks
+            if ticks is None:
+                raise TorqueRefusedError(f"torque not enabled: servo {plan.id} ({plan.joint}) has no known position")
+            self._write(plan, "Goal Position", ticks)
         for plan in reversed(order):
             if is_alert(self._write(plan, "Torque Enable", 1)):
                 raise HardwareAlert(plan.id, f"servo {plan.id} ({plan.joint}) raised a hardware error as torque "
@@ -390,10 +392,11 @@ class DynamixelBus:
         outside = []
         for plan in plans:
             known = self._known[plan.id]
-            if known.mode != OperatingMode.POSITION or known.min_limit is None:
+            low, high, ticks = known.min_limit, known.max_limit, known.ticks
+            if known.mode != OperatingMode.POSITION or low is None or high is None or ticks is None:
                 continue
-            if not known.min_limit <= known.ticks <= known.max_limit:
-                angle = ticks_to_joint(known.ticks, plan.read_spec)
+            if not low <= ticks <= high:
+                angle = ticks_to_joint(ticks, plan.read_spec)
                 outside.append(
                     f"{plan.joint} (servo {plan.id}) is at {math.degrees(angle):+.1f} deg, outside its range "
                     f"{math.degrees(plan.lower):+.1f}..{math.degrees(plan.upper):+.1f} deg"
@@ -444,7 +447,8 @@ class DynamixelBus:
             for plan in self.plans:
                 block = self._read_config_block(plan)
                 torque_on = bool(register_value(plan.table, "Torque Enable", block, self._config_span[0]))
-                primary_drive = drive_modes.get(plan.spec.follows) if plan.role == SHADOW else None
+                follows = plan.spec.follows
+                primary_drive = drive_modes.get(follows) if plan.role == SHADOW and follows is not None else None
                 diffs = self._eeprom_diffs(plan, block, primary_drive)
                 if diffs and torque_on:
                     deferred += [f"servo {plan.id} ({plan.joint}) {name}: {old} -> {new}" for name, old, new in diffs]
@@ -547,7 +551,7 @@ class DynamixelBus:
         for plan in self.plans:
             block = self._read_config_block(plan)
             firmware = register_value(plan.table, "Firmware Version", block, self._config_span[0])
-            fast &= firmware >= FAST_SYNC_READ_MIN_FIRMWARE.get(plan.spec.model, math.inf)
+            fast &= firmware >= model_facts(plan.spec.model).fast_sync_read_firmware
             self._remember_limits(plan, block)
         self.fast_read = fast
 

@@ -158,6 +158,9 @@ class ArmdPortHandler(PortHandler):
     back (both on the monotonic clock, in seconds).
     """
 
+    is_open: bool
+    """Set by the SDK's PortHandler; declared here for the type checker."""
+
     def __init__(self, port_name: str, timing: Timing) -> None:
         super().__init__(port_name)
         self.timing = timing

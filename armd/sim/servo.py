@@ -41,9 +41,9 @@ Physical model (integrated in steps of at most 1 ms of simulated time):
 from __future__ import annotations
 
 import math
-import struct
 from dataclasses import dataclass
 
+from armd.dynamixel.blocks import RegisterBlock, block_span
 from armd.dynamixel.control_table import (
     BAUD_RATES,
     BUS_WATCHDOG_TRIPPED,
@@ -56,8 +56,9 @@ from armd.dynamixel.control_table import (
     Register,
     table_for,
 )
-from armd.dynamixel.protocol import ErrorNumber, FactoryResetOption
-from armd.dynamixel.units import AMPS_PER_CURRENT_UNIT, VELOCITY_UNIT_RPM
+from armd.dynamixel.models import model_facts
+from armd.dynamixel.protocol import ALERT_BIT, ErrorNumber, FactoryResetOption
+from armd.dynamixel.units import VELOCITY_UNIT_RPM, VOLTS_PER_UNIT
 from armd.sim.injection import ServoFaults
 
 TICKS_PER_S_PER_VELOCITY_UNIT = VELOCITY_UNIT_RPM * TICKS_PER_TURN / 60.0
@@ -81,17 +82,9 @@ IN_POSITION_TICKS = 2
 FOLLOWING_ERROR_TICKS = 128
 SETTLED_TICKS = 0.05
 
-NOMINAL_SUPPLY_V = {"XM430-W350": 12.0, "XL430-W250": 11.1, "XL330-M288": 5.0}
-MAX_CURRENT_A = {"XL430-W250": 1.4}
-"""Stall current of models without a Current Limit register."""
-
-PRESENT_BLOCK_ADDRESS = 120
-PRESENT_BLOCK = struct.Struct("<HBBhhiiiiHB")
-"""Realtime Tick, Moving, Moving Status, Present PWM/Current (or Load)/Velocity/Position,
-Velocity/Position Trajectory, Present Input Voltage, Present Temperature: the same on all models."""
+PRESENT_FIRST, PRESENT_LAST = "Realtime Tick", "Present Temperature"
+"""The registers the model's state is written into, as one block (the HAL reads the same table)."""
 REALTIME_TICK_WRAP = 32768
-INT16 = (-(2**15), 2**15 - 1)
-INT32 = (-(2**31), 2**31 - 1)
 
 POSITION_MODES = (
     OperatingMode.POSITION,
@@ -125,6 +118,7 @@ class SimServo:
         if goal_limit_policy not in ("reject", "clamp"):
             raise ValueError(f"goal_limit_policy must be 'reject' or 'clamp', not {goal_limit_policy!r}")
         self.model = model
+        self.facts = model_facts(model)
         self.table = table_for(model)
         self.memory = bytearray(self.table.size)
         self._layout = {r.name: (r.address, r.end, r.signed) for r in self.table}
@@ -133,6 +127,11 @@ class SimServo:
         self.boot_time = boot_time
         self.faults = ServoFaults()
         self.has_current_register = "Current Limit" in self.table
+        effort = "Present Current" if self.facts.has_current_sensing else "Present Load"
+        self._present = RegisterBlock(self.table, *block_span(self.table, PRESENT_FIRST, PRESENT_LAST), (
+            "Realtime Tick", "Moving", "Moving Status", "Present PWM", effort, "Present Velocity",
+            "Present Position", "Velocity Trajectory", "Position Trajectory", "Present Input Voltage",
+            "Present Temperature"))
         for reg in self.table:
             self._store(reg, reg.default)
         self.set("ID", dxl_id)
@@ -222,7 +221,7 @@ class SimServo:
 
     def status_error(self, number: int) -> int:
         """A status packet's ERR byte: ``number`` plus the alert bit if a hardware error is set."""
-        return number | (0x80 if self.hardware_error else 0)
+        return number | (ALERT_BIT if self.hardware_error else 0)
 
     def available(self, now: float) -> bool:
         """Whether the servo is powered, connected and done booting at time ``now``."""
@@ -359,8 +358,9 @@ class SimServo:
 
     def factory_reset(self, option: int, now: float) -> None:
         """Restore EEPROM defaults (keeping ID, or ID and baud rate, per ``option``), then reboot."""
-        keep = {FactoryResetOption.KEEP_ID: ("ID",),
-                FactoryResetOption.KEEP_ID_AND_BAUD: ("ID", "Baud Rate")}.get(option, ())
+        kept: dict[int, tuple[str, ...]] = {FactoryResetOption.KEEP_ID: ("ID",),
+                                            FactoryResetOption.KEEP_ID_AND_BAUD: ("ID", "Baud Rate")}
+        keep = kept.get(option, ())
         old_offset, old_reverse = self._get("Homing Offset"), self._reverse
         for reg in self.table:
             if reg.eeprom and reg.name not in keep:
@@ -541,8 +541,8 @@ class SimServo:
     def _current_limit(self) -> float:
         """The current limit [A]: Current Limit where the model has one, else its stall current."""
         if self.has_current_register:
-            return self._get("Current Limit") * AMPS_PER_CURRENT_UNIT[self.model]
-        return MAX_CURRENT_A[self.model]
+            return self._get("Current Limit") * self._amps_per_unit
+        return self.facts.stall_current_a
 
     def _update_overload(self, dt: float) -> None:
         """Latch Overload after sustained current near the limit."""
@@ -568,11 +568,11 @@ class SimServo:
         """The input voltage [V] now: nominal, or what a ``voltage`` fault set."""
         if self.faults.voltage is not None:
             return self.faults.voltage
-        return NOMINAL_SUPPLY_V[self.model]
+        return self.facts.nominal_supply_v
 
     def _check_supply(self) -> None:
         """Latch Input Voltage error when the supply is outside the voltage limits."""
-        decivolts = round(self.supply_voltage * 10)
+        decivolts = round(self.supply_voltage / VOLTS_PER_UNIT)
         outside = not self._get("Min Voltage Limit") <= decivolts <= self._get("Max Voltage Limit")
         if outside and not self.hardware_error & HardwareError.INPUT_VOLTAGE:
             self.raise_hardware_error(HardwareError.INPUT_VOLTAGE)
@@ -692,11 +692,11 @@ class SimServo:
         return vmax, vmax / accel_time
 
     def _refresh_registers(self) -> None:
-        """Write the model's state into the Present/Trajectory/status registers (120-146)."""
+        """Write the model's state into the Present/Trajectory/status registers (the Present block)."""
         self._dirty = False
         limit = self._current_limit()
         if self.has_current_register:
-            current_units = round(self.current / AMPS_PER_CURRENT_UNIT[self.model])
+            current_units = round(self.current / self._amps_per_unit)
         else:
             current_units = round(self.current / limit * LOAD_FULL_SCALE)
         velocity_units = round(self.velocity / TICKS_PER_S_PER_VELOCITY_UNIT)
@@ -710,23 +710,24 @@ class SimServo:
         if abs(self._traj_position - self.position) > FOLLOWING_ERROR_TICKS:
             status |= MOVING_STATUS_FOLLOWING_ERROR
         torque = self.torque_on
-        PRESENT_BLOCK.pack_into(
-            self.memory,
-            PRESENT_BLOCK_ADDRESS,
+        self._present.pack_into(self.memory, (
             round(self.time / MS) % REALTIME_TICK_WRAP,
             int(moving and torque),
             status if torque else 0,
-            _clamp(round(self.current / limit * PWM_FULL_SCALE), INT16),
-            _clamp(current_units, INT16),
-            _clamp(velocity_units, INT32),
-            _clamp(round(self.position), INT32),
-            _clamp(round(self._traj_velocity / TICKS_PER_S_PER_VELOCITY_UNIT), INT32),
-            _clamp(round(self._traj_position), INT32),
-            round(self.supply_voltage * 10),
-            _clamp(round(self.temperature), (0, 255)),
-        )
+            round(self.current / limit * PWM_FULL_SCALE),
+            current_units,
+            velocity_units,
+            round(self.position),
+            round(self._traj_velocity / TICKS_PER_S_PER_VELOCITY_UNIT),
+            round(self._traj_position),
+            round(self.supply_voltage / VOLTS_PER_UNIT),
+            round(self.temperature),
+        ))
 
-
-def _clamp(value: int, bounds: tuple[int, int]) -> int:
-    """``value`` within ``bounds`` (what a register of that width can hold)."""
-    return min(max(value, bounds[0]), bounds[1])
+    @property
+    def _amps_per_unit(self) -> float:
+        """Amps per current unit of a model with current sensing."""
+        amps = self.facts.amps_per_current_unit
+        if amps is None:
+            raise ValueError(f"{self.model} has no current sensing")
+        return amps

@@ -165,7 +165,7 @@ def test_write_errors_read_only_range_length_limit() -> None:
 
 def test_read_of_undefined_address_is_access_error_without_data() -> None:
     with rig() as r:
-        _data, result, error = r.ph.readTxRx(r.port, 1, 600, 2)
+        _data, result, error = r.ph.readTxRx(r.port, 1, 300, 2)
         assert (result, error) == (COMM_SUCCESS, ErrorNumber.ACCESS)
 
 

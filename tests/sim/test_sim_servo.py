@@ -6,7 +6,9 @@ import itertools
 
 import pytest
 
+from armd.dynamixel.blocks import RegisterBlock, block_span
 from armd.dynamixel.control_table import TABLES, table_for
+from armd.dynamixel.models import MODELS, model_facts
 from armd.dynamixel.protocol import ErrorNumber
 from armd.sim.servo import TICKS_PER_S_PER_VELOCITY_UNIT, SimServo
 
@@ -194,3 +196,32 @@ def test_torque_on_by_goal_update_bit_enables_torque_with_the_goal() -> None:
     assert write(servo, "Goal Position", 2500) == ErrorNumber.NONE
     assert servo.torque_on
     assert run(servo, 2.0)[-1] == 2500
+
+
+@pytest.mark.parametrize("model", sorted(TABLES))
+def test_present_block_written_by_the_servo_decodes_through_the_hals_block(model: str) -> None:
+    servo = SimServo(model)
+    servo.set_shaft_position(3000)
+    servo.temperature = 41.4
+    table = servo.table
+    effort = "Present Current" if model_facts(model).has_current_sensing else "Present Load"
+    names = ("Moving", effort, "Present Velocity", "Present Position", "Present Input Voltage", "Present Temperature")
+    start, size = block_span(table, "Moving", "Present Temperature")
+    _, data = servo.read(start, size)
+    values = RegisterBlock(table, start, size, names).decode(data)
+    assert values["Present Position"] == 3000
+    assert values["Present Temperature"] == 41
+    assert values["Present Input Voltage"] == round(model_facts(model).nominal_supply_v * 10)
+
+
+def test_control_tables_are_built_from_the_model_facts() -> None:
+    for name, facts in MODELS.items():
+        table = table_for(name)
+        assert table.model_number == facts.model_number
+        assert table["Firmware Version"].default == facts.firmware
+        assert table["Max Voltage Limit"].maximum == facts.voltage_limit_range[1]
+        assert ("Present Current" in table) == facts.has_current_sensing
+        assert ("PWM Slope" in table) == facts.has_pwm_slope
+        first = facts.indirect_banks[0]
+        assert table["Indirect Address 1"].address == first.address
+        assert table["Indirect Address 1"].default == table["Indirect Data 1"].address == first.data
