@@ -201,8 +201,8 @@ def test_torque_on_by_goal_update_bit_enables_torque_with_the_goal() -> None:
 @pytest.mark.parametrize("model", sorted(TABLES))
 def test_present_block_written_by_the_servo_decodes_through_the_hals_block(model: str) -> None:
     servo = SimServo(model)
-    servo.set_shaft_position(3000)
     servo.temperature = 41.4
+    servo.set_shaft_position(3000)  # powers up again: the Present block is written
     table = servo.table
     effort = "Present Current" if model_facts(model).has_current_sensing else "Present Load"
     names = ("Moving", effort, "Present Velocity", "Present Position", "Present Input Voltage", "Present Temperature")
