@@ -6,7 +6,12 @@ in order, each after its servo's Return Delay Time (and wire time, when emulated
 Rules followed:
 - Unicast to ID n: the servo whose ID is n executes and replies as its Status Return Level
   allows (0: ping only, 1: ping and reads, 2: everything); servos whose Secondary ID is n
-  execute the same instruction silently (shadow servos).
+  execute the same instruction silently (shadow servos), in a sync or bulk write too.
+- Secondary ID (e-Manual, Secondary ID): the ID outranks it; the EEPROM area cannot be changed
+  through it (a write or Reg Write touching EEPROM is refused with Access Error, silently, and
+  changes nothing), the RAM area can. Where the e-Manual is silent, what follows from that rule:
+  Factory Reset rewrites EEPROM, so a shadow ignores one addressed to its Secondary ID; Reboot and
+  Clear change no EEPROM, so a shadow obeys them.
 - Broadcast (0xFE): every servo executes; only Ping, Sync/Bulk Read and their fast variants
   produce replies (ping: one per servo, by ascending ID). Broadcast Factory Reset with 0xFF
   is refused.
@@ -220,10 +225,11 @@ class SimBus:
             return False
         return not (servo.faults.drop > 0.0 and self._random.random() < servo.faults.drop)
 
-    def _unicast(self, packet: InstructionPacket,
-                 run: Callable[[SimServo], tuple[int, bytes]]) -> list[Reply]:
+    def _unicast(self, packet: InstructionPacket, run: Callable[[SimServo], tuple[int, bytes]],
+                 shadow_run: Callable[[SimServo], object] | None = None) -> list[Reply]:
         """Run ``run`` on every addressed servo; the primary replies with its result.
 
+        Shadows (servos reached by their Secondary ID) run ``shadow_run`` instead when given.
         The reply goes out under the ID the instruction addressed, if the Status Return Level in
         force when the instruction arrived allows it (so writing a new ID or level is still
         acknowledged).
@@ -233,7 +239,7 @@ class SimBus:
                 run(servo)
             return []
         for shadow in self._shadows(packet.dxl_id):
-            run(shadow)
+            (shadow_run or run)(shadow)
         primary = self._primary(packet.dxl_id)
         if primary is None:
             return []
@@ -291,7 +297,8 @@ class SimBus:
             return self._unicast(packet, lambda s: (ErrorNumber.DATA_LENGTH, b""))
         address = int.from_bytes(packet.params[:2], "little")
         data = packet.params[2:]
-        return self._unicast(packet, lambda s: (s.write(address, data), b""))
+        return self._unicast(packet, lambda s: (s.write(address, data), b""),
+                             lambda s: s.write(address, data, through_secondary=True))
 
     def _reg_write(self, packet: InstructionPacket) -> list[Reply]:
         """Reg Write: stage the write until Action."""
@@ -299,7 +306,8 @@ class SimBus:
             return self._unicast(packet, lambda s: (ErrorNumber.DATA_LENGTH, b""))
         address = int.from_bytes(packet.params[:2], "little")
         data = packet.params[2:]
-        return self._unicast(packet, lambda s: (s.reg_write(address, data), b""))
+        return self._unicast(packet, lambda s: (s.reg_write(address, data), b""),
+                             lambda s: s.reg_write(address, data, through_secondary=True))
 
     def _action(self, packet: InstructionPacket) -> list[Reply]:
         """Action: run staged writes (broadcast: every servo that has one)."""
@@ -336,7 +344,7 @@ class SimBus:
             resetting.append(servo)
             return ErrorNumber.NONE, b""
 
-        replies = self._unicast(packet, run)
+        replies = self._unicast(packet, run, shadow_run=lambda s: None)
         for servo in resetting:
             servo.factory_reset(option, self._now)
         return replies
@@ -404,7 +412,7 @@ class SimBus:
         """Apply (id, address, data) writes to each ID's servo and its shadows; no replies."""
         for dxl_id, address, data in writes:
             for servo in self._addressed(dxl_id):
-                servo.write(address, data)
+                servo.write(address, data, through_secondary=servo.id != dxl_id)
 
     def _group_read(self, instruction: int, requests: Sequence[tuple[int, int, int]]) -> list[Reply]:
         """Replies to a sync or bulk read; fast variants are chained into one packet."""

@@ -238,15 +238,20 @@ class SimServo:
             self._refresh_registers()
         return ErrorNumber.NONE, bytes(self.memory[address:end])
 
-    def write(self, address: int, data: bytes) -> int:
-        """A host write: checked, then applied entirely or not at all; returns the error number."""
-        error, items = self.check_write(address, data)
+    def write(self, address: int, data: bytes, *, through_secondary: bool = False) -> int:
+        """A host write: checked, then applied entirely or not at all; returns the error number.
+
+        ``through_secondary``: the instruction reached this servo by its Secondary ID, through
+        which the EEPROM area cannot be changed (Access Error, nothing applied).
+        """
+        error, items = self.check_write(address, data, through_secondary=through_secondary)
         if error == ErrorNumber.NONE:
             for reg, value in items:
                 self._apply(reg, value)
         return error
 
-    def check_write(self, address: int, data: bytes) -> tuple[int, list[tuple[Register, int]]]:
+    def check_write(self, address: int, data: bytes, *,
+                    through_secondary: bool = False) -> tuple[int, list[tuple[Register, int]]]:
         """Validate a host write; return (error number, the (register, value) pairs it sets)."""
         end = address + len(data)
         if not data:
@@ -264,7 +269,7 @@ class SimServo:
             items.append((reg, reg.decode(data[cursor - address : reg.end - address])))
             cursor = reg.end
         for reg, _ in items:
-            if not reg.writable or (reg.eeprom and self.torque_on):
+            if not reg.writable or (reg.eeprom and (self.torque_on or through_secondary)):
                 return ErrorNumber.ACCESS, []
         checked: list[tuple[Register, int]] = []
         for reg, value in items:
@@ -329,9 +334,9 @@ class SimServo:
 
     # ----- instructions other than read/write ---------------------------------------------------
 
-    def reg_write(self, address: int, data: bytes) -> int:
-        """Stage a write for Action; returns the error number of its check."""
-        error, _ = self.check_write(address, data)
+    def reg_write(self, address: int, data: bytes, *, through_secondary: bool = False) -> int:
+        """Stage a write for Action; returns the error number of its check (EEPROM refused as in ``write``)."""
+        error, _ = self.check_write(address, data, through_secondary=through_secondary)
         if error == ErrorNumber.NONE:
             self.staged = _Staged(address, bytes(data))
             self.set("Registered Instruction", 1)

@@ -26,6 +26,7 @@ from armd.sim.bus import BusOptions, SimBus
 from armd.sim.clock import SimClock
 from armd.sim.codec import InstructionPacket
 from armd.sim.injection import FaultCommand
+from armd.sim.servo import SimServo
 from tests.support.sim_rig import SIX_IDS, rig, six_servos
 
 XM = table_for("XM430-W350")
@@ -49,6 +50,60 @@ def test_shadow_follows_its_primary_without_replying() -> None:
         r.bus.advance(1.0)
         assert shadow.get("Present Position") == 2500
         assert r.ph.read4ByteTxRx(r.port, 3, PRESENT) == (2500, COMM_SUCCESS, 0)
+
+
+RDT = XM["Return Delay Time"].address
+HOMING = XM["Homing Offset"].address
+LED = XM["LED"].address
+
+
+def shadowed_rig_servos(secondary: int = 2) -> list[SimServo]:
+    """Six servos at power-up; ID 3 listens to ``secondary`` as its Secondary ID."""
+    servos = six_servos()
+    servos[2].set("Secondary ID", secondary)
+    return servos
+
+
+def test_eeprom_write_to_the_primary_id_does_not_change_the_shadow() -> None:
+    servos = shadowed_rig_servos()
+    primary, shadow = servos[1], servos[2]
+    with rig(servos) as r:
+        assert r.ph.write1ByteTxRx(r.port, 2, RDT, 0) == (COMM_SUCCESS, 0)
+        assert r.ph.write1ByteTxRx(r.port, 2, LED, 1) == (COMM_SUCCESS, 0)
+    assert primary.get("Return Delay Time") == 0
+    assert shadow.get("Return Delay Time") == 250, "EEPROM cannot be changed through a Secondary ID"
+    assert shadow.get("LED") == 1, "RAM can"
+
+
+def test_sync_write_of_eeprom_reaches_the_primary_only() -> None:
+    servos = shadowed_rig_servos()
+    primary, shadow = servos[1], servos[2]
+    with rig(servos) as r:
+        group = GroupSyncWrite(r.port, r.ph, HOMING, 4)
+        group.addParam(2, list((100).to_bytes(4, "little")))
+        assert group.txPacket() == COMM_SUCCESS
+        assert r.ph.ping(r.port, 2)[1] == COMM_SUCCESS
+    assert primary.get("Homing Offset") == 100
+    assert shadow.get("Homing Offset") == 0
+
+
+def test_bare_secondary_id_changes_ram_but_not_eeprom_and_never_replies() -> None:
+    servos = shadowed_rig_servos(secondary=100)
+    shadow = servos[2]
+    with rig(servos) as r:
+        assert r.ph.write1ByteTxRx(r.port, 100, RDT, 0)[0] == COMM_RX_TIMEOUT
+        assert r.ph.write1ByteTxRx(r.port, 100, LED, 1)[0] == COMM_RX_TIMEOUT
+    assert shadow.get("Return Delay Time") == 250
+    assert shadow.get("LED") == 1
+
+
+def test_factory_reset_of_the_primary_leaves_its_shadow_alone() -> None:
+    servos = shadowed_rig_servos()
+    shadow = servos[2]
+    with rig(servos) as r:
+        assert r.ph.factoryReset(r.port, 2, FactoryResetOption.ALL) == (COMM_SUCCESS, 0)
+    assert shadow.id == 3 and shadow.secondary_id == 2
+    assert shadow.get("Baud Rate") == servos[0].get("Baud Rate")
 
 
 def test_reversed_shadow_reports_the_primary_frame() -> None:
