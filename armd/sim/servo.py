@@ -374,10 +374,17 @@ class SimServo:
         self.reboot(now)
 
     def clear_multi_turn(self) -> int:
-        """Bring Present Position back within one turn; Result Fail while moving."""
+        """Bring Present Position back within one turn; Result Fail while moving.
+
+        The e-Manual says only that the count of turns is reset while the servo stands still;
+        it is silent on Goal Position. Here Goal Position drops by the same whole turns, so a
+        Clear never makes the servo move: not at once, and not when torque comes on later.
+        """
         if self.get("Moving"):
             return ErrorNumber.RESULT_FAIL
-        self._wrap_to_one_turn()
+        shift = self._wrap_to_one_turn()
+        goal = self.table["Goal Position"]
+        self._store(goal, min(max(self._get("Goal Position") + shift, goal.minimum), goal.maximum))
         self._refresh_registers()
         return ErrorNumber.NONE
 
@@ -610,14 +617,15 @@ class SimServo:
         self.position = (-1.0 if self._reverse else 1.0) * shaft + self._get("Homing Offset")
         self._hold_here()
 
-    def _wrap_to_one_turn(self) -> None:
-        """Present Position back within one turn, keeping Homing Offset."""
+    def _wrap_to_one_turn(self) -> int:
+        """Present Position back within one turn, keeping Homing Offset; returns the shift [ticks], whole turns."""
         offset = self._get("Homing Offset")
-        wrapped = (self.position - offset) % TICKS_PER_TURN + offset
-        shift = wrapped - self.position
-        self.position = wrapped
+        turns = math.floor((self.position - offset) / TICKS_PER_TURN)
+        shift = -turns * TICKS_PER_TURN
+        self.position += shift
         self._traj_position += shift
         self._target += shift
+        return shift
 
     def _hold_here(self) -> None:
         """Make the trajectory stand at the shaft's position with no motion."""

@@ -198,6 +198,23 @@ def test_clear_multi_turn_brings_extended_position_within_one_turn() -> None:
         assert r.ph.clearMultiTurn(r.port, 1) == (COMM_SUCCESS, ErrorNumber.RESULT_FAIL)
 
 
+def test_clear_multi_turn_moves_goal_position_by_the_same_turns_so_torque_on_does_not_spin() -> None:
+    with rig() as r:
+        servo = r.servo(1)
+        assert r.ph.write1ByteTxRx(r.port, 1, XM["Operating Mode"].address, 4) == (COMM_SUCCESS, 0)
+        assert r.ph.write1ByteTxRx(r.port, 1, TORQUE, 1) == (COMM_SUCCESS, 0)
+        assert r.ph.write4ByteTxRx(r.port, 1, GOAL, 3 * 4096 + 100) == (COMM_SUCCESS, 0)
+        r.bus.advance(10.0)
+        assert r.ph.read4ByteTxRx(r.port, 1, PRESENT)[0] == 3 * 4096 + 100
+        assert r.ph.clearMultiTurn(r.port, 1) == (COMM_SUCCESS, 0)
+        assert r.ph.read4ByteTxRx(r.port, 1, PRESENT)[0] == 100
+        assert r.ph.read4ByteTxRx(r.port, 1, GOAL)[0] == 100
+        assert r.ph.write1ByteTxRx(r.port, 1, TORQUE, 0) == (COMM_SUCCESS, 0)
+        assert r.ph.write1ByteTxRx(r.port, 1, TORQUE, 1) == (COMM_SUCCESS, 0)
+        r.bus.advance(2.0)
+        assert abs(servo.get("Present Position") - 100) <= 2, "a Clear must not make the servo turn"
+
+
 def test_fast_sync_read_with_a_missing_servo_fails_while_normal_read_reports_timeout() -> None:
     with rig() as r:
         r.servo(3).faults.unplugged = True
