@@ -193,13 +193,16 @@ class ArmdPortHandler(PortHandler):
         self.is_open = False
 
     def setPacketTimeout(self, packet_length: int) -> None:
-        """Deadline for ``packet_length`` reply bytes: their wire time, latency, return delays and margin.
+        """Deadline for ``packet_length`` reply bytes: the instruction bytes still on the wire, the
+        reply's wire time, latency, return delays and margin.
 
-        The reply is due once the instructions still on the wire, the return delays and the
-        reply's own bytes have passed, plus the adapter's latency.
+        The SDK calls this once the instruction is written, but writing only queues it: at a low
+        baud rate its bytes take longer to leave the adapter than the reply takes to come back,
+        so the deadline counts from when the wire is free, not from the write.
         """
         self.packet_start_time = self.getCurrentTime()
-        self.packet_timeout = self.tx_time_per_byte * packet_length + self._overhead_ms()
+        sending_ms = max(0.0, self.wire_free_s * MS_PER_S - self.packet_start_time)
+        self.packet_timeout = sending_ms + self.tx_time_per_byte * packet_length + self._overhead_ms()
         self.reply_due_s = (max(self.packet_start_time / MS_PER_S, self.wire_free_s) + self.timing.latency_s
                             + self.replies * self.return_delay_s + packet_length * self.byte_time_s)
 

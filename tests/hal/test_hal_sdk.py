@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from types import SimpleNamespace
 
 import pytest
@@ -90,6 +91,18 @@ def test_packet_timeout_is_wire_time_plus_latency_return_delays_and_margin() -> 
     port.return_delay_s = 0.0002
     port.setPacketTimeout(100)
     assert port.packet_timeout == pytest.approx(1.0 + 2 * 1.0 + 6 * 0.2 + 3.0)
+
+
+@pytest.mark.parametrize("baudrate", [9_600, 57_600, 115_200, 1_000_000])
+def test_packet_timeout_counts_the_instruction_bytes_still_on_the_wire(baudrate: int) -> None:
+    port = ArmdPortHandler("/dev/null", Timing(margin_s=0.0))
+    port.byte_time_s = 10 / baudrate
+    port.tx_time_per_byte = port.byte_time_s * 1000.0
+    instruction, reply = 14, 82  # a read of the configuration block
+    port.wire_free_s = time.monotonic() + instruction * port.byte_time_s  # as writePort leaves it
+    port.setPacketTimeout(reply)
+    wire_ms = (instruction + reply) * port.tx_time_per_byte + 1000.0 * port.return_delay_s
+    assert port.packet_timeout >= wire_ms - 0.5, "the reply cannot be back before its instruction has left"
 
 
 class SilentSerial:
