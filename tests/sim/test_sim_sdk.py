@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import time
 
 import pytest
 from dynamixel_sdk import (
@@ -16,6 +17,8 @@ from dynamixel_sdk import (
 
 from armd.dynamixel.control_table import table_for
 from armd.dynamixel.protocol import ALERT_BIT, ErrorNumber, build_instruction
+from armd.sim.bus import BusOptions
+from armd.sim.servo import SimServo
 from tests.support.sim_rig import SIX_IDS, Rig, rig, six_servos
 
 XM = table_for("XM430-W350")
@@ -272,3 +275,17 @@ def test_one_block_read_across_gaps_returns_every_state_field() -> None:
         assert group.getData(4, PRESENT, 4) == 2048
         assert group.getData(5, XM["Present Input Voltage"].address, 2) == 120
         assert group.getData(6, XM["Present Temperature"].address, 1) == 25
+
+
+PINGS = 20
+
+
+def test_with_wire_timing_no_reply_beats_the_wire_at_57600() -> None:
+    servo = SimServo("XM430-W350", 1)  # factory settings: 57600 baud, Return Delay Time 500 us
+    with rig([servo], options=BusOptions(baudrate=57_600), wire_timing=True) as r:
+        ping, reply = 10, 14
+        wire_s = (ping + reply) * 10 / 57_600 + servo.return_delay
+        for _ in range(PINGS):
+            start = time.monotonic()
+            assert r.ph.ping(r.port, 1)[1] == COMM_SUCCESS
+            assert time.monotonic() - start >= wire_s

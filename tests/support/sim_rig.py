@@ -44,13 +44,13 @@ def six_servos(model: str = "XM430-W350") -> list[SimServo]:
 @contextmanager
 def rig(servos: list[SimServo] | None = None, *, options: BusOptions | None = None,
         wire_timing: bool = False) -> Iterator[Rig]:
-    """A stepped-clock bus serving ``servos`` (default: six XM430) and an open SDK port."""
+    """A stepped-clock bus serving ``servos`` (default: six XM430) and an SDK port open at the bus's baud rate."""
     bus = SimBus(servos if servos is not None else six_servos(), clock=SimClock(stepped=True),
                  options=options or BusOptions(baudrate=BAUD))
     with PtyBus(bus, wire_timing=wire_timing) as pty:
         port = PortHandler(pty.device)
         assert port.openPort()
-        assert port.setBaudRate(BAUD)
+        assert port.setBaudRate(bus.options.baudrate)
         try:
             yield Rig(bus, pty, port, PacketHandler(2.0))
         finally:
