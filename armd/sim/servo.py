@@ -19,6 +19,13 @@ Register rules (what a host sees):
 - Bus Watchdog (98): with torque on, if no instruction reaches the servo for value × 20 ms, the
   servo holds where it is, the register reads −1 and goal writes get Data Range Error until 0
   is written to it.
+- Indirect Address n holds an address in the RAM area (64 up to the last Indirect Data byte;
+  Data Range Error outside it); Indirect Data n then stands for that byte, with its properties.
+  An access that covers Indirect Data bytes is carried out on the bytes they stand for: a read
+  returns them, a write is split into runs of consecutive target bytes, each checked by the
+  rules above (an item of 2 or 4 bytes needs all its bytes mapped in order, else Data Length
+  Error), and applied only if every run passes. Indirect Addresses are RAM: reboot resets them,
+  so each Indirect Data byte stands for itself again.
 
 Physical model (integrated in steps of at most 1 ms of simulated time):
 - A profile generator turns Goal Position (or Goal Velocity) into Position/Velocity Trajectory:
@@ -54,6 +61,7 @@ from armd.dynamixel.control_table import (
     HardwareError,
     OperatingMode,
     Register,
+    indirect_address_name,
     table_for,
 )
 from armd.dynamixel.models import model_facts
@@ -128,6 +136,12 @@ class SimServo:
         self.faults = ServoFaults()
         self.has_current_register = "Current Limit" in self.table
         effort = "Present Current" if self.facts.has_current_sensing else "Present Load"
+        numbering, first = [], 1
+        for bank in self.facts.indirect_banks:
+            numbering.append((first, bank))
+            first += bank.count
+        self._indirect_numbering = tuple(numbering)
+        """(number of the bank's first Indirect Address, bank) per bank."""
         self._present = RegisterBlock(self.table, *block_span(self.table, PRESENT_FIRST, PRESENT_LAST), (
             "Realtime Tick", "Moving", "Moving Status", "Present PWM", effort, "Present Velocity",
             "Present Position", "Velocity Trajectory", "Position Trajectory", "Present Input Voltage",
@@ -161,6 +175,10 @@ class SimServo:
         if self._dirty:
             self._refresh_registers()
         return self._get(name)
+
+    def _get_register(self, reg: Register) -> int:
+        """Register ``reg``'s stored value."""
+        return int.from_bytes(self.memory[reg.address : reg.end], "little", signed=reg.signed)
 
     def _get(self, name: str) -> int:
         """Register ``name`` as stored, without bringing the Present registers up to date."""
@@ -230,13 +248,15 @@ class SimServo:
     # ----- host access ---------------------------------------------------------------------
 
     def read(self, address: int, length: int) -> tuple[int, bytes]:
-        """A host read: (error number, bytes); gaps inside the range read as zero."""
+        """A host read: (error number, bytes); gaps inside the range read as zero, Indirect Data as its targets."""
         end = address + length
         if length <= 0 or end > self.table.size or self.table.covering(address) is None:
             return ErrorNumber.ACCESS, b""
         if self._dirty:
             self._refresh_registers()
-        return ErrorNumber.NONE, bytes(self.memory[address:end])
+        if not self._touches_indirect_data(address, end):
+            return ErrorNumber.NONE, bytes(self.memory[address:end])
+        return ErrorNumber.NONE, bytes(self.memory[self._mapped_address(a)] for a in range(address, end))
 
     def write(self, address: int, data: bytes, *, through_secondary: bool = False) -> int:
         """A host write: checked, then applied entirely or not at all; returns the error number.
@@ -250,9 +270,46 @@ class SimServo:
                 self._apply(reg, value)
         return error
 
+    def _touches_indirect_data(self, address: int, end: int) -> bool:
+        """Whether [address, end) covers any Indirect Data byte."""
+        return any(bank.data < end and address < bank.data + bank.count for bank in self.facts.indirect_banks)
+
+    def _mapped_address(self, address: int) -> int:
+        """The byte an access to ``address`` reaches: an Indirect Data byte's mapped address, else itself."""
+        for number_base, bank in self._indirect_numbering:
+            if bank.data <= address < bank.data + bank.count:
+                pointer = self.table[indirect_address_name(number_base + address - bank.data)]
+                return self._get_register(pointer)
+        return address
+
+    def _runs(self, address: int, data: bytes) -> list[tuple[int, bytes]]:
+        """A write of ``data`` at ``address`` as runs of consecutive target bytes: (target address, bytes)."""
+        runs: list[tuple[int, bytearray]] = []
+        for offset, byte in enumerate(data):
+            target = self._mapped_address(address + offset)
+            if runs and runs[-1][0] + len(runs[-1][1]) == target:
+                runs[-1][1].append(byte)
+            else:
+                runs.append((target, bytearray([byte])))
+        return [(start, bytes(chunk)) for start, chunk in runs]
+
     def check_write(self, address: int, data: bytes, *,
                     through_secondary: bool = False) -> tuple[int, list[tuple[Register, int]]]:
         """Validate a host write; return (error number, the (register, value) pairs it sets)."""
+        end = address + len(data)
+        if data and end <= self.table.size and self._touches_indirect_data(address, end):
+            checked: list[tuple[Register, int]] = []
+            for start, chunk in self._runs(address, data):
+                error, items = self._check_direct_write(start, chunk, through_secondary)
+                if error != ErrorNumber.NONE:
+                    return error, []
+                checked += items
+            return ErrorNumber.NONE, checked
+        return self._check_direct_write(address, data, through_secondary)
+
+    def _check_direct_write(self, address: int, data: bytes,
+                            through_secondary: bool) -> tuple[int, list[tuple[Register, int]]]:
+        """Validate a write of ``data`` at ``address`` taken literally (no Indirect Data mapping)."""
         end = address + len(data)
         if not data:
             return ErrorNumber.DATA_LENGTH, []
