@@ -20,17 +20,27 @@ STRUCT_CODES = {(1, False): "B", (1, True): "b", (2, False): "H", (2, True): "h"
 
 
 class RegisterBlock:
-    """The registers ``names`` of ``table`` in the block [start, start + size): decoded or packed in one go."""
+    """The registers ``names`` of ``table`` in the block [start, start + size): decoded or packed in one go.
 
-    def __init__(self, table: ControlTable, start: int, size: int, names: Iterable[str]) -> None:
-        registers = sorted((table[name] for name in names), key=lambda reg: reg.address)
+    ``packed``: the registers sit back to back from ``start`` in the order given, as a run of
+    Indirect Data bytes maps them; ``targets`` then lists the address each block byte stands
+    for (bytes after the registers, up to ``size``, are read but not decoded).
+    """
+
+    def __init__(self, table: ControlTable, start: int, size: int, names: Iterable[str], *,
+                 packed: bool = False) -> None:
+        registers = [table[name] for name in names]
+        if not packed:
+            registers.sort(key=lambda reg: reg.address)
         fmt, cursor = "<", start
         for reg in registers:
-            if reg.address < cursor or reg.end > start + size:
+            at = cursor if packed else reg.address
+            if at < cursor or at + reg.size > start + size:
                 raise ValueError(f"{table.model}: {reg.name} does not fit in the block at {start}..{start + size}")
-            fmt += "x" * (reg.address - cursor) + STRUCT_CODES[(reg.size, reg.signed)]
-            cursor = reg.end
+            fmt += "x" * (at - cursor) + STRUCT_CODES[(reg.size, reg.signed)]
+            cursor = at + reg.size
         fmt += "x" * (start + size - cursor)
+        self.targets = tuple(a for reg in registers for a in range(reg.address, reg.end)) if packed else ()
         self.names = tuple(reg.name for reg in registers)
         self.start = start
         self.size = size

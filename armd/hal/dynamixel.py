@@ -1,12 +1,15 @@
 """DynamixelBus: the ServoBus over dynamixel-sdk, the only code that commands real (or simulated) servos.
 
-One read cycle is one fast sync read of the contiguous Present block (Moving .. Present
-Temperature, 25 bytes) from every servo that answered last time; where the firmware lacks fast
-sync read, a plain sync read. If the combined reply fails, it falls back to a plain sync read
+One read cycle is one fast sync read from every servo that answered last time (where the
+firmware lacks fast sync read, a plain sync read) of the cycle's registers mapped onto Indirect
+Data (``armd.hal.indirect``: torque, hardware error and feedback, 17 bytes), or, where the
+servos cannot all be mapped alike (mixed models) or ``indirect=False``, of the contiguous
+Present block (Moving .. Present Temperature, 25 bytes). If the combined reply fails, it falls back to a plain sync read
 and then to per-servo reads, so a failing servo is named and the others still return values.
 A servo that failed is read on its own (one try per cycle) until it answers again.
 
-Hardware errors: the Present block does not contain Hardware Error Status (70), but every status
+Hardware errors: the indirect block carries Hardware Error Status and Torque Enable. The direct
+Present block does not contain Hardware Error Status (70), but every status
 packet's error byte carries the alert bit, and this HAL keeps it per servo (the SDK's group read
 drops it). So a hardware error is seen in the very cycle it appears; Torque Enable and Hardware
 Error Status (one sync read of 64..70) are then read in the same cycle, and also every
@@ -27,6 +30,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -58,6 +62,7 @@ from armd.hal.bus_errors import (
     describe_hardware_error,
     is_alert,
 )
+from armd.hal.indirect import IndirectState, indirect_state
 from armd.hal.interface import BusState, ConfigureReport, ScanEntry, ServoReading
 from armd.hal.limits import clamp_goals, clamp_scalar
 from armd.hal.scan import scan_link
@@ -111,6 +116,7 @@ class DynamixelBus:
         *,
         timing: Timing | None = None,
         status_every: int = DEFAULT_STATUS_EVERY,
+        indirect: bool = True,
     ) -> None:
         self.spec = spec
         self.plans = build_plans(spec)
@@ -134,6 +140,8 @@ class DynamixelBus:
         self._config_span = block_span(table, CONFIG_FIRST, CONFIG_LAST)
         self._check_common_layout()
         self._decoders = {p.id: RegisterBlock(p.table, *self._state_span, _state_registers(p)) for p in self.plans}
+        self._indirect = _common_indirect_states(self.plans) if indirect else None
+        """Each servo's Indirect Data mapping, or None: the direct Present block is read."""
 
     # ----- lifecycle --------------------------------------------------------------------------
 
@@ -156,6 +164,7 @@ class DynamixelBus:
             self._startup_check()
             self._ask_for_replies()
             self._learn_servo_state()
+            self._map_indirect([p.id for p in self.plans])
             self.read_state()
         except BaseException:
             self.link.close()
@@ -167,20 +176,62 @@ class DynamixelBus:
 
     # ----- reading ----------------------------------------------------------------------------
 
+    @property
+    def uses_indirect(self) -> bool:
+        """Whether the cycle reads its registers through Indirect Data."""
+        return self._indirect is not None
+
     def read_state(self) -> BusState:
         """Every servo's feedback; failed servos are marked, the others' values are still returned."""
         with self.link.lock:
             self._cycle += 1
-            address, size = self._state_span
-            slots = self._group_read(address, size, [p.id for p in self.plans])
+            ids = [p.id for p in self.plans]
+            if self._indirect is not None:
+                first = self._indirect[ids[0]]
+                slots = self._group_read(first.address, first.size, ids)
+                values = self._decode_indirect(slots)
+            else:
+                slots = self._group_read(*self._state_span, ids)
+                values = {i: self._decoders[i].decode(s.data) for i, s in slots.items() if s.data is not None and s.ok}
             alert = any(is_alert(s.error) for s in slots.values())
             reopened = self.link.reconnects != self._seen_reconnects
             self._seen_reconnects = self.link.reconnects
+            without_status = [i for i, v in values.items() if "Torque Enable" not in v]
             if alert or reopened or self._cycle % self.status_every == 0:
-                self._refresh_status([i for i, s in slots.items() if s.ok])
+                self._refresh_status(without_status)
             stamp = time.monotonic()
-            readings = {p.id: self._reading(p, slots[p.id]) for p in self.plans}
+            readings = {p.id: self._reading(p, slots[p.id], values.get(p.id)) for p in self.plans}
         return self._assemble(readings, stamp)
+
+    def _decode_indirect(self, slots: dict[int, SlotResult]) -> dict[int, dict[str, int]]:
+        """Decoded indirect slots; a servo whose mapping was lost is mapped again and read directly."""
+        values: dict[int, dict[str, int]] = {}
+        if self._indirect is None:
+            return values
+        for dxl_id, slot in slots.items():
+            if slot.data is None or not slot.ok:
+                continue
+            decoded = self._indirect[dxl_id].decode(slot.data)
+            if decoded is not None:
+                values[dxl_id] = decoded
+                continue
+            try:
+                self._map_indirect([dxl_id])
+                reply = self.link.read(dxl_id, *self._state_span, "reading its Present block")
+            except BusFault as fault:
+                slots[dxl_id] = SlotResult(None, 0, fault)
+                continue
+            slots[dxl_id] = SlotResult(reply.data, reply.error)
+            values[dxl_id] = self._decoders[dxl_id].decode(reply.data)
+        return values
+
+    def _map_indirect(self, ids: list[int]) -> None:
+        """Point Indirect Address 1.. of ``ids`` at the cycle's registers (RAM: safe with torque on)."""
+        if self._indirect is None:
+            return
+        for dxl_id in ids:
+            state = self._indirect[dxl_id]
+            self.link.write(dxl_id, state.first_address, state.mapping(), "mapping its Indirect Addresses")
 
     def _group_read(self, address: int, size: int, ids: list[int]) -> dict[int, SlotResult]:
         """Values of ``ids`` at ``address`` by the cheapest path that works (see module docstring)."""
@@ -224,14 +275,16 @@ class DynamixelBus:
             known.torque = bool(register_value(table, "Torque Enable", data, address))
             known.hardware_error = register_value(table, "Hardware Error Status", data, address)
 
-    def _reading(self, plan: ServoPlan, slot: SlotResult) -> ServoReading:
-        """One servo's SI feedback from its Present block slot."""
+    def _reading(self, plan: ServoPlan, slot: SlotResult, values: dict[str, int] | None) -> ServoReading:
+        """One servo's SI feedback from its decoded slot (``values``; None when it failed)."""
         known = self._known[plan.id]
-        if slot.data is None or slot.fault is not None:
+        if values is None or slot.fault is not None:
             return ServoReading(id=plan.id, joint=plan.joint, ok=False, torque=known.torque,
                                 hardware_error=known.hardware_error, error=str(slot.fault),
                                 silent=isinstance(slot.fault, ServoTimeout))
-        values = self._decoders[plan.id].decode(slot.data)
+        if "Torque Enable" in values:
+            known.torque = bool(values["Torque Enable"])
+            known.hardware_error = values["Hardware Error Status"]
         ticks = values["Present Position"]
         mode = plan.mode if known.mode is None else known.mode
         if mode == OperatingMode.POSITION:  # limp servos count turns; Position mode holds within one
@@ -418,6 +471,7 @@ class DynamixelBus:
                     known = self._known[dxl_id]
                     known.torque, known.hardware_error = False, 0
                     self._apply_ram(self.by_id[dxl_id], [])
+                    self._map_indirect([dxl_id])
 
     def _wait_answering(self, dxl_id: int) -> None:
         """Ping ``dxl_id`` until it answers (it is booting), at most REBOOT_TIMEOUT_S."""
@@ -569,10 +623,24 @@ class DynamixelBus:
                     raise BusError(f"{plan.spec.model} has {name} at another address than {first.model}")
 
 
+def _common_indirect_states(plans: Sequence[ServoPlan]) -> dict[int, IndirectState] | None:
+    """Each servo's indirect mapping if all of them map the same block at the same address, else None."""
+    states = {p.id: indirect_state(p.table, _effort_register(p)) for p in plans}
+    spans = {(s.address, s.size) if s is not None else None for s in states.values()}
+    if None in spans or len(spans) != 1:
+        return None
+    return {dxl_id: state for dxl_id, state in states.items() if state is not None}
+
+
+def _effort_register(plan: ServoPlan) -> str:
+    """Present Current, or Present Load on models without current sensing."""
+    return "Present Current" if has_current_sensing(plan.spec.model) else "Present Load"
+
+
 def _state_registers(plan: ServoPlan) -> tuple[str, ...]:
     """The registers read_state() takes from the Present block of ``plan``'s model."""
-    effort = "Present Current" if has_current_sensing(plan.spec.model) else "Present Load"
-    return ("Moving", effort, "Present Velocity", "Present Position", "Present Input Voltage", "Present Temperature")
+    return ("Moving", _effort_register(plan), "Present Velocity", "Present Position", "Present Input Voltage",
+            "Present Temperature")
 
 
 def _with_error(reading: ServoReading, message: str) -> ServoReading:
