@@ -5,9 +5,12 @@ One cycle = sync write of Goal Position + (fast) sync read of Present Position, 
 measures the software path alone, on emulates the bytes' time at the baud rate. The
 wire-limited rate counts the exact packets of a cycle at 10 bits per byte.
 
-    /work/venv/bin/python bench/bus_bench.py [--seconds 3] [--repeat 3] [--hal]
+    python bench/bus_bench.py [--seconds 3] [--repeat 3] [--no-hal]
 
-``--hal`` adds the HAL's own cycle (read_state + write_positions, bench/hal_bench.py).
+Then, with wire timing off, the same cycle against ``bench/minimal_responder.py`` (canned
+replies, no parsing: the pty's floor) next to the simulator, measured in the same run; and the
+HAL's own cycle (read_state + write_positions, bench/hal_bench.py) with and without Indirect
+Data (``--no-hal`` skips it).
 
 Every cycle is timed. Printed: the overall rate, the rate at the median cycle time, and at the
 5th-percentile cycle time (what the path does when nothing else takes the CPU: on a shared
@@ -22,9 +25,12 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TypeVar
 
 from cpus import HOST_CPUS, SIM_CPUS
@@ -81,32 +87,51 @@ class Measurement:
 
 
 def measure(baudrate: int, fast: bool, wire_timing: bool, seconds: float) -> Measurement:
-    """Time every write + read cycle through the SDK for ``seconds``."""
+    """Time every write + read cycle through the SDK against the simulator for ``seconds``."""
     with start_sim_bus(bench_spec(baudrate), wire_timing=wire_timing, return_delay=0,
                        cpus=SIM_CPUS) as sim:
-        port = PortHandler(sim.device)
-        if not (port.openPort() and port.setBaudRate(baudrate)):
-            raise RuntimeError(f"cannot open {sim.device} at {baudrate}")
-        ph = PacketHandler(2.0)
-        write = GroupSyncWrite(port, ph, XM["Goal Position"].address, DATA_BYTES)
-        read = GroupSyncRead(port, ph, XM["Present Position"].address, DATA_BYTES)
-        for dxl_id in range(1, SERVOS + 1):
-            write.addParam(dxl_id, list((2048).to_bytes(DATA_BYTES, "little")))
-            read.addParam(dxl_id)
-        do_read = read.fastSyncRead if fast else read.txRxPacket
-        for _ in range(WARM_UP_CYCLES):
-            write.txPacket()
-            do_read()
-        durations = []
-        failed = 0
-        start = time.perf_counter()
-        while time.perf_counter() - start < seconds:
-            began = time.perf_counter()
-            write.txPacket()
-            if do_read() != COMM_SUCCESS:
-                failed += 1
-            durations.append(time.perf_counter() - began)
-        port.closePort()
+        return measure_device(sim.device, baudrate, fast, seconds)
+
+
+def measure_responder(fast: bool, seconds: float) -> Measurement:
+    """Time the same cycle against the minimal responder (bench/minimal_responder.py)."""
+    script = Path(__file__).with_name("minimal_responder.py")
+    pin = (lambda: os.sched_setaffinity(0, SIM_CPUS)) if SIM_CPUS else None
+    with subprocess.Popen([sys.executable, str(script), "fast" if fast else "sync"], stdin=subprocess.PIPE,
+                          stdout=subprocess.PIPE, text=True, preexec_fn=pin) as responder:
+        assert responder.stdout is not None and responder.stdin is not None
+        device = responder.stdout.readline().strip()
+        try:
+            return measure_device(device, BAUDS[0], fast, seconds)
+        finally:
+            responder.stdin.close()
+
+
+def measure_device(device: str, baudrate: int, fast: bool, seconds: float) -> Measurement:
+    """Time every write + read cycle through the SDK on ``device`` for ``seconds``."""
+    port = PortHandler(device)
+    if not (port.openPort() and port.setBaudRate(baudrate)):
+        raise RuntimeError(f"cannot open {device} at {baudrate}")
+    ph = PacketHandler(2.0)
+    write = GroupSyncWrite(port, ph, XM["Goal Position"].address, DATA_BYTES)
+    read = GroupSyncRead(port, ph, XM["Present Position"].address, DATA_BYTES)
+    for dxl_id in range(1, SERVOS + 1):
+        write.addParam(dxl_id, list((2048).to_bytes(DATA_BYTES, "little")))
+        read.addParam(dxl_id)
+    do_read = read.fastSyncRead if fast else read.txRxPacket
+    for _ in range(WARM_UP_CYCLES):
+        write.txPacket()
+        do_read()
+    durations = []
+    failed = 0
+    start = time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        began = time.perf_counter()
+        write.txPacket()
+        if do_read() != COMM_SUCCESS:
+            failed += 1
+        durations.append(time.perf_counter() - began)
+    port.closePort()
     percentiles = statistics.quantiles(durations, n=FASTEST_PERCENTILE_OF)
     return Measurement(len(durations) / sum(durations), 1.0 / statistics.median(durations),
                        1.0 / percentiles[0], failed)
@@ -127,7 +152,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=3.0, help="per run")
     parser.add_argument("--repeat", type=int, default=3, help="runs per configuration")
-    parser.add_argument("--hal", action="store_true", help="then the HAL cycle table (bench/hal_bench.py)")
+    parser.add_argument("--no-hal", action="store_true", help="skip the HAL cycle table (bench/hal_bench.py)")
     args = parser.parse_args()
     if HOST_CPUS:
         os.sched_setaffinity(0, HOST_CPUS)
@@ -146,10 +171,22 @@ def main() -> None:
                       f"{share_range([run.overall / limit for run in runs]):>8} "
                       f"{m.median / limit:>7.0%} {m.fastest / limit:>5.0%} {sum(r.failed for r in runs):>6}",
                       flush=True)
-    if args.hal:
+    print_floor(args.seconds, args.repeat)
+    if not args.no_hal:
         from hal_bench import print_table
 
         print_table(BAUDS, args.seconds, args.repeat)
+
+
+def print_floor(seconds: float, repeat: int) -> None:
+    """The simulator against the minimal responder, wire timing off: the share of the pty floor it reaches."""
+    print(f"{'floor':>9} {'read':>5} {'responder/s':>12} {'simulator/s':>12} {'share':>6} {'range':>8}")
+    for fast in (False, True):
+        pairs = [(measure_responder(fast, seconds), measure(BAUDS[0], fast, False, seconds)) for _ in range(repeat)]
+        shares = [sim.overall / floor.overall for floor, sim in pairs]
+        floor, sim = median_run(pairs, lambda pair: pair[1].overall / pair[0].overall)
+        print(f"{'pty':>9} {'fast' if fast else 'sync':>5} {floor.overall:>12.0f} {sim.overall:>12.0f} "
+              f"{sim.overall / floor.overall:>6.0%} {share_range(shares):>8}", flush=True)
 
 
 if __name__ == "__main__":

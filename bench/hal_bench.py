@@ -7,7 +7,7 @@ the HAL actually put on the wire (instructions and replies, including the period
 hardware-error status read) at 10 bits per byte, with Return Delay Time 0 as configure() sets
 it. CPU is the HAL process's own time per cycle.
 
-    /work/venv/bin/python bench/hal_bench.py [--seconds 3] [--repeat 3] [--baud 1000000 ...]
+    python bench/hal_bench.py [--seconds 3] [--repeat 3] [--baud 1000000 ...]
 
 Also printed by ``bench/bus_bench.py --hal``. Every cycle is timed, as in bus_bench: the overall
 rate, the rate at the median cycle time and at the 5th-percentile cycle time (what the path does
@@ -64,11 +64,14 @@ class ByteCounter:
         port.readPort = counted_read
 
 
-def measure(baudrate: int, seconds: float) -> dict[str, float]:
+def measure(baudrate: int, seconds: float, indirect: bool) -> dict[str, float]:
     """Every cycle timed for ``seconds``: overall, median and 5th-percentile rates, the wire-limited
-    rate of the bytes sent, bytes and HAL CPU per cycle, cycles in which a servo failed."""
+    rate of the bytes sent, bytes and HAL CPU per cycle, cycles in which a servo failed.
+
+    ``indirect``: the HAL reads its cycle through Indirect Data (its default) or the direct block."""
     spec = bench_spec(baudrate)
-    with start_sim_bus(spec, wire_timing=True, cpus=SIM_CPUS) as sim, DynamixelBus(spec, sim.device) as bus:
+    with (start_sim_bus(spec, wire_timing=True, cpus=SIM_CPUS) as sim,
+          DynamixelBus(spec, sim.device, indirect=indirect) as bus):
         bus.configure()
         bus.torque(True)
         for _ in range(WARM_UP_CYCLES):
@@ -95,23 +98,31 @@ def measure(baudrate: int, seconds: float) -> dict[str, float]:
         "cpu_us": cpu / cycles * 1e6,
         "failed": failed,
         "fast": bus.fast_read,
+        "indirect": bus.uses_indirect,
     }
 
 
 def print_table(bauds: tuple[int, ...], seconds: float, repeat: int) -> None:
-    """One row per baud rate: the median of ``repeat`` runs."""
-    print(f"{'HAL baud':>9} {'read':>5} {'bytes':>6} {'wire-limited/s':>14} {'overall/s':>10} {'median/s':>9} "
-          f"{'p5/s':>6} {'overall':>8} {'range':>8} {'median':>7} {'p5':>5} {'CPU/cycle':>10} {'failed':>6}")
+    """Two rows per baud rate, direct block and Indirect Data: the median of ``repeat`` runs each."""
+    print(f"{'HAL baud':>9} {'read':>5} {'block':>8} {'bytes':>6} {'wire-limited/s':>14} {'overall/s':>10} "
+          f"{'median/s':>9} {'p5/s':>6} {'overall':>8} {'range':>8} {'median':>7} {'p5':>5} {'CPU/cycle':>10} "
+          f"{'failed':>6}")
     for baudrate in bauds:
-        runs = [measure(baudrate, seconds) for _ in range(repeat)]
-        m = median_run(runs, lambda run: run["overall"] / run["limit"])
-        limit = m["limit"]
-        spread = share_range([run["overall"] / run["limit"] for run in runs])
-        print(f"{baudrate:>9} {'fast' if m['fast'] else 'sync':>5} {m['bytes']:>6.1f} {limit:>14.0f} "
-              f"{m['overall']:>10.0f} {m['median']:>9.0f} {m['fastest']:>6.0f} {m['overall'] / limit:>8.0%} "
-              f"{spread:>8} {m['median'] / limit:>7.0%} {m['fastest'] / limit:>5.0%} {m['cpu_us']:>7.0f} us "
-              f"{sum(run['failed'] for run in runs):>6.0f}",
-              flush=True)
+        for indirect in (False, True):
+            print_row(baudrate, [measure(baudrate, seconds, indirect) for _ in range(repeat)])
+
+
+def print_row(baudrate: int, runs: list[dict[str, float]]) -> None:
+    """One table row: the run with the median share of the wire-limited rate, and the range of shares."""
+    m = median_run(runs, lambda run: run["overall"] / run["limit"])
+    limit = m["limit"]
+    spread = share_range([run["overall"] / run["limit"] for run in runs])
+    block = "indirect" if m["indirect"] else "direct"
+    print(f"{baudrate:>9} {'fast' if m['fast'] else 'sync':>5} {block:>8} {m['bytes']:>6.1f} {limit:>14.0f} "
+          f"{m['overall']:>10.0f} {m['median']:>9.0f} {m['fastest']:>6.0f} {m['overall'] / limit:>8.0%} "
+          f"{spread:>8} {m['median'] / limit:>7.0%} {m['fastest'] / limit:>5.0%} {m['cpu_us']:>7.0f} us "
+          f"{sum(run['failed'] for run in runs):>6.0f}",
+          flush=True)
 
 
 def main() -> None:
