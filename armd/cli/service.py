@@ -49,6 +49,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     reach.add_argument("--linear", action="store_true", help="move the tool along a straight line")
     reach.add_argument("--closest", action="store_true", help="if out of reach, go to the closest pose (exit 4)")
     reach.add_argument("--sim", action="store_true", help="run a private service on a simulated arm, then exit")
+    reach.add_argument("--sim-fast", action="store_true", help="as --sim, the simulated bus without wire timing")
     add_config_option(reach)
 
     joints = _verb(subparsers, "joints", run_joints)
@@ -78,7 +79,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     serve = subparsers.add_parser("serve", help=VERBS["serve"][1], description="Run the armd service (foreground).")
     source = serve.add_mutually_exclusive_group()
-    source.add_argument("--sim", action="store_true", help="serve a simulated arm (a simulated bus process)")
+    source.add_argument("--sim", action="store_true",
+                        help="serve a simulated arm (a simulated bus process, bytes taking their wire time)")
+    source.add_argument("--sim-fast", action="store_true", help="as --sim, but the bus answers at once (tests)")
     source.add_argument("--port", metavar="DEVICE", help="serial device, overriding the config's bus.port")
     serve.add_argument("--socket", metavar="PATH", help="socket path (default: $ARMD_SOCKET, $RUNTIME_DIRECTORY, ...)")
     add_config_option(serve)
@@ -162,11 +165,11 @@ def _started(args: argparse.Namespace, result: dict[str, Any]) -> int:
 
 def run_reach(args: argparse.Namespace) -> int:
     """Reach a point through the running service, or (``--sim``) through a private simulated one."""
-    if args.sim:
+    if args.sim or args.sim_fast:
         from armd.service.daemon import local_sim_service
 
         try:
-            with local_sim_service(args.config) as socket_path:
+            with local_sim_service(args.config, sim_fast=args.sim_fast) as socket_path:
                 args.socket = str(socket_path)
                 return _guarded(args, lambda client: _reach(args, client), stops=True)
         except ConfigError as exc:
@@ -437,4 +440,4 @@ def run_serve(args: argparse.Namespace) -> int:
     """The long-running service (see armd.service.daemon)."""
     from armd.service.daemon import serve
 
-    return serve(config=args.config, sim=args.sim, port=args.port, socket=args.socket)
+    return serve(config=args.config, sim=args.sim, port=args.port, socket=args.socket, sim_fast=args.sim_fast)

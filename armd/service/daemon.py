@@ -46,9 +46,13 @@ def import_controller() -> None:
 
 @contextlib.contextmanager
 def open_bus(
-    arm: Arm, *, sim: bool, port: str | None, meanwhile: Callable[[], None] = import_controller
+    arm: Arm, *, sim: bool, port: str | None, meanwhile: Callable[[], None] = import_controller,
+    sim_fast: bool = False,
 ) -> Iterator[Any]:
     """The opened ServoBus: on ``port`` (or the config's), or on a simulated bus in its own process.
+
+    The simulated bus takes the wire's time (bytes at the baud rate, Return Delay Time), so loop
+    rates and timeouts that work on it work on a real bus; ``sim_fast`` answers at once instead.
 
     ``meanwhile`` runs while the simulated bus's process starts (it only waits), and always before the
     bus is opened: the SDK's reads are timing-sensitive, so nothing may compete with them for the GIL.
@@ -60,7 +64,7 @@ def open_bus(
             from armd.sim.process import start_sim_bus
 
             with ThreadPoolExecutor(1, thread_name_prefix="armd-sim-start") as pool:
-                starting = pool.submit(start_sim_bus, arm.spec)
+                starting = pool.submit(start_sim_bus, arm.spec, wire_timing=not sim_fast)
                 try:
                     meanwhile()
                 finally:
@@ -85,7 +89,7 @@ def start_controller(arm: Arm, bus: Any) -> Any:
     return controller
 
 
-def serve(*, config: str | None, sim: bool, port: str | None, socket: str | None) -> int:
+def serve(*, config: str | None, sim: bool, port: str | None, socket: str | None, sim_fast: bool = False) -> int:
     """Run the service until SIGTERM/SIGINT; returns the exit code."""
     configure_logging()
     notifier = Notifier()
@@ -101,7 +105,7 @@ def serve(*, config: str | None, sim: bool, port: str | None, socket: str | None
         log.error("cannot serve on %s: %s", path, exc)
         return EXIT_FAILURE
     try:
-        with open_bus(arm, sim=sim, port=port) as bus:
+        with open_bus(arm, sim=sim or sim_fast, port=port, sim_fast=sim_fast) as bus:
             controller = start_controller(arm, bus)
             interval = watchdog_interval()
             if interval is not None and notifier.enabled:
@@ -144,14 +148,15 @@ async def _run(arm: Arm, controller: Any, claim: SocketClaim, notifier: Notifier
 
 
 @contextlib.contextmanager
-def local_sim_service(config: str | None) -> Iterator[Path]:
+def local_sim_service(config: str | None, *, sim_fast: bool = False) -> Iterator[Path]:
     """A private service on a simulated bus, in this process, on a socket in a fresh temporary directory.
 
     What ``armd reach --sim`` runs: it never touches a running service or its socket.
     """
     configure_logging(logging.WARNING)
     arm = load_arm(config)
-    with tempfile.TemporaryDirectory(prefix="armd-sim-") as directory, open_bus(arm, sim=True, port=None) as bus:
+    with (tempfile.TemporaryDirectory(prefix="armd-sim-") as directory,
+          open_bus(arm, sim=True, port=None, sim_fast=sim_fast) as bus):
         controller = start_controller(arm, bus)
         methods = Methods(controller)
         path = Path(directory) / "armd.sock"
