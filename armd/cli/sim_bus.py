@@ -18,7 +18,7 @@ from typing import TextIO
 from armd.cli.common import EXIT_OK, EXIT_USAGE, add_config_option, load_config
 from armd.sim.bus import SimBus
 from armd.sim.injection import KINDS, ClearCommand, FaultCommand, parse_command, parse_fault_option
-from armd.sim.process import make_bus
+from armd.sim.process import make_bus, raise_priority
 from armd.sim.transport import PtyBus
 from armd.spec import ArmSpec
 
@@ -80,6 +80,7 @@ def sim_bus_main(spec: ArmSpec, faults: Iterable[FaultCommand], realtime_wire: b
     stdin = sys.stdin if stdin is None else stdin
     stdout = sys.stdout if stdout is None else stdout
     bus = make_bus(spec, faults=faults)
+    raise_priority()
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set())
                 for sig in (signal.SIGINT, signal.SIGTERM)}

@@ -33,6 +33,18 @@ START_TIMEOUT_S = 30.0
 STOP_TIMEOUT_S = 5.0
 HEALTH_CHECK_S = 0.5
 """How often the child checks that its serving thread is still alive."""
+SIM_NICENESS = -10
+"""The simulator's scheduling priority where the system allows it: ahead of the host's processes
+(niceness 0), as a real servo's firmware never waits for its host's CPU."""
+
+
+def raise_priority() -> bool:
+    """Give this process niceness ``SIM_NICENESS`` if allowed (root or CAP_SYS_NICE); whether it did."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, min(SIM_NICENESS, os.getpriority(os.PRIO_PROCESS, 0)))
+    except OSError:
+        return False
+    return True
 
 
 def make_bus(spec: ArmSpec, *, faults: Iterable[FaultCommand] = (), time_scale: float = 1.0,
@@ -163,6 +175,7 @@ def _serve_in_child(connection: Connection) -> None:
     spec, wire_timing, faults, time_scale, options, return_delay, cpus = connection.recv()
     if cpus:
         os.sched_setaffinity(0, cpus)
+    raise_priority()
     bus = make_bus(spec, faults=faults, time_scale=time_scale, options=options,
                    return_delay=return_delay)
     with PtyBus(bus, wire_timing=wire_timing, poll_after_reply=True) as pty:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import signal
 import subprocess
 import sys
@@ -19,7 +20,7 @@ from armd.description.yaml_reader import load_spec
 from armd.dynamixel.units import joint_to_ticks
 from armd.sim.injection import FaultCommand, parse_command, parse_fault_option
 from armd.sim.power_up import build_servos
-from armd.sim.process import SimBusProcess, start_sim_bus
+from armd.sim.process import SIM_NICENESS, SimBusProcess, start_sim_bus
 from tests.support.sim_rig import BAUD, widowx_like_spec
 
 COMMAND_TIMEOUT_S = 20
@@ -87,6 +88,21 @@ def test_bus_in_its_own_process_answers_and_takes_faults(sim_process: SimBusProc
             sim_process.move_by_hand(1, 2000)
     finally:
         port.closePort()
+
+
+def priority_may_be_raised() -> bool:
+    """Whether a process of ours may lower its niceness (root or CAP_SYS_NICE), tried in a child."""
+    probe = "import os; os.setpriority(os.PRIO_PROCESS, 0, os.getpriority(os.PRIO_PROCESS, 0) - 1)"
+    return subprocess.run([sys.executable, "-c", probe], capture_output=True).returncode == 0
+
+
+def test_the_simulator_runs_ahead_of_the_host_where_allowed(sim_process: SimBusProcess) -> None:
+    ours = os.getpriority(os.PRIO_PROCESS, 0)
+    theirs = os.getpriority(os.PRIO_PROCESS, sim_process.process.pid)
+    if priority_may_be_raised():
+        assert theirs == min(SIM_NICENESS, ours) < ours
+    else:
+        assert theirs == ours
 
 
 def test_fault_texts_parse_and_bad_ones_say_why() -> None:
