@@ -126,6 +126,8 @@ class ControllerSpec:
 
     rate_hz: float = 100.0
     missing_cycles: int = 5
+    missing_time: float = 0.05
+    """A servo is missing after ``missing_cycles`` silent cycles in a row lasting at least this long [s]."""
     temperature_limit: float = 65.0
     voltage_min: float | None = None
     voltage_max: float | None = None

@@ -77,12 +77,16 @@ class FaultMonitor:
             high = settings.voltage_max if settings.voltage_max is not None else high
             self._voltage_range[servo.id] = (low, high)
         self._silent_cycles: dict[int, int] = {}
+        self._silent_since: dict[int, float] = {}
+        self._reported: set[int] = set()
         self._bus_failures = 0
         self._lagging_since = np.full(spec.dof, np.nan)
 
     def reset(self) -> None:
         """Forget counters and timers (after clear_faults)."""
         self._silent_cycles.clear()
+        self._silent_since.clear()
+        self._reported.clear()
         self._bus_failures = 0
         self._lagging_since[:] = np.nan
 
@@ -102,18 +106,26 @@ class FaultMonitor:
         for reading in state.servos:
             where = f"servo {reading.id} ({reading.joint})"
             if not reading.ok:
+                # A transient miss (a busy host, a USB hiccup) is tolerated: missing takes both
+                # missing_cycles silent cycles in a row and missing_time since the first of them.
                 count = self._silent_cycles.get(reading.id, 0) + 1
                 self._silent_cycles[reading.id] = count
-                if count == settings.missing_cycles:
+                since = self._silent_since.setdefault(reading.id, now)
+                due = count >= settings.missing_cycles and now - since >= settings.missing_time
+                if due and reading.id not in self._reported:
+                    self._reported.add(reading.id)
                     silent = reading.silent or not reading.error
                     why = f": {reading.error}" if reading.error else ""
+                    span = f"{count} cycles ({(now - since) * 1000:.0f} ms)"
                     if silent:
-                        message = f"{where} did not answer for {count} cycles{why}"
+                        message = f"{where} did not answer for {span}{why}"
                     else:
-                        message = f"{where} gave no usable reply for {count} cycles{why}"
+                        message = f"{where} gave no usable reply for {span}{why}"
                     faults.append(Fault("missing" if silent else "comm", message, reading.joint, reading.id))
                 continue
             self._silent_cycles[reading.id] = 0
+            self._silent_since.pop(reading.id, None)
+            self._reported.discard(reading.id)
             if reading.hardware_error:
                 bits = describe_hardware_error(reading.hardware_error)
                 message = f"{where} reports a hardware error: {bits}"
