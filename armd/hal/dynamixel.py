@@ -161,10 +161,11 @@ class DynamixelBus:
                 self.warnings.append(latency_advice(self.port_name, latency))
         self.link.open()
         try:
-            self._startup_check()
-            self._ask_for_replies()
-            self._learn_servo_state()
-            self._map_indirect([p.id for p in self.plans])
+            with self.link.patient():
+                self._startup_check()
+                self._ask_for_replies()
+                self._learn_servo_state()
+                self._map_indirect([p.id for p in self.plans])
             self.read_state()
         except BaseException:
             self.link.close()

@@ -20,6 +20,7 @@ Every call takes the link's lock: all bus access goes through one owner, whichev
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import math
 import os
@@ -27,7 +28,7 @@ import select
 import termios
 import threading
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TypeVar
@@ -92,10 +93,12 @@ FACTORY_RETURN_DELAY_S = 250 * RETURN_DELAY_UNIT_S
 class Timing:
     """How long to wait for replies and how often to retry.
 
-    Packet timeout = wire time of the expected reply + 2 × ``latency_s`` (USB adapter) +
-    the servos' Return Delay Time once per expected reply + ``margin_s`` (the instruction's
-    own transmit time, servo turnaround, host scheduling). ``retries`` bounds the extra attempts
-    of a unicast read or write; ``quiet_s`` is the silence that ends the draining of stray bytes
+    Packet timeout = wire time of the instruction bytes not yet sent + wire time of the expected
+    reply + 2 × ``latency_s`` (USB adapter) + the servos' Return Delay Time once per expected
+    reply + ``margin_s`` (servo turnaround, host scheduling). ``retries`` bounds the extra attempts
+    of a unicast read or write; ``startup_retries`` those of start-up's pings and configuration
+    reads, where a transient miss (a USB hiccup, a busy host) must not refuse the whole arm;
+    ``quiet_s`` is the silence that ends the draining of stray bytes
     after a failure. ``poll_s``: from this long before a reply is due until this long after,
     the HAL polls the port instead of sleeping (see ``ArmdPortHandler.readPort``).
     """
@@ -103,6 +106,7 @@ class Timing:
     margin_s: float = 0.004
     latency_s: float = 0.0
     retries: int = 2
+    startup_retries: int = 5
     quiet_s: float = 0.002
     drain_max_s: float = 0.05
     poll_s: float = 0.0003
@@ -347,6 +351,17 @@ class SdkLink:
                     "(it opens 9600 .. 4000000 only); choose another"
                 )
             self.lost = False
+
+    @contextlib.contextmanager
+    def patient(self) -> Iterator[None]:
+        """Inside the block, unicast exchanges are retried ``timing.startup_retries`` times (start-up)."""
+        with self.lock:
+            everyday = self.timing
+            self.timing = replace(everyday, retries=everyday.startup_retries)
+            try:
+                yield
+            finally:
+                self.timing = everyday
 
     def use_latency(self, latency_s: float) -> None:
         """Count the adapter's measured latency timer in every packet timeout (unless the caller set one)."""
