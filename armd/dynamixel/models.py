@@ -40,6 +40,8 @@ class ServoModel:
     """Stall torque at the nominal supply [N·m]."""
     stall_current_a: float
     """Stall current at the nominal supply [A]."""
+    mass_kg: float
+    """The servo's own mass [kg]."""
     amps_per_current_unit: float | None
     """Amps per unit of Current Limit / Goal / Present Current; None: no current sensing (Present Load instead)."""
     register_defaults: Mapping[str, int]
@@ -81,7 +83,7 @@ MODELS: Mapping[str, ServoModel] = MappingProxyType({
         ServoModel(
             name="XM430-W350", model_number=1020, firmware=48, fast_sync_read_firmware=45,
             rated_voltage_v=(10.0, 14.8), nominal_supply_v=12.0,
-            stall_torque_nm=4.1, stall_current_a=2.3, amps_per_current_unit=2.69e-3,
+            stall_torque_nm=4.1, stall_current_a=2.3, mass_kg=0.082, amps_per_current_unit=2.69e-3,
             register_defaults=MappingProxyType({
                 "Temperature Limit": 80, "Max Voltage Limit": 160, "Min Voltage Limit": 95,
                 "Current Limit": 1193, "Velocity Limit": 200, "Shutdown": 0x34,
@@ -94,7 +96,7 @@ MODELS: Mapping[str, ServoModel] = MappingProxyType({
         ServoModel(
             name="XL430-W250", model_number=1060, firmware=48, fast_sync_read_firmware=45,
             rated_voltage_v=(6.5, 12.0), nominal_supply_v=11.1,
-            stall_torque_nm=1.4, stall_current_a=1.3, amps_per_current_unit=None,
+            stall_torque_nm=1.4, stall_current_a=1.3, mass_kg=0.0572, amps_per_current_unit=None,
             register_defaults=MappingProxyType({
                 "Temperature Limit": 72, "Max Voltage Limit": 140, "Min Voltage Limit": 60,
                 "Velocity Limit": 265, "Shutdown": 0x34,
@@ -107,7 +109,7 @@ MODELS: Mapping[str, ServoModel] = MappingProxyType({
         ServoModel(
             name="XL330-M288", model_number=1200, firmware=52, fast_sync_read_firmware=46,
             rated_voltage_v=(3.7, 6.0), nominal_supply_v=5.0,
-            stall_torque_nm=0.52, stall_current_a=1.47, amps_per_current_unit=1.0e-3,
+            stall_torque_nm=0.52, stall_current_a=1.47, mass_kg=0.018, amps_per_current_unit=1.0e-3,
             register_defaults=MappingProxyType({
                 "Temperature Limit": 70, "Max Voltage Limit": 70, "Min Voltage Limit": 35,
                 "Current Limit": 1750, "Velocity Limit": 445, "Shutdown": 0x35,

@@ -29,6 +29,7 @@ import random
 import threading
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from armd.dynamixel.protocol import (
     BROADCAST_ID,
@@ -46,6 +47,9 @@ from armd.sim.clock import SimClock
 from armd.sim.codec import CorruptPacket, Frame, InstructionPacket
 from armd.sim.injection import ALL, FaultCommand, ServoFaults, apply_fault, hardware_error_bits
 from armd.sim.servo import SimServo
+
+if TYPE_CHECKING:
+    from armd.sim.load import ArmLoad
 
 LEVEL_PING_ONLY, LEVEL_READS, LEVEL_ALL = 0, 1, 2
 READ_INSTRUCTIONS = frozenset({
@@ -92,6 +96,8 @@ class SimBus:
         self.options = options or BusOptions()
         self.lock = threading.RLock()
         self._random = random.Random(self.options.seed)
+        self.load: ArmLoad | None = None
+        """The arm's load model, when the bus was built from an arm description."""
         self._listening_now: list[SimServo] = []
         self._now = 0.0
         self._handlers: dict[int, Callable[[InstructionPacket], list[Reply]]] = {
@@ -124,6 +130,8 @@ class SimBus:
         """Bring every servo's physics up to the clock's present time."""
         with self.lock:
             now = self.clock.now()
+            if self.load is not None:
+                self.load.apply()
             for servo in self.servos:
                 servo.advance(now)
 

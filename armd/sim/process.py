@@ -25,6 +25,7 @@ import armd
 from armd.sim.bus import BusOptions, SimBus
 from armd.sim.clock import SimClock
 from armd.sim.injection import ALL, ClearCommand, FaultCommand
+from armd.sim.load import ArmLoad
 from armd.sim.power_up import build_servos
 from armd.sim.transport import PtyBus
 from armd.spec import ArmSpec
@@ -61,6 +62,7 @@ def make_bus(spec: ArmSpec, *, faults: Iterable[FaultCommand] = (), time_scale: 
             servo.set("Return Delay Time", return_delay)
     bus_options = options or BusOptions(baudrate=spec.bus.baudrate)
     bus = SimBus(servos, clock=SimClock(scale=time_scale, stepped=stepped), options=bus_options)
+    bus.load = ArmLoad(spec, servos)
     for command in faults:
         bus.inject(command)
     return bus

@@ -42,7 +42,13 @@ Physical model (integrated in steps of at most 1 ms of simulated time):
   ``THERMAL_TAU_S``, and Overheating is raised above Temperature Limit. Input voltage is the
   model's nominal supply unless a ``voltage`` fault sags it; outside the voltage limits it
   raises Input Voltage error. Each latches or not per Shutdown, as above.
-- Current and PWM modes hold the shaft still (no load model to accelerate).
+- Load (``armd.sim.load``): ``load_torque`` [N·m] pushes the shaft in its + direction; holding
+  it takes −load_torque / (stall torque / stall current) of extra current. A load the current
+  limit cannot hold stalls the shaft where it is. ``obstacle`` (tick, direction) stops the
+  shaft at that tick when it moves that way (a gripper closing on an object); pressed against
+  it, the controller winds up and the current goes to the limit. The e-Manual gives no time for Overload;
+  ``OVERLOAD_TIME_S`` is this model's.
+- Current and PWM modes hold the shaft still (no dynamics to accelerate).
 """
 
 from __future__ import annotations
@@ -159,6 +165,8 @@ class SimServo:
         self.watchdog_tripped = False
         self.last_instruction_at = 0.0
         self.staged: _Staged | None = None
+        self.load_torque = 0.0
+        self.obstacle: tuple[float, int] | None = None
         self._overload_time = 0.0
         self._traj_position = self.position
         self._traj_velocity = 0.0
@@ -500,23 +508,26 @@ class SimServo:
         self._dirty = True
 
     def _idle(self) -> bool:
-        """Whether nothing but cooling can happen: limp, or settled with no stall load."""
+        """Whether nothing but holding and cooling can happen: limp, or settled under a load it can hold."""
         if not self.torque_on or self.mode not in (*POSITION_MODES, OperatingMode.VELOCITY):
             return True
+        if self._overloaded():
+            return False
         at_rest = self._traj_velocity == 0.0 and self.position == self._traj_position
         if self.mode == OperatingMode.VELOCITY:
             return at_rest and (self.watchdog_tripped or self._get("Goal Velocity") == 0)
         return at_rest and self._traj_position == self._target
 
     def _rest(self, dt: float) -> None:
-        """Advance an idle servo by ``dt`` at once: no motion, no current, cooling."""
+        """Advance an idle servo by ``dt`` at once: no motion, the holding current, heating or cooling toward it."""
         if not self.torque_on:
             self._hold_here()
         self.velocity = 0.0
-        self.current = 0.0
+        self.current = self._holding_current()
         self._traj_accel = 0.0
-        self._overload_time = 0.0
-        self.temperature = AMBIENT_C + (self.temperature - AMBIENT_C) * math.exp(-dt / THERMAL_TAU_S)
+        self._update_overload(dt)
+        settled = AMBIENT_C + HEATING_C_PER_A2 * self.current**2
+        self.temperature = settled + (self.temperature - settled) * math.exp(-dt / THERMAL_TAU_S)
 
     def _substep(self, dt: float) -> None:
         """One integration step of motion, current, overload and temperature."""
@@ -527,13 +538,14 @@ class SimServo:
             self._step_velocity_profile(dt)
         else:
             self._hold_here()
-        if self.torque_on and not self.faults.stall and self.mode in (*POSITION_MODES,
-                                                                       OperatingMode.VELOCITY):
+        if self.torque_on and not self.faults.stall and not self._overloaded() and self.mode in (
+                *POSITION_MODES, OperatingMode.VELOCITY):
             error = self._traj_position - self.position
             if abs(error) > SETTLED_TICKS or self._traj_velocity:
                 self.position += error * (1.0 - math.exp(-dt / TRACKING_TAU_S))
             else:
                 self.position = self._traj_position
+            self._stop_at_obstacle()
         self.velocity = (self.position - previous) / dt
         self._update_current()
         self._update_overload(dt)
@@ -595,13 +607,37 @@ class SimServo:
         self._traj_accel = (self._traj_velocity - old) / dt
         self._traj_position += self._traj_velocity * dt
 
+    def _holding_current(self) -> float:
+        """The current [A] that holds ``load_torque`` (0 with torque off)."""
+        return -self.load_torque / self.facts.torque_per_amp if self.torque_on else 0.0
+
+    def _overloaded(self) -> bool:
+        """Whether the load needs more current than the limit gives: the shaft cannot hold it."""
+        return abs(self._holding_current()) > self._current_limit()
+
+    def _pressing_obstacle(self, error: float) -> bool:
+        """Whether the shaft stands at ``obstacle`` with the trajectory beyond it."""
+        if self.obstacle is None:
+            return False
+        tick, direction = self.obstacle
+        return self.position == tick and error * direction > SETTLED_TICKS
+
+    def _stop_at_obstacle(self) -> None:
+        """Keep the shaft from moving past ``obstacle`` in its direction."""
+        if self.obstacle is not None:
+            tick, direction = self.obstacle
+            if (self.position - tick) * direction > 0.0:
+                self.position = tick
+
     def _update_current(self) -> None:
-        """Motor current from following error, acceleration and friction, within the limit."""
+        """Motor current from following error, acceleration, friction and load, within the limit."""
         if not self.torque_on:
             self.current = 0.0
             return
         error = self._traj_position - self.position
-        current = CURRENT_PER_TICK_A * error + CURRENT_PER_ACCEL_A * self._traj_accel
+        current = CURRENT_PER_TICK_A * error + CURRENT_PER_ACCEL_A * self._traj_accel + self._holding_current()
+        if self._pressing_obstacle(error):  # the controller's integral winds up against it
+            current = math.copysign(math.inf, error)
         if abs(self.velocity) > SETTLED_TICKS:
             current += math.copysign(FRICTION_A, self.velocity)
         limit = self._current_limit()

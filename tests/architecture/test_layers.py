@@ -25,7 +25,7 @@ ALLOWED: dict[str, set[str]] = {
     "arm": {"errors", "spec", "description", "kinematics", "ik"},
     "motion": {"errors", "spec", "kinematics", "ik", "arm"},
     "hal": {"errors", "spec", "dynamixel"},
-    "sim": {"errors", "spec", "dynamixel"},
+    "sim": {"errors", "spec", "dynamixel", "kinematics"},  # the load model uses the arm's FK
     "control": {"errors", "spec", "kinematics", "ik", "arm", "motion", "hal", "dynamixel"},
     "rpc": {"errors", "spec", "kinematics", "ik", "arm", "motion", "control"},
     "client": {"errors", "rpc"},

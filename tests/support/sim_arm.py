@@ -31,6 +31,7 @@ from armd.hal.sdk import Timing
 from armd.sim.bus import BusOptions, SimBus
 from armd.sim.clock import SimClock
 from armd.sim.injection import ALL, parse_fault_option
+from armd.sim.load import ArmLoad
 from armd.sim.power_up import build_servos
 from armd.sim.servo import SimServo
 from armd.sim.transport import PtyBus
@@ -96,6 +97,7 @@ def sim_arm(
     options: BusOptions | None = None,
     wire_timing: bool = False,
     hal_spec: ArmSpec | None = None,
+    load: bool = False,
     **servo_options: object,
 ) -> Iterator[SimArm]:
     """Serve ``spec``'s servos (as at power-up) on a pty and yield a SimArm whose bus is open.
@@ -107,11 +109,14 @@ def sim_arm(
     ``open_bus=False`` leaves the DynamixelBus closed (to test open() itself); ``options`` are
     the simulated bus's (baud rate, fast-read gap, ...); ``servo_options`` go to every SimServo
     (e.g. ``goal_limit_policy="clamp"``). ``hal_spec`` gives the HAL another config than the
-    one the servos were built from (a missing or mismatched servo).
+    one the servos were built from (a missing or mismatched servo). ``load`` turns on the load
+    model (gravity on the links, the gripper's object: ``arm.sim.load``).
     """
     servos = build_servos(spec, **servo_options)
     clock = SimClock(scale=time_scale, stepped=stepped)
     sim = SimBus(servos, clock=clock, options=options or BusOptions(baudrate=spec.bus.baudrate))
+    if load:
+        sim.load = ArmLoad(spec, servos)
     with PtyBus(sim, wire_timing=wire_timing) as pty:
         bus = DynamixelBus(hal_spec or spec, pty.device, spec.bus.baudrate, timing=timing)
         if open_bus:
