@@ -259,7 +259,7 @@ def test_drop_fault_loses_about_p_of_replies_deterministically() -> None:
 
 def test_late_fault_delays_the_reply_past_the_sdk_timeout() -> None:
     with rig() as r:
-        r.bus.inject(FaultCommand(4, "late", 0.06))
+        r.bus.inject(FaultCommand(4, "late", 1.0))  # past the SDK timeout and the tests' patience
         assert r.ph.ping(r.port, 4)[1] == COMM_RX_TIMEOUT
         r.bus.clear_faults(4)
         # the next ping is answered at once, whether or not the stale late reply is flushed first

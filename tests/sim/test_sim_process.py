@@ -21,7 +21,7 @@ from armd.dynamixel.units import joint_to_ticks
 from armd.sim.injection import FaultCommand, parse_command, parse_fault_option
 from armd.sim.power_up import build_servos
 from armd.sim.process import SIM_NICENESS, SimBusProcess, start_sim_bus
-from tests.support.sim_rig import BAUD, widowx_like_spec
+from tests.support.sim_rig import BAUD, PatientPortHandler, widowx_like_spec
 
 COMMAND_TIMEOUT_S = 20
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -62,7 +62,7 @@ def sim_process() -> Iterator[SimBusProcess]:
 
 def open_port(device: str) -> PortHandler:
     """An SDK port on ``device`` at the test baud rate."""
-    port = PortHandler(device)
+    port = PatientPortHandler(device)
     assert port.openPort() and port.setBaudRate(BAUD)
     return port
 

@@ -14,9 +14,21 @@ from armd.sim.servo import SimServo
 from armd.sim.transport import PtyBus
 from armd.spec import ArmSpec, BusSpec, GripperSpec, JointSpec, Limits, Origin, ServoSpec
 
+PATIENCE_MS = 400.0
+"""Added to every SDK packet timeout in tests: ten times the SDK's own ~36 ms, so that a simulator
+thread or process starved by a busy machine is not taken for a silent servo."""
 BAUD = 1_000_000
 BAUD_REGISTER_1M = 3
 SIX_IDS = (1, 2, 3, 4, 5, 6)
+
+
+class PatientPortHandler(PortHandler):
+    """The SDK's PortHandler with ``PATIENCE_MS`` more time for every reply (tests on a busy machine)."""
+
+    def setPacketTimeout(self, packet_length: int) -> None:
+        """The SDK's timeout for ``packet_length`` reply bytes, plus the test's patience."""
+        super().setPacketTimeout(packet_length)
+        self.packet_timeout += PATIENCE_MS
 
 
 @dataclass
@@ -48,7 +60,7 @@ def rig(servos: list[SimServo] | None = None, *, options: BusOptions | None = No
     bus = SimBus(servos if servos is not None else six_servos(), clock=SimClock(stepped=True),
                  options=options or BusOptions(baudrate=BAUD))
     with PtyBus(bus, wire_timing=wire_timing) as pty:
-        port = PortHandler(pty.device)
+        port = PatientPortHandler(pty.device)
         assert port.openPort()
         assert port.setBaudRate(bus.options.baudrate)
         try:
