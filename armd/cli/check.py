@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import math
 
+from armd.dynamixel.control_table import BAUD_RATES as BAUD_REGISTER
 from armd.spec import ArmSpec, JointSpec, ServoSpec
+
+BAUD_RATES = tuple(BAUD_REGISTER.values())
+"""Every baud rate a config accepts."""
 
 _HEADER = ("joint", "type", "lower", "upper", "max speed", "servos")
 
@@ -77,4 +81,28 @@ def summarize(spec: ArmSpec) -> str:
     lines.append(
         f"bus: {spec.bus.port} at {spec.bus.baudrate} baud, protocol {spec.bus.protocol:g}"
     )
+    lines += _loop_rate_lines(spec)
     return "\n".join(lines)
+
+
+def _loop_rate_lines(spec: ArmSpec) -> list[str]:
+    """Which control rates each baud rate's wire carries, and whether the configured rate fits."""
+    from armd.errors import ConfigError
+    from armd.hal.bus_budget import cycle_bytes, max_loop_hz
+    from armd.hal.sdk import SDK_BAUD_MAX
+
+    try:
+        size = cycle_bytes(spec)
+    except ConfigError:
+        return []  # the HAL refuses this config; it says why when the service starts
+    rate = spec.controller.rate_hz
+    lines = [f"control loop at {rate:g} Hz; one cycle is {size} bytes on the wire, so a baud rate carries "
+             "(wire time alone; a USB adapter adds its latency to every read):"]
+    for baud in BAUD_RATES:
+        limit = max_loop_hz(spec, baud)
+        verdict = "ok" if rate <= limit else "too slow for the configured rate"
+        if baud > SDK_BAUD_MAX:
+            verdict = "dynamixel-sdk cannot open this rate"
+        mark = "  <- configured" if baud == spec.bus.baudrate else ""
+        lines.append(f"  {baud:>9} baud: up to {limit:7.0f} Hz  {verdict}{mark}")
+    return lines

@@ -624,6 +624,14 @@ class DynamixelBus:
                     raise BusError(f"{plan.spec.model} has {name} at another address than {first.model}")
 
 
+def cycle_read_size(plans: Sequence[ServoPlan]) -> int:
+    """Bytes per servo of the cycle's read: Indirect Data when all servos map it alike, else the Present block."""
+    states = _common_indirect_states(plans)
+    if states is not None:
+        return next(iter(states.values())).size
+    return block_span(plans[0].table, STATE_FIRST, STATE_LAST)[1]
+
+
 def _common_indirect_states(plans: Sequence[ServoPlan]) -> dict[int, IndirectState] | None:
     """Each servo's indirect mapping if all of them map the same block at the same address, else None."""
     states = {p.id: indirect_state(p.table, _effort_register(p)) for p in plans}

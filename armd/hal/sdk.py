@@ -80,6 +80,8 @@ FAST_SLOT_OVERHEAD = 4
 BITS_PER_BYTE = 10
 """8 data bits, one start and one stop bit."""
 MS_PER_S = 1000.0
+SDK_BAUD_MAX = 4_000_000
+"""The fastest rate dynamixel-sdk 4.1.0 opens (its getCFlagBaud stops there)."""
 USB_LATENCY_SYSFS = "/sys/bus/usb-serial/devices/{name}/latency_timer"
 SLOW_LATENCY_MS = 2
 DEVICE_GONE = (OSError, serial.SerialException, termios.error)
@@ -348,7 +350,7 @@ class SdkLink:
             if not self.port.setBaudRate(self.baudrate):
                 raise PortError(
                     f"{self.port_name}: baud rate {self.baudrate} is not supported by dynamixel-sdk "
-                    "(it opens 9600 .. 4000000 only); choose another"
+                    f"(it opens 9600 .. {SDK_BAUD_MAX} only); choose another"
                 )
             self.lost = False
 

@@ -59,3 +59,12 @@ def test_every_verb_has_help(verb, capsys):
         main([verb, "--help"])
     assert exc.value.code == 0
     assert "usage: armd" in capsys.readouterr().out
+
+
+def test_check_says_which_loop_rates_each_baud_rate_carries(capsys):
+    assert main(["check", "wx250s"]) == 0
+    out = capsys.readouterr().out
+    assert "control loop at 100 Hz" in out
+    lines = {line.split("baud")[0].strip(): line for line in out.splitlines() if " baud: up to " in line}
+    assert "too slow" in lines["57600"] and "ok" in lines["1000000"] and "configured" in lines["1000000"]
+    assert "cannot open" in lines["4500000"]

@@ -13,13 +13,12 @@ import pytest
 from armd.dynamixel.control_table import BAUD_RATES
 from armd.errors import BusError
 from armd.hal.dynamixel import DynamixelBus
+from armd.hal.sdk import SDK_BAUD_MAX
 from armd.spec import ArmSpec, BusSpec
 from tests.support.sim_arm import sim_arm
 from tests.support.sim_rig import joint, servo_spec
 
 CYCLES = 5
-SDK_MAX_BAUD = 4_000_000
-"""dynamixel-sdk opens 9600 .. 4 Mbps."""
 
 
 def two_joint_spec(baudrate: int) -> ArmSpec:
@@ -28,7 +27,7 @@ def two_joint_spec(baudrate: int) -> ArmSpec:
                    bus=BusSpec(port="/dev/null", baudrate=baudrate))
 
 
-@pytest.mark.parametrize("baudrate", [rate for rate in BAUD_RATES.values() if rate <= SDK_MAX_BAUD])
+@pytest.mark.parametrize("baudrate", [rate for rate in BAUD_RATES.values() if rate <= SDK_BAUD_MAX])
 def test_start_up_and_the_cycle_work_with_wire_timing_at(baudrate: int) -> None:
     with sim_arm(two_joint_spec(baudrate), wire_timing=True) as arm:
         arm.bus.configure()
