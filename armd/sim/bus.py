@@ -131,7 +131,7 @@ class SimBus:
         with self.lock:
             now = self.clock.now()
             if self.load is not None:
-                self.load.apply()
+                self.load.apply(now)
             for servo in self.servos:
                 servo.advance(now)
 

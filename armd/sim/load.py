@@ -22,6 +22,7 @@ Present Current, and, held long enough at the limit, as Overload.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -36,6 +37,9 @@ GRAVITY = np.array([0.0, 0.0, -9.81])
 """[m/s²] in the base frame (z up)."""
 LINK_KG_PER_M = 0.25
 """Default mass of a link per metre of its length: aluminium brackets and cabling."""
+REFRESH_S = 0.005
+"""The torques are recomputed at most this often [s of simulated time]: gravity changes with the
+pose, slowly next to the bus's packets, and the FK costs more than handling a packet."""
 
 
 class ArmLoad:
@@ -53,6 +57,7 @@ class ArmLoad:
         self._servo_masses = np.array(masses)
         self._tool_mass = model_facts(spec.gripper.servo.model).mass_kg if spec.gripper is not None else 0.0
         self.object_width: float | None = None
+        self._applied_at = -math.inf
 
     def place_object(self, width: float | None) -> None:
         """Put an object of ``width`` [m] between the gripper's fingers (None takes it away)."""
@@ -90,8 +95,11 @@ class ArmLoad:
             torques[i] = axes[i] @ np.cross(levers, forces).sum(axis=0)
         return torques
 
-    def apply(self) -> None:
-        """Set every joint servo's ``load_torque`` from the arm's present pose."""
+    def apply(self, now: float) -> None:
+        """Set every joint servo's ``load_torque`` from the arm's pose, if ``REFRESH_S`` has passed since."""
+        if now - self._applied_at < REFRESH_S:
+            return
+        self._applied_at = now
         q = np.array([ticks_to_joint(servos[0][1].position, servos[0][0]) if servos else 0.0
                       for servos in self._joint_servos])
         torques = self.joint_torques(q)

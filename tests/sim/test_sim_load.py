@@ -60,7 +60,7 @@ def test_a_load_beyond_the_current_limit_stalls_then_shuts_down_by_overload() ->
     torque = shoulder.table["Torque Enable"]
     assert shoulder.write(torque.address, torque.encode(1)) == 0
     for _ in range(30):  # 3 s of simulated time, the load recomputed every 0.1 s
-        load.apply()
+        load.apply(shoulder.time)
         shoulder.advance(shoulder.time + 0.1)
     assert shoulder.hardware_error & HardwareError.OVERLOAD
     assert not shoulder.torque_on, "Overload is in the XL330's default Shutdown mask"
