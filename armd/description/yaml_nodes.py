@@ -13,6 +13,7 @@ import math
 import re
 from collections.abc import Iterable
 from pathlib import Path
+from typing import cast
 
 import yaml
 
@@ -108,7 +109,7 @@ def _first_mark_deeper_than(text: str, limit: int) -> yaml.Mark | None:
         if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
             depth += 1
             if depth > limit:
-                return event.start_mark
+                return cast(yaml.Mark, event.start_mark)  # the pure-Python parser's Mark (SafeLoader)
         elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
             depth -= 1
     return None
