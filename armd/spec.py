@@ -142,12 +142,14 @@ class ControllerSpec:
 @dataclass(frozen=True)
 class ServiceSpec:
     """How ``armd serve`` runs: its socket (None: resolved from the environment), what it does on exit
-    (``hold``: leave torque on; ``park``: move to the rest pose, then torque off) and within how long [s].
+    (``hold``: leave torque on; ``park``: move to the rest pose, then torque off) and within how long [s];
+    ``http`` is the web page's ``[HOST:]PORT`` (None: no web page).
     """
 
     socket: str | None = None
     exit_policy: str = "hold"
     stop_timeout: float = 8.0
+    http: str | None = None
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,7 @@ VERBS: dict[str, tuple[str, str]] = {
     "clear": ("armd.cli.service", "clear latched faults (reboots the faulted servos; leaves the arm disabled)"),
     "gripper": ("armd.cli.service", "open or close the gripper, or set its width"),
     "serve": ("armd.cli.service", "run the service"),
+    "http-token": ("armd.cli.web", "print the web API's token (creating it in the state directory if there is none)"),
     "sim-bus": ("armd.cli.sim_bus", "the simulated servo bus alone, on a pty (prints its device path)"),
     "scan": ("armd.cli.servos", "list every servo that answers on a port"),
     "setup-servo": ("armd.cli.servos", "give a new servo its id and baud rate"),

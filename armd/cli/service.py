@@ -81,6 +81,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     source.add_argument("--sim", action="store_true", help="serve a simulated arm (a simulated bus process)")
     source.add_argument("--port", metavar="DEVICE", help="serial device, overriding the config's bus.port")
     serve.add_argument("--socket", metavar="PATH", help="socket path (default: $ARMD_SOCKET, $RUNTIME_DIRECTORY, ...)")
+    serve.add_argument("--http", metavar="[HOST:]PORT",
+                       help="also serve the web page and its WebSocket API (host default 127.0.0.1; "
+                            "a non-loopback host needs `armd http-token` first)")
     add_config_option(serve)
     serve.set_defaults(func=run_serve)
 
@@ -437,4 +440,4 @@ def run_serve(args: argparse.Namespace) -> int:
     """The long-running service (see armd.service.daemon)."""
     from armd.service.daemon import serve
 
-    return serve(config=args.config, sim=args.sim, port=args.port, socket=args.socket)
+    return serve(config=args.config, sim=args.sim, port=args.port, socket=args.socket, http=args.http)

@@ -57,7 +57,7 @@ LIMIT_KEYS = ("lower", "upper", "velocity", "acceleration")
 SERVO_KEYS = ("id", "model", "offset", "direction")
 GRIPPER_KEYS = ("servo", "open", "closed", "current_limit")
 GRIPPER_END_KEYS = ("angle", "width")
-SERVICE_KEYS = ("socket", "exit_policy", "stop_timeout")
+SERVICE_KEYS = ("socket", "exit_policy", "stop_timeout", "http")
 BAUD_RATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000)
 PROTOCOL_VERSION = 2.0
 SERVO_ID_MAX = 252  # 253 is reserved, 254 is broadcast (Dynamixel Protocol 2.0)
@@ -597,12 +597,13 @@ class _ArmReader:
         return ControllerSpec(**settings)
 
     def _service(self, node: yaml.Node | None) -> ServiceSpec:
-        """The service's socket path, exit policy and stop timeout [s]."""
+        """The service's socket path, exit policy, stop timeout [s] and web address."""
         defaults = ServiceSpec()
         if node is None:
             return defaults
         values = self.r.mapping(node, "service", SERVICE_KEYS) or {}
         socket = self.r.text(values["socket"], "service.socket") if "socket" in values else None
+        http = self.r.text(values["http"], "service.http") if "http" in values else None
         exit_policy = defaults.exit_policy
         if "exit_policy" in values:
             exit_policy = self.r.choice(values["exit_policy"], "service.exit_policy", EXIT_POLICIES)
@@ -615,4 +616,5 @@ class _ArmReader:
             socket=socket,
             exit_policy=exit_policy or defaults.exit_policy,
             stop_timeout=stop_timeout or defaults.stop_timeout,
+            http=http,
         )

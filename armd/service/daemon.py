@@ -26,6 +26,7 @@ from armd.errors import ArmdError, ConfigError
 from armd.rpc.api import Methods
 from armd.rpc.server import Server, ServerThread, SocketClaim, SocketInUseError
 from armd.rpc.socket_paths import SocketPathError, service_socket
+from armd.rpc.websocket import WebAddressError, WebPlan, WebServer, plan_web
 from armd.service.systemd import Notifier, WatchdogPinger, watchdog_interval
 
 log = logging.getLogger("armd")
@@ -85,14 +86,15 @@ def start_controller(arm: Arm, bus: Any) -> Any:
     return controller
 
 
-def serve(*, config: str | None, sim: bool, port: str | None, socket: str | None) -> int:
+def serve(*, config: str | None, sim: bool, port: str | None, socket: str | None, http: str | None = None) -> int:
     """Run the service until SIGTERM/SIGINT; returns the exit code."""
     configure_logging()
     notifier = Notifier()
     try:
         arm = load_arm(config)
         path = service_socket(socket, arm.spec.service.socket)
-    except (ConfigError, SocketPathError) as exc:
+        web = plan_web(http, arm.spec.service.http)
+    except (ConfigError, SocketPathError, WebAddressError) as exc:
         log.error("%s", exc)
         return EXIT_USAGE
     try:
@@ -107,7 +109,7 @@ def serve(*, config: str | None, sim: bool, port: str | None, socket: str | None
             if interval is not None and notifier.enabled:
                 controller.add_tick_listener(WatchdogPinger(notifier, interval))
                 log.info("systemd watchdog: pinging every %.2f s from the control loop", interval)
-            return asyncio.run(_run(arm, controller, claim, notifier))
+            return asyncio.run(_run(arm, controller, claim, notifier, web))
     except (ArmdError, OSError, RuntimeError, ValueError) as exc:
         log.error("cannot start: %s", exc)
         claim.release()
@@ -116,7 +118,7 @@ def serve(*, config: str | None, sim: bool, port: str | None, socket: str | None
         notifier.close()
 
 
-async def _run(arm: Arm, controller: Any, claim: SocketClaim, notifier: Notifier) -> int:
+async def _run(arm: Arm, controller: Any, claim: SocketClaim, notifier: Notifier, web: WebPlan | None) -> int:
     """Serve until a stop signal, then shut down in order."""
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()
@@ -125,8 +127,11 @@ async def _run(arm: Arm, controller: Any, claim: SocketClaim, notifier: Notifier
     methods = Methods(controller)
     server = Server(methods, claim.path)
     policy = arm.spec.service.exit_policy
+    web_server = WebServer(methods, server.publisher, web) if web is not None else None
     try:
         await server.start(claim)
+        if web_server is not None:
+            await web_server.start()
         status = f"serving {arm.spec.name} ({arm.dof} joints) on {claim.path}"
         notifier.ready(status)
         log.info("%s", status)
@@ -136,6 +141,8 @@ async def _run(arm: Arm, controller: Any, claim: SocketClaim, notifier: Notifier
         controller.stop()
         await server.finish_pending(REPLY_GRACE_S)
     finally:
+        if web_server is not None:
+            await web_server.close()
         await server.close()
         await loop.run_in_executor(None, lambda: controller.close(policy, arm.spec.service.stop_timeout))
         methods.close()

@@ -1,0 +1,426 @@
+"""The web face: the page, and ``/rpc``, a WebSocket carrying exactly the socket API's JSON-RPC messages.
+
+One text message is one JSON-RPC message (a request or a batch); replies and ``state``
+notifications come back the same way, from the same dispatch and the same state publisher as the
+Unix socket. HTTP and the WebSocket protocol are the ``websockets`` library's, on the service's
+own event loop. Who may connect: on a loopback address anyone local, as on the socket; on any other
+address only a client holding the token (an ``Authorization: Bearer`` header, or an
+``authenticate`` request as its first message). Either way an upgrade whose ``Origin`` is not the
+page's own is refused, so a page on another site cannot drive the arm through a visitor's browser.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import email.utils
+import hmac
+import ipaddress
+import logging
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+from urllib.parse import urlsplit
+
+from websockets.asyncio.server import Server as ProtocolServer
+from websockets.asyncio.server import ServerConnection, serve
+from websockets.datastructures import Headers
+from websockets.exceptions import ConnectionClosed
+from websockets.http11 import Request, Response
+
+from armd.rpc import jsonrpc
+from armd.rpc.api import Methods
+from armd.rpc.dispatch import reply_to
+from armd.rpc.jsonrpc import RPCError
+from armd.rpc.server import (
+    MAX_MESSAGE_BYTES,
+    MAX_PENDING_OUTPUT,
+    MAX_PENDING_REQUESTS,
+    NOTIFY_BACKLOG_BYTES,
+    StatePublisher,
+)
+from armd.rpc.tokens import read_token, token_path
+
+log = logging.getLogger(__name__)
+# The library logs each refused or broken handshake (scanners, bad frames) with a traceback: keep its warnings only.
+_protocol_log = logging.getLogger(__name__ + ".protocol")
+_protocol_log.setLevel(logging.WARNING)
+
+PAGE_DIR = Path(__file__).with_name("web")
+PAGE_FILES: dict[str, tuple[str, str]] = {  # URL path -> (file in PAGE_DIR, content type)
+    "/": ("index.html", "text/html; charset=utf-8"),
+    "/app.js": ("app.js", "text/javascript; charset=utf-8"),
+    "/view.js": ("view.js", "text/javascript; charset=utf-8"),
+    "/style.css": ("style.css", "text/css; charset=utf-8"),
+}
+RPC_PATH = "/rpc"
+AUTH_METHOD = "authenticate"
+AUTH_FAILED = -32006
+POLICY_VIOLATION = 1008  # WebSocket close code
+DEFAULT_HOST = "127.0.0.1"
+MAX_AUTH_FAILURES = 5  # per client address within AUTH_WINDOW_S; then it is refused until the window passes
+AUTH_WINDOW_S = 60.0
+PAGE_HEADERS = (
+    ("Cache-Control", "no-cache"),
+    ("X-Content-Type-Options", "nosniff"),
+    # Nothing from elsewhere, and no framing by another site (which could trick clicks on STOP's neighbours).
+    ("Content-Security-Policy", "default-src 'self'; connect-src 'self'; frame-ancestors 'none'"),
+    ("X-Frame-Options", "DENY"),
+)
+LOOPBACK_NAMES = frozenset({"localhost"})
+
+
+class WebAddressError(ValueError):
+    """The web address is malformed, or is not loopback while no token exists."""
+
+
+@dataclass(frozen=True)
+class WebPlan:
+    """Where to serve the page, and the token clients must show (None: loopback, no credentials)."""
+
+    host: str
+    port: int
+    token: str | None
+
+
+def parse_address(text: str) -> tuple[str, int]:
+    """``[HOST:]PORT`` (an IPv6 host in brackets) as (host, port); the host defaults to 127.0.0.1."""
+    host, colon, port_text = text.strip().rpartition(":")
+    if not colon:
+        host = DEFAULT_HOST
+    elif host.startswith("[") and host.endswith("]"):
+        host = host[1:-1]
+    elif ":" in host or not host:
+        raise WebAddressError(f"web address {text!r}: write [HOST:]PORT, an IPv6 host in brackets ([::1]:8080)")
+    if not port_text.isdigit() or not 0 <= int(port_text) <= 65535:
+        raise WebAddressError(f"web address {text!r}: the port must be a number in 0..65535, got {port_text!r}")
+    return host, int(port_text)
+
+
+def is_loopback(host: str) -> bool:
+    """Whether a host name or address is this machine's loopback (any other name counts as not)."""
+    if host.lower() in LOOPBACK_NAMES:
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def plan_web(option: str | None, configured: str | None, environ: Mapping[str, str] | None = None) -> WebPlan | None:
+    """The web service to run (``--http`` over the config's ``service.http``), or None when neither asks for one.
+
+    A non-loopback address is refused while no token exists: ``serve`` never creates one.
+    """
+    text = option or configured
+    if not text:
+        return None
+    host, port = parse_address(text)
+    if is_loopback(host):
+        return WebPlan(host, port, None)
+    token = read_token(environ)
+    if token is None:
+        raise WebAddressError(
+            f"refusing to serve the web page on {text} (not a loopback address) without a token: "
+            f"run `armd http-token` first (it writes {token_path(environ)})"
+        )
+    return WebPlan(host, port, token)
+
+
+class FailureLimiter:
+    """Counts failed authentications per client address; past ``MAX_AUTH_FAILURES`` in a window, refuses it."""
+
+    def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
+        self._clock = clock
+        self._failures: dict[str, list[float]] = {}
+
+    def _recent(self, address: str) -> list[float]:
+        """The failure times of an address within the window (older ones forgotten)."""
+        horizon = self._clock() - AUTH_WINDOW_S
+        recent = [t for t in self._failures.get(address, ()) if t > horizon]
+        if recent:
+            self._failures[address] = recent
+        else:
+            self._failures.pop(address, None)
+        return recent
+
+    def blocked(self, address: str) -> bool:
+        """Whether this address has used up its failures for now."""
+        return len(self._recent(address)) >= MAX_AUTH_FAILURES
+
+    def failed(self, address: str, why: str) -> None:
+        """Record (and log, up to the limit) one failed authentication."""
+        count = len(self._recent(address)) + 1
+        self._failures.setdefault(address, []).append(self._clock())
+        if count < MAX_AUTH_FAILURES:
+            log.warning("web: authentication failed from %s (%s)", address, why)
+        elif count == MAX_AUTH_FAILURES:
+            log.warning(
+                "web: authentication failed from %s (%s); %d failures: it is refused for %g s",
+                address, why, count, AUTH_WINDOW_S,
+            )  # fmt: skip
+
+
+class WebSession:
+    """One WebSocket client: an outbox that never makes the service wait on it, pending requests, a subscription."""
+
+    def __init__(self, web: WebServer, connection: ServerConnection, authenticated: bool) -> None:
+        self._web = web
+        self._connection = connection
+        self.authenticated = authenticated
+        self.address = remote_address(connection)
+        self.peer = f"web {self.address}"
+        self.tasks: set[asyncio.Task[None]] = set()
+        self.slots = asyncio.Semaphore(MAX_PENDING_REQUESTS)
+        self.closed = False
+        self.dropped_notifications = 0
+        self._outbox: asyncio.Queue[str | None] = asyncio.Queue()  # None: the end, close after what is queued
+        self._queued_bytes = 0
+        self.close_code = 1000
+        self.close_reason = ""
+        self._closing: asyncio.Task[None] | None = None
+
+    def _backlog(self) -> int:
+        """Bytes queued here or in the transport that the client has not read yet."""
+        transport = self._connection.transport
+        return self._queued_bytes + (transport.get_write_buffer_size() if transport is not None else 0)
+
+    def _queue(self, text: str) -> None:
+        """Hand one message to the writer."""
+        self._queued_bytes += len(text)
+        self._outbox.put_nowait(text)
+
+    def send(self, message: Any) -> None:
+        """Queue one reply; a client that stopped reading is disconnected rather than waited for."""
+        if self.closed:
+            return
+        text = jsonrpc.encode(message).decode().rstrip("\n")
+        if self._backlog() + len(text) > MAX_PENDING_OUTPUT:
+            log.warning("web client %s not reading: disconnecting it", self.address)
+            self.close()
+            return
+        self._queue(text)
+
+    def notify_line(self, line: bytes) -> None:
+        """Queue a state notification, or skip it while the client is behind (the next one supersedes it)."""
+        if self.closed:
+            return
+        if self._backlog() > NOTIFY_BACKLOG_BYTES:
+            self.dropped_notifications += 1
+            return
+        self._queue(line.decode().rstrip("\n"))
+
+    def subscribe(self, rate_hz: float) -> None:
+        """Start or re-rate this client's state notifications."""
+        self._web.publisher.add(self, rate_hz)
+
+    def finished(self, task: asyncio.Task[None]) -> None:
+        """A request task is done: forget it and free its slot."""
+        self.tasks.discard(task)
+        self.slots.release()
+
+    async def write_out(self) -> None:
+        """Send the queued messages in order until ``finish``, then close the WebSocket with ``close_code``."""
+        while (text := await self._outbox.get()) is not None:
+            self._queued_bytes -= len(text)
+            await self._connection.send(text)
+        await self._connection.close(self.close_code, self.close_reason)
+
+    def finish(self) -> None:
+        """No more messages: the writer sends what is queued, then closes."""
+        self._outbox.put_nowait(None)
+
+    def close(self) -> None:
+        """Stop sending, forget the subscription, close the WebSocket (pending motions continue)."""
+        if self.closed:
+            return
+        self.closed = True
+        if self.dropped_notifications:
+            log.info("web client %s read too slowly, missed %d notifications", self.address, self.dropped_notifications)
+        self._web.publisher.remove(self)
+        self._closing = asyncio.create_task(self._connection.close())
+
+
+class WebServer:
+    """Serves the page and ``/rpc`` on a TCP address; ``start`` binds, ``close`` ends every client."""
+
+    def __init__(
+        self, methods: Methods, publisher: StatePublisher, plan: WebPlan, *, clock: Callable[[], float] = time.monotonic
+    ) -> None:
+        self.methods = methods
+        self.publisher = publisher
+        self.plan = plan
+        self.limiter = FailureLimiter(clock)
+        self.sessions: set[WebSession] = set()
+        self._loopback = is_loopback(plan.host)
+        self._files = {path: (kind, (PAGE_DIR / name).read_bytes()) for path, (name, kind) in PAGE_FILES.items()}
+        self._server: ProtocolServer | None = None
+
+    @property
+    def port(self) -> int:
+        """The bound port (the one chosen when the plan said 0)."""
+        assert self._server is not None, "not started"
+        return int(self._server.sockets[0].getsockname()[1])
+
+    @property
+    def url(self) -> str:
+        """The page's address."""
+        host = f"[{self.plan.host}]" if ":" in self.plan.host else self.plan.host
+        return f"http://{host}:{self.port}/"
+
+    async def start(self) -> None:
+        """Bind and serve (OSError if the address is taken)."""
+        self._server = await serve(
+            self._serve, self.plan.host, self.plan.port, process_request=self._process_request,
+            max_size=MAX_MESSAGE_BYTES, compression=None, server_header=None, logger=_protocol_log,
+        )  # fmt: skip
+        credentials = "a token" if self.plan.token else "no credentials (loopback)"
+        log.info("serving the web page on %s (needs %s)", self.url, credentials)
+
+    async def close(self) -> None:
+        """Stop accepting, cancel pending waits, close every client."""
+        if self._server is None:
+            return
+        for session in list(self.sessions):
+            for task in list(session.tasks):
+                task.cancel()  # only the waiting is cancelled; the controller's close() ends motion
+        self._server.close()
+        await self._server.wait_closed()
+        self._server = None
+
+    # -- HTTP: the page's files, and the checks before an upgrade -------------------------------
+
+    def _process_request(self, connection: ServerConnection, request: Request) -> Response | None:
+        """A file of the page, a refusal, or None to let the WebSocket upgrade of ``/rpc`` proceed."""
+        path = urlsplit(request.path).path
+        if path != RPC_PATH:
+            return self._page_file(connection, path)
+        host = request.headers.get("Host", "")
+        address = remote_address(connection)
+        if self._loopback and not is_loopback(urlsplit(f"//{host}").hostname or ""):
+            # A foreign name resolving to 127.0.0.1 (DNS rebinding) would otherwise make its Origin "its own".
+            log.warning("web: refused an upgrade from %s for Host %r (not a loopback name)", address, host)
+            return connection.respond(403, "Host must name this machine's loopback\n")
+        origin = request.headers.get("Origin")
+        if origin is not None and origin != f"http://{host}":
+            log.warning("web: refused an upgrade from %s with Origin %r (not http://%s)", address, origin, host)
+            return connection.respond(403, "a page from another origin may not use this service\n")
+        if self.plan.token is None:
+            return None
+        if self.limiter.blocked(address):
+            return connection.respond(429, "too many failed authentications; try again later\n")
+        authorization = request.headers.get("Authorization")
+        if authorization is not None and not self._token_matches(authorization.removeprefix("Bearer ").strip()):
+            self.limiter.failed(address, "wrong token in the Authorization header")
+            return connection.respond(401, "wrong token\n")
+        return None
+
+    def _page_file(self, connection: ServerConnection, path: str) -> Response:
+        """One of the page's files (or 404)."""
+        found = self._files.get(path)
+        if found is None:
+            return connection.respond(404, f"no such page: {path}\n")
+        content_type, body = found
+        headers = Headers(
+            [
+                ("Date", email.utils.formatdate(usegmt=True)),
+                ("Connection", "close"),
+                ("Content-Length", str(len(body))),
+                ("Content-Type", content_type),
+                *PAGE_HEADERS,
+            ]
+        )
+        return Response(200, "OK", headers, body)
+
+    def _token_matches(self, token: Any) -> bool:
+        """Whether a presented token is the service's (in constant time)."""
+        expected = self.plan.token
+        if not isinstance(token, str) or expected is None:
+            return False
+        return hmac.compare_digest(token.encode(), expected.encode())
+
+    # -- WebSocket: messages in, replies and notifications out ----------------------------------
+
+    async def _serve(self, connection: ServerConnection) -> None:
+        """One client: each message is handled in its own task, so a ``stop`` never waits behind a ``reach``."""
+        assert connection.request is not None
+        header = connection.request.headers.get("Authorization") is not None  # a wrong one was refused already
+        session = WebSession(self, connection, authenticated=self.plan.token is None or header)
+        self.sessions.add(session)
+        writer = asyncio.create_task(session.write_out())
+        first = True
+        try:
+            async for message in connection:
+                if first:
+                    first = False
+                    consumed = self._first_message(session, message)
+                    if not session.authenticated:
+                        break
+                    if consumed:
+                        continue
+                await session.slots.acquire()  # backpressure on this client alone
+                task = asyncio.create_task(self._handle(session, message))
+                session.tasks.add(task)
+                task.add_done_callback(session.finished)
+        except ConnectionClosed:
+            pass
+        finally:
+            if session.tasks:
+                await asyncio.gather(*session.tasks, return_exceptions=True)
+            self.sessions.discard(session)
+            session.finish()
+            with contextlib.suppress(ConnectionClosed):
+                await writer
+            session.close()
+
+    async def _handle(self, session: WebSession, message: str | bytes) -> None:
+        """Run one message through the shared dispatch and send the reply."""
+        reply = await reply_to(self.methods, session, message)
+        if reply is not None:
+            session.send(reply)
+
+    def _first_message(self, session: WebSession, message: str | bytes) -> bool:
+        """Handle an ``authenticate`` first message (True), or refuse a client that needed one and sent none.
+
+        False means: a normal request, to be dispatched (when the session is authenticated).
+        """
+        request = _as_request(message)
+        if request is None or request.method != AUTH_METHOD:
+            if not session.authenticated:
+                self.limiter.failed(session.address, "no token sent")
+                self._refuse(session, request.id if request else None, "authentication required: send "
+                                   f"{AUTH_METHOD} {{token}} first, or an Authorization: Bearer header")
+            return False
+        if session.authenticated and self.plan.token is None:
+            session.send(jsonrpc.result_response(request.id, {"authenticated": True, "required": False}))
+            return True
+        token = request.params.get("token") if isinstance(request.params, dict) else None
+        if self.limiter.blocked(session.address) or not self._token_matches(token):
+            self.limiter.failed(session.address, "wrong token")
+            self._refuse(session, request.id, "authentication failed: wrong token")
+            return True
+        session.authenticated = True
+        session.send(jsonrpc.result_response(request.id, {"authenticated": True, "required": True}))
+        return True
+
+    def _refuse(self, session: WebSession, request_id: Any, message: str) -> None:
+        """Answer with the authentication error; the client is then closed (policy violation)."""
+        session.authenticated = False
+        session.close_code, session.close_reason = POLICY_VIOLATION, "authentication failed"
+        session.send(jsonrpc.error_response(request_id, RPCError(AUTH_FAILED, message)))
+
+
+def _as_request(message: str | bytes) -> jsonrpc.Request | None:
+    """The message as a single request, or None (malformed, a batch, not a request)."""
+    try:
+        return jsonrpc.to_request(jsonrpc.parse(message.encode() if isinstance(message, str) else message))
+    except RPCError:
+        return None
+
+
+def remote_address(connection: ServerConnection) -> str:
+    """The client's IP address (the rate limit's key, and what the log names)."""
+    address = connection.remote_address
+    return str(address[0]) if address else "unknown"
