@@ -160,7 +160,8 @@ function showFaults(faults) {
       ? faults.map((fault) => {
           const item = document.createElement("li");
           item.className = "fault";
-          item.textContent = `${fault.joint} (servo ${fault.servo_id}): ${fault.reason}: ${fault.message}`;
+          const where = fault.joint === null ? "" : `${fault.joint} (servo ${fault.servo_id}): `;
+          item.textContent = `${where}${fault.reason}: ${fault.message}`;
           return item;
         })
       : [Object.assign(document.createElement("li"), { className: "none", textContent: "none" })]),

@@ -1,0 +1,152 @@
+"""End to end in a real browser: `armd serve --sim --http` and the page in headless Chromium.
+
+The page must draw the pose the daemon's FK computes, move the arm from its reach form, stop a
+running move with STOP, latch an emergency stop on a long press and clear it from the fault panel.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from websockets.exceptions import InvalidStatus
+from websockets.sync.client import connect
+
+from armd.arm import load_arm
+from tests.support.browser import chromium, page_url
+from tests.support.service_process import REPO, START_TIMEOUT_S, Service, environment, running_service, wait_for
+
+CONFIG = "wx250s"
+FK_TOLERANCE = 1e-9
+MAX_MEASURED_ERROR_M = 0.002
+SLOW = 0.15  # a speed fraction that makes a long move last long enough to interrupt
+WAIT_MS = START_TIMEOUT_S * 1000
+SCREENSHOT_ENV = "ARMD_SCREENSHOT"  # where to keep the screenshot (the README's), besides the test's own
+
+
+@pytest.fixture(scope="module")
+def service() -> Iterator[Service]:
+    with running_service("--sim", "--config", CONFIG, "--http", "127.0.0.1:0") as running:
+        yield running
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    with chromium() as launched:
+        yield launched
+
+
+@pytest.fixture
+def page(browser: Any, service: Service) -> Iterator[Any]:
+    """The page, loaded, subscribed and drawing; fails the test on any script error."""
+    errors: list[str] = []
+    sent: list[str] = []
+    page = browser.new_page(viewport={"width": 1400, "height": 900})
+    page.on("pageerror", lambda error: errors.append(str(error)))
+    page.on("websocket", lambda ws: ws.on("framesent", lambda payload: sent.append(payload)))
+    page.sent_frames = sent
+    page.goto(page_url(service))
+    wait_in_page(page, "window.armd && window.armd.ready && window.armd.view.drawnTool !== null")
+    yield page
+    page.close()
+    assert errors == []
+
+
+def drawn(page: Any) -> tuple[np.ndarray, np.ndarray, int]:
+    """The joint angles the view last drew, the tool position it drew, and how many frames it has drawn."""
+    q, tool, frames = page.evaluate("[armd.view.drawnQ, armd.view.drawnTool, armd.view.frames]")
+    return np.array(q), np.array(tool), frames
+
+
+def wait_in_page(page: Any, expression: str) -> None:
+    """Poll an expression in the page until it is true (from outside: the page's CSP forbids eval in it)."""
+    wait_for(lambda: page.evaluate(expression), what=expression)
+
+
+def test_the_page_draws_the_pose_of_the_daemons_fk(page: Any, service: Service, tmp_path: Path) -> None:
+    arm = load_arm(CONFIG)
+    q, tool, _ = drawn(page)
+    assert np.allclose(tool, arm.fk(q)[:3, 3], atol=FK_TOLERANCE, rtol=0)
+    subscriptions = [json.loads(frame) for frame in page.sent_frames if '"subscribe"' in frame]
+    assert subscriptions and subscriptions[0]["params"]["rate_hz"] >= 30
+    for path in filter(None, [tmp_path / "page.png", os.environ.get(SCREENSHOT_ENV)]):
+        page.screenshot(path=str(path))
+        assert Path(path).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_reach_from_the_form_moves_the_arm_and_the_view(page: Any, service: Service) -> None:
+    arm = load_arm(CONFIG)
+    rest = np.array(arm.rest)
+    target = arm.fk(rest + np.array([0.3, 0.2, -0.2, 0.0, 0.1, 0.0]))[:3, 3]
+    _, _, frames_before = drawn(page)
+    for name, value in zip("xyz", target):
+        page.fill(f"#reach-form [name={name}]", repr(float(value)))
+    page.fill("#reach-form [name=speed]", "1")
+    page.click("#reach-form button[type=submit]")
+    wait_in_page(page, "document.getElementById('message').textContent.startsWith('reach: ')")
+    assert page.text_content("#message") == "reach: done"
+    with service.client() as client:
+        state = client.state()
+    assert np.allclose(state["tool_position"], target, atol=MAX_MEASURED_ERROR_M)
+    wait_in_page(page, f"armd.view.drawnQ.every((v, i) => v === {json.dumps(state['q'])}[i])")
+    q, tool, frames_after = drawn(page)
+    assert frames_after > frames_before
+    assert np.allclose(tool, arm.fk(q)[:3, 3], atol=FK_TOLERANCE, rtol=0)
+    assert np.allclose(tool, target, atol=MAX_MEASURED_ERROR_M)
+
+
+def test_stop_stops_a_running_move(page: Any, service: Service) -> None:
+    arm = load_arm(CONFIG)
+    far = [*(np.array(arm.rest[:1]) + 1.0), *arm.rest[1:]]
+    with service.client() as client:
+        client.home(speed=1.0)
+        assert client.move_joints(far, speed=SLOW, wait=False) == {"started": True}
+        wait_for(lambda: client.state()["moving"], what="the move to start")
+        page.click("#stop")
+        wait_for(lambda: client.state()["state"] == "holding", what="the arm to hold")
+        state = client.state()
+    assert abs(state["q"][0] - far[0]) > 0.05  # it stopped short of the goal
+    assert state["faults"] == []  # a short press is a plain stop
+
+
+def test_a_long_press_latches_an_estop_that_the_fault_panel_shows_and_clears(page: Any, service: Service) -> None:
+    page.hover("#stop")
+    page.mouse.down()
+    page.wait_for_selector("#faults li.fault", timeout=WAIT_MS)
+    page.mouse.up()
+    assert "estop" in page.text_content("#faults")
+    with service.client() as client:
+        assert [fault["reason"] for fault in client.state()["faults"]] == ["estop"]
+        page.click("#clear-faults")
+        page.wait_for_selector("#faults li.none", timeout=WAIT_MS)
+        assert client.state()["faults"] == []
+
+
+def test_serve_refuses_a_non_loopback_bind_until_a_token_exists(tmp_path: Path) -> None:
+    env = {"STATE_DIRECTORY": str(tmp_path / "state")}
+    refused = subprocess.run(
+        [sys.executable, "-m", "armd", "serve", "--sim", "--http", "0.0.0.0:0", "--socket", str(tmp_path / "s.sock")],
+        cwd=REPO, env=environment(env), capture_output=True, text=True, timeout=START_TIMEOUT_S,
+    )  # fmt: skip
+    assert refused.returncode == 2 and "armd http-token" in refused.stderr
+    assert not (tmp_path / "state").exists()  # serve never makes a token
+    made = subprocess.run(
+        [sys.executable, "-m", "armd", "http-token"],
+        cwd=REPO, env=environment(env), capture_output=True, text=True, timeout=START_TIMEOUT_S,
+    )  # fmt: skip
+    token = made.stdout.strip()
+    assert made.returncode == 0 and token
+    with running_service("--sim", "--http", "0.0.0.0:0", env=env) as service:
+        url = page_url(service).replace("0.0.0.0", "127.0.0.1").replace("http://", "ws://") + "rpc"
+        with pytest.raises(InvalidStatus):
+            connect(url, additional_headers={"Authorization": "Bearer wrong"}, open_timeout=START_TIMEOUT_S)
+        with connect(url, additional_headers={"Authorization": f"Bearer {token}"}, open_timeout=START_TIMEOUT_S) as ws:
+            ws.send(json.dumps({"jsonrpc": "2.0", "method": "state", "id": 1}))
+            assert "result" in json.loads(ws.recv(timeout=START_TIMEOUT_S))
