@@ -86,7 +86,7 @@ def test_a_reach_from_the_form_moves_the_arm_and_the_view(page: Any, service: Se
     rest = np.array(arm.rest)
     target = arm.fk(rest + np.array([0.3, 0.2, -0.2, 0.0, 0.1, 0.0]))[:3, 3]
     _, _, frames_before = drawn(page)
-    for name, value in zip("xyz", target):
+    for name, value in zip("xyz", target, strict=True):
         page.fill(f"#reach-form [name={name}]", repr(float(value)))
     page.fill("#reach-form [name=speed]", "1")
     page.click("#reach-form button[type=submit]")
