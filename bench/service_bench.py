@@ -1,11 +1,12 @@
-"""Benchmark of the service on the simulated bus: socket round trip, `armd state` process time,
+"""Benchmark of the service on the simulated bus: socket and WebSocket round trips, `armd state` process time,
 state-notification throughput with many subscribers (and the loop rate meanwhile), resident memory.
 
     python bench/service_bench.py                   # memory run of 60 s
     python bench/service_bench.py --memory-s 600    # the 10-minute run
 
-Targets: round trip p99 <= 5 ms; `armd state` <= 150 ms; loop rate unaffected by 100 subscribers;
-resident memory <= 120 MB and flat over the run. Prints a table; asserts nothing.
+Targets: round trip p99 <= 5 ms (WebSocket: <= 10 ms); `armd state` <= 150 ms; loop rate unaffected
+by 100 subscribers, loop jitter by 10 web clients at 30 Hz; resident memory <= 120 MB and flat over
+the run. Prints a table; asserts nothing.
 """
 
 from __future__ import annotations
@@ -14,18 +15,22 @@ import argparse
 import contextlib
 import json
 import os
+import re
 import selectors
 import socket
 import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
+
+from websockets.sync.client import ClientConnection, connect  # noqa: E402
 
 from armd.client import ArmClient, ServiceUnavailable  # noqa: E402
 from armd.errors import FaultLatchedError  # noqa: E402
@@ -38,28 +43,39 @@ MEMORY_SAMPLE_S = 10.0
 MOVE_EVERY_S = 3.0
 START_TIMEOUT_S = 60.0
 KIB = 1024
+WEB_CLIENTS = 10
+WEB_RATE_HZ = 30.0
+WEB_LOAD_S = 5.0
+PAGE_LINE = re.compile(rb"serving the web page on http://(\S+)/")
 
 
 @contextlib.contextmanager
-def service(config: str) -> Iterator[tuple[subprocess.Popen[bytes], str]]:
-    """`armd serve --sim` in a subprocess, on a fresh socket; yields (process, socket path) once it answers."""
+def service(config: str) -> Iterator[tuple[subprocess.Popen[bytes], str, str]]:
+    """`armd serve --sim --http` in a subprocess, on a fresh socket and port; yields (process, socket path,
+    WebSocket URL) once both answer."""
     with tempfile.TemporaryDirectory(prefix="armd-bench-", dir="/tmp") as directory:
         path = os.path.join(directory, "armd.sock")
-        process = subprocess.Popen(
-            [sys.executable, "-m", "armd", "serve", "--sim", "--config", config, "--socket", path],
-            cwd=REPO, stderr=subprocess.DEVNULL, env={**os.environ, "PYTHONPATH": str(REPO)},
-        )  # fmt: skip
+        log_path = Path(directory) / "serve.log"
+        with log_path.open("wb") as log:
+            process = subprocess.Popen(
+                [sys.executable, "-m", "armd", "serve", "--sim", "--config", config, "--socket", path,
+                 "--http", "127.0.0.1:0"],
+                cwd=REPO, stderr=log, env={**os.environ, "PYTHONPATH": str(REPO)},
+            )  # fmt: skip
         try:
             deadline = time.monotonic() + START_TIMEOUT_S
             while True:
                 try:
                     ArmClient(path).close()
-                    break
+                    page = PAGE_LINE.search(log_path.read_bytes())
+                    if page:
+                        break
                 except ServiceUnavailable:
-                    if process.poll() is not None or time.monotonic() > deadline:
-                        raise RuntimeError("the service did not start") from None
-                    time.sleep(0.05)
-            yield process, path
+                    pass
+                if process.poll() is not None or time.monotonic() > deadline:
+                    raise RuntimeError("the service did not start")
+                time.sleep(0.05)
+            yield process, path, f"ws://{page.group(1).decode()}/rpc"
         finally:
             process.terminate()
             process.wait(START_TIMEOUT_S)
@@ -80,6 +96,50 @@ def round_trip(path: str) -> tuple[float, float]:
             client.state()
             times.append((time.perf_counter() - start) * 1e3)
     return percentile(times, 0.5), percentile(times, 0.99)
+
+
+def web_round_trip(url: str) -> tuple[float, float]:
+    """p50 and p99 [ms] of `state` through the WebSocket."""
+    times = []
+    request = json.dumps({"jsonrpc": "2.0", "id": 1, "method": "state"})
+    with connect(url) as ws:
+        for _ in range(ROUND_TRIPS):
+            start = time.perf_counter()
+            ws.send(request)
+            ws.recv()
+            times.append((time.perf_counter() - start) * 1e3)
+    return percentile(times, 0.5), percentile(times, 0.99)
+
+
+def web_load(path: str, url: str) -> tuple[float, float, float]:
+    """(notifications/s received, loop jitter [ms] before, during) with WEB_CLIENTS WebSocket subscribers,
+    each reading as a page does."""
+    with ArmClient(path) as client:
+        jitter_before = client.state()["loop_jitter_ms"]
+    received = [0] * WEB_CLIENTS
+    done = threading.Event()
+
+    def drain(index: int, ws: ClientConnection) -> None:
+        """Read notifications until told to stop."""
+        while not done.is_set():
+            with contextlib.suppress(TimeoutError):
+                ws.recv(timeout=0.5)
+                received[index] += 1
+
+    with contextlib.ExitStack() as stack:
+        clients = [stack.enter_context(connect(url)) for _ in range(WEB_CLIENTS)]
+        for ws in clients:
+            ws.send(json.dumps({"jsonrpc": "2.0", "id": 1, "method": "subscribe", "params": {"rate_hz": WEB_RATE_HZ}}))
+        threads = [threading.Thread(target=drain, args=(i, ws)) for i, ws in enumerate(clients)]
+        for thread in threads:
+            thread.start()
+        time.sleep(WEB_LOAD_S)  # a benchmark's measuring window, not a test's wait
+        with ArmClient(path) as client:
+            jitter_during = client.state()["loop_jitter_ms"]
+        done.set()
+        for thread in threads:
+            thread.join()
+    return sum(received) / WEB_LOAD_S, jitter_before, jitter_during
 
 
 def state_process(path: str) -> tuple[float, float]:
@@ -179,13 +239,21 @@ def main() -> int:
     parser.add_argument("--config", default="wx250s", help="bundled name or path (default wx250s)")
     parser.add_argument("--memory-s", type=float, default=60.0, help="length of the memory run [s] (issue: 600)")
     args = parser.parse_args()
-    with service(args.config) as (process, path):
+    with service(args.config) as (process, path, url):
         startup_rss = rss_mib(process.pid)
         p50, p99 = round_trip(path)
+        web_p50, web_p99 = web_round_trip(url)
+        web_rate, jitter_before, jitter_during = web_load(path, url)
         state_median, state_max = state_process(path)
         rows = [
             ("socket round trip `state` p50", f"{p50:.2f} ms", ""),
             ("socket round trip `state` p99", f"{p99:.2f} ms", "<= 5 ms"),
+            ("WebSocket round trip `state` p50", f"{web_p50:.2f} ms", ""),
+            ("WebSocket round trip `state` p99", f"{web_p99:.2f} ms", "<= 10 ms"),
+            (f"notifications/s, {WEB_CLIENTS} WebSocket clients at {WEB_RATE_HZ:g} Hz", f"{web_rate:.0f}",
+             f"ideal {WEB_CLIENTS * WEB_RATE_HZ:.0f}"),
+            (f"loop jitter before / with {WEB_CLIENTS} WebSocket clients",
+             f"{jitter_before:.2f} / {jitter_during:.2f} ms", "same"),
             ("`armd state` process, median", f"{state_median:.0f} ms", "<= 150 ms"),
             ("`armd state` process, max", f"{state_max:.0f} ms", ""),
         ]
