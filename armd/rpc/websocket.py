@@ -54,6 +54,7 @@ PAGE_FILES: dict[str, tuple[str, str]] = {  # URL path -> (file in PAGE_DIR, con
     "/app.js": ("app.js", "text/javascript; charset=utf-8"),
     "/view.js": ("view.js", "text/javascript; charset=utf-8"),
     "/style.css": ("style.css", "text/css; charset=utf-8"),
+    "/favicon.svg": ("favicon.svg", "image/svg+xml"),
 }
 RPC_PATH = "/rpc"
 AUTH_METHOD = "authenticate"

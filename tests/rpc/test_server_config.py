@@ -1,4 +1,4 @@
-"""The config's ``service:`` section (socket, exit_policy, stop_timeout) and the socket path resolution."""
+"""The config's ``service:`` section (socket, exit_policy, stop_timeout, http) and the socket path resolution."""
 
 from __future__ import annotations
 
@@ -17,6 +17,8 @@ def test_service_defaults_and_values(tmp_path: Path) -> None:
     assert load_spec(write(tmp_path, VALID)).service == ServiceSpec()
     text = VALID + "service: {socket: /tmp/arm.sock, exit_policy: park, stop_timeout: 12}\n"
     assert load_spec(write(tmp_path, text)).service == ServiceSpec("/tmp/arm.sock", "park", 12.0)
+    assert load_spec(write(tmp_path, VALID + "service: {http: 8080}\n")).service.http == "8080"
+    assert load_spec(write(tmp_path, VALID + "service: {http: '0.0.0.0:80'}\n")).service.http == "0.0.0.0:80"
 
 
 @pytest.mark.parametrize(
@@ -26,6 +28,7 @@ def test_service_defaults_and_values(tmp_path: Path) -> None:
         ("{stop_timeout: 0}", "service.stop_timeout: must be positive"),
         ("{stop_timeout: soon}", "service.stop_timeout: must be a number"),
         ("{idle: 3}", "service.idle: unknown key"),
+        ("{http: true}", "service.http: must be a text"),
     ],
 )
 def test_service_errors_name_the_line_and_field(tmp_path: Path, section: str, message: str) -> None:

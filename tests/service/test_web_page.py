@@ -81,6 +81,21 @@ def test_the_page_draws_the_pose_of_the_daemons_fk(page: Any, service: Service, 
         assert Path(path).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_a_state_with_an_unread_joint_keeps_the_last_drawn_pose(page: Any) -> None:
+    # One turn of the page's script, so that no notification comes in between.
+    before, after, text = page.evaluate(
+        """() => {
+            armd.view.draw();
+            const before = [armd.view.drawnQ, armd.view.drawnTool];
+            armd.showState({...armd.state, q: armd.state.q.map((v, i) => (i ? v : null)), tool_position: null});
+            armd.view.draw();
+            return [before, [armd.view.drawnQ, armd.view.drawnTool], document.getElementById("tool").textContent];
+        }"""
+    )
+    assert after == before
+    assert "unknown" in text
+
+
 def test_a_reach_from_the_form_moves_the_arm_and_the_view(page: Any, service: Service) -> None:
     arm = load_arm(CONFIG)
     rest = np.array(arm.rest)
@@ -99,6 +114,7 @@ def test_a_reach_from_the_form_moves_the_arm_and_the_view(page: Any, service: Se
     q, tool, frames_after = drawn(page)
     assert frames_after > frames_before
     assert np.allclose(tool, arm.fk(q)[:3, 3], atol=FK_TOLERANCE, rtol=0)
+    assert np.allclose(tool, state["tool_position"], atol=FK_TOLERANCE, rtol=0)  # the daemon's own FK of that q
     assert np.allclose(tool, target, atol=MAX_MEASURED_ERROR_M)
 
 

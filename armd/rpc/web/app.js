@@ -84,6 +84,7 @@ class Rpc {
 
 const app = { config: null, state: null, view: null, rpc: null, ready: false, history: new Map(), lastSample: 0, states: 0 };
 window.armd = app;
+app.showState = (state) => showState(state); // for the tests: a state the simulator would rarely send
 
 function say(text, error = false) {
   const message = $("message");
@@ -137,14 +138,22 @@ function showState(state) {
   badge.textContent = state.state;
   badge.className = `badge ${state.state === "fault" ? "bad" : "ok"}`;
   $("loop").textContent = `loop ${fixed(state.loop_hz, 1)} Hz, jitter ${fixed(state.loop_jitter_ms, 2)} ms`;
-  $("tool").textContent = `tool ${state.tool_position.map((v) => fixed(v)).join(" ")} m`;
+  const known = allKnown(state.q);
+  $("tool").textContent = state.tool_position
+    ? `tool ${state.tool_position.map((v) => fixed(v)).join(" ")} m`
+    : "tool unknown (a joint's position was not read)";
   if (app.view) {
-    const goal = state.q_goal ? toolOf(state.q_goal) : null;
-    app.view.set({ q: state.q, goal });
+    const goal = allKnown(state.q_goal) ? toolOf(state.q_goal) : null;
+    // A pose with an unread joint is not drawn: the view keeps the last known one.
+    app.view.set(known ? { q: state.q, goal } : { goal });
   }
   showFaults(state.faults);
   showServos(state.servos);
-  if (!app.previewing) syncSliders(state.q);
+  if (known && !app.previewing) syncSliders(state.q);
+}
+
+function allKnown(values) {
+  return Array.isArray(values) && values.every((v) => typeof v === "number");
 }
 
 function toolOf(q) {
@@ -293,7 +302,8 @@ function setupPoses(config) {
   };
   $("pose-save").onclick = () => {
     const name = $("pose-name").value.trim();
-    if (!name || !app.state) return say("save: give the pose a name", true);
+    if (!name) return say("save: give the pose a name", true);
+    if (!app.state || !allKnown(app.state.q)) return say("save: the pose is not known", true);
     localStorage.setItem(`armd-poses-${config.name}`, JSON.stringify({ ...savedPoses(), [name]: app.state.q }));
     fill();
     say(`saved ${name} in this browser`);
@@ -336,7 +346,7 @@ function setupForms() {
   });
   document.querySelectorAll("#jog button").forEach((button) => {
     button.onclick = () => {
-      if (!app.state) return;
+      if (!app.state || !app.state.tool_position) return say("jog: the tool position is not known", true);
       const position = [...app.state.tool_position];
       position[Number(button.dataset.axis)] += Number(button.dataset.sign) * Number($("jog-step").value);
       app.view.set({ target: position });
