@@ -1,7 +1,8 @@
 """End to end in a real browser: `armd serve --sim --http` and the page in headless Chromium.
 
 The page must draw the pose the daemon's FK computes, move the arm from its reach form, stop a
-running move with STOP, latch an emergency stop on a long press and clear it from the fault panel.
+running move with STOP, latch an emergency stop on a long press, and show a servo's fault in the
+fault panel and clear it from there.
 """
 
 from __future__ import annotations
@@ -20,10 +21,21 @@ from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
 from armd.arm import load_arm
+from armd.description.yaml_reader import bundled_dir
 from tests.support.browser import chromium, page_url
-from tests.support.service_process import REPO, START_TIMEOUT_S, Service, environment, running_service, wait_for
+from tests.support.service_process import (
+    REPO,
+    START_TIMEOUT_S,
+    Service,
+    SimBus,
+    environment,
+    running_service,
+    sim_bus,
+    wait_for,
+)
 
 CONFIG = "wx250s"
+CONFIG_PATH = bundled_dir() / f"{CONFIG}.yaml"
 FK_TOLERANCE = 1e-9
 MAX_MEASURED_ERROR_M = 0.002
 SLOW = 0.15  # a speed fraction that makes a long move last long enough to interrupt
@@ -32,8 +44,15 @@ SCREENSHOT_ENV = "ARMD_SCREENSHOT"  # where to keep the screenshot (the README's
 
 
 @pytest.fixture(scope="module")
-def service() -> Iterator[Service]:
-    with running_service("--sim", "--config", CONFIG, "--http", "127.0.0.1:0") as running:
+def bus() -> Iterator[SimBus]:
+    """The simulated bus in a process of its own, so that a test can inject a servo fault."""
+    with sim_bus(CONFIG_PATH) as simulated:
+        yield simulated
+
+
+@pytest.fixture(scope="module")
+def service(bus: SimBus) -> Iterator[Service]:
+    with running_service("--config", str(CONFIG_PATH), "--port", bus.device, "--http", "127.0.0.1:0") as running:
         yield running
 
 
@@ -43,9 +62,10 @@ def browser() -> Iterator[Any]:
         yield launched
 
 
-@pytest.fixture
+@pytest.fixture(scope="module")
 def page(browser: Any, service: Service) -> Iterator[Any]:
-    """The page, loaded, subscribed and drawing; fails the test on any script error."""
+    """The page, loaded once, subscribed and drawing (one page for the module keeps the tests quick);
+    fails the module's last test on any script error."""
     errors: list[str] = []
     sent: list[str] = []
     page = browser.new_page(viewport={"width": 1400, "height": 900})
@@ -142,6 +162,20 @@ def test_a_long_press_latches_an_estop_that_the_fault_panel_shows_and_clears(pag
         assert [fault["reason"] for fault in client.state()["faults"]] == ["estop"]
         page.click("#clear-faults")
         page.wait_for_selector("#faults li.none", timeout=WAIT_MS)
+        assert client.state()["faults"] == []
+
+
+def test_a_servo_fault_appears_in_the_fault_panel_and_clears(page: Any, service: Service, bus: SimBus) -> None:
+    servo_id = load_arm(CONFIG).spec.joints[0].servos[0].id
+    assert bus.command(f"fault {servo_id} hardware_error 0x20").startswith("ok")
+    page.wait_for_selector("#faults li.fault", timeout=WAIT_MS)
+    shown = page.text_content("#faults")
+    assert "hardware_error" in shown and f"(servo {servo_id})" in shown
+    assert page.eval_on_selector("#faults-panel", "panel => panel.classList.contains('latched')")
+    assert bus.command(f"clear {servo_id}").startswith("ok")
+    page.click("#clear-faults")
+    page.wait_for_selector("#faults li.none", timeout=WAIT_MS)
+    with service.client() as client:
         assert client.state()["faults"] == []
 
 

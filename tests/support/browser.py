@@ -8,7 +8,9 @@ from __future__ import annotations
 import contextlib
 import re
 import shutil
+import tempfile
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -21,6 +23,7 @@ CHROMIUM_ARGS = [
     "--disable-sync", "--no-first-run",
 ]  # fmt: skip
 PAGE_LINE = re.compile(r"serving the web page on (http://\S+/)")
+BROWSER_NICENESS = 10  # the browser yields the CPU to the service and the simulated bus, whose timing matters
 
 
 def chromium_path() -> str:
@@ -34,15 +37,19 @@ def chromium_path() -> str:
 
 @contextlib.contextmanager
 def chromium() -> Iterator[Any]:
-    """A launched headless Chromium (Playwright launches it with a fresh profile)."""
+    """A launched headless Chromium at a low priority (Playwright gives it a fresh profile)."""
     sync_api = pytest.importorskip("playwright.sync_api", reason="the browser tests need the playwright package")
     path = chromium_path()
-    with sync_api.sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=path, headless=True, args=CHROMIUM_ARGS)
-        try:
-            yield browser
-        finally:
-            browser.close()
+    with tempfile.TemporaryDirectory(prefix="armd-browser-") as directory:
+        wrapper = Path(directory) / "chromium"
+        wrapper.write_text(f'#!/bin/sh\nexec nice -n {BROWSER_NICENESS} {path} "$@"\n')
+        wrapper.chmod(0o755)
+        with sync_api.sync_playwright() as playwright:
+            browser = playwright.chromium.launch(executable_path=str(wrapper), headless=True, args=CHROMIUM_ARGS)
+            try:
+                yield browser
+            finally:
+                browser.close()
 
 
 def page_url(service: Service) -> str:
