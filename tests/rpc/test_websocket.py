@@ -270,6 +270,12 @@ def test_a_token_in_the_header_or_the_first_message(guarded: Services) -> None:
         assert call(ws, "authenticate", {"token": TOKEN}, 3)["error"]["code"] == -32601  # only as the first message
 
 
+def test_authenticate_first_on_an_open_service_says_none_is_required(open_services: Services) -> None:
+    with ws_connect(open_services) as ws:
+        assert call(ws, "authenticate", {"token": "any"})["result"] == {"authenticated": True, "required": False}
+        assert call(ws, "state", request_id=2)["result"]["state"] == "holding"
+
+
 def test_a_wrong_or_missing_token_is_refused_and_the_client_closed(guarded: Services) -> None:
     with pytest.raises(InvalidStatus) as refused:
         ws_connect(guarded, additional_headers={"Authorization": "Bearer wrong"})

@@ -116,6 +116,26 @@ def test_a_state_with_an_unread_joint_keeps_the_last_drawn_pose(page: Any) -> No
     assert "unknown" in text
 
 
+def test_a_joint_slider_previews_the_pose_without_moving_the_arm(page: Any, service: Service) -> None:
+    arm = load_arm(CONFIG)
+    with service.client() as client:
+        q_before = client.state()["q"]
+    preview = page.evaluate(
+        """() => {
+            const slider = document.getElementById("joint-0");
+            slider.value = Number(slider.value) + 0.5;
+            slider.dispatchEvent(new Event("input"));
+            return armd.view.previewQ;
+        }"""
+    )
+    assert preview[0] == pytest.approx(q_before[0] + 0.5, abs=1e-6)
+    page.click("#joints-reset")
+    assert page.evaluate("armd.view.previewQ") is None
+    with service.client() as client:
+        assert np.allclose(client.state()["q"], q_before, atol=0.01)  # nothing moved
+    assert np.all(np.array(preview) <= arm.upper) and np.all(np.array(preview) >= arm.lower)
+
+
 def test_a_reach_from_the_form_moves_the_arm_and_the_view(page: Any, service: Service) -> None:
     arm = load_arm(CONFIG)
     rest = np.array(arm.rest)

@@ -147,6 +147,8 @@ function showState(state) {
     // A pose with an unread joint is not drawn: the view keeps the last known one.
     app.view.set(known ? { q: state.q, goal } : { goal });
   }
+  $("torque-state").textContent = state.torque ? "on" : "off";
+  if ("gripper_width" in state) $("gripper-state").textContent = `${fixed(state.gripper_width)} m`;
   showFaults(state.faults);
   showServos(state.servos);
   if (known && !app.previewing) syncSliders(state.q);
