@@ -210,6 +210,16 @@ def test_stop_never_waits_behind_a_pending_reach(open_services: Services) -> Non
     assert second["id"] == 1 and second["error"]["code"] == -32005
 
 
+def test_a_client_that_never_reads_does_not_block_others(open_services: Services) -> None:
+    with ws_connect(open_services, max_queue=1) as silent:  # its library stops reading after one message
+        silent.send(json.dumps({"jsonrpc": "2.0", "method": "subscribe", "params": {"rate_hz": 100}, "id": 0}))
+        for n in range(200):
+            silent.send(json.dumps({"jsonrpc": "2.0", "method": "config", "id": n + 1}))
+        with ws_connect(open_services) as busy:
+            for n in range(50):
+                assert "result" in call(busy, "state", request_id=n)
+
+
 def test_the_page_and_its_files_are_served_and_nothing_else(open_services: Services) -> None:
     for path, kind in [("/", "text/html"), ("/app.js", "text/javascript"), ("/view.js", "text/javascript")]:
         status, headers, body = http_get(open_services.web.port, path)
