@@ -20,11 +20,10 @@ import stat
 import struct
 import threading
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 from armd.rpc import jsonrpc
 from armd.rpc.api import Methods
-from armd.rpc.dispatch import reply_to
 from armd.rpc.jsonrpc import INVALID_REQUEST, RPCError
 from armd.rpc.params import MAX_SUBSCRIBE_HZ
 
@@ -95,13 +94,6 @@ class Connection:
         self._writer.close()
 
 
-class Subscriber(Protocol):
-    """What the publisher sends to: a client of either transport."""
-
-    def notify_line(self, line: bytes) -> None:
-        """Queue one encoded state notification, or skip it."""
-
-
 class StatePublisher:
     """Sends ``state`` notifications to subscribers, each at its own rate, reading and encoding state once per tick.
 
@@ -111,16 +103,16 @@ class StatePublisher:
 
     def __init__(self, read_state: Any) -> None:
         self._read_state = read_state
-        self._subscribers: dict[Subscriber, tuple[float, float]] = {}  # conn -> (period, next due)
+        self._subscribers: dict[Connection, tuple[float, float]] = {}  # conn -> (period, next due)
         self._changed = asyncio.Event()
 
-    def add(self, connection: Subscriber, rate_hz: float) -> None:
+    def add(self, connection: Connection, rate_hz: float) -> None:
         """Subscribe a connection (or change its rate); the first notification goes out at once."""
         loop = asyncio.get_running_loop()
         self._subscribers[connection] = (1.0 / rate_hz, loop.time())
         self._changed.set()
 
-    def remove(self, connection: Subscriber) -> None:
+    def remove(self, connection: Connection) -> None:
         """Forget a connection's subscription."""
         self._subscribers.pop(connection, None)
 
@@ -239,10 +231,38 @@ class Server:
             connection.close()
 
     async def _handle_line(self, connection: Connection, line: bytes) -> None:
-        """Run one line (a request or a batch) and send what needs a reply."""
-        reply = await reply_to(self.methods, connection, line)
+        """Parse one line (a request or a batch), run it and send what needs a reply."""
+        try:
+            value = jsonrpc.parse(line)
+        except RPCError as exc:
+            connection.send(jsonrpc.error_response(None, exc))
+            return
+        if isinstance(value, list):
+            if not value:
+                connection.send(jsonrpc.error_response(None, RPCError(INVALID_REQUEST, "invalid request: empty batch")))
+                return
+            replies = await asyncio.gather(*(self._respond(connection, item) for item in value))
+            answered = [reply for reply in replies if reply is not None]
+            if answered:
+                connection.send(answered)
+            return
+        reply = await self._respond(connection, value)
         if reply is not None:
             connection.send(reply)
+
+    async def _respond(self, connection: Connection, value: Any) -> dict[str, Any] | None:
+        """The response to one request value, or None for a notification."""
+        try:
+            request = jsonrpc.to_request(value)
+        except RPCError as exc:
+            return jsonrpc.error_response(jsonrpc.request_id_of(value), exc)
+        try:
+            result = await self.methods.call(request.method, request.params, connection)
+        except RPCError as exc:
+            response = jsonrpc.error_response(request.id, exc)
+        else:
+            response = jsonrpc.result_response(request.id, result)
+        return None if request.is_notification else response
 
 
 class SocketClaim:

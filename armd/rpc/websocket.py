@@ -21,7 +21,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 from urllib.parse import urlsplit
 
 from websockets.asyncio.server import Server as ProtocolServer
@@ -31,16 +31,8 @@ from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Request, Response
 
 from armd.rpc import jsonrpc
-from armd.rpc.api import Methods
-from armd.rpc.dispatch import reply_to
 from armd.rpc.jsonrpc import RPCError
-from armd.rpc.server import (
-    MAX_MESSAGE_BYTES,
-    MAX_PENDING_OUTPUT,
-    MAX_PENDING_REQUESTS,
-    NOTIFY_BACKLOG_BYTES,
-    StatePublisher,
-)
+from armd.rpc.server import MAX_MESSAGE_BYTES, Connection, Server
 from armd.rpc.tokens import read_token, token_path
 
 log = logging.getLogger(__name__)
@@ -164,106 +156,75 @@ class FailureLimiter:
             )  # fmt: skip
 
 
-class WebSession:
-    """One WebSocket client: an outbox that never makes the service wait on it, pending requests, a subscription."""
+class WebSocketWriter:
+    """What a socket ``Connection`` writes to, over a WebSocket: each line it writes becomes one text message.
 
-    def __init__(self, web: WebServer, connection: ServerConnection, authenticated: bool) -> None:
-        self._web = web
-        self._connection = connection
-        self.authenticated = authenticated
-        self.address = remote_address(connection)
-        self.peer = f"web {self.address}"
-        self.tasks: set[asyncio.Task[None]] = set()
-        self.slots = asyncio.Semaphore(MAX_PENDING_REQUESTS)
-        self.closed = False
-        self.dropped_notifications = 0
+    The socket server's own ``Connection`` (its output limits, skipped notifications, subscription,
+    pending requests) then serves a web client unchanged. Messages go out in order from one task;
+    nothing here ever waits on the client.
+    """
+
+    def __init__(self, websocket: ServerConnection) -> None:
+        self._websocket = websocket
         self._outbox: asyncio.Queue[str | None] = asyncio.Queue()  # None: the end, close after what is queued
         self._queued_bytes = 0
-        self.close_code = 1000
-        self.close_reason = ""
+        self._close = (1000, "")
         self._closing: asyncio.Task[None] | None = None
+        self.transport = self  # Connection asks its writer's transport how much is unread
+        self.task = asyncio.create_task(self._write_out())
 
-    def _backlog(self) -> int:
-        """Bytes queued here or in the transport that the client has not read yet."""
-        transport = self._connection.transport
+    def get_extra_info(self, name: str, default: Any = None) -> Any:
+        """No Unix peer credentials on a WebSocket (the session names its address instead)."""
+        return default
+
+    def get_write_buffer_size(self) -> int:
+        """Bytes queued here or in the TCP transport that the client has not read yet."""
+        transport = self._websocket.transport
         return self._queued_bytes + (transport.get_write_buffer_size() if transport is not None else 0)
 
-    def _queue(self, text: str) -> None:
-        """Hand one message to the writer."""
+    def write(self, line: bytes) -> None:
+        """Queue one encoded message (a reply or a notification, newline-terminated as on the socket)."""
+        text = line.decode().rstrip("\n")
         self._queued_bytes += len(text)
         self._outbox.put_nowait(text)
 
-    def send(self, message: Any) -> None:
-        """Queue one reply; a client that stopped reading is disconnected rather than waited for."""
-        if self.closed:
-            return
-        text = jsonrpc.encode(message).decode().rstrip("\n")
-        if self._backlog() + len(text) > MAX_PENDING_OUTPUT:
-            log.warning("web client %s not reading: disconnecting it", self.address)
-            self.close()
-            return
-        self._queue(text)
-
-    def notify_line(self, line: bytes) -> None:
-        """Queue a state notification, or skip it while the client is behind (the next one supersedes it)."""
-        if self.closed:
-            return
-        if self._backlog() > NOTIFY_BACKLOG_BYTES:
-            self.dropped_notifications += 1
-            return
-        self._queue(line.decode().rstrip("\n"))
-
-    def subscribe(self, rate_hz: float) -> None:
-        """Start or re-rate this client's state notifications."""
-        self._web.publisher.add(self, rate_hz)
-
-    def finished(self, task: asyncio.Task[None]) -> None:
-        """A request task is done: forget it and free its slot."""
-        self.tasks.discard(task)
-        self.slots.release()
-
-    async def write_out(self) -> None:
-        """Send the queued messages in order until ``finish``, then close the WebSocket with ``close_code``."""
-        while (text := await self._outbox.get()) is not None:
-            self._queued_bytes -= len(text)
-            await self._connection.send(text)
-        await self._connection.close(self.close_code, self.close_reason)
-
-    def finish(self) -> None:
-        """No more messages: the writer sends what is queued, then closes."""
+    def finish(self, code: int = 1000, reason: str = "") -> None:
+        """No more messages: what is queued goes out, then the WebSocket closes with ``code``."""
+        self._close = (code, reason)
         self._outbox.put_nowait(None)
 
     def close(self) -> None:
-        """Stop sending, forget the subscription, close the WebSocket (pending motions continue)."""
-        if self.closed:
-            return
-        self.closed = True
-        if self.dropped_notifications:
-            log.info("web client %s read too slowly, missed %d notifications", self.address, self.dropped_notifications)
-        self._web.publisher.remove(self)
-        self._closing = asyncio.create_task(self._connection.close())
+        """Close now (the Connection gave up on a client that does not read, or is done with it)."""
+        if self._closing is None:
+            self._closing = asyncio.create_task(self._websocket.close(*self._close))
+
+    async def _write_out(self) -> None:
+        """Send the queued messages in order until ``finish``, then close."""
+        with contextlib.suppress(ConnectionClosed):
+            while (text := await self._outbox.get()) is not None:
+                self._queued_bytes -= len(text)
+                await self._websocket.send(text)
+            await self._websocket.close(*self._close)
 
 
 class WebServer:
-    """Serves the page and ``/rpc`` on a TCP address; ``start`` binds, ``close`` ends every client."""
+    """Serves the page and ``/rpc`` on a TCP address for a socket ``Server`` (its method table, its request
+    handling and its state publisher); ``start`` binds, ``close`` ends every web client."""
 
-    def __init__(
-        self, methods: Methods, publisher: StatePublisher, plan: WebPlan, *, clock: Callable[[], float] = time.monotonic
-    ) -> None:
-        self.methods = methods
-        self.publisher = publisher
+    def __init__(self, server: Server, plan: WebPlan, *, clock: Callable[[], float] = time.monotonic) -> None:
+        self.server = server
         self.plan = plan
         self.limiter = FailureLimiter(clock)
-        self.sessions: set[WebSession] = set()
+        self.connections: set[Connection] = set()
         self._loopback = is_loopback(plan.host)
         self._files = {path: (kind, (PAGE_DIR / name).read_bytes()) for path, (name, kind) in PAGE_FILES.items()}
-        self._server: ProtocolServer | None = None
+        self._protocol: ProtocolServer | None = None
 
     @property
     def port(self) -> int:
         """The bound port (the one chosen when the plan said 0)."""
-        assert self._server is not None, "not started"
-        return int(self._server.sockets[0].getsockname()[1])
+        assert self._protocol is not None, "not started"
+        return int(self._protocol.sockets[0].getsockname()[1])
 
     @property
     def url(self) -> str:
@@ -273,7 +234,7 @@ class WebServer:
 
     async def start(self) -> None:
         """Bind and serve (OSError if the address is taken)."""
-        self._server = await serve(
+        self._protocol = await serve(
             self._serve, self.plan.host, self.plan.port, process_request=self._process_request,
             max_size=MAX_MESSAGE_BYTES, compression=None, server_header=None, logger=_protocol_log,
         )  # fmt: skip
@@ -281,15 +242,15 @@ class WebServer:
         log.info("serving the web page on %s (needs %s)", self.url, credentials)
 
     async def close(self) -> None:
-        """Stop accepting, cancel pending waits, close every client."""
-        if self._server is None:
+        """Stop accepting, cancel pending waits, close every web client."""
+        if self._protocol is None:
             return
-        for session in list(self.sessions):
-            for task in list(session.tasks):
+        for connection in list(self.connections):
+            for task in list(connection.tasks):
                 task.cancel()  # only the waiting is cancelled; the controller's close() ends motion
-        self._server.close()
-        await self._server.wait_closed()
-        self._server = None
+        self._protocol.close()
+        await self._protocol.wait_closed()
+        self._protocol = None
 
     # -- HTTP: the page's files, and the checks before an upgrade -------------------------------
 
@@ -344,73 +305,68 @@ class WebServer:
 
     # -- WebSocket: messages in, replies and notifications out ----------------------------------
 
-    async def _serve(self, connection: ServerConnection) -> None:
-        """One client: each message is handled in its own task, so a ``stop`` never waits behind a ``reach``."""
-        assert connection.request is not None
-        header = connection.request.headers.get("Authorization") is not None  # a wrong one was refused already
-        session = WebSession(self, connection, authenticated=self.plan.token is None or header)
-        self.sessions.add(session)
-        writer = asyncio.create_task(session.write_out())
-        first = True
+    async def _serve(self, websocket: ServerConnection) -> None:
+        """One client, served as the socket serves a connection: each message in its own task."""
+        assert websocket.request is not None
+        writer = WebSocketWriter(websocket)
+        connection = Connection(self.server, cast(asyncio.StreamWriter, writer))  # a duck: see WebSocketWriter
+        address = remote_address(websocket)
+        connection.peer = f"web {address}"
+        # A wrong Authorization header was refused before the upgrade; one that is there is right.
+        authenticated = self.plan.token is None or websocket.request.headers.get("Authorization") is not None
+        self.connections.add(connection)
         try:
-            async for message in connection:
+            first = True
+            async for message in websocket:
                 if first:
                     first = False
-                    consumed = self._first_message(session, message)
-                    if not session.authenticated:
+                    authenticated, consumed = self._first_message(connection, writer, address, message, authenticated)
+                    if not authenticated:
                         break
                     if consumed:
                         continue
-                await session.slots.acquire()  # backpressure on this client alone
-                task = asyncio.create_task(self._handle(session, message))
-                session.tasks.add(task)
-                task.add_done_callback(session.finished)
+                await connection.slots.acquire()  # backpressure on this client alone
+                line = message.encode() if isinstance(message, str) else message
+                task = asyncio.create_task(self.server._handle_line(connection, line))
+                connection.tasks.add(task)
+                task.add_done_callback(connection.finished)
         except ConnectionClosed:
             pass
         finally:
-            if session.tasks:
-                await asyncio.gather(*session.tasks, return_exceptions=True)
-            self.sessions.discard(session)
-            session.finish()
-            with contextlib.suppress(ConnectionClosed):
-                await writer
-            session.close()
+            if connection.tasks:
+                await asyncio.gather(*connection.tasks, return_exceptions=True)
+            self.connections.discard(connection)
+            writer.finish(*((1000, "") if authenticated else (POLICY_VIOLATION, "authentication failed")))
+            await writer.task
+            connection.close()
 
-    async def _handle(self, session: WebSession, message: str | bytes) -> None:
-        """Run one message through the shared dispatch and send the reply."""
-        reply = await reply_to(self.methods, session, message)
-        if reply is not None:
-            session.send(reply)
-
-    def _first_message(self, session: WebSession, message: str | bytes) -> bool:
-        """Handle an ``authenticate`` first message (True), or refuse a client that needed one and sent none.
-
-        False means: a normal request, to be dispatched (when the session is authenticated).
-        """
+    def _first_message(
+        self, connection: Connection, writer: WebSocketWriter, address: str, message: str | bytes, authenticated: bool
+    ) -> tuple[bool, bool]:
+        """(authenticated, consumed) after a client's first message: an ``authenticate`` request is answered
+        here; any other is refused from a client that needed a token and sent none, else dispatched."""
         request = _as_request(message)
         if request is None or request.method != AUTH_METHOD:
-            if not session.authenticated:
-                self.limiter.failed(session.address, "no token sent")
-                self._refuse(session, request.id if request else None, "authentication required: send "
-                                   f"{AUTH_METHOD} {{token}} first, or an Authorization: Bearer header")
-            return False
-        if session.authenticated and self.plan.token is None:
-            session.send(jsonrpc.result_response(request.id, {"authenticated": True, "required": False}))
-            return True
+            if not authenticated:
+                self.limiter.failed(address, "no token sent")
+                self._refuse(connection, request.id if request else None, "authentication required: send "
+                             f"{AUTH_METHOD} {{token}} first, or an Authorization: Bearer header")
+            return authenticated, False
+        if self.plan.token is None:
+            connection.send(jsonrpc.result_response(request.id, {"authenticated": True, "required": False}))
+            return True, True
         token = request.params.get("token") if isinstance(request.params, dict) else None
-        if self.limiter.blocked(session.address) or not self._token_matches(token):
-            self.limiter.failed(session.address, "wrong token")
-            self._refuse(session, request.id, "authentication failed: wrong token")
-            return True
-        session.authenticated = True
-        session.send(jsonrpc.result_response(request.id, {"authenticated": True, "required": True}))
-        return True
+        if self.limiter.blocked(address) or not self._token_matches(token):
+            self.limiter.failed(address, "wrong token")
+            self._refuse(connection, request.id, "authentication failed: wrong token")
+            return False, True
+        connection.send(jsonrpc.result_response(request.id, {"authenticated": True, "required": True}))
+        return True, True
 
-    def _refuse(self, session: WebSession, request_id: Any, message: str) -> None:
-        """Answer with the authentication error; the client is then closed (policy violation)."""
-        session.authenticated = False
-        session.close_code, session.close_reason = POLICY_VIOLATION, "authentication failed"
-        session.send(jsonrpc.error_response(request_id, RPCError(AUTH_FAILED, message)))
+    @staticmethod
+    def _refuse(connection: Connection, request_id: Any, message: str) -> None:
+        """Answer with the authentication error (the client is then closed: policy violation)."""
+        connection.send(jsonrpc.error_response(request_id, RPCError(AUTH_FAILED, message)))
 
 
 def _as_request(message: str | bytes) -> jsonrpc.Request | None:

@@ -127,7 +127,7 @@ async def _run(arm: Arm, controller: Any, claim: SocketClaim, notifier: Notifier
     methods = Methods(controller)
     server = Server(methods, claim.path)
     policy = arm.spec.service.exit_policy
-    web_server = WebServer(methods, server.publisher, web) if web is not None else None
+    web_server = WebServer(server, web) if web is not None else None
     try:
         await server.start(claim)
         if web_server is not None:

@@ -81,7 +81,7 @@ def running(token: str | None) -> Iterator[Services]:
     with tempfile.TemporaryDirectory(prefix="armd-", dir="/tmp") as directory:
         path = Path(directory) / "armd.sock"
         server = Server(methods, path)
-        web = WebServer(methods, server.publisher, WebPlan("127.0.0.1", 0, token), clock=clock)
+        web = WebServer(server, WebPlan("127.0.0.1", 0, token), clock=clock)
 
         async def start() -> None:
             await server.start()

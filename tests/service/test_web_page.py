@@ -79,6 +79,17 @@ def page(browser: Any, service: Service) -> Iterator[Any]:
     assert errors == []
 
 
+@pytest.fixture(autouse=True)
+def no_fault_left(request: pytest.FixtureRequest) -> None:
+    """Each test that uses the shared service starts with no fault latched (one test's fault is not the next's)."""
+    if "service" not in request.fixturenames:
+        return
+    service = request.getfixturevalue("service")
+    with service.client() as client:
+        if client.state()["faults"]:
+            client.clear_faults()
+
+
 def drawn(page: Any) -> tuple[np.ndarray, np.ndarray, int]:
     """The joint angles the view last drew, the tool position it drew, and how many frames it has drawn."""
     q, tool, frames = page.evaluate("[armd.view.drawnQ, armd.view.drawnTool, armd.view.frames]")
