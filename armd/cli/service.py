@@ -96,6 +96,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     source.add_argument("--sim-fast", action="store_true", help="as --sim, but the bus answers at once (tests)")
     source.add_argument("--port", metavar="DEVICE", help="serial device, overriding the config's bus.port")
     serve.add_argument("--socket", metavar="PATH", help="socket path (default: $ARMD_SOCKET, $RUNTIME_DIRECTORY, ...)")
+    serve.add_argument("--http", metavar="[HOST:]PORT",
+                       help="also serve the web page and its WebSocket API (host default 127.0.0.1; "
+                            "a non-loopback host needs `armd http-token` first)")
     add_config_option(serve)
     serve.set_defaults(func=run_serve)
 
@@ -361,4 +364,6 @@ def run_serve(args: argparse.Namespace) -> int:
     if args.config is not None and args.config.lower().endswith(".urdf"):
         report_error(args, urdf_config_message(Path(args.config)), INVALID_PARAMS, {"path": args.config})
         return EXIT_USAGE
-    return serve(config=args.config, sim=args.sim, port=args.port, socket=args.socket, sim_fast=args.sim_fast)
+    return serve(
+        config=args.config, sim=args.sim, port=args.port, socket=args.socket, sim_fast=args.sim_fast, http=args.http
+    )

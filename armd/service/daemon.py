@@ -26,6 +26,7 @@ from armd.hal.interface import ServoBus
 from armd.rpc.api import Methods
 from armd.rpc.server import Server, ServerThread, SocketClaim, SocketInUseError
 from armd.rpc.socket_paths import SocketPathError, service_socket
+from armd.rpc.websocket import WebAddressError, WebPlan, WebServer, plan_web
 from armd.service.exit_codes import EXIT_FAILURE, EXIT_OK, EXIT_USAGE
 from armd.service.systemd import Notifier, WatchdogPinger, watchdog_interval
 
@@ -93,14 +94,18 @@ def start_controller(arm: Arm, bus: ServoBus) -> Controller:
     return controller
 
 
-def serve(*, config: str | None, sim: bool, port: str | None, socket: str | None, sim_fast: bool = False) -> int:
+def serve(
+    *, config: str | None, sim: bool, port: str | None, socket: str | None, sim_fast: bool = False,
+    http: str | None = None,
+) -> int:
     """Run the service until SIGTERM/SIGINT; returns the exit code."""
     configure_logging()
     notifier = Notifier()
     try:
         arm = load_arm(config)
         path = service_socket(socket, arm.spec.service.socket)
-    except (ConfigError, SocketPathError) as exc:
+        web = plan_web(http, arm.spec.service.http)
+    except (ConfigError, SocketPathError, WebAddressError) as exc:
         log.error("%s", exc)
         return EXIT_USAGE
     try:
@@ -115,7 +120,7 @@ def serve(*, config: str | None, sim: bool, port: str | None, socket: str | None
             if interval is not None and notifier.enabled:
                 controller.add_tick_listener(WatchdogPinger(notifier, interval))
                 log.info("systemd watchdog: pinging every %.2f s from the control loop", interval)
-            return asyncio.run(_run(arm, controller, claim, notifier))
+            return asyncio.run(_run(arm, controller, claim, notifier, web))
     except (ArmdError, OSError, RuntimeError, ValueError) as exc:
         log.error("cannot start: %s", exc)
         claim.release()
@@ -124,7 +129,7 @@ def serve(*, config: str | None, sim: bool, port: str | None, socket: str | None
         notifier.close()
 
 
-async def _run(arm: Arm, controller: Controller, claim: SocketClaim, notifier: Notifier) -> int:
+async def _run(arm: Arm, controller: Controller, claim: SocketClaim, notifier: Notifier, web: WebPlan | None) -> int:
     """Serve until a stop signal, then shut down in order."""
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()
@@ -133,8 +138,11 @@ async def _run(arm: Arm, controller: Controller, claim: SocketClaim, notifier: N
     methods = Methods(controller)
     server = Server(methods, claim.path)
     policy = arm.spec.service.exit_policy
+    web_server = WebServer(server, web) if web is not None else None
     try:
         await server.start(claim)
+        if web_server is not None:
+            await web_server.start()
         status = f"serving {arm.spec.name} ({arm.dof} joints) on {claim.path}"
         notifier.ready(status)
         log.info("%s", status)
@@ -144,6 +152,8 @@ async def _run(arm: Arm, controller: Controller, claim: SocketClaim, notifier: N
         controller.stop()
         await server.finish_pending(REPLY_GRACE_S)
     finally:
+        if web_server is not None:
+            await web_server.close()
         await server.close()
         await loop.run_in_executor(None, lambda: controller.close(policy, arm.spec.service.stop_timeout))
         methods.close()
