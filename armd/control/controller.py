@@ -20,7 +20,15 @@ import numpy as np
 
 from armd.arm import Arm
 from armd.control.loop import GRIPPER_TOLERANCE, Command, ControlLoop, Mode, Published, refusal
-from armd.control.requests import CallRequest, GripperRequest, Motion, MoveRequest, PathRequest, StopRequest
+from armd.control.requests import (
+    CallRequest,
+    GripperRequest,
+    HoldRequest,
+    Motion,
+    MoveRequest,
+    PathRequest,
+    StopRequest,
+)
 from armd.control.results import ArmState, GripperResult, JointResult, MotionResult, ReachResult
 from armd.errors import InvalidParam, MotionInterrupted, UnreachableError
 from armd.hal.interface import ServoBus
@@ -32,7 +40,7 @@ from armd.spec import EXIT_POLICIES, FAULT_POLICIES, ControllerSpec
 
 JITTER_PERCENTILE = 99.0  # loop_jitter_ms is this percentile of |period − nominal|
 CALL_TIMEOUT = 5.0  # how long a caller waits for the loop to run a bus call [s]
-HOLD_WAIT = 10.0  # how long a linear move waits for a preempted motion to brake [s]
+HOLD_WAIT = 10.0  # how long a linear move waits for a preempted motion to brake (and torque to come on) [s]
 
 
 class Controller:
@@ -171,15 +179,20 @@ class Controller:
         if self._stops != epoch:
             raise MotionInterrupted(f"{kind}: interrupted (stop) while it was being planned", {"reason": "stop"})
 
-    def _submit(self, request: MoveRequest | PathRequest | GripperRequest, epoch: int) -> Motion:
+    def _queue(self, request: MoveRequest | PathRequest | GripperRequest | HoldRequest, epoch: int) -> None:
         """Queue a motion request unless a stop came after it; the loop picks it up next cycle.
 
         The check and the queueing hold the stop lock, so a stop either comes before (and cancels the
         request here) or after (and the loop meets the request before the stop in its queue).
         """
+        kind = request.kind if isinstance(request, HoldRequest) else request.motion.kind
         with self._stop_lock:
-            self._check_not_stopped(epoch, request.motion.kind)
+            self._check_not_stopped(epoch, kind)
             self._loop.requests.put(request)
+
+    def _submit(self, request: MoveRequest | PathRequest | GripperRequest, epoch: int) -> Motion:
+        """Queue a motion request (see ``_queue``) and return its motion."""
+        self._queue(request, epoch)
         return request.motion
 
     def _speed(self, speed: float | None) -> float:
@@ -302,22 +315,16 @@ class Controller:
             pose = self._arm.fk(closest.q)
             target = pose[:3, 3]
             rotation = pose[:3, :3] if rotation is not None else None
-        published = self._current()
-        if published.mode is Mode.MOVING:
-            self._loop.requests.put(StopRequest(reason="preempted"))
-            published = self._wait_until(lambda p: p.mode is not Mode.MOVING, HOLD_WAIT)
-        if not published.torque:
-            self._check_not_stopped(epoch, "reach")  # a stop since: no torque on for a motion that will not run
-            self.torque(True)
-            published = self._wait_until(lambda p: p.torque, CALL_TIMEOUT)
-        self._check(Command.MOVE)
+        hold = HoldRequest("reach")
+        self._queue(hold, epoch)
+        if self._thread is None:
+            self.step()
+        setpoint, version = hold.hold_point(HOLD_WAIT if self._thread is not None else 0.0)
         velocity, acceleration = scaled_limits(self._arm, scale)
-        trajectory, last = plan_line(
-            self._arm, published.setpoint, target, velocity, acceleration, rotation=rotation, axis=axis
-        )
+        trajectory, last = plan_line(self._arm, setpoint, target, velocity, acceleration, rotation=rotation, axis=axis)
         goal = trajectory.goal.copy()
         motion = Motion("reach", partial(self._reach_result, target, goal, last))
-        return self._submit(PathRequest(motion, trajectory, published.version), epoch)
+        return self._submit(PathRequest(motion, trajectory, version), epoch)
 
     def gripper(self, *, action: str | None = None, width: float | None = None, epoch: int | None = None) -> Motion:
         """Open or close (``action``), else go to ``width`` [m]; closing on an object stops there and holds it."""

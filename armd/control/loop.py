@@ -24,7 +24,16 @@ import numpy as np
 
 from armd.arm import Arm
 from armd.control.faults import Fault, FaultMonitor, estop_fault, latched_error, only_estop
-from armd.control.requests import CallRequest, GripperRequest, Motion, MoveRequest, PathRequest, StopRequest
+from armd.control.requests import (
+    CallRequest,
+    GripperRequest,
+    HoldRequest,
+    Motion,
+    MoveRequest,
+    PathRequest,
+    StopRequest,
+    interrupted,
+)
 from armd.errors import BusError, MotionError, TorqueOffError
 from armd.hal.interface import BusState, ServoBus
 from armd.motion.profile import Trajectory, full_acceleration, plan_joint_move, plan_stop, scaled_limits
@@ -142,6 +151,7 @@ class ControlLoop:
         self._trajectory_elapsed = 0.0  # how far along the active trajectory the setpoint is [s]
         self._setpoint_time = 0.0  # when the current setpoint was sampled [s, loop clock]
         self._motion: Motion | None = None
+        self._waiting: HoldRequest | None = None  # a linear reach waiting for the brake to end
         self._settle_start: float | None = None
         self._parking = False
         self._gripper_motion: Motion | None = None
@@ -180,6 +190,8 @@ class ControlLoop:
             if isinstance(request, CallRequest):
                 request.function = _closed
                 request.run()
+            elif isinstance(request, HoldRequest):
+                request.fail(interrupted(request.kind, "stop"))
             elif not isinstance(request, StopRequest):
                 request.motion.interrupt("stop")
 
@@ -202,6 +214,9 @@ class ControlLoop:
             self._latch(self._monitor.check(state, watched, now))
         self._take_requests(now)
         self._advance(now)
+        if self._waiting is not None and self._trajectory is None:  # the brake is over: the line may start
+            waiting, self._waiting = self._waiting, None
+            self._hand_over(waiting)
         self._write()
         self.publish()
         for listener in self.listeners:
@@ -224,7 +239,37 @@ class ControlLoop:
             else:
                 self._last_command = now
                 self._parking = False
-                self._accept(request, now)
+                if isinstance(request, HoldRequest):
+                    self._come_to_hold(request)
+                else:
+                    self._accept(request, now)
+
+    def _come_to_hold(self, request: HoldRequest) -> None:
+        """A linear reach's first step: brake a running motion (preempted), then hand over the hold point."""
+        try:
+            self._check(Command.MOVE)
+        except MotionError as error:
+            request.fail(error)
+            return
+        self._interrupt_motion("preempted")
+        if self._trajectory is not None and self._setpoint is not None:
+            brake = plan_stop(self._setpoint, self._velocity, self._full_acceleration)
+            self._set_trajectory(brake)
+            self._q_goal = brake.goal.copy()
+            self._waiting = request
+            return
+        self._hand_over(request)
+
+    def _hand_over(self, request: HoldRequest) -> None:
+        """Enable torque if needed (goal = present), then hand the hold point to the waiting caller."""
+        try:
+            if not self._torque:
+                self._enable()
+        except Exception as error:  # the caller raises it
+            request.fail(error)
+            return
+        assert self._setpoint is not None  # holding with torque on
+        request.hand_over(self._setpoint.copy(), self._version)
 
     def _accept(self, request: MoveRequest | PathRequest | GripperRequest, now: float) -> None:
         """Start a motion request, or fail its motion with the reason it cannot start."""
@@ -303,10 +348,13 @@ class ControlLoop:
         self._version += 1
 
     def _interrupt_motion(self, reason: str) -> None:
-        """Fail the active arm motion (if any) as interrupted."""
+        """Fail the active arm motion (if any) as interrupted, and a linear reach waiting to start."""
         if self._motion is not None:
             self._motion.interrupt(reason)
             self._motion = None
+        if self._waiting is not None:
+            self._waiting.fail(interrupted(self._waiting.kind, reason))
+            self._waiting = None
 
     def _stop(self, request: StopRequest) -> None:
         """Decelerate within the full acceleration limits; the gripper holds.

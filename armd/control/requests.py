@@ -21,6 +21,11 @@ if TYPE_CHECKING:
     from armd.motion.profile import Trajectory
 
 
+def interrupted(kind: str, reason: str) -> MotionInterrupted:
+    """The error of a motion interrupted for ``reason``: stop | preempted | fault."""
+    return MotionInterrupted(f"{kind}: interrupted ({reason})", {"reason": reason})
+
+
 class Motion:
     """Handle of a motion that was accepted and queued to the loop."""
 
@@ -68,7 +73,7 @@ class Motion:
 
     def interrupt(self, reason: str) -> None:
         """Finish as interrupted: stop | preempted | fault."""
-        self.fail(MotionInterrupted(f"{self.kind}: interrupted ({reason})", {"reason": reason}))
+        self.fail(interrupted(self.kind, reason))
 
     def _settle(self, measured: np.ndarray | None, error: BaseException | None) -> None:
         """Record the outcome, mark done and run the callbacks; a motion finishes once, later outcomes are ignored."""
@@ -99,6 +104,40 @@ class PathRequest:
     motion: Motion
     trajectory: Trajectory
     version: int
+
+
+@dataclass
+class HoldRequest:
+    """Bring the arm to a hold and hand over the hold point: what a linear reach plans its line from.
+
+    The loop brakes a running motion (preempting it) and enables torque if needed, then hands over
+    its setpoint and version; or fails the request with the reason it cannot (a fault, a stop).
+    """
+
+    kind: str = "reach"
+    done: threading.Event = field(default_factory=threading.Event)
+    setpoint: np.ndarray | None = None
+    version: int = -1
+    error: BaseException | None = None
+
+    def hand_over(self, setpoint: np.ndarray, version: int) -> None:
+        """The arm holds at ``setpoint`` (loop version ``version``): the caller may plan from there."""
+        self.setpoint, self.version = setpoint, version
+        self.done.set()
+
+    def fail(self, error: BaseException) -> None:
+        """The hold point will not come: ``hold_point`` raises ``error``."""
+        self.error = error
+        self.done.set()
+
+    def hold_point(self, timeout: float) -> tuple[np.ndarray, int]:
+        """The setpoint and version handed over, in the caller's thread; the loop's refusal is raised here."""
+        if not self.done.wait(timeout):
+            raise TimeoutError(f"the arm did not come to a hold within {timeout} s")
+        if self.error is not None:
+            raise self.error
+        assert self.setpoint is not None  # hand_over set it
+        return self.setpoint, self.version
 
 
 @dataclass

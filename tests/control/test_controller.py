@@ -551,3 +551,21 @@ def test_the_loop_refuses_a_mode_change_outside_the_table() -> None:
     assert controller.state().mode is Mode.FAULT
     with pytest.raises(RuntimeError, match="from fault to moving"):
         controller._loop._enter(Mode.MOVING)
+
+
+def test_a_linear_reach_preempts_a_running_move_brakes_then_follows_its_line() -> None:
+    """The linear reach is a loop request: the loop brakes the running move, then hands over the hold point."""
+    bus = FakeBus(ARM.spec, torque=True)
+    controller = Controller(ARM, bus)
+    controller.start()
+    try:
+        first = controller.move_joints(GOAL, speed=0.3)
+        target = ARM.fk(ARM.rest + 0.1)[:3, 3]
+        line = controller.reach(make_target(target), linear=True, speed=1.0)
+        with pytest.raises(MotionInterrupted) as caught:
+            first.wait(timeout=10.0)
+        assert caught.value.data["reason"] == "preempted"
+        result = line.wait(timeout=30.0)
+        assert result.measured_error is not None and result.measured_error <= 1e-4
+    finally:
+        controller.close("hold", timeout=10.0)
