@@ -2,8 +2,19 @@
 
 Each method has one handler here, named after it: it reads its params (``armd.rpc.params``), calls
 the controller method of the same name with typed values, and shapes the typed result as the
-contract's JSON (``armd.rpc.to_json``). The client (``armd.client.ArmClient``) has a method of the
-same name for each, and the CLI verbs (``armd.cli.service``) call those.
+contract's JSON (``armd.rpc.to_json``). One action, in its three places:
+
+    socket method   ArmClient method      CLI verb (armd.cli.service)
+    reach           reach                 armd reach
+    move_joints     move_joints           armd joints
+    home            home                  armd home
+    gripper         gripper               armd gripper
+    stop            stop                  armd stop (and Ctrl-C during a motion verb)
+    state           state                 armd state
+    subscribe       subscribe, states     armd state --watch; the progress bar of armd reach
+    torque          torque                armd torque on|off
+    clear_faults    clear_faults          armd clear
+    config          config                (the joint names of the tables)
 
 Planning calls (reach, move_joints, home, gripper, torque, clear_faults) run on a small thread pool,
 so IK never blocks the event loop; ``stop``, ``state`` and ``config`` are quick and run inline, so a
