@@ -29,6 +29,7 @@ import json
 import logging
 from collections.abc import Awaitable, Callable
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from functools import partial
 from typing import Any, Protocol
 
@@ -115,7 +116,16 @@ class ControllerAPI(Protocol):
         """The latest published state."""
 
 
-Handler = Callable[[Any, Session], Awaitable[dict[str, Any]]]  # (the JSON params, the caller) -> the result
+@dataclass(frozen=True)
+class Call:
+    """One call of a method: its JSON params, the connection it came on, and the stop count when it arrived."""
+
+    params: Any
+    session: Session
+    epoch: int  # a stop after this cancels the call's motion, even while it is still waiting or planning
+
+
+Handler = Callable[[Call], Awaitable[dict[str, Any]]]
 
 
 class Methods:
@@ -146,8 +156,15 @@ class Methods:
         """The method names this service answers, sorted (for the -32601 message)."""
         return sorted(self._table)
 
-    async def call(self, method: str, params: Any, session: Session) -> Any:
-        """Run one method; every failure comes out as an RPCError with the contract's code."""
+    def epoch(self) -> int:
+        """The stop count now: what a request arriving now is stamped with (see ``ControllerAPI.stop_count``)."""
+        return self.controller.stop_count
+
+    async def call(self, method: str, params: Any, session: Session, *, epoch: int | None = None) -> Any:
+        """Run one method; every failure comes out as an RPCError with the contract's code.
+
+        ``epoch``: the stop count when the request arrived (default: now); a stop since cancels its motion.
+        """
         handler = self._table.get(method)
         if handler is None:
             hint = " (this arm has no gripper)" if method == "gripper" else ""
@@ -156,7 +173,7 @@ class Methods:
             shown = json.dumps(params, separators=(",", ":"))[:LOGGED_PARAMS_CHARS]
             log.info("%s from %s: %s", method, session.peer, shown)
         try:
-            return await handler(params, session)
+            return await handler(Call(params, session, self.epoch() if epoch is None else epoch))
         except RPCError as exc:
             if method in LOGGED_METHODS:
                 log.info("%s refused: %s", method, exc.message)
@@ -193,69 +210,69 @@ class Methods:
         await _done(motion)
         return to_json.motion_result(motion.wait(0))
 
-    async def _reach(self, params: Any, session: Session) -> dict[str, Any]:
+    async def _reach(self, call: Call) -> dict[str, Any]:
         """`reach`: the target validated at the wire; the controller solves the IK in a planner thread.
 
         Every motion method hands the controller the stop count at the request's arrival, so a stop
         that comes while the request waits for a planner thread or is being planned cancels it.
         """
-        p = P.reach_params(params)
+        p = P.reach_params(call.params)
         start = partial(
             self.controller.reach, p.target, speed=p.speed, linear=p.linear, allow_closest=p.allow_closest,
-            epoch=self.controller.stop_count,
+            epoch=call.epoch,
         )  # fmt: skip
         return await self._motion(start, p.wait)
 
-    async def _move_joints(self, params: Any, session: Session) -> dict[str, Any]:
+    async def _move_joints(self, call: Call) -> dict[str, Any]:
         """`move_joints`: one angle per joint; the controller checks them against the limits."""
-        p = P.move_joints_params(params, self.controller.arm.dof)
-        start = partial(self.controller.move_joints, p.q, speed=p.speed, epoch=self.controller.stop_count)
+        p = P.move_joints_params(call.params, self.controller.arm.dof)
+        start = partial(self.controller.move_joints, p.q, speed=p.speed, epoch=call.epoch)
         return await self._motion(start, p.wait)
 
-    async def _home(self, params: Any, session: Session) -> dict[str, Any]:
+    async def _home(self, call: Call) -> dict[str, Any]:
         """`home`: the rest pose, or a named pose."""
-        p = P.home_params(params)
-        start = partial(self.controller.home, p.pose, speed=p.speed, epoch=self.controller.stop_count)
+        p = P.home_params(call.params)
+        start = partial(self.controller.home, p.pose, speed=p.speed, epoch=call.epoch)
         return await self._motion(start, p.wait)
 
-    async def _gripper(self, params: Any, session: Session) -> dict[str, Any]:
+    async def _gripper(self, call: Call) -> dict[str, Any]:
         """`gripper`: open, close, or a width [m]."""
-        p = P.gripper_params(params)
-        start = partial(self.controller.gripper, action=p.action, width=p.width, epoch=self.controller.stop_count)
+        p = P.gripper_params(call.params)
+        start = partial(self.controller.gripper, action=p.action, width=p.width, epoch=call.epoch)
         return await self._motion(start, p.wait)
 
-    async def _stop(self, params: Any, session: Session) -> dict[str, Any]:
+    async def _stop(self, call: Call) -> dict[str, Any]:
         """`stop`: inline on the event loop, so it never queues behind planning."""
-        estop = P.stop_params(params)
+        estop = P.stop_params(call.params)
         self.controller.stop(estop=estop)
         return {"stopped": True, "estop": estop}
 
-    async def _state(self, params: Any, session: Session) -> dict[str, Any]:
+    async def _state(self, call: Call) -> dict[str, Any]:
         """`state`: the controller's published snapshot."""
-        P.no_params("state", params)
+        P.no_params("state", call.params)
         return self.state()
 
-    async def _torque(self, params: Any, session: Session) -> dict[str, Any]:
+    async def _torque(self, call: Call) -> dict[str, Any]:
         """`torque`: enable or disable."""
-        enable = P.torque_params(params)
+        enable = P.torque_params(call.params)
         await self._plan(self.controller.torque, enable)
         return {"torque": enable}
 
-    async def _clear_faults(self, params: Any, session: Session) -> dict[str, Any]:
+    async def _clear_faults(self, call: Call) -> dict[str, Any]:
         """`clear_faults`: reboot faulted servos; the arm is left disabled (an e-stop alone: as it was)."""
-        P.no_params("clear_faults", params)
+        P.no_params("clear_faults", call.params)
         await self._plan(self.controller.clear_faults)
         return {"cleared": True}
 
-    async def _subscribe(self, params: Any, session: Session) -> dict[str, Any]:
+    async def _subscribe(self, call: Call) -> dict[str, Any]:
         """`subscribe`: state notifications on this connection at rate_hz."""
-        rate = P.subscribe_params(params)
-        session.subscribe(rate)
+        rate = P.subscribe_params(call.params)
+        call.session.subscribe(rate)
         return {"rate_hz": rate}
 
-    async def _config_method(self, params: Any, session: Session) -> dict[str, Any]:
+    async def _config_method(self, call: Call) -> dict[str, Any]:
         """`config`: the arm's description, computed once."""
-        P.no_params("config", params)
+        P.no_params("config", call.params)
         return self._config
 
 
@@ -276,4 +293,3 @@ async def _done(motion: MotionHandle) -> None:
 
     motion.add_done_callback(on_done)
     await future
-

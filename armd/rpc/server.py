@@ -1,7 +1,11 @@
 """The Unix-socket server: newline-framed JSON-RPC 2.0, many clients, concurrent requests, state pushes.
 
-Each line read starts its own task, so replies go out as they are ready and are matched by id.
-Nothing ever awaits a client's drain: a client whose unread output passes ``MAX_PENDING_OUTPUT``
+Each request runs in its own task, so replies go out as they are ready and are matched by id. A
+``stop`` runs as soon as its line is parsed; every other request is queued on its connection and
+started by the dispatcher (``armd.rpc.dispatch``), a few per pass of the event loop, connections in
+turn; each connection may have ``MAX_PENDING_REQUESTS`` requests (batch entries count one each)
+queued or running, and a batch has at most ``MAX_BATCH_ENTRIES``. Nothing ever awaits a client's
+drain: a client whose unread output passes ``MAX_PENDING_OUTPUT``
 is disconnected, and notifications are skipped for a client that is behind, so a slow or dead
 client never holds up the event loop, the controller or the other clients.
 """
@@ -19,11 +23,13 @@ import socket
 import stat
 import struct
 import threading
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 from armd.rpc import jsonrpc
 from armd.rpc.api import Methods
+from armd.rpc.dispatch import Dispatcher, Job, Lane
 from armd.rpc.jsonrpc import INVALID_REQUEST, RPCError
 from armd.rpc.params import MAX_SUBSCRIBE_HZ
 
@@ -32,7 +38,8 @@ log = logging.getLogger(__name__)
 MAX_MESSAGE_BYTES = 1 << 20
 MAX_PENDING_OUTPUT = 4 << 20
 NOTIFY_BACKLOG_BYTES = 256 << 10
-MAX_PENDING_REQUESTS = 64  # per connection; beyond it the server stops reading that client until some finish
+MAX_PENDING_REQUESTS = 64  # per connection, batch entries each; beyond it the server stops reading that client
+MAX_BATCH_ENTRIES = MAX_PENDING_REQUESTS  # a longer batch is refused whole (-32600)
 PUBLISH_TICK_S = 1.0 / MAX_SUBSCRIBE_HZ
 SOCKET_MODE = 0o660
 LISTEN_BACKLOG = 64
@@ -50,6 +57,10 @@ class Connection:
         self._writer = writer
         self.tasks: set[asyncio.Task[None]] = set()
         self.slots = asyncio.Semaphore(MAX_PENDING_REQUESTS)
+        self.lane = Lane(self._start)
+        self.outstanding = 0  # requests queued or running
+        self.idle = asyncio.Event()
+        self.idle.set()
         self.closed = False
         self.dropped_notifications = 0
         self.peer = peer_of(writer.get_extra_info("socket"))
@@ -74,10 +85,25 @@ class Connection:
             return
         self._writer.write(line)
 
-    def finished(self, task: asyncio.Task[None]) -> None:
+    def queue(self, job: Job) -> None:
+        """Hand a request's job to the dispatcher (its slot is taken)."""
+        self.outstanding += 1
+        self.idle.clear()
+        self._server.dispatcher.submit(self.lane, job)
+
+    def _start(self, job: Job) -> None:
+        """The dispatcher's turn for one of this connection's jobs: run it as a task."""
+        task = asyncio.create_task(job())
+        self.tasks.add(task)
+        task.add_done_callback(self._finished)
+
+    def _finished(self, task: asyncio.Task[None]) -> None:
         """A request task is done: forget it and free its slot."""
         self.tasks.discard(task)
         self.slots.release()
+        self.outstanding -= 1
+        if not self.outstanding:
+            self.idle.set()
 
     def subscribe(self, rate_hz: float) -> None:
         """Start or re-rate this connection's state notifications."""
@@ -158,15 +184,18 @@ class Server:
         self.max_message_bytes = max_message_bytes
         self.publisher = StatePublisher(methods.state)
         self.connections: set[Connection] = set()
+        self.dispatcher = Dispatcher()
         self._server: asyncio.AbstractServer | None = None
         self._claim: SocketClaim | None = None
         self._publisher_task: asyncio.Task[None] | None = None
+        self._dispatcher_task: asyncio.Task[None] | None = None
 
     async def start(self, claim: SocketClaim | None = None) -> None:
         """Serve on ``claim`` (a socket claimed earlier), or claim the path now; SocketInUseError if it is live."""
         self._claim = claim if claim is not None else SocketClaim(self.path)
         self._server = await asyncio.start_unix_server(self._serve, sock=self._claim.sock, limit=self.max_message_bytes)
         self._publisher_task = asyncio.create_task(self.publisher.run(), name="armd-state-publisher")
+        self._dispatcher_task = asyncio.create_task(self.dispatcher.run(), name="armd-dispatcher")
         log.info("serving on %s", self.path)
 
     async def finish_pending(self, timeout: float) -> None:
@@ -174,22 +203,26 @@ class Server:
         (after a ``stop``, waits get their -32005 reply instead of a closed connection)."""
         if self._server is not None:
             self._server.close()
-        pending = [task for connection in self.connections for task in connection.tasks]
+        pending = [asyncio.ensure_future(c.idle.wait()) for c in self.connections if not c.idle.is_set()]
         if pending:
             await asyncio.wait(pending, timeout=timeout)
+            for waiter in pending:
+                waiter.cancel()
 
     async def close(self) -> None:
         """Stop accepting, close every connection, remove the socket file and release the lock."""
         if self._server is not None:
             self._server.close()
         for connection in list(self.connections):
+            self.dispatcher.drop(connection.lane)
             for task in list(connection.tasks):
                 task.cancel()  # only the waiting is cancelled; the controller's close() ends motion
             connection.close()
-        if self._publisher_task is not None:
-            self._publisher_task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._publisher_task
+        for background in (self._publisher_task, self._dispatcher_task):
+            if background is not None:
+                background.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await background
         if self._server is not None:
             await self._server.wait_closed()
             self._server = None
@@ -216,53 +249,85 @@ class Server:
                     await _skip_line(reader, exc)
                     continue
                 if line.strip():
-                    await connection.slots.acquire()  # backpressure on this client alone
-                    task = asyncio.create_task(self._handle_line(connection, line))
-                    connection.tasks.add(task)
-                    task.add_done_callback(connection.finished)
+                    try:
+                        await self._handle_line(connection, line)
+                    except Exception:  # a bug in the reader's own path: logged; the connection goes on
+                        log.exception("handling a request line from %s failed", connection.peer)
+                await asyncio.sleep(0)  # one line per pass: a client that pipelines lines cannot hog the loop
         except (ConnectionError, OSError):
             pass
         finally:
             # A client may half-close after its last request: its pending replies still go out.
             # (A client that vanished costs nothing here; its accepted motions carry on either way.)
-            if connection.tasks:
-                await asyncio.gather(*connection.tasks, return_exceptions=True)
+            await connection.idle.wait()
             self.connections.discard(connection)
             connection.close()
 
     async def _handle_line(self, connection: Connection, line: bytes) -> None:
-        """Parse one line (a request or a batch), run it and send what needs a reply."""
+        """Parse one line (a request or a batch): run its stops now, queue the rest; replies go out when all are in."""
         try:
             value = jsonrpc.parse(line)
         except RPCError as exc:
             connection.send(jsonrpc.error_response(None, exc))
             return
-        if isinstance(value, list):
-            if not value:
-                connection.send(jsonrpc.error_response(None, RPCError(INVALID_REQUEST, "invalid request: empty batch")))
-                return
-            replies = await asyncio.gather(*(self._respond(connection, item) for item in value))
-            answered = [reply for reply in replies if reply is not None]
-            if answered:
-                connection.send(answered)
+        if isinstance(value, list) and not 0 < len(value) <= MAX_BATCH_ENTRIES:
+            why = "empty batch" if not value else f"a batch of {len(value)} entries (at most {MAX_BATCH_ENTRIES})"
+            connection.send(jsonrpc.error_response(None, RPCError(INVALID_REQUEST, f"invalid request: {why}")))
             return
-        reply = await self._respond(connection, value)
-        if reply is not None:
-            connection.send(reply)
+        entries = value if isinstance(value, list) else [value]
+        replies = Replies(connection, len(entries), batch=isinstance(value, list))
+        stops = [index for index, entry in enumerate(entries) if _is_stop(entry)]
+        for index in stops:  # never queued: a stop reaches the controller before any other work, its batch's too
+            replies.settle(index, await self._respond(connection, entries[index]))
+        epoch = self.methods.epoch()  # stamped on arrival: a stop read after it cancels their motions
+        for index, entry in enumerate(entries):
+            if index in stops:
+                continue
+            await connection.slots.acquire()  # backpressure on this client alone
+            connection.queue(partial(self._run, connection, entry, replies, index, epoch))
 
-    async def _respond(self, connection: Connection, value: Any) -> dict[str, Any] | None:
-        """The response to one request value, or None for a notification."""
+    async def _run(self, connection: Connection, entry: Any, replies: Replies, index: int, epoch: int) -> None:
+        """One queued request, now started by the dispatcher."""
+        replies.settle(index, await self._respond(connection, entry, epoch))
+
+    async def _respond(self, connection: Connection, value: Any, epoch: int | None = None) -> dict[str, Any] | None:
+        """The response to one request value, or None for a notification (``epoch``: see ``Methods.call``)."""
         try:
             request = jsonrpc.to_request(value)
         except RPCError as exc:
             return jsonrpc.error_response(jsonrpc.request_id_of(value), exc)
         try:
-            result = await self.methods.call(request.method, request.params, connection)
+            result = await self.methods.call(request.method, request.params, connection, epoch=epoch)
         except RPCError as exc:
             response = jsonrpc.error_response(request.id, exc)
         else:
             response = jsonrpc.result_response(request.id, result)
         return None if request.is_notification else response
+
+
+class Replies:
+    """The replies of one line: sent once every entry has one (a batch as one array, in entry order)."""
+
+    def __init__(self, connection: Connection, size: int, *, batch: bool) -> None:
+        self._connection = connection
+        self._replies: list[dict[str, Any] | None] = [None] * size
+        self._left = size
+        self._batch = batch
+
+    def settle(self, index: int, reply: dict[str, Any] | None) -> None:
+        """Entry ``index`` is answered (None: a notification); the last one sends them all."""
+        self._replies[index] = reply
+        self._left -= 1
+        if self._left:
+            return
+        answered = [r for r in self._replies if r is not None]
+        if answered:
+            self._connection.send(answered if self._batch else answered[0])
+
+
+def _is_stop(entry: Any) -> bool:
+    """Whether a request value is a ``stop`` (run the moment it is read)."""
+    return isinstance(entry, dict) and entry.get("method") == "stop"
 
 
 class SocketClaim:

@@ -18,7 +18,14 @@ import pytest
 
 from armd.control.controller import Controller
 from armd.rpc.api import ControllerAPI, Methods
-from armd.rpc.server import MAX_MESSAGE_BYTES, MAX_PENDING_REQUESTS, ServerThread, SocketInUseError, bind_socket
+from armd.rpc.server import (
+    MAX_BATCH_ENTRIES,
+    MAX_MESSAGE_BYTES,
+    MAX_PENDING_REQUESTS,
+    ServerThread,
+    SocketInUseError,
+    bind_socket,
+)
 from tests.support.chains import planar_two_link
 from tests.support.fake_controller import FakeController
 from tests.support.line_client import MALFORMED, REPLY_TIMEOUT, LineClient
@@ -308,3 +315,24 @@ def test_controllers_take_the_calls_the_socket_layer_makes(implementation: type)
         actual = inspect.signature(getattr(implementation, name)).parameters
         assert [(p.name, p.kind) for p in actual.values()] == [(p.name, p.kind) for p in expected.values()], name
     assert isinstance(inspect.getattr_static(implementation, "arm"), property)
+
+
+def test_a_stop_in_a_batch_runs_before_the_batch_s_other_entries(client: LineClient, fake: FakeController) -> None:
+    batch = [{"jsonrpc": "2.0", "method": "state", "id": i} for i in range(MAX_BATCH_ENTRIES - 1)]
+    batch.append({"jsonrpc": "2.0", "method": "stop", "id": "stop"})
+    client.send_raw(json.dumps(batch).encode() + b"\n")
+    replies = client.read()
+    assert [reply["id"] for reply in replies] == [*range(MAX_BATCH_ENTRIES - 1), "stop"]  # in entry order
+    assert fake.state_reads_at_stop == 0  # the stop was not queued behind the states
+
+
+def test_a_batch_over_the_limit_is_refused_whole_and_the_connection_goes_on(
+    client: LineClient, fake: FakeController
+) -> None:
+    batch = [{"jsonrpc": "2.0", "method": "state"} for _ in range(MAX_BATCH_ENTRIES + 1)]
+    client.send_raw(json.dumps(batch).encode() + b"\n")
+    reply = client.read()
+    assert reply["id"] is None and error_code(reply) == -32600
+    assert f"at most {MAX_BATCH_ENTRIES}" in reply["error"]["message"]
+    assert fake.state_reads == 0
+    assert "result" in client.call("state")

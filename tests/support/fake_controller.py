@@ -79,6 +79,7 @@ class FakeController:
         self.pending: list[FakeMotion] = []
         self.state_reads = 0
         self.stops = 0
+        self.state_reads_at_stop: int | None = None  # how many state reads had run when the last stop came
         self.plan_gate: threading.Event | None = None  # when set by a test, motion calls wait for it (slow planning)
         self.planning = threading.Event()  # set when a motion call starts (before the gate)
         self._lock = threading.Lock()
@@ -165,6 +166,7 @@ class FakeController:
         with self._lock:
             self.stops += 1
             self.calls.append(("stop", {"estop": estop}))
+            self.state_reads_at_stop = self.state_reads
             pending, self.pending = self.pending, []
         for motion in pending:
             motion.finish(MotionInterrupted("motion interrupted by stop", {"reason": "stop"}))
