@@ -4,7 +4,10 @@ state-notification throughput with many subscribers (and the loop rate meanwhile
     python bench/service_bench.py                   # memory run of 60 s
     python bench/service_bench.py --memory-s 600    # the 10-minute run
 
-Targets: round trip p99 <= 5 ms; `armd state` <= 150 ms; loop rate unaffected by 100 subscribers;
+    python bench/service_bench.py --stop            # only: stop latency under floods
+
+Targets: round trip p99 <= 5 ms; stop to the first braking setpoint p99 <= 15 ms under every flood;
+`armd state` <= 150 ms; loop rate unaffected by 100 subscribers;
 resident memory <= 120 MB and flat over the run. Prints a table; asserts nothing.
 """
 
@@ -23,6 +26,7 @@ import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
@@ -173,12 +177,171 @@ def memory_run(process: subprocess.Popen[bytes], path: str, duration: float) -> 
     return samples, faults
 
 
+# -- stop under floods ---------------------------------------------------------------------------
+
+STOP_TRIALS = 25
+STOP_MOVE_S = 0.4  # how long the arm moves before each stop [s]
+FLOOD_CONNECTIONS = 150
+FLOOD_PIPELINED = 3000
+
+FLOOD_SCRIPT = r"""
+import json, socket, sys, time
+path, kind, connections, pipelined = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+state = {"jsonrpc": "2.0", "method": "state"}
+if kind == "batches":  # the largest batch accepted, back to back, replies read
+    line = (json.dumps([state] * 64) + "\n").encode()
+    with socket.socket(socket.AF_UNIX) as s:
+        s.connect(path)
+        s.setblocking(False)
+        while True:
+            try:
+                s.sendall(line)
+            except BlockingIOError:
+                time.sleep(0.001)
+            try:
+                while s.recv(1 << 20):
+                    pass
+            except BlockingIOError:
+                pass
+elif kind == "huge-batch":  # 20,000 notifications in one line, over and over (refused whole)
+    line = (json.dumps([state] * 20000) + "\n").encode()
+    with socket.socket(socket.AF_UNIX) as s:
+        s.connect(path)
+        while True:
+            s.sendall(line)
+            s.recv(1 << 16)
+else:  # many connections pipelining requests and never reading a reply
+    request = b"".join(
+        (json.dumps({**state, "id": i}) + "\n").encode() for i in range(pipelined)
+    )
+    sockets = []
+    for _ in range(connections):
+        s = socket.socket(socket.AF_UNIX)
+        s.connect(path)
+        s.setblocking(False)
+        sockets.append([s, request])
+    while True:
+        for entry in sockets:
+            s, rest = entry
+            if rest:
+                try:
+                    entry[1] = rest[s.send(rest):]
+                except (BlockingIOError, BrokenPipeError, ConnectionResetError):
+                    pass
+        time.sleep(0.01)
+"""
+
+FLOODS = {
+    "no flood": None,
+    "batches of 64 `state` back to back": ("batches", 1, 0),
+    "20,000-entry batches (refused)": ("huge-batch", 1, 0),
+    f"{FLOOD_CONNECTIONS} connections x {FLOOD_PIPELINED} pipelined, unread": (
+        "pipeline", FLOOD_CONNECTIONS, FLOOD_PIPELINED,
+    ),
+}  # fmt: skip
+
+
+class RecordingBus:
+    """The service's bus with every setpoint write time-stamped (what the servos were told, and when)."""
+
+    def __init__(self, bus: Any) -> None:
+        self._bus = bus
+        self.writes: list[tuple[float, Any]] = []
+
+    def write_positions(self, q: Any) -> Any:
+        """Record, then send, one cycle's setpoints."""
+        self.writes.append((time.monotonic(), q.copy()))
+        return self._bus.write_positions(q)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._bus, name)
+
+
+def first_deceleration(writes: list[tuple[float, Any]], after: float) -> float | None:
+    """When the first setpoint after ``after`` stepped less far than the one before it (the brake began)."""
+    import numpy as np
+
+    for (_, q0), (_, q1), (t2, q2) in zip(writes, writes[1:], writes[2:], strict=False):
+        if t2 > after and np.max(np.abs(q2 - q1)) < np.max(np.abs(q1 - q0)) - 1e-9:
+            return t2
+    return None
+
+
+def stop_latencies(bus: RecordingBus, path: str, arm: Any, trials: int) -> list[float]:
+    """Stop latency [ms] of ``trials`` stops, each sent while joint 0 moves at full speed."""
+    latencies = []
+    with ArmClient(path) as client:
+        for trial in range(trials):
+            far = list(arm.rest)
+            far[0] = arm.upper[0] * 0.8 if trial % 2 == 0 else arm.lower[0] * 0.8
+            client.move_joints(far, speed=1.0, wait=False)
+            time.sleep(STOP_MOVE_S)
+            sent = time.monotonic()
+            client.stop()
+            deadline = sent + 2.0
+            while (braked := first_deceleration(bus.writes[-400:], sent)) is None and time.monotonic() < deadline:
+                time.sleep(0.005)
+            if braked is not None:
+                latencies.append((braked - sent) * 1000.0)
+            while client.state()["moving"]:
+                time.sleep(0.02)
+    return latencies
+
+
+def stop_under_floods(config: str, trials: int) -> list[tuple[str, str, str]]:
+    """Rows: stop → first decelerating setpoint, p50 / p99 / max, with no flood and under each flood."""
+    from armd.arm import load_arm
+    from armd.rpc.api import Methods
+    from armd.rpc.server import ServerThread
+    from armd.service.daemon import open_bus, start_controller
+
+    arm = load_arm(config)
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="armd-bench-", dir="/tmp") as directory, open_bus(
+        arm, sim=True, port=None
+    ) as real_bus:
+        bus = RecordingBus(real_bus)
+        controller = start_controller(arm, bus)
+        methods = Methods(controller)
+        path = os.path.join(directory, "armd.sock")
+        try:
+            with ServerThread(methods, path):
+                ArmClient(path).torque(True)
+                for name, flood in FLOODS.items():
+                    flooder = None
+                    if flood is not None:
+                        kind, connections, pipelined = flood
+                        flooder = subprocess.Popen(
+                            [sys.executable, "-c", FLOOD_SCRIPT, path, kind, str(connections), str(pipelined)],
+                            stderr=subprocess.DEVNULL,
+                        )
+                        time.sleep(1.0)  # let the flood build up
+                    try:
+                        latencies = stop_latencies(bus, path, arm, trials)
+                    finally:
+                        if flooder is not None:
+                            flooder.kill()
+                            flooder.wait()
+                    p50, p99 = percentile(latencies, 0.5), percentile(latencies, 0.99)
+                    value = f"{p50:.1f} / {p99:.1f} / {max(latencies):.1f} ms ({len(latencies)})"
+                    rows.append((f"stop -> braking setpoint p50/p99/max, {name}", value, "p99 <= 15 ms"))
+        finally:
+            controller.close("hold", arm.spec.service.stop_timeout)
+            methods.close()
+    return rows
+
+
 def main() -> int:
     """Run every measurement and print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--config", default="wx250s", help="bundled name or path (default wx250s)")
     parser.add_argument("--memory-s", type=float, default=60.0, help="length of the memory run [s] (issue: 600)")
+    parser.add_argument("--stop", action="store_true", help="only the stop latency under floods")
+    parser.add_argument("--stop-trials", type=int, default=STOP_TRIALS, help="stops per flood")
     args = parser.parse_args()
+    if args.stop:
+        print_table(stop_under_floods(args.config, args.stop_trials))
+        return 0
     with service(args.config) as (process, path):
         startup_rss = rss_mib(process.pid)
         p50, p99 = round_trip(path)
@@ -200,11 +363,17 @@ def main() -> int:
         rows.append((f"resident memory over {args.memory_s:.0f} s: first / last / max",
                      f"{rss[0]:.1f} / {rss[-1]:.1f} / {max(rss):.1f} MiB", "flat"))  # fmt: skip
         rows.append(("faults latched during the memory run (cleared)", f"{faults}", "0"))
+    rows += stop_under_floods(args.config, args.stop_trials)
+    print_table(rows)
+    return 0
+
+
+def print_table(rows: list[tuple[str, str, str]]) -> None:
+    """The measures as an aligned table."""
     width = max(len(name) for name, _, _ in rows)
     print(f"{'measure':<{width}}  {'value':>24}  target")
     for name, value, target in rows:
         print(f"{name:<{width}}  {value:>24}  {target}")
-    return 0
 
 
 if __name__ == "__main__":

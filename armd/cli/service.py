@@ -109,7 +109,7 @@ def _verb(
 
 def _add_motion_options(parser: argparse.ArgumentParser) -> None:
     """--speed and --no-wait, shared by the motion verbs."""
-    parser.add_argument("--speed", type=finite_float, metavar="S", help="fraction of the configured limits, (0, 1]")
+    parser.add_argument("--speed", type=finite_float, metavar="S", help="fraction of the configured limits, [0.01, 1]")
     parser.add_argument("--no-wait", action="store_true", help="return once the motion has started")
 
 

@@ -67,6 +67,7 @@ class Controller:
         self._lower, self._upper = arm.lower, arm.upper
         self._stop_lock = threading.Lock()
         self._stops = 0  # stops asked for; each cancels the motions requested before it, planned or not
+        self._state_cache: tuple[Published, ArmState] | None = None  # a flood of state calls costs one FK a cycle
 
     @property
     def arm(self) -> Arm:
@@ -196,7 +197,7 @@ class Controller:
         return request.motion
 
     def _speed(self, speed: float | None) -> float:
-        """The speed scale: the config's default, or the caller's (in (0, 1], checked at the entry)."""
+        """The speed scale: the config's default, or the caller's (in [0.01, 1], checked at the entry)."""
         return self.settings.speed if speed is None else speed
 
     def _check_goal(self, q: np.ndarray) -> np.ndarray:
@@ -385,8 +386,17 @@ class Controller:
         self._call(self._loop.clear_faults, timeout=CALL_TIMEOUT * 2)
 
     def state(self) -> ArmState:
-        """The latest published state, with the tool position and the loop's timing."""
+        """The latest published state, with the tool position and the loop's timing (computed once per cycle)."""
         published = self._current()
+        cached = self._state_cache
+        if cached is not None and cached[0] is published:
+            return cached[1]
+        state = self._snapshot(published)
+        self._state_cache = (published, state)
+        return state
+
+    def _snapshot(self, published: Published) -> ArmState:
+        """The ArmState of one published cycle."""
         bus_state = published.bus_state
         q = None if bus_state is None else bus_state.positions
         gripper = None if bus_state is None or self._arm.spec.gripper is None else bus_state.gripper

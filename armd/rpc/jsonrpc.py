@@ -19,6 +19,8 @@ INTERNAL_ERROR = -32603
 
 # Longer integer literals than this cannot be a float anyway; they parse as overflow (inf).
 MAX_INTEGER_DIGITS = 400
+MAX_ID_NUMBER = 2**53  # a larger id would not come back exactly to most clients (a double's exact integers)
+MAX_ID_CHARS = 256
 
 _NO_ID = object()
 
@@ -85,6 +87,8 @@ def parse(line: bytes) -> Any:
         return _DECODER.decode(text)
     except ValueError as exc:
         raise RPCError(PARSE_ERROR, f"parse error: {exc}") from None
+    except RecursionError:
+        raise RPCError(PARSE_ERROR, "parse error: arrays or objects nested too deeply") from None
 
 
 def to_request(value: Any) -> Request:
@@ -101,17 +105,30 @@ def to_request(value: Any) -> Request:
     if "id" not in value:
         return Request(method, value.get("params"))
     request_id = value["id"]
-    if request_id is not None and (isinstance(request_id, bool) or not isinstance(request_id, (str, int, float))):
-        raise RPCError(INVALID_REQUEST, 'invalid request: "id" must be a string, a number or null')
+    if not _usable_id(request_id):
+        raise RPCError(
+            INVALID_REQUEST,
+            f'invalid request: "id" must be null, a string of at most {MAX_ID_CHARS} characters '
+            f"or a number of magnitude at most 2**53",
+        )
     return Request(method, value.get("params"), request_id)
+
+
+def _usable_id(request_id: Any) -> bool:
+    """Whether an id can be sent back exactly: null, a short string, or a finite number a double holds exactly."""
+    if request_id is None:
+        return True
+    if isinstance(request_id, str):
+        return len(request_id) <= MAX_ID_CHARS
+    if isinstance(request_id, bool) or not isinstance(request_id, (int, float)):
+        return False
+    return math.isfinite(request_id) and abs(request_id) <= MAX_ID_NUMBER
 
 
 def request_id_of(value: Any) -> Any:
     """The id to answer an invalid request with: its id if it had a usable one, else null."""
-    if isinstance(value, dict):
-        request_id = value.get("id")
-        if request_id is None or (isinstance(request_id, (str, int, float)) and not isinstance(request_id, bool)):
-            return request_id
+    if isinstance(value, dict) and _usable_id(value.get("id")):
+        return value.get("id")
     return None
 
 

@@ -20,6 +20,9 @@ from armd.kinematics.transforms import is_rotation, rpy_to_matrix
 from armd.rpc.jsonrpc import INVALID_PARAMS, RPCError
 
 MAX_SUBSCRIBE_HZ = 100.0
+MIN_SUBSCRIBE_HZ = 0.1  # slower than one notification in 10 s is no subscription (and 1e-310 Hz is an infinite period)
+MIN_SPEED = 0.01  # a slower speed plans motions of hours (or underflows the profile's arithmetic)
+MAX_COORDINATE_M = 100.0  # no arm reaches farther; larger coordinates only break the solver
 GRIPPER_ACTIONS = ("open", "close")
 
 
@@ -144,10 +147,10 @@ class Params:
         return value
 
     def speed(self) -> float | None:
-        """``speed``: a fraction of the configured limits, in (0, 1]."""
+        """``speed``: a fraction of the configured limits, in [MIN_SPEED, 1]."""
         value = self.number("speed")
-        if value is not None and not 0.0 < value <= 1.0:
-            raise invalid("speed", f"must be in (0, 1], got {value}")
+        if value is not None and not MIN_SPEED <= value <= 1.0:
+            raise invalid("speed", f"must be in [{MIN_SPEED:g}, 1] (a fraction of the configured limits), got {value}")
         return value
 
     def finish(self) -> None:
@@ -183,6 +186,9 @@ def reach_params(params: Any) -> ReachParams:
     """``reach``: position, at most one of rpy, rotation (a proper rotation) and axis (non-zero), speed, flags."""
     p = Params("reach", params)
     position = np.array(p.vector("position", 3, required=True))
+    for i, coordinate in enumerate(position):
+        if abs(coordinate) > MAX_COORDINATE_M:
+            raise invalid(f"position[{i}]", f"must be within ±{MAX_COORDINATE_M:g} m, got {coordinate:g}")
     given = [name for name in ("rpy", "rotation", "axis") if p.has(name)]
     if len(given) > 1:
         raise invalid(given[1], f"give only one of rpy, rotation and axis (got {' and '.join(given)})")
@@ -261,13 +267,13 @@ def torque_params(params: Any) -> bool:
 
 
 def subscribe_params(params: Any) -> float:
-    """``subscribe``: rate_hz in (0, MAX_SUBSCRIBE_HZ]."""
+    """``subscribe``: rate_hz in [MIN_SUBSCRIBE_HZ, MAX_SUBSCRIBE_HZ]."""
     p = Params("subscribe", params)
     rate = p.number("rate_hz", required=True)
     p.finish()
     assert rate is not None
-    if not 0.0 < rate <= MAX_SUBSCRIBE_HZ:
-        raise invalid("rate_hz", f"must be in (0, {MAX_SUBSCRIBE_HZ:g}] Hz, got {rate}")
+    if not MIN_SUBSCRIBE_HZ <= rate <= MAX_SUBSCRIBE_HZ:
+        raise invalid("rate_hz", f"must be in [{MIN_SUBSCRIBE_HZ:g}, {MAX_SUBSCRIBE_HZ:g}] Hz, got {rate}")
     return rate
 
 

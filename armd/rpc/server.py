@@ -43,6 +43,7 @@ MAX_BATCH_ENTRIES = MAX_PENDING_REQUESTS  # a longer batch is refused whole (-32
 PUBLISH_TICK_S = 1.0 / MAX_SUBSCRIBE_HZ
 SOCKET_MODE = 0o660
 LISTEN_BACKLOG = 64
+READERS_EXIT_S = 1.0  # on close, how long the connections' readers get to see their end of stream
 
 
 class SocketInUseError(RuntimeError):
@@ -58,6 +59,7 @@ class Connection:
         self.tasks: set[asyncio.Task[None]] = set()
         self.slots = asyncio.Semaphore(MAX_PENDING_REQUESTS)
         self.lane = Lane(self._start)
+        self.reader: asyncio.Task[None] | None = None  # the task reading this connection
         self.outstanding = 0  # requests queued or running
         self.idle = asyncio.Event()
         self.idle.set()
@@ -90,6 +92,15 @@ class Connection:
         self.outstanding += 1
         self.idle.clear()
         self._server.dispatcher.submit(self.lane, job)
+
+    def drop_queued(self) -> None:
+        """Forget the jobs not yet started (the server is closing), freeing their slots."""
+        dropped = self._server.dispatcher.drop(self.lane)
+        for _ in range(dropped):
+            self.slots.release()
+        self.outstanding -= dropped
+        if not self.outstanding:
+            self.idle.set()
 
     def _start(self, job: Job) -> None:
         """The dispatcher's turn for one of this connection's jobs: run it as a task."""
@@ -167,7 +178,12 @@ class StatePublisher:
             for connection, (period, due) in list(self._subscribers.items()):
                 if due <= now:
                     if line is not None:
-                        connection.notify_line(line)
+                        try:
+                            connection.notify_line(line)
+                        except Exception:  # one subscriber's failure is its own: drop it, serve the others
+                            log.exception("notifying a subscriber failed; dropping its subscription")
+                            self.remove(connection)
+                            continue
                     # Keep the cadence; after a stall, restart it rather than bursting to catch up.
                     next_due = due + period if due + period > now else now + period
                     self._subscribers[connection] = (period, next_due)
@@ -213,16 +229,25 @@ class Server:
         """Stop accepting, close every connection, remove the socket file and release the lock."""
         if self._server is not None:
             self._server.close()
+        readers = []
         for connection in list(self.connections):
-            self.dispatcher.drop(connection.lane)
+            connection.drop_queued()
             for task in list(connection.tasks):
                 task.cancel()  # only the waiting is cancelled; the controller's close() ends motion
-            connection.close()
+            if connection.reader is not None:
+                readers.append(connection.reader)
+            connection.close()  # its reader meets the end of the stream and returns
+        if readers:
+            await asyncio.wait(readers, timeout=READERS_EXIT_S)
         for background in (self._publisher_task, self._dispatcher_task):
             if background is not None:
                 background.cancel()
-                with contextlib.suppress(asyncio.CancelledError):
+                try:
                     await background
+                except asyncio.CancelledError:
+                    pass
+                except Exception:  # it died earlier: said here, and the shutdown (the exit policy) goes on
+                    log.exception("the server's %s had failed", background.get_name())
         if self._server is not None:
             await self._server.wait_closed()
             self._server = None
@@ -233,6 +258,7 @@ class Server:
     async def _serve(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         """One connection: read lines until EOF, each handled in its own task."""
         connection = Connection(self, writer)
+        connection.reader = asyncio.current_task()
         self.connections.add(connection)
         try:
             while not connection.closed:
@@ -259,9 +285,12 @@ class Server:
         finally:
             # A client may half-close after its last request: its pending replies still go out.
             # (A client that vanished costs nothing here; its accepted motions carry on either way.)
-            await connection.idle.wait()
-            self.connections.discard(connection)
-            connection.close()
+            try:
+                if not connection.idle.is_set():
+                    await connection.idle.wait()
+            finally:
+                self.connections.discard(connection)
+                connection.close()
 
     async def _handle_line(self, connection: Connection, line: bytes) -> None:
         """Parse one line (a request or a batch): run its stops now, queue the rest; replies go out when all are in."""
@@ -284,6 +313,9 @@ class Server:
             if index in stops:
                 continue
             await connection.slots.acquire()  # backpressure on this client alone
+            if connection.closed:  # closed while this reader waited for a slot: nobody reads the replies
+                connection.slots.release()
+                return
             connection.queue(partial(self._run, connection, entry, replies, index, epoch))
 
     async def _run(self, connection: Connection, entry: Any, replies: Replies, index: int, epoch: int) -> None:

@@ -24,6 +24,7 @@ from armd.rpc.server import (
     MAX_PENDING_REQUESTS,
     ServerThread,
     SocketInUseError,
+    StatePublisher,
     bind_socket,
 )
 from tests.support.chains import planar_two_link
@@ -296,7 +297,6 @@ def test_a_flood_of_requests_is_throttled_per_connection(service: Path, fake: Fa
     flooder.close()
 
 
-
 def test_motion_commands_are_logged_with_the_callers_uid(client: LineClient, caplog: pytest.LogCaptureFixture) -> None:
     with caplog.at_level(logging.INFO, logger="armd.rpc.api"):
         client.call("torque", {"enable": True})
@@ -336,3 +336,25 @@ def test_a_batch_over_the_limit_is_refused_whole_and_the_connection_goes_on(
     assert f"at most {MAX_BATCH_ENTRIES}" in reply["error"]["message"]
     assert fake.state_reads == 0
     assert "result" in client.call("state")
+
+
+def test_a_failed_state_publisher_does_not_stop_the_shutdown(
+    socket_dir: Path, fake: FakeController, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    """Whatever killed the publisher, close() still ends the server (the daemon then applies its exit policy)."""
+
+    async def broken(self: StatePublisher) -> None:
+        raise RuntimeError("publisher broke")
+
+    monkeypatch.setattr(StatePublisher, "run", broken)
+    methods = Methods(fake)
+    server = ServerThread(methods, socket_dir / "armd.sock")
+    server.start()
+    client = LineClient(socket_dir / "armd.sock")
+    assert "result" in client.call("state")
+    client.close()
+    with caplog.at_level(logging.ERROR, logger="armd.rpc.server"):
+        server.close()
+    methods.close()
+    assert "publisher broke" in caplog.text
+    assert not (socket_dir / "armd.sock").exists()

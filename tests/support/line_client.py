@@ -73,4 +73,11 @@ MALFORMED = {
     "outside-limits": (b'{"jsonrpc": "2.0", "method": "move_joints", "params": {"q": [0, 9]}, "id": 1}', -32602),
     "bad-speed": (b'{"jsonrpc": "2.0", "method": "home", "params": {"speed": 2}, "id": 1}', -32602),
     "unknown-method": (b'{"jsonrpc": "2.0", "method": "dance", "id": 1}', -32601),
+    "deep-nesting": (b"[" * 5000 + b"]" * 5000, -32700),
+    "500-digit-id": (b'{"jsonrpc": "2.0", "method": "state", "id": ' + b"9" * 500 + b"}", -32600),
+    "huge-id": (b'{"jsonrpc": "2.0", "method": "state", "id": 1e300}', -32600),
+    "tiny-speed": (b'{"jsonrpc": "2.0", "method": "home", "params": {"speed": 5e-324}, "id": 1}', -32602),
+    "slow-speed": (b'{"jsonrpc": "2.0", "method": "home", "params": {"speed": 1e-9}, "id": 1}', -32602),
+    "tiny-rate": (b'{"jsonrpc": "2.0", "method": "subscribe", "params": {"rate_hz": 1e-310}, "id": 1}', -32602),
+    "far-target": (b'{"jsonrpc": "2.0", "method": "reach", "params": {"position": [1e308, 0, 0.2]}, "id": 1}', -32602),
 }
