@@ -149,7 +149,11 @@ class ArmClient:
         return self.call("stop", {"estop": estop})
 
     def state(self) -> dict[str, Any]:
-        """The controller's state: state, q, q_goal, tool_position, torque, faults, servos, loop_hz, ..."""
+        """The controller's state: state, q, q_goal, tool_position, torque, faults, servos, loop_hz, ...
+
+        A value the servos did not give is None: an entry of ``q`` (a servo that did not answer), then
+        ``tool_position``; a servo's temperature, voltage, current or load; the loop figures at first.
+        """
         return self.call("state")
 
     def torque(self, enable: bool) -> dict[str, Any]:

@@ -168,7 +168,8 @@ class Methods:
         handler = self._table.get(method)
         if handler is None:
             hint = " (this arm has no gripper)" if method == "gripper" else ""
-            raise RPCError(METHOD_NOT_FOUND, f"method not found: {method!r}{hint}; methods: {', '.join(self.names)}")
+            named = P.shown(method)
+            raise RPCError(METHOD_NOT_FOUND, f"method not found: {named}{hint}; methods: {', '.join(self.names)}")
         if method in LOGGED_METHODS:
             shown = json.dumps(params, separators=(",", ":"))[:LOGGED_PARAMS_CHARS]
             log.info("%s from %s: %s", method, session.peer, shown)
@@ -176,10 +177,10 @@ class Methods:
             return await handler(Call(params, session, self.epoch() if epoch is None else epoch))
         except RPCError as exc:
             if method in LOGGED_METHODS:
-                log.info("%s refused: %s", method, exc.message)
+                log.info("%s refused: %s", method, P.clip(exc.message, LOGGED_PARAMS_CHARS))
             raise
         except MotionError as exc:
-            log.info("%s: %s", method, exc)
+            log.info("%s: %s", method, P.clip(str(exc), LOGGED_PARAMS_CHARS))
             raise RPCError(exc.code, str(exc), exc.data) from None
         except InvalidParam as exc:
             raise RPCError(INVALID_PARAMS, str(exc), {"param": exc.param}) from None

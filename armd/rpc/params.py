@@ -22,8 +22,20 @@ from armd.rpc.jsonrpc import INVALID_PARAMS, RPCError
 MAX_SUBSCRIBE_HZ = 100.0
 MIN_SUBSCRIBE_HZ = 0.1  # slower than one notification in 10 s is no subscription (and 1e-310 Hz is an infinite period)
 MIN_SPEED = 0.01  # a slower speed plans motions of hours (or underflows the profile's arithmetic)
+MAX_STRING_CHARS = 256  # a pose name or a gripper action is short; longer is a mistake (or an attack)
+SHOWN_CHARS = 80  # how much of a refused value an error message (and so the log) quotes
 MAX_COORDINATE_M = 100.0  # no arm reaches farther; larger coordinates only break the solver
 GRIPPER_ACTIONS = ("open", "close")
+
+
+def clip(text: str, limit: int) -> str:
+    """``text`` cut to ``limit`` characters, saying how long it was: no message or log line grows with the input."""
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
+
+
+def shown(value: Any) -> str:
+    """A refused value as an error message quotes it: its repr, clipped."""
+    return clip(repr(value), SHOWN_CHARS)
 
 
 class ParamError(RPCError):
@@ -132,7 +144,7 @@ class Params:
                 raise invalid(name, "is required (true or false)")
             return default
         if not isinstance(value, bool):
-            raise invalid(name, f"must be true or false, got {value!r}")
+            raise invalid(name, f"must be true or false, got {shown(value)}")
         return value
 
     def string(self, name: str, choices: tuple[str, ...] | None = None) -> str | None:
@@ -141,9 +153,11 @@ class Params:
         if value is None:
             return None
         if not isinstance(value, str):
-            raise invalid(name, f"must be a string, got {value!r}")
+            raise invalid(name, f"must be a string, got {shown(value)}")
+        if len(value) > MAX_STRING_CHARS:
+            raise invalid(name, f"must be at most {MAX_STRING_CHARS} characters, got {len(value)}")
         if choices is not None and value not in choices:
-            raise invalid(name, f"must be one of {', '.join(choices)}; got {value!r}")
+            raise invalid(name, f"must be one of {', '.join(choices)}; got {shown(value)}")
         return value
 
     def speed(self) -> float | None:
@@ -157,13 +171,13 @@ class Params:
         """Refuse params this method does not take."""
         unknown = sorted(set(self._params) - self._read)
         if unknown:
-            raise invalid(unknown[0], "unknown param")
+            raise invalid(clip(unknown[0], SHOWN_CHARS), "unknown param")
 
 
 def finite(name: str, value: Any) -> float:
     """value as a float if it is a finite JSON number; overflowing literals (1e400) are refused."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise invalid(name, f"must be a number, got {value!r}")
+        raise invalid(name, f"must be a number, got {shown(value)}")
     try:
         number = float(value)
     except OverflowError:
@@ -176,7 +190,7 @@ def finite(name: str, value: Any) -> float:
 def numbers(name: str, value: Any, length: int) -> list[float]:
     """An array of exactly ``length`` finite numbers, each checked by ``finite``."""
     if not isinstance(value, list):
-        raise invalid(name, f"must be an array of {length} numbers, got {value!r}")
+        raise invalid(name, f"must be an array of {length} numbers, got {shown(value)}")
     if len(value) != length:
         raise invalid(name, f"must have {length} numbers, got {len(value)}")
     return [finite(f"{name}[{i}]", item) for i, item in enumerate(value)]

@@ -358,3 +358,17 @@ def test_a_failed_state_publisher_does_not_stop_the_shutdown(
     methods.close()
     assert "publisher broke" in caplog.text
     assert not (socket_dir / "armd.sock").exists()
+
+
+def test_a_huge_refused_value_gives_a_short_message_and_log_line(
+    client: LineClient, fake: FakeController, caplog: pytest.LogCaptureFixture
+) -> None:
+    huge = "x" * 500_000
+    with caplog.at_level(logging.INFO, logger="armd.rpc.api"):
+        for method, params, param in [("move_joints", {"q": huge}, "q"), ("home", {"pose": huge}, "pose")]:
+            reply = client.call(method, params)
+            assert reply["error"]["data"] == {"param": param}
+            assert len(reply["error"]["message"]) < 1000
+        assert len(client.call(huge)["error"]["message"]) < 1000  # an unknown method's name, quoted
+    assert caplog.records and all(len(record.getMessage()) < 1000 for record in caplog.records)
+    assert not any(name in ("move_joints", "home") for name, _ in fake.calls)
