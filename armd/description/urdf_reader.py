@@ -276,8 +276,8 @@ class _Importer:
                 continue
             cycle = upward[upward.index(link):]
             closing = max((joints[child] for child in cycle), key=lambda joint: order[joint.name])
-            start = cycle.index(closing.parent)
-            from_parent_up = cycle[start:] + cycle[:start]
+            split = cycle.index(closing.parent)
+            from_parent_up = cycle[split:] + cycle[:split]
             links = " → ".join([*reversed(from_parent_up), closing.child])
             self.reader.problem(closing.element, f"joint '{closing.name}'", f"closes a cycle of joints: {links}")
 

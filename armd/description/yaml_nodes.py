@@ -13,10 +13,18 @@ import math
 import re
 from collections.abc import Iterable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import yaml
 
 from armd.errors import ConfigError, suggestion
+
+if TYPE_CHECKING:
+    from typing import TypeAlias
+
+    from yaml._yaml import Mark as CMark
+
+    AnyMark: TypeAlias = yaml.Mark | CMark  # the parser's events carry either, by the loader used
 
 _NUMBER = re.compile(r"[+-]?(?:\d(?:_?\d)*(?:\.(?:\d(?:_?\d)*)?)?|\.\d(?:_?\d)*)(?:[eE][+-]?\d+)?")
 _INTEGER = re.compile(r"[+-]?\d(?:_?\d)*")
@@ -48,7 +56,7 @@ class Problems:
         """Record that the value at ``path`` (written at ``node``) is wrong, and how."""
         self.add_at(None if node is None else node.start_mark, path, message)
 
-    def add_at(self, mark: yaml.Mark | None, path: str, message: str) -> None:
+    def add_at(self, mark: AnyMark | None, path: str, message: str) -> None:
         """Record a problem at a mark of the file (None: the file as a whole)."""
         where = f"{path}: " if path else ""
         if mark is None:
@@ -101,7 +109,7 @@ def compose_file(path: Path, problems: Problems) -> yaml.Node | None:
     return root
 
 
-def _first_mark_deeper_than(text: str, limit: int) -> yaml.Mark | None:
+def _first_mark_deeper_than(text: str, limit: int) -> AnyMark | None:
     """Where the nesting of ``text`` first exceeds ``limit`` levels, from the (iterative) parser's events."""
     depth = 0
     for event in yaml.parse(text, Loader=yaml.SafeLoader):
