@@ -147,6 +147,8 @@ class ControllerSpec:
 
     rate_hz: float = 100.0
     missing_cycles: int = 5
+    missing_time: float = 0.05
+    """A servo is missing after ``missing_cycles`` silent cycles in a row lasting at least this long [s]."""
     temperature_limit: float = 65.0
     voltage_min: float | None = None
     voltage_max: float | None = None
@@ -163,12 +165,14 @@ class ControllerSpec:
 @dataclass(frozen=True)
 class ServiceSpec:
     """How ``armd serve`` runs: its socket (None: resolved from the environment), what it does on exit
-    (``hold``: leave torque on; ``park``: move to the rest pose, then torque off) and within how long [s].
+    (``hold``: leave torque on; ``park``: move to the rest pose, then torque off) and within how long [s];
+    ``http`` is the web page's ``[HOST:]PORT`` (None: no web page).
     """
 
     socket: str | None = None
     exit_policy: str = "hold"
     stop_timeout: float = 8.0
+    http: str | None = None
 
 
 @dataclass(frozen=True)
