@@ -110,7 +110,7 @@ def test_torque_explicit_refuses_motion_on_a_disabled_arm_at_once() -> None:
     ("call", "message"),
     [
         (lambda c: c.move_joints(np.array([0, 0, 2.5, 0, 0, 0])), "q: joint elbow 2.5 rad = 143.239deg is outside its"),
-        (lambda c: c.move_joints(np.array([0, 0, np.nan, 0, 0, 0])), "q: joint elbow nan rad"),
+        (lambda c: c.move_joints(np.array([0, 0, np.nan, 0, 0, 0])), "q: joint elbow nan rad = nandeg is outside its"),
         (lambda c: c.home("nowhere"), "pose: unknown pose 'nowhere'"),
         (lambda c: c.gripper(width=0.5), "width: must be a number in [0.03, 0.074]"),
     ],
