@@ -18,16 +18,20 @@ import tempfile
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from armd.arm import Arm, load_arm
-from armd.cli.common import EXIT_FAILURE, EXIT_OK, EXIT_USAGE
 from armd.errors import ArmdError, ConfigError
+from armd.hal.interface import ServoBus
 from armd.rpc.api import Methods
 from armd.rpc.server import Server, ServerThread, SocketClaim, SocketInUseError
 from armd.rpc.socket_paths import SocketPathError, service_socket
 from armd.rpc.websocket import WebAddressError, WebPlan, WebServer, plan_web
+from armd.service.exit_codes import EXIT_FAILURE, EXIT_OK, EXIT_USAGE
 from armd.service.systemd import Notifier, WatchdogPinger, watchdog_interval
+
+if TYPE_CHECKING:  # imported when the service starts (SciPy comes with it)
+    from armd.control.controller import Controller
 
 log = logging.getLogger("armd")
 
@@ -47,9 +51,13 @@ def import_controller() -> None:
 
 @contextlib.contextmanager
 def open_bus(
-    arm: Arm, *, sim: bool, port: str | None, meanwhile: Callable[[], None] = import_controller
-) -> Iterator[Any]:
+    arm: Arm, *, sim: bool, port: str | None, meanwhile: Callable[[], None] = import_controller,
+    sim_fast: bool = False,
+) -> Iterator[ServoBus]:
     """The opened ServoBus: on ``port`` (or the config's), or on a simulated bus in its own process.
+
+    The simulated bus takes the wire's time (bytes at the baud rate, Return Delay Time), so loop
+    rates and timeouts that work on it work on a real bus; ``sim_fast`` answers at once instead.
 
     ``meanwhile`` runs while the simulated bus's process starts (it only waits), and always before the
     bus is opened: the SDK's reads are timing-sensitive, so nothing may compete with them for the GIL.
@@ -61,7 +69,7 @@ def open_bus(
             from armd.sim.process import start_sim_bus
 
             with ThreadPoolExecutor(1, thread_name_prefix="armd-sim-start") as pool:
-                starting = pool.submit(start_sim_bus, arm.spec)
+                starting = pool.submit(start_sim_bus, arm.spec, wire_timing=not sim_fast)
                 try:
                     meanwhile()
                 finally:
@@ -77,7 +85,7 @@ def open_bus(
         yield bus
 
 
-def start_controller(arm: Arm, bus: Any) -> Any:
+def start_controller(arm: Arm, bus: ServoBus) -> Controller:
     """The controller on an opened bus, its loop started (it never moves on start)."""
     from armd.control.controller import Controller
 
@@ -86,7 +94,10 @@ def start_controller(arm: Arm, bus: Any) -> Any:
     return controller
 
 
-def serve(*, config: str | None, sim: bool, port: str | None, socket: str | None, http: str | None = None) -> int:
+def serve(
+    *, config: str | None, sim: bool, port: str | None, socket: str | None, sim_fast: bool = False,
+    http: str | None = None,
+) -> int:
     """Run the service until SIGTERM/SIGINT; returns the exit code."""
     configure_logging()
     notifier = Notifier()
@@ -103,7 +114,7 @@ def serve(*, config: str | None, sim: bool, port: str | None, socket: str | None
         log.error("cannot serve on %s: %s", path, exc)
         return EXIT_FAILURE
     try:
-        with open_bus(arm, sim=sim, port=port) as bus:
+        with open_bus(arm, sim=sim or sim_fast, port=port, sim_fast=sim_fast) as bus:
             controller = start_controller(arm, bus)
             interval = watchdog_interval()
             if interval is not None and notifier.enabled:
@@ -118,7 +129,7 @@ def serve(*, config: str | None, sim: bool, port: str | None, socket: str | None
         notifier.close()
 
 
-async def _run(arm: Arm, controller: Any, claim: SocketClaim, notifier: Notifier, web: WebPlan | None) -> int:
+async def _run(arm: Arm, controller: Controller, claim: SocketClaim, notifier: Notifier, web: WebPlan | None) -> int:
     """Serve until a stop signal, then shut down in order."""
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()
@@ -151,14 +162,15 @@ async def _run(arm: Arm, controller: Any, claim: SocketClaim, notifier: Notifier
 
 
 @contextlib.contextmanager
-def local_sim_service(config: str | None) -> Iterator[Path]:
+def local_sim_service(config: str | None, *, sim_fast: bool = False) -> Iterator[Path]:
     """A private service on a simulated bus, in this process, on a socket in a fresh temporary directory.
 
     What ``armd reach --sim`` runs: it never touches a running service or its socket.
     """
     configure_logging(logging.WARNING)
     arm = load_arm(config)
-    with tempfile.TemporaryDirectory(prefix="armd-sim-") as directory, open_bus(arm, sim=True, port=None) as bus:
+    with (tempfile.TemporaryDirectory(prefix="armd-sim-") as directory,
+          open_bus(arm, sim=True, port=None, sim_fast=sim_fast) as bus):
         controller = start_controller(arm, bus)
         methods = Methods(controller)
         path = Path(directory) / "armd.sock"

@@ -25,9 +25,9 @@ ALLOWED: dict[str, set[str]] = {
     "arm": {"errors", "spec", "description", "kinematics", "ik"},
     "motion": {"errors", "spec", "kinematics", "ik", "arm"},
     "hal": {"errors", "spec", "dynamixel"},
-    "sim": {"errors", "spec", "dynamixel"},
+    "sim": {"errors", "spec", "dynamixel", "kinematics"},  # the load model uses the arm's FK
     "control": {"errors", "spec", "kinematics", "ik", "arm", "motion", "hal", "dynamixel"},
-    "rpc": {"errors", "spec", "kinematics", "ik", "arm", "motion", "control"},
+    "rpc": {"errors", "spec", "kinematics", "ik", "arm", "motion", "control", "hal"},
     "client": {"errors", "rpc"},
     "service": {"errors", "spec", "description", "arm", "control", "hal", "sim", "rpc", "dynamixel"},
     "cli": {
@@ -86,7 +86,7 @@ def test_every_layer_is_listed() -> None:
 
 
 # Known upward imports being removed (strict: an entry fails once its import is gone).
-KNOWN_UPWARD = {"ik/batch.py", "ik/context.py", "ik/solve.py", "service/daemon.py"}
+KNOWN_UPWARD = {"ik/batch.py", "ik/context.py", "ik/solve.py"}
 
 
 def _known(path: Path) -> object:

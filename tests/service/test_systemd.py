@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import fnmatch
 import os
 import re
 import shutil
@@ -10,11 +11,13 @@ import subprocess
 import sys
 import tempfile
 from collections.abc import Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
 
 from armd.service.systemd import WATCHDOG_FRACTION, Notifier, WatchdogPinger, watchdog_interval
+from tests.support.service_process import running_service
 
 SYSTEMD_DIR = Path(__file__).resolve().parents[2] / "systemd"
 UNIT = SYSTEMD_DIR / "armd.service"
@@ -80,23 +83,78 @@ def _rule_fields(line: str) -> list[tuple[str, str, str]]:
     return re.findall(r'([A-Z_]+(?:\{[^}]+\})?)\s*(==|!=|\+=|=|:=)\s*"([^"]*)"', line)
 
 
-def test_the_udev_rule_matches_the_u2d2_and_sets_link_latency_and_group() -> None:
-    rules = [line for line in RULE.read_text().splitlines() if line.strip() and not line.startswith("#")]
-    assert len(rules) == 1
-    fields = _rule_fields(rules[0])
-    assert ", ".join(f'{key}{op}"{value}"' for key, op, value in fields) == rules[0]  # every token parsed
-    assignments = {(key, op, value) for key, op, value in fields}
-    assert {
-        ("SUBSYSTEM", "==", "tty"),
-        ("ATTRS{idVendor}", "==", "0403"),
-        ("ATTRS{idProduct}", "==", "6014"),
-        ("ATTR{device/latency_timer}", "=", "1"),
-        ("SYMLINK", "+=", "dynamixel"),
-        ("GROUP", "=", "dialout"),
-        ("MODE", "=", "0660"),
-        ("TAG", "+=", "systemd"),
-        ("ENV{ID_MM_DEVICE_IGNORE}", "=", "1"),
-    } <= assignments
+@dataclass
+class UdevResult:
+    """What the rules did to one device: its links, group, mode, tags, sysfs writes and properties."""
+
+    symlinks: list[str] = field(default_factory=list)
+    tags: list[str] = field(default_factory=list)
+    assigned: dict[str, str] = field(default_factory=dict)
+    env: dict[str, str] = field(default_factory=dict)
+
+
+def apply_rules(text: str, attrs: dict[str, str], env: dict[str, str]) -> UdevResult:
+    """Run the rules (the subset of udev's language they use) on a tty device with these USB attributes."""
+    result = UdevResult(env=dict(env, SUBSYSTEM="tty", ACTION="add"))
+    skipping_to = None
+    for line in (ln for ln in text.splitlines() if ln.strip() and not ln.startswith("#")):
+        fields = _rule_fields(line)
+        assert ", ".join(f'{key}{op}"{value}"' for key, op, value in fields) == line  # every token parsed
+        if line.startswith("LABEL="):
+            skipping_to = None if fields[0][2] == skipping_to else skipping_to
+            continue
+        if skipping_to is not None:
+            continue
+
+        def value_of(key: str) -> str:
+            if key.startswith("ATTRS{"):
+                return attrs.get(key[6:-1], "")
+            return result.env.get(key[4:-1] if key.startswith("ENV{") else key, "")
+
+        matches = [(key, op, v) for key, op, v in fields if op in ("==", "!=")]
+        if not all(fnmatch.fnmatchcase(value_of(k), v) == (op == "==") for k, op, v in matches):
+            continue
+        for key, op, value in fields:
+            value = re.sub(r"\$env\{(\w+)\}", lambda m: result.env.get(m.group(1), ""), value)
+            if key == "GOTO":
+                skipping_to = value
+            elif key == "SYMLINK" and op == "+=":
+                result.symlinks.append(value)
+            elif key == "TAG" and op == "+=":
+                result.tags.append(value)
+            elif key.startswith("ENV{") and op == "=":
+                result.env[key[4:-1]] = value
+            elif op == "=":
+                result.assigned[key] = value
+    return result
+
+
+ADAPTERS = {
+    # name: (idVendor, idProduct, serial number, gets /dev/dynamixel, FTDI latency timer)
+    "U2D2": ("0403", "6014", "FT6Z5ABC", True, True),
+    "OpenRB-150": ("2f5d", "2202", "3E1A9C0D", True, False),
+    "OpenCR": ("0483", "5740", "FFFFFFFEFFFF", True, False),
+    "FTDI FT232R": ("0403", "6001", "A50285BI", False, True),
+    "FTDI FT231X": ("0403", "6015", "DN05XYZ1", False, True),
+    "CH340": ("1a86", "7523", "", False, False),
+}
+
+
+@pytest.mark.parametrize("name", list(ADAPTERS))
+def test_the_udev_rules_give_each_adapter_its_group_links_and_latency(name: str) -> None:
+    vendor, product, serial, dynamixel_link, ftdi = ADAPTERS[name]
+    env = {"ID_SERIAL_SHORT": serial} if serial else {}
+    done = apply_rules(RULE.read_text(), {"idVendor": vendor, "idProduct": product}, env)
+    assert (done.assigned.get("GROUP"), done.assigned.get("MODE")) == ("dialout", "0660")
+    assert "systemd" in done.tags and done.env["ID_MM_DEVICE_IGNORE"] == "1"
+    assert ("dynamixel" in done.symlinks) == dynamixel_link
+    assert done.assigned.get("ATTR{device/latency_timer}") == ("1" if ftdi else None)
+    assert [link for link in done.symlinks if link.startswith("ttyDXL")] == ([f"ttyDXL-{serial}"] if serial else [])
+
+
+def test_the_udev_rules_leave_other_serial_devices_alone() -> None:
+    done = apply_rules(RULE.read_text(), {"idVendor": "10c4", "idProduct": "ea60"}, {"ID_SERIAL_SHORT": "0001"})
+    assert (done.symlinks, done.tags, done.assigned) == ([], [], {})
 
 
 @pytest.fixture
@@ -156,14 +214,7 @@ def test_watchdog_pings_come_from_ticks_at_most_once_per_interval(
         for _ in range(10):
             pinger()
             clock[0] += 0.1
-    receiver.setblocking(False)
-    pings = []
-    while True:
-        try:
-            pings.append(receiver.recv(4096))
-        except BlockingIOError:
-            break
-    assert pings == [b"WATCHDOG=1"] * 3
+    assert _drain(receiver) == [b"WATCHDOG=1"] * 3
 
 
 def test_serve_tells_systemd_ready_and_pings_the_watchdog_from_the_loop(
@@ -198,3 +249,46 @@ def _drain(receiver: socket.socket) -> list[bytes]:
             messages.append(receiver.recv(4096))
         except BlockingIOError:
             return messages
+
+
+EXPOSURE_TARGET = 2.5
+
+
+def _exposure(unit: Path) -> float | None:
+    """`systemd-analyze security --offline` exposure of a unit file, None where this systemd cannot tell."""
+    result = subprocess.run(
+        ["systemd-analyze", "security", "--offline=yes", str(unit)],
+        capture_output=True, text=True, timeout=VERIFY_TIMEOUT_S,
+    )  # fmt: skip
+    match = re.search(r"Overall exposure level for \S+: (\d+\.\d+)", result.stdout)
+    return float(match.group(1)) if match else None
+
+
+@needs_systemd_analyze
+def test_the_units_security_exposure_is_at_most_the_target(tmp_path: Path) -> None:
+    unit = tmp_path / "armd.service"
+    unit.write_text(UNIT.read_text())
+    exposure = _exposure(unit)
+    if exposure is None:
+        pytest.skip("this systemd-analyze has no offline security analysis")
+    assert exposure <= EXPOSURE_TARGET
+    relaxed = tmp_path / "relaxed" / "armd.service"
+    relaxed.parent.mkdir()
+    closing = r"^(PrivateNetwork|SystemCallFilter|RestrictNamespaces)=.*\n"
+    relaxed.write_text(re.sub(closing, "", UNIT.read_text(), flags=re.M))
+    assert _exposure(relaxed) > exposure  # the measure does see what the unit closes
+
+
+def _can_isolate() -> bool:
+    """Whether this machine lets a process have a network namespace of its own and no new privileges."""
+    tools = shutil.which("unshare") and shutil.which("setpriv")
+    return bool(tools) and subprocess.run(["unshare", "--net", "true"], capture_output=True).returncode == 0
+
+
+@pytest.mark.skipif(not _can_isolate(), reason="no unshare --net / setpriv here")
+def test_the_service_works_without_a_network_and_new_privileges() -> None:
+    """PrivateNetwork=yes and NoNewPrivileges=yes, as the unit sets them: the socket API and the bus still work."""
+    with running_service("--sim", wrapper=["unshare", "--net", "setpriv", "--no-new-privs"]) as service:
+        with service.client() as client:
+            result = client.reach([0.2, 0.0, 0.1])
+        assert result["reached"] and result["measured_error"] < 0.002

@@ -26,6 +26,7 @@ from armd.sim.bus import BusOptions, SimBus
 from armd.sim.clock import SimClock
 from armd.sim.codec import InstructionPacket
 from armd.sim.injection import FaultCommand
+from armd.sim.servo import SimServo
 from tests.support.sim_rig import SIX_IDS, rig, six_servos
 
 XM = table_for("XM430-W350")
@@ -49,6 +50,60 @@ def test_shadow_follows_its_primary_without_replying() -> None:
         r.bus.advance(1.0)
         assert shadow.get("Present Position") == 2500
         assert r.ph.read4ByteTxRx(r.port, 3, PRESENT) == (2500, COMM_SUCCESS, 0)
+
+
+RDT = XM["Return Delay Time"].address
+HOMING = XM["Homing Offset"].address
+LED = XM["LED"].address
+
+
+def shadowed_rig_servos(secondary: int = 2) -> list[SimServo]:
+    """Six servos at power-up; ID 3 listens to ``secondary`` as its Secondary ID."""
+    servos = six_servos()
+    servos[2].set("Secondary ID", secondary)
+    return servos
+
+
+def test_eeprom_write_to_the_primary_id_does_not_change_the_shadow() -> None:
+    servos = shadowed_rig_servos()
+    primary, shadow = servos[1], servos[2]
+    with rig(servos) as r:
+        assert r.ph.write1ByteTxRx(r.port, 2, RDT, 0) == (COMM_SUCCESS, 0)
+        assert r.ph.write1ByteTxRx(r.port, 2, LED, 1) == (COMM_SUCCESS, 0)
+    assert primary.get("Return Delay Time") == 0
+    assert shadow.get("Return Delay Time") == 250, "EEPROM cannot be changed through a Secondary ID"
+    assert shadow.get("LED") == 1, "RAM can"
+
+
+def test_sync_write_of_eeprom_reaches_the_primary_only() -> None:
+    servos = shadowed_rig_servos()
+    primary, shadow = servos[1], servos[2]
+    with rig(servos) as r:
+        group = GroupSyncWrite(r.port, r.ph, HOMING, 4)
+        group.addParam(2, list((100).to_bytes(4, "little")))
+        assert group.txPacket() == COMM_SUCCESS
+        assert r.ph.ping(r.port, 2)[1] == COMM_SUCCESS
+    assert primary.get("Homing Offset") == 100
+    assert shadow.get("Homing Offset") == 0
+
+
+def test_bare_secondary_id_changes_ram_but_not_eeprom_and_never_replies() -> None:
+    servos = shadowed_rig_servos(secondary=100)
+    shadow = servos[2]
+    with rig(servos) as r:
+        assert r.ph.write1ByteTxRx(r.port, 100, RDT, 0)[0] == COMM_RX_TIMEOUT
+        assert r.ph.write1ByteTxRx(r.port, 100, LED, 1)[0] == COMM_RX_TIMEOUT
+    assert shadow.get("Return Delay Time") == 250
+    assert shadow.get("LED") == 1
+
+
+def test_factory_reset_of_the_primary_leaves_its_shadow_alone() -> None:
+    servos = shadowed_rig_servos()
+    shadow = servos[2]
+    with rig(servos) as r:
+        assert r.ph.factoryReset(r.port, 2, FactoryResetOption.ALL) == (COMM_SUCCESS, 0)
+    assert shadow.id == 3 and shadow.secondary_id == 2
+    assert shadow.get("Baud Rate") == servos[0].get("Baud Rate")
 
 
 def test_reversed_shadow_reports_the_primary_frame() -> None:
@@ -143,6 +198,23 @@ def test_clear_multi_turn_brings_extended_position_within_one_turn() -> None:
         assert r.ph.clearMultiTurn(r.port, 1) == (COMM_SUCCESS, ErrorNumber.RESULT_FAIL)
 
 
+def test_clear_multi_turn_moves_goal_position_by_the_same_turns_so_torque_on_does_not_spin() -> None:
+    with rig() as r:
+        servo = r.servo(1)
+        assert r.ph.write1ByteTxRx(r.port, 1, XM["Operating Mode"].address, 4) == (COMM_SUCCESS, 0)
+        assert r.ph.write1ByteTxRx(r.port, 1, TORQUE, 1) == (COMM_SUCCESS, 0)
+        assert r.ph.write4ByteTxRx(r.port, 1, GOAL, 3 * 4096 + 100) == (COMM_SUCCESS, 0)
+        r.bus.advance(10.0)
+        assert r.ph.read4ByteTxRx(r.port, 1, PRESENT)[0] == 3 * 4096 + 100
+        assert r.ph.clearMultiTurn(r.port, 1) == (COMM_SUCCESS, 0)
+        assert r.ph.read4ByteTxRx(r.port, 1, PRESENT)[0] == 100
+        assert r.ph.read4ByteTxRx(r.port, 1, GOAL)[0] == 100
+        assert r.ph.write1ByteTxRx(r.port, 1, TORQUE, 0) == (COMM_SUCCESS, 0)
+        assert r.ph.write1ByteTxRx(r.port, 1, TORQUE, 1) == (COMM_SUCCESS, 0)
+        r.bus.advance(2.0)
+        assert abs(servo.get("Present Position") - 100) <= 2, "a Clear must not make the servo turn"
+
+
 def test_fast_sync_read_with_a_missing_servo_fails_while_normal_read_reports_timeout() -> None:
     with rig() as r:
         r.servo(3).faults.unplugged = True
@@ -187,7 +259,7 @@ def test_drop_fault_loses_about_p_of_replies_deterministically() -> None:
 
 def test_late_fault_delays_the_reply_past_the_sdk_timeout() -> None:
     with rig() as r:
-        r.bus.inject(FaultCommand(4, "late", 0.06))
+        r.bus.inject(FaultCommand(4, "late", 1.0))  # past the SDK timeout and the tests' patience
         assert r.ph.ping(r.port, 4)[1] == COMM_RX_TIMEOUT
         r.bus.clear_faults(4)
         # the next ping is answered at once, whether or not the stale late reply is flushed first
