@@ -4,15 +4,16 @@ One read cycle is one fast sync read from every servo that answered last time (w
 firmware lacks fast sync read, a plain sync read) of the cycle's registers mapped onto Indirect
 Data (``armd.hal.indirect``: torque, hardware error and feedback, 17 bytes), or, where the
 servos cannot all be mapped alike (mixed models) or ``indirect=False``, of the contiguous
-Present block (Moving .. Present Temperature, 25 bytes). If the combined reply fails, it falls back to a plain sync read
-and then to per-servo reads, so a failing servo is named and the others still return values.
-A servo that failed is read on its own (one try per cycle) until it answers again.
+Present block (Moving .. Present Temperature, 25 bytes). If the combined reply fails, it falls
+back to a plain sync read and then to per-servo reads, so a failing servo is named and the
+others still return values. A servo that failed is read on its own (one try per cycle) until it
+answers again.
 
 Hardware errors: the indirect block carries Hardware Error Status and Torque Enable. The direct
-Present block does not contain Hardware Error Status (70), but every status
-packet's error byte carries the alert bit, and this HAL keeps it per servo (the SDK's group read
-drops it). So a hardware error is seen in the very cycle it appears; Torque Enable and Hardware
-Error Status (one sync read of 64..70) are then read in the same cycle, and also every
+Present block does not contain Hardware Error Status (70), but every status packet's error byte
+carries the alert bit, and this HAL keeps it per servo (the SDK's group read drops it). So a
+hardware error is seen in the very cycle it appears; on the direct path, Torque Enable and
+Hardware Error Status (one sync read of 64..70) are then read in the same cycle, and also every
 ``status_every`` cycles as a check.
 
 Late replies: a reply that arrives after its timeout is drained when it follows at once; one
