@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
+from functools import cached_property
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
+from armd.ik import BatchIKResult, IKResult, KinematicModel, solve, solve_batch
 from armd.kinematics.chain import Chain
 from armd.spec import ArmSpec
-
-if TYPE_CHECKING:
-    from armd.ik import BatchIKResult, IKResult
 
 
 class Arm:
@@ -20,6 +19,11 @@ class Arm:
     def __init__(self, spec: ArmSpec) -> None:
         self.spec = spec
         self.chain = Chain(spec)
+
+    @cached_property
+    def model(self) -> KinematicModel:
+        """What the solver works on (``armd.ik`` never sees the Arm), built on the first solve."""
+        return KinematicModel(self.spec, self.chain)
 
     @property
     def dof(self) -> int:
@@ -84,15 +88,11 @@ class Arm:
 
         See ``armd.ik.solve`` for the objective, the methods and the options.
         """
-        from armd.ik import solve
-
-        return solve(self, position, rotation, axis=axis, seed=seed, method=method, **options)
+        return solve(self.model, position, rotation, axis=axis, seed=seed, method=method, **options)
 
     def ik_batch(self, positions: Any, rotations: Any = None, *, seeds: Any = None) -> BatchIKResult:
         """Solve many targets at once, vectorised over the batch (see ``armd.ik.solve_batch``)."""
-        from armd.ik import solve_batch
-
-        return solve_batch(self, positions, rotations, seeds=seeds)
+        return solve_batch(self.model, positions, rotations, seeds=seeds)
 
     def __repr__(self) -> str:
         return f"Arm({self.spec.name!r}, dof={self.dof}, source={self.spec.source!r})"

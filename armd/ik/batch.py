@@ -13,11 +13,10 @@ Targets are position only (``rotations=None``) or full poses. For workspace maps
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from armd.ik.context import context_of
 from armd.ik.limits import JointLimits
 from armd.ik.lm import (
     NU_DECREASE,
@@ -30,6 +29,7 @@ from armd.ik.lm import (
     hold_joints,
     solve_lm,
 )
+from armd.ik.model import KinematicModel
 from armd.ik.objective import (
     LAMBDA_FLOOR,
     LIMIT_GAIN,
@@ -39,10 +39,7 @@ from armd.ik.objective import (
 from armd.ik.result import BatchIKResult
 from armd.ik.rotations import inverse_right_coefficients_batch, rotation_vectors
 from armd.ik.solve import finish, run_attempts
-from armd.ik.target import POSE, POSITION, ROTATION_TOLERANCE, Target
-
-if TYPE_CHECKING:
-    from armd.arm import Arm
+from armd.ik.target import POSE, POSITION, ROTATION_TOLERANCE, IKInputError, Target
 
 STRAGGLERS = 16  # at most this many unsolved rows are finished one by one by the single solver,
 STRAGGLER_SHARE = 8  # and at most this fraction (1/8) of the batch: a vectorised iteration over a few
@@ -50,26 +47,28 @@ STRAGGLER_SHARE = 8  # and at most this fraction (1/8) of the batch: a vectorise
 
 
 def _array(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
-    """``value`` as a finite float array of ``shape``, or ValueError naming ``name``."""
+    """``value`` as a finite float array of ``shape``, or IKInputError naming ``name``."""
     try:
         array = np.array(value, dtype=float)
     except (TypeError, ValueError) as error:
-        raise ValueError(f"{name}: expected numbers of shape {shape}, got {type(value).__name__}") from error
+        raise IKInputError(name, f"expected numbers of shape {shape}, got {type(value).__name__}") from error
     if array.shape != shape:
-        raise ValueError(f"{name}: expected shape {shape}, got {array.shape}")
+        raise IKInputError(name, f"expected shape {shape}, got {array.shape}")
     if not np.isfinite(array).all():
-        raise ValueError(f"{name}: contains NaN or infinity")
+        raise IKInputError(name, "contains NaN or infinity")
     return array
 
 
-def _validate(arm: Arm, positions: Any, rotations: Any, seeds: Any) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+def _validate(
+    model: KinematicModel, positions: Any, rotations: Any, seeds: Any
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
     """Positions (N, 3), rotations (N, 3, 3) or None, seeds (N, dof) clipped into the limits."""
     try:
         shape = np.shape(positions)
     except ValueError as error:  # ragged nesting
-        raise ValueError("positions: expected shape (N, 3), got a ragged sequence") from error
+        raise IKInputError("positions", "expected shape (N, 3), got a ragged sequence") from error
     if len(shape) != 2 or shape[1] != 3:
-        raise ValueError(f"positions: expected shape (N, 3), got {shape}")
+        raise IKInputError("positions", f"expected shape (N, 3), got {shape}")
     count = shape[0]
     points = _array(positions, (count, 3), "positions")
     matrices = None
@@ -78,23 +77,23 @@ def _validate(arm: Arm, positions: Any, rotations: Any, seeds: Any) -> tuple[np.
         residue = np.abs(matrices @ matrices.transpose(0, 2, 1) - np.eye(3)).reshape(count, 9).max(axis=1, initial=0.0)
         bad = np.flatnonzero((residue > ROTATION_TOLERANCE) | (np.linalg.det(matrices) <= 0.0))
         if bad.size:
-            raise ValueError(f"rotations: not rotation matrices at rows {bad[:10].tolist()}")
-    context = context_of(arm)
+            raise IKInputError("rotations", f"not rotation matrices at rows {bad[:10].tolist()}")
+    dof = model.dof
     if seeds is None:
-        starts = np.broadcast_to(context.rest, (count, arm.dof))
-    elif np.shape(seeds) == (arm.dof,):  # one seed (the current pose) for every target
-        starts = np.broadcast_to(_array(seeds, (arm.dof,), "seeds"), (count, arm.dof))
+        starts = np.broadcast_to(model.rest, (count, dof))
+    elif np.shape(seeds) == (dof,):  # one seed (the current pose) for every target
+        starts = np.broadcast_to(_array(seeds, (dof,), "seeds"), (count, dof))
     else:
-        starts = _array(seeds, (count, arm.dof), "seeds")
-    return points, matrices, np.clip(starts, context.lower, context.upper)
+        starts = _array(seeds, (count, dof), "seeds")
+    return points, matrices, np.clip(starts, model.lower, model.upper)
 
 
 class _Batch:
     """The task of a batch of targets: residuals, Jacobians and errors for rows of q at once."""
 
-    def __init__(self, arm: Arm, points: np.ndarray, matrices: np.ndarray | None) -> None:
-        settings = context_of(arm).settings
-        self.chain = arm.chain
+    def __init__(self, model: KinematicModel, points: np.ndarray, matrices: np.ndarray | None) -> None:
+        settings = model.settings
+        self.chain = model.chain
         self.points = points
         self.matrices = matrices
         self.position_weight = settings.position_weight
@@ -199,22 +198,21 @@ def _line_search(
     return trial, halvings
 
 
-def solve_batch(arm: Arm, positions: Any, rotations: Any = None, *, seeds: Any = None) -> BatchIKResult:
+def solve_batch(model: KinematicModel, positions: Any, rotations: Any = None, *, seeds: Any = None) -> BatchIKResult:
     """Solve N targets at once: positions (N, 3) [m], rotations (N, 3, 3) or None, seeds (N, dof) or (dof,).
 
     Each row gets what ``armd.ik.solve`` with method ``lm`` would do: the same objective, the
-    same restarts (counted), the same tolerances from ``arm.spec.ik``; rows are independent.
+    same restarts (counted), the same tolerances from the model's settings; rows are independent.
 
     Raises:
-        ValueError: naming ``positions``, ``rotations`` or ``seeds`` when malformed.
+        IKInputError (a ValueError): naming ``positions``, ``rotations`` or ``seeds`` when malformed.
     """
-    points, matrices, q_ref = _validate(arm, positions, rotations, seeds)
-    context = context_of(arm)
-    settings = context.settings
+    points, matrices, q_ref = _validate(model, positions, rotations, seeds)
+    settings = model.settings
     count, dof = q_ref.shape
-    limits = context.limits(settings.limit_margin)
-    task = _Batch(arm, points, matrices)
-    restart_table = _restart_table(context, seeds is None, settings.restarts)
+    limits = model.limits(settings.limit_margin)
+    task = _Batch(model, points, matrices)
+    restart_table = _restart_table(model, seeds is None, settings.restarts)
 
     state = _Rows(q_ref.copy(), task.evaluate(q_ref, np.arange(count)))
     best = state.take(np.arange(count))
@@ -278,7 +276,7 @@ def solve_batch(arm: Arm, positions: Any, rotations: Any = None, *, seeds: Any =
         target = Target(
             POSITION if matrices is None else POSE, points[row], None if matrices is None else matrices[row]
         )
-        objective = Objective(arm.chain, target, settings, limits, q_ref=q_ref[row])
+        objective = Objective(model.chain, target, settings, limits, q_ref=q_ref[row])
         if working[row]:  # a straggler: its attempts go on where the batch left them
             earlier = None
             if restarts_used[row]:
@@ -296,14 +294,14 @@ def solve_batch(arm: Arm, positions: Any, rotations: Any = None, *, seeds: Any =
     return BatchIKResult(best.q, best.converged, best.position_error, best.rotation_error, iterations)
 
 
-def _restart_table(context, default_seed: bool, restarts: int) -> np.ndarray:
+def _restart_table(model: KinematicModel, default_seed: bool, restarts: int) -> np.ndarray:
     """The restart starts (restarts, dof) shared by every row: named poses, then seeded random ones.
 
     With no seeds given every row started from the rest pose, so the rest pose is not repeated.
     """
-    named = [pose for pose in context.named if not (default_seed and np.array_equal(pose, context.rest))]
-    table = [*named[:restarts], *(context.random_start(i) for i in range(max(0, restarts - len(named))))]
-    return np.array(table).reshape(len(table), context.dof)
+    named = [pose for pose in model.named if not (default_seed and np.array_equal(pose, model.rest))]
+    table = [*named[:restarts], *(model.random_start(i) for i in range(max(0, restarts - len(named))))]
+    return np.array(table).reshape(len(table), model.dof)
 
 
 def _restart(rows: np.ndarray, table: np.ndarray, used: np.ndarray, working: np.ndarray, q: np.ndarray) -> np.ndarray:

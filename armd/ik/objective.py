@@ -102,8 +102,10 @@ class Objective:
         self.violation = self.limits.violation
         self._unrolled = chain.unrolled
         self._target_xyz = tuple(target.position.tolist())
-        self._target_rotation9 = None if target.rotation is None else tuple(target.rotation.ravel().tolist())
-        self._target_axis = target.axis
+        # The rotation (POSE) and the axis (AXIS) are read only for their kind; placeholders otherwise.
+        rotation = np.eye(3) if target.rotation is None else target.rotation
+        self._target_rotation9: tuple[float, ...] = tuple(rotation.ravel().tolist())
+        self._target_axis: np.ndarray = np.zeros(3) if target.axis is None else target.axis
         self._target_axis_xyz = None if target.axis is None else tuple(target.axis.tolist())
         self._approach_xyz = tuple(chain.approach.tolist())
 

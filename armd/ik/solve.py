@@ -15,24 +15,22 @@ orientation, then nearness to the seed.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from armd.ik.ccd import solve_ccd
-from armd.ik.context import context_of
 from armd.ik.jt import solve_jt
 from armd.ik.least_squares import solve_scipy
 from armd.ik.lm import solve_lm
+from armd.ik.model import KinematicModel
+from armd.ik.nearest import Inequality, nearest
 from armd.ik.objective import Attempt, Evaluation, Objective
 from armd.ik.priority import prioritise
 from armd.ik.result import IKResult
-from armd.ik.target import POSITION, make_seed, make_settings, make_target
-
-if TYPE_CHECKING:
-    from armd.arm import Arm
+from armd.ik.target import POSITION, IKInputError, make_seed, make_settings, make_target
 
 LocalMethod = Callable[..., Attempt]  # (objective, q0, max_iterations, deadline, polish=False)
 
@@ -173,26 +171,29 @@ def run_attempts(
 
 
 def solve(
-    arm: Arm,
+    model: KinematicModel,
     position: Any,
     rotation: Any = None,
     *,
     axis: Any = None,
     seed: Any = None,
     method: str = "lm",
+    constraints: Sequence[Inequality] = (),
     **options: Any,
 ) -> IKResult:
     """Joint angles putting the tool at ``position`` [m], optionally with ``rotation`` or ``axis``.
 
     Args:
-        arm: the arm (its chain, limits, named poses and IK settings).
+        model: the arm's kinematic model (its chain, limits, named poses and IK settings).
         position: target tool position (3,) in the base frame [m].
         rotation: target tool orientation, a 3×3 rotation matrix or (roll, pitch, yaw) [rad].
         axis: a direction (3,) in the base frame for the tool's approach axis (e.g. (0, 0, -1)).
         seed: start configuration (dof,), normally the current pose (clipped into the limits);
             default the rest pose. It is also q_ref, the pose preferred among several solutions.
         method: ``lm`` (default), ``jt``, ``ccd`` or ``scipy``.
-        **options: any IKSettings field, overriding ``arm.spec.ik`` for this call.
+        constraints: extra inequalities c(q) ≥ 0 (``armd.ik.nearest.Inequality``, e.g. a clearance)
+            the nearest-solution stage keeps satisfied.
+        **options: any IKSettings field, overriding the model's settings for this call.
 
     Returns:
         IKResult; for a target it cannot meet the closest pose found, with ``success=False`` and the
@@ -200,20 +201,21 @@ def solve(
         goes (the rule is ``preferred``'s).
 
     Raises:
-        ValueError: naming the argument that is malformed (shape, NaN/inf, not a rotation, both
+        IKInputError (a ValueError): naming the argument that is malformed (shape, NaN/inf, not a rotation, both
             rotation and axis, zero axis, unknown method or option).
     """
     if method not in METHODS:
-        raise ValueError(f"method: unknown {method!r}; expected one of {', '.join(METHODS)}")
+        raise IKInputError("method", f"unknown {method!r}; expected one of {', '.join(METHODS)}")
     target = make_target(position, rotation, axis)
-    context = context_of(arm)
-    settings = make_settings(context.settings, options) if options else context.settings
-    start = make_seed(seed, context.lower, context.upper, context.rest)
+    settings = make_settings(model.settings, options) if options else model.settings
+    start = make_seed(seed, model.lower, model.upper, model.rest)
     local, iteration_factor = METHODS[method]
-    objective = Objective(context.chain, target, settings, context.limits(settings.limit_margin), q_ref=start)
+    objective = Objective(model.chain, target, settings, model.limits(settings.limit_margin), q_ref=start)
     budget = settings.max_iterations * iteration_factor
-    outcome = run_attempts(objective, context.starts(start, settings.restarts), local, budget)
+    outcome = run_attempts(objective, model.starts(start, settings.restarts), local, budget)
     best = outcome.best
+    if best.converged:
+        best, _ = nearest(objective, best, model.distance_weights, constraints)
     return IKResult(
         q=best.q.copy(),
         success=bool(best.converged),

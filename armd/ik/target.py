@@ -1,6 +1,6 @@
 """Validation of what a caller asks for: the target, the seed, the method and the settings.
 
-Every problem raises ``ValueError`` naming the argument, before any solving starts.
+Every problem raises ``IKInputError`` (a ``ValueError``) naming the argument, before any solving starts.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from armd.errors import ArmdError
 from armd.kinematics.transforms import rpy_to_matrix
 from armd.spec import IKSettings
 
@@ -20,6 +21,19 @@ ROTATION_TOLERANCE = 1e-6  # how far from orthonormal a given 3×3 may be and st
 _POSITIVE_SETTINGS = ("position_tolerance", "rotation_tolerance", "position_weight", "rotation_weight", "time_limit")
 _NON_NEGATIVE_SETTINGS = ("regularization", "limit_margin")
 _COUNT_SETTINGS = {"max_iterations": 1, "restarts": 0}
+
+
+class IKInputError(ArmdError, ValueError):
+    """A malformed IK argument, refused before any solving: ``argument`` names it, ``reason`` says why.
+
+    Its message is ``"argument: reason"``; callers that map it to their own errors (a socket
+    param, a CLI option) read ``argument`` rather than parse the message.
+    """
+
+    def __init__(self, argument: str, reason: str) -> None:
+        self.argument = argument
+        self.reason = reason
+        super().__init__(f"{argument}: {reason}")
 
 
 @dataclass(frozen=True)
@@ -37,15 +51,15 @@ class Target:
 
 
 def finite_vector(value: Any, length: int, name: str) -> np.ndarray:
-    """``value`` as a finite float vector of ``length``, or ValueError naming ``name``."""
+    """``value`` as a finite float vector of ``length``, or IKInputError naming ``name``."""
     try:
         array = np.array(value, dtype=float)
     except (TypeError, ValueError) as error:
-        raise ValueError(f"{name}: expected {length} numbers, got {value!r}") from error
+        raise IKInputError(name, f"expected {length} numbers, got {value!r}") from error
     if array.shape != (length,):
-        raise ValueError(f"{name}: expected shape ({length},), got {array.shape}")
+        raise IKInputError(name, f"expected shape ({length},), got {array.shape}")
     if not np.isfinite(array).all():
-        raise ValueError(f"{name}: contains NaN or infinity ({array.tolist()})")
+        raise IKInputError(name, f"contains NaN or infinity ({array.tolist()})")
     return array
 
 
@@ -54,16 +68,16 @@ def rotation_matrix(value: Any, name: str = "rotation") -> np.ndarray:
     try:
         array = np.array(value, dtype=float)
     except (TypeError, ValueError) as error:
-        raise ValueError(f"{name}: expected a 3×3 rotation matrix or roll, pitch, yaw, got {value!r}") from error
+        raise IKInputError(name, f"expected a 3×3 rotation matrix or roll, pitch, yaw, got {value!r}") from error
     if array.shape == (3,):
         return rpy_to_matrix(*finite_vector(array, 3, name))
     if array.shape != (3, 3):
-        raise ValueError(f"{name}: expected a 3×3 rotation matrix or roll, pitch, yaw, got shape {array.shape}")
+        raise IKInputError(name, f"expected a 3×3 rotation matrix or roll, pitch, yaw, got shape {array.shape}")
     if not np.isfinite(array).all():
-        raise ValueError(f"{name}: contains NaN or infinity")
+        raise IKInputError(name, "contains NaN or infinity")
     if not _is_rotation(array):
-        raise ValueError(
-            f"{name}: not a rotation matrix (needs RᵀR = I and det R = +1, got det {np.linalg.det(array):.6g})"
+        raise IKInputError(
+            name, f"not a rotation matrix (needs RᵀR = I and det R = +1, got det {np.linalg.det(array):.6g})"
         )
     return array
 
@@ -84,14 +98,14 @@ def make_target(position: Any, rotation: Any = None, axis: Any = None) -> Target
     """Validate a position with at most one of a rotation and an approach axis."""
     point = finite_vector(position, 3, "position")
     if rotation is not None and axis is not None:
-        raise ValueError("rotation, axis: give one of them, not both")
+        raise IKInputError("rotation, axis", "give one of them, not both")
     if rotation is not None:
         return Target(POSE, point, rotation=rotation_matrix(rotation))
     if axis is not None:
         direction = finite_vector(axis, 3, "axis")
         norm = float(np.linalg.norm(direction))
         if norm < 1e-9:
-            raise ValueError(f"axis: must be a non-zero direction, got {direction.tolist()}")
+            raise IKInputError("axis", f"must be a non-zero direction, got {direction.tolist()}")
         return Target(AXIS, point, axis=direction / norm)
     return Target(POSITION, point)
 
@@ -108,18 +122,18 @@ def make_settings(base: IKSettings, options: dict[str, Any]) -> IKSettings:
     known = {f.name for f in dataclasses.fields(IKSettings)}
     unknown = sorted(set(options) - known)
     if unknown:
-        raise ValueError(f"options: unknown {', '.join(unknown)}; expected some of {', '.join(sorted(known))}")
+        raise IKInputError("options", f"unknown {', '.join(unknown)}; expected some of {', '.join(sorted(known))}")
     settings = dataclasses.replace(base, **options)
     for name in _POSITIVE_SETTINGS:
         value = getattr(settings, name)
         if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-            raise ValueError(f"{name}: must be a positive number, got {value!r}")
+            raise IKInputError(name, f"must be a positive number, got {value!r}")
     for name in _NON_NEGATIVE_SETTINGS:
         value = getattr(settings, name)
         if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-            raise ValueError(f"{name}: must be a number ≥ 0, got {value!r}")
+            raise IKInputError(name, f"must be a number ≥ 0, got {value!r}")
     for name, least in _COUNT_SETTINGS.items():
         value = getattr(settings, name)
         if isinstance(value, bool) or not isinstance(value, int) or value < least:
-            raise ValueError(f"{name}: must be an integer ≥ {least}, got {value!r}")
+            raise IKInputError(name, f"must be an integer ≥ {least}, got {value!r}")
     return settings

@@ -86,7 +86,7 @@ def test_every_layer_is_listed() -> None:
 
 
 # Known upward imports being removed (strict: an entry fails once its import is gone).
-KNOWN_UPWARD = {"ik/batch.py", "ik/context.py", "ik/solve.py", "service/daemon.py"}
+KNOWN_UPWARD = {"service/daemon.py"}
 
 
 def _known(path: Path) -> object:

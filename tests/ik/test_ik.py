@@ -370,12 +370,12 @@ def test_bad_batch_input_is_refused_naming_the_argument(call, named):
 
 
 def test_restart_starts_are_the_seed_the_named_poses_then_a_fixed_spread_within_limits():
-    from armd.ik.context import SolverContext
+    from armd.ik import KinematicModel
 
     arm = arm_named("wx250s")
     seed = np.full(arm.dof, 0.1)
-    starts = list(SolverContext(arm).starts(seed, 12))
-    again = list(SolverContext(Arm(arm.spec)).starts(seed, 12))
+    starts = list(arm.model.starts(seed, 12))
+    again = list(KinematicModel(arm.spec).starts(seed, 12))
     assert len(starts) == 13 and all(np.array_equal(a, b) for a, b in zip(starts, again, strict=True))
     assert np.array_equal(starts[0], seed)
     named = [arm.rest, *(np.array(pose) for pose in arm.spec.poses.values())]

@@ -1,41 +1,42 @@
-"""Per-arm data every solve needs, built once: limits as arrays, the start configurations, settings.
+"""The kinematic model the solver works on: chain, limits, rest and named poses, settings, restarts.
 
-A solve on a desktop arm takes a fraction of a millisecond, so rebuilding these arrays from the
-spec on each call would be a noticeable share of it. The context is cached per Arm object.
+The solver takes this model, never the ``Arm`` facade (which owns one): ``armd.ik`` sits below
+``armd.arm``. A solve on a desktop arm takes a fraction of a millisecond, so the model builds its
+arrays once, not from the spec on each call.
 """
 
 from __future__ import annotations
 
-import weakref
-from typing import TYPE_CHECKING
+from collections.abc import Iterator
 
 import numpy as np
 
 from armd.ik.limits import JointLimits
 from armd.ik.target import make_settings
-from armd.spec import IKSettings
-
-if TYPE_CHECKING:
-    from armd.arm import Arm
+from armd.kinematics.chain import Chain
+from armd.kinematics.transforms import rpy_to_matrix
+from armd.spec import ArmSpec, IKSettings
 
 RESTART_SEED = 20_241_212  # the random restarts' generator seed: fixed, so solves are reproducible
 SPREAD_CHUNK = 64  # restart points made at once
+ROLL_WEIGHT = 100.0  # a roll joint's share of the distance to q_ref: 1° of twist weighs as 10° of a bend
+PARALLEL = 1e-9  # |sin| of the angle under which a joint axis runs along its link
 
-_contexts: weakref.WeakKeyDictionary[Arm, SolverContext] = weakref.WeakKeyDictionary()
 
 
-class SolverContext:
-    """An arm's limits, rest pose, named poses and a reproducible list of random restart poses."""
+class KinematicModel:
+    """An arm's chain, limits, rest pose, named poses, IK settings and reproducible restart poses."""
 
-    def __init__(self, arm: Arm) -> None:
-        self.chain = arm.chain
-        self.dof = arm.dof
-        self.lower = arm.lower.astype(float)
-        self.upper = arm.upper.astype(float)
-        self.rest = np.clip(arm.rest, self.lower, self.upper)
-        self.settings: IKSettings = make_settings(arm.spec.ik, {})
-        named = [np.array(pose, dtype=float) for pose in arm.spec.poses.values() if len(pose) == arm.dof]
+    def __init__(self, spec: ArmSpec, chain: Chain | None = None) -> None:
+        self.chain = Chain(spec) if chain is None else chain
+        self.dof = spec.dof
+        self.lower = np.asarray(spec.lower, dtype=float)
+        self.upper = np.asarray(spec.upper, dtype=float)
+        self.rest = np.clip(np.array(spec.rest, dtype=float), self.lower, self.upper)
+        self.settings: IKSettings = make_settings(spec.ik, {})
+        named = [np.array(pose, dtype=float) for pose in spec.poses.values() if len(pose) == spec.dof]
         self.named = [self.rest, *named]
+        self.distance_weights = distance_weights(spec)
         self._limits: dict[float, JointLimits] = {}
         self._spread = np.empty((0, self.dof))
 
@@ -62,7 +63,7 @@ class SolverContext:
             spread = self._spread = self.lower + shifted_halton(count, shift) * (self.upper - self.lower)
         return spread[index]
 
-    def starts(self, seed: np.ndarray, restarts: int):
+    def starts(self, seed: np.ndarray, restarts: int) -> Iterator[np.ndarray]:
         """The seed, then the named poses (rest first) not equal to it, then random ones: 1 + restarts."""
         yield seed
         given = 0
@@ -77,6 +78,33 @@ class SolverContext:
             yield pose
         for index in range(restarts - given):
             yield self.random_start(index)
+
+
+def roll_joints(spec: ArmSpec) -> np.ndarray:
+    """Which joints are rolls: revolute, after the first, the axis running along the link leading to it.
+
+    A roll twists everything beyond it about the arm's own length (a forearm or wrist roll);
+    the first joint is the base's yaw, which aims the arm.
+    """
+    rolls = np.zeros(spec.dof, dtype=bool)
+    for index, joint in enumerate(spec.joints):
+        link = np.asarray(joint.origin.xyz, dtype=float)
+        length = float(np.linalg.norm(link))
+        if index == 0 or joint.type != "revolute" or length == 0.0:
+            continue
+        axis = rpy_to_matrix(*joint.origin.rpy) @ np.asarray(joint.axis, dtype=float)
+        rolls[index] = np.linalg.norm(np.cross(axis / np.linalg.norm(axis), link / length)) < PARALLEL
+    return rolls
+
+
+def distance_weights(spec: ArmSpec) -> np.ndarray:
+    """The weights w of the distance to q_ref, ‖q − q_ref‖²_w = Σ w_i (q_i − q_ref,i)², that the
+    nearest solution minimises: 1 for each joint, ROLL_WEIGHT for the rolls (``roll_joints``).
+
+    A person reaches with the base, shoulder and elbow and keeps the forearm untwisted; an
+    unweighted distance would rather twist a forearm by 40° than turn the waist by 12°.
+    """
+    return np.where(roll_joints(spec), ROLL_WEIGHT, 1.0)
 
 
 def _primes(count: int) -> list[int]:
@@ -105,11 +133,3 @@ def shifted_halton(count: int, shift: np.ndarray) -> np.ndarray:
             points[:, dimension] += scale * (remaining % base)
             remaining //= base
     return (points + shift) % 1.0
-
-
-def context_of(arm: Arm) -> SolverContext:
-    """The arm's cached SolverContext (built on first use)."""
-    context = _contexts.get(arm)
-    if context is None:
-        context = _contexts[arm] = SolverContext(arm)
-    return context

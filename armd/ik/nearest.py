@@ -1,0 +1,166 @@
+"""The nearest solution: once the task is met, slide along its solutions to the one nearest q_ref.
+
+A redundant target (a 6-DOF arm asked for a position, a 7-DOF one for a pose) has a whole family
+of solutions, and a local method returns whichever it reached first: on the wx250s that can be a
+forearm roll of 105° where 0° would do. Among the task's solutions the answer should minimise
+the weighted distance ‖q − q_ref‖_w (q_ref: the seed, i.e. the current pose, or rest; w: the
+model's ``distance_weights``), at least locally. All of the below works in the scaled coordinates
+u = √w q, where that distance is Euclidean. From a converged solution, projected gradient with a
+retraction:
+
+1. The tangent step: with the row space of Jr/√w spanned by V (an SVD), the motions that keep
+   the task to first order are N = I − V Vᵀ; the step to the nearest point of that tangent plane
+   is g = N (u_ref − u). Joints on a limit that g pushes outward are held (their columns dropped),
+   and so are the directions of active caller constraints that g would violate (see below).
+2. The retraction: back onto the task's solutions with up to RETRACTIONS minimum-norm
+   Gauss–Newton steps du = (Jr/√w)⁺ r (quadratic convergence, so one or two suffice).
+3. Accepted if the task is met again, every constraint holds and q came nearer q_ref; else the
+   step is halved (at most MAX_HALVINGS times).
+
+It ends when the projected gradient ‖g‖ falls under GRADIENT_TOLERANCE: a local optimum of the
+distance on the task's solutions, within the limits and the constraints.
+
+Constraints (the hook for clearance and the like): any object with ``value(q) -> float``
+(satisfied when ≥ 0, e.g. a clearance minus its margin) and ``gradient(q) -> (dof,)``. A
+constraint whose value is under ACTIVE_BAND is active: the tangent step loses its component
+along −∇c, so it slides along the constraint's boundary instead of crossing it, and a trial that
+violates any constraint is refused like one that misses the task.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Protocol
+
+import numpy as np
+
+from armd.ik.objective import MAX_HALVINGS, Evaluation, Objective
+
+GRADIENT_TOLERANCE = 1e-6  # [rad] the projected gradient's norm at which q counts as the nearest
+RANK_TOLERANCE = 1e-6  # singular values of Jr below this fraction of the largest: directions it does not feel
+RETRACTIONS = 3  # Gauss–Newton steps back onto the task after a tangent step, at most,
+SETTLED = 1e-2  # until both errors are within this fraction of their tolerances
+MAX_STEPS = 40  # tangent steps at most (a few usually suffice: each goes to the tangent plane's nearest point)
+MAX_STEP = 0.5  # [rad or m] the longest tangent step tried first; the curvature is felt beyond it
+ACTIVE_BAND = 1e-3  # a constraint below this value steers the tangent step
+
+
+class Inequality(Protocol):
+    """A constraint c(q) ≥ 0 the caller adds to the solve (a clearance, say), with its gradient."""
+
+    def value(self, q: np.ndarray) -> float:
+        """c(q): ≥ 0 where the constraint holds."""
+        ...
+
+    def gradient(self, q: np.ndarray) -> np.ndarray:
+        """∇c(q), (dof,)."""
+        ...
+
+
+def _row_space(jacobian: np.ndarray) -> np.ndarray:
+    """An orthonormal basis (dof, rank) of the motions the task feels: Jr's right singular vectors."""
+    _, values, right = np.linalg.svd(jacobian, full_matrices=False)
+    if values.size == 0 or values[0] == 0.0:
+        return np.zeros((jacobian.shape[1], 0))
+    return right[values > RANK_TOLERANCE * values[0]].T
+
+
+def _minimum_norm(jacobian: np.ndarray, residual: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """The dq of least weighted norm ‖√w dq‖ with Jr dq ≈ r (``scale`` = √w)."""
+    return np.linalg.lstsq(jacobian / scale, residual, rcond=RANK_TOLERANCE)[0] / scale
+
+
+def _feasible(q: np.ndarray, constraints: Sequence[Inequality]) -> bool:
+    """Whether every constraint holds at q."""
+    return all(constraint.value(q) >= 0.0 for constraint in constraints)
+
+
+def tangent_step(
+    objective: Objective, evaluation: Evaluation, scale: np.ndarray, constraints: Sequence[Inequality] = ()
+) -> np.ndarray:
+    """dq = N (u_ref − u) / √w: toward q_ref in the task's tangent plane, limits and active constraints held."""
+    q = evaluation.q
+    wanted = scale * (objective.q_ref - q)
+    free = np.ones(q.size, dtype=bool)
+    blocked: list[np.ndarray] = []
+    for _ in range(q.size + len(constraints)):  # each pass holds at least one more joint or direction
+        basis = _row_space(evaluation.jacobian / scale * free)
+        extra = [row / scale * free for row in blocked]
+        if extra:
+            basis = np.linalg.qr(np.column_stack([basis, *extra]))[0]
+        step = (wanted - basis.dot(basis.T.dot(wanted))) * free / scale
+        held = objective.limits.held(q, step) & free
+        newly_blocked = [
+            constraint.gradient(q)
+            for constraint in constraints
+            if constraint.value(q) < ACTIVE_BAND and float(constraint.gradient(q).dot(step)) < 0.0
+        ]
+        if not held.any() and not newly_blocked:
+            return step
+        free &= ~held
+        blocked.extend(newly_blocked)
+    return np.zeros_like(q)
+
+
+def _settled(objective: Objective, evaluation: Evaluation) -> bool:
+    """Whether the task is met well within its tolerances (so tangent steps do not accumulate error)."""
+    return (
+        evaluation.position_error <= SETTLED * objective.position_tolerance
+        and evaluation.rotation_error <= SETTLED * objective.rotation_tolerance
+    )
+
+
+def _retract(objective: Objective, q: np.ndarray, scale: np.ndarray) -> Evaluation:
+    """The task at q brought back to its solutions by minimum-norm Gauss–Newton steps (within the limits).
+
+    Joints the tangent step left on a limit stay there (as long as the others can make up the
+    task): moving them off again would undo the very step that put them there.
+    """
+    evaluation = objective.evaluate(q)
+    lower, upper = objective.limits.lower, objective.limits.upper
+    free = (q > lower) & (q < upper)
+    for _ in range(RETRACTIONS):
+        if _settled(objective, evaluation):
+            break
+        step = _minimum_norm(evaluation.jacobian * free, evaluation.residual, scale)
+        evaluation = objective.evaluate(objective.project(evaluation.q + step))
+    return evaluation
+
+
+def weighted_distance(q: np.ndarray, q_ref: np.ndarray, weights: np.ndarray) -> float:
+    """‖q − q_ref‖_w = √(Σ w_i (q_i − q_ref,i)²)."""
+    offset = q - q_ref
+    return float(np.sqrt(offset.dot(weights * offset)))
+
+
+def nearest(
+    objective: Objective, solution: Evaluation, weights: np.ndarray, constraints: Sequence[Inequality] = ()
+) -> tuple[Evaluation, int]:
+    """The solution nearest q_ref (distance weighted by ``weights``) reached from ``solution``
+    (converged) along the task's solutions.
+
+    Returns it (``solution`` itself when no step helps) and the task evaluations spent.
+    """
+    scale = np.sqrt(weights)
+    current = solution
+    spent = 0
+    distance = weighted_distance(current.q, objective.q_ref, weights)
+    for _ in range(MAX_STEPS):
+        step = tangent_step(objective, current, scale, constraints)
+        length = float(np.linalg.norm(scale * step))
+        if length <= GRADIENT_TOLERANCE:
+            break
+        alpha = min(1.0, MAX_STEP / length)
+        accepted = None
+        for _ in range(MAX_HALVINGS + 1):
+            trial = _retract(objective, objective.project(current.q + alpha * step), scale)
+            spent += RETRACTIONS + 1
+            trial_distance = weighted_distance(trial.q, objective.q_ref, weights)
+            if trial.converged and trial_distance < distance and _feasible(trial.q, constraints):
+                accepted = trial
+                break
+            alpha *= 0.5
+        if accepted is None:
+            break
+        current, distance = accepted, trial_distance
+    return current, spent
