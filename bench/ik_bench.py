@@ -7,9 +7,14 @@ limits. Each is solved from the rest pose and from a seeded random seed. Then th
     python bench/ik_bench.py                      # everything (a few minutes)
     python bench/ik_bench.py --n 300 --methods lm # quick
     python bench/ik_bench.py --arms panda ur5     # the URDF arms alone
+    python bench/ik_bench.py --nearest-only       # the nearest solution against SLSQP alone
 
 Besides the bundled configs, the arms include real arms' URDFs shipped as test fixtures
 (``URDF_ARMS``: a 7-DOF Franka Panda and a 6-DOF UR5), imported with ``armd.load_arm``.
+
+The nearest-solution table compares armd's answer with ``scipy.optimize.minimize(method="SLSQP")``
+minimising the same weighted distance ‖q − q_ref‖²_w subject to the task, started at the seed:
+the share of targets where armd's distance is within NEAREST_SLACK of SLSQP's (or below it).
 """
 
 from __future__ import annotations
@@ -29,15 +34,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from armd import Arm, load_arm
 from armd.description.yaml_reader import bundled_configs
 from armd.ik import METHODS
+from armd.kinematics.transforms import rotation_log
 
 SLOW_METHODS = ("jt", "ccd", "scipy")  # references: they get --n-slow targets
 TARGET_SEED = 2024  # the targets' and the random seeds' generator seed
 MS = 1e3
+NEAREST_SLACK = 1e-3  # [rad] armd's weighted distance may exceed SLSQP's by this much
+NEAREST_ROWS = (("wx250s", "position"), ("panda", "pose"))  # the redundant targets of each arm
+SEED_SPREAD = 0.5  # [rad] a nearest-row seed is the target's configuration plus this much noise
 REPOSITORY = Path(__file__).resolve().parent.parent
 # name → (URDF file in the repository, base link, tip link): arms people know, from their URDFs
 URDF_ARMS = {
-    "panda": ("tests/urdf/panda.urdf", "panda_link0", "panda_hand_tcp"),
-    "ur5": ("tests/urdf/ur5.urdf", "base_link", "tool0"),
+    "panda": ("tests/support/urdf/panda.urdf", "panda_link0", "panda_hand_tcp"),
+    "ur5": ("tests/support/urdf/ur5.urdf", "base_link", "tool0"),
 }
 
 
@@ -107,6 +116,72 @@ def bench_batch(arm: Arm, kind: str, poses: np.ndarray, seeds: np.ndarray | None
     }
 
 
+def slsqp_nearest(arm: Arm, pose: np.ndarray, kind: str, q_ref: np.ndarray) -> np.ndarray | None:
+    """SLSQP's local minimum of ‖q − q_ref‖²_w subject to the task (position, or full pose), from q_ref."""
+    from scipy.optimize import minimize
+
+    weights = arm.model.distance_weights
+
+    def task(q: np.ndarray) -> np.ndarray:
+        reached = arm.fk(q)
+        error = reached[:3, 3] - pose[:3, 3]
+        return error if kind == "position" else np.concatenate([error, rotation_log(pose[:3, :3].T @ reached[:3, :3])])
+
+    found = minimize(
+        lambda q: float((q - q_ref) @ (weights * (q - q_ref))),
+        q_ref,
+        jac=lambda q: 2.0 * weights * (q - q_ref),
+        method="SLSQP",
+        bounds=list(zip(arm.lower, arm.upper, strict=True)),
+        constraints=[{"type": "eq", "fun": task}],
+        options={"ftol": 1e-12, "maxiter": 500},
+    )
+    met = found.success and np.linalg.norm(task(found.x)[:3]) <= arm.spec.ik.position_tolerance
+    return found.x if met else None
+
+
+def bench_nearest(arm: Arm, kind: str, count: int, rng: np.random.Generator) -> dict:
+    """armd against SLSQP on redundant targets from seeds near a solution: share within the slack, times."""
+    q = rng.uniform(arm.lower, arm.upper, size=(count, arm.dof))
+    seeds = np.clip(q + rng.normal(0.0, SEED_SPREAD, q.shape), arm.lower, arm.upper)
+    weights = arm.model.distance_weights
+    within = compared = solved = 0
+    times = []
+    for pose, seed in zip(arm.fk(q), seeds, strict=True):
+        start = time.perf_counter()
+        result = arm.ik(pose[:3, 3], seed=seed, **target_arguments(arm, pose, kind))
+        times.append(time.perf_counter() - start)
+        solved += result.success
+        reference = slsqp_nearest(arm, pose, kind, seed)
+        if reference is None or not result.success:
+            continue
+        compared += 1
+        ours, theirs = (float(np.sqrt((x - seed) @ (weights * (x - seed)))) for x in (result.q, reference))
+        within += ours <= theirs + NEAREST_SLACK
+    times_ms = np.array(times) * MS
+    return {
+        "solved": solved / count,
+        "compared": compared,
+        "within": within / max(compared, 1),
+        "median": float(np.median(times_ms)),
+        "p99": float(np.percentile(times_ms, 99)),
+    }
+
+
+def print_nearest(count: int) -> None:
+    """The nearest-solution table: armd against SLSQP on each of NEAREST_ROWS."""
+    print(f"\n## nearest solution against SLSQP (seed = target's q + N(0, {SEED_SPREAD}) rad)")
+    print(f"{'arm':<10} {'target':<9} {'N':>6} {'solved':>8} {'compared':>8} {'within':>8} {'median':>8} {'p99':>8}")
+    for name, kind in NEAREST_ROWS:
+        arm = load_bench_arm(name)
+        row = bench_nearest(arm, kind, count, np.random.default_rng(TARGET_SEED))
+        print(
+            f"{name:<10} {kind:<9} {count:>6} {row['solved'] * 100:>7.2f}% {row['compared']:>8} "
+            f"{row['within'] * 100:>7.2f}% {row['median']:>8.3f} {row['p99']:>8.3f}",
+            flush=True,
+        )
+
+
 def main(argv: list[str] | None = None) -> int:
     """Parse the flags, run the selected benchmarks, print the tables."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -121,6 +196,8 @@ def main(argv: list[str] | None = None) -> int:
         "--kinds", nargs="+", default=["position", "pose", "axis"], choices=["position", "pose", "axis"]
     )
     parser.add_argument("--no-batch", action="store_true", help="skip the batched mode")
+    parser.add_argument("--nearest-n", type=int, default=2000, help="targets per nearest-solution row (default 2000)")
+    parser.add_argument("--nearest-only", action="store_true", help="only the nearest solution against SLSQP")
     args = parser.parse_args(argv)
 
     print(
@@ -129,6 +206,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(f"# command: python bench/ik_bench.py {' '.join(argv if argv is not None else sys.argv[1:])}")
     print("# thresholds: the arm's IK settings (default 1e-4 m, 1e-3 rad); times per solve in ms")
+    if args.nearest_only:
+        print_nearest(args.nearest_n)
+        return 0
     for name in args.arms or [*bundled_configs(), *URDF_ARMS]:
         arm = load_bench_arm(name)
         kinds = [kind for kind in kinds_of(arm) if kind in args.kinds]
@@ -163,6 +243,8 @@ def main(argv: list[str] | None = None) -> int:
                     f"{row['iterations']:>6.1f}",
                     flush=True,
                 )
+    if args.arms is None:
+        print_nearest(args.nearest_n)
     return 0
 
 

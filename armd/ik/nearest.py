@@ -17,8 +17,9 @@ retraction:
 3. Accepted if the task is met again, every constraint holds and q came nearer q_ref; else the
    step is halved (at most MAX_HALVINGS times).
 
-It ends when the projected gradient ‖g‖ falls under GRADIENT_TOLERANCE: a local optimum of the
-distance on the task's solutions, within the limits and the constraints.
+It ends when the projected gradient ‖g‖ falls under GRADIENT_TOLERANCE, or a step gains under
+GAIN_TOLERANCE: a local optimum of the distance on the task's solutions, within the limits and
+the constraints.
 
 Constraints (the hook for clearance and the like): any object with ``value(q) -> float``
 (satisfied when ≥ 0, e.g. a clearance minus its margin) and ``gradient(q) -> (dof,)``. A
@@ -36,12 +37,13 @@ import numpy as np
 
 from armd.ik.objective import MAX_HALVINGS, Evaluation, Objective
 
-GRADIENT_TOLERANCE = 1e-6  # [rad] the projected gradient's norm at which q counts as the nearest
+GRADIENT_TOLERANCE = 1e-6  # [rad] the projected gradient's norm at which q counts as the nearest,
+GAIN_TOLERANCE = 1e-6  # [rad] or the distance gained by a step under which the slide ends (a limit's zig-zag)
 RANK_TOLERANCE = 1e-6  # singular values of Jr below this fraction of the largest: directions it does not feel
 RETRACTIONS = 3  # Gauss–Newton steps back onto the task after a tangent step, at most,
 SETTLED = 1e-2  # until both errors are within this fraction of their tolerances
 MAX_STEPS = 40  # tangent steps at most (a few usually suffice: each goes to the tangent plane's nearest point)
-MAX_STEP = 0.5  # [rad or m] the longest tangent step tried first; the curvature is felt beyond it
+MAX_STEP = 0.5  # [rad or m] the largest joint move of a tangent step tried first; the curvature is felt beyond it
 ACTIVE_BAND = 1e-3  # a constraint below this value steers the tangent step
 
 
@@ -150,7 +152,7 @@ def nearest(
         length = float(np.linalg.norm(scale * step))
         if length <= GRADIENT_TOLERANCE:
             break
-        alpha = min(1.0, MAX_STEP / length)
+        alpha = min(1.0, MAX_STEP / float(np.max(np.abs(step))))
         accepted = None
         for _ in range(MAX_HALVINGS + 1):
             trial = _retract(objective, objective.project(current.q + alpha * step), scale)
@@ -162,5 +164,8 @@ def nearest(
             alpha *= 0.5
         if accepted is None:
             break
+        gain = distance - trial_distance
         current, distance = accepted, trial_distance
+        if gain < GAIN_TOLERANCE:
+            break
     return current, spent
