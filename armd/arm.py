@@ -81,7 +81,7 @@ class Arm:
         *,
         axis: Any = None,
         seed: Any = None,
-        method: str = "lm",
+        method: str = "auto",
         **options: Any,
     ) -> IKResult:
         """Joint angles that put the tool at ``position`` [m] (and ``rotation`` or approach ``axis``).

@@ -8,6 +8,7 @@ limits. Each is solved from the rest pose and from a seeded random seed. Then th
     python bench/ik_bench.py --n 300 --methods lm # quick
     python bench/ik_bench.py --arms panda ur5     # the URDF arms alone
     python bench/ik_bench.py --nearest-only       # the nearest solution against SLSQP alone
+    python bench/ik_bench.py --closed-form-only   # the closed form (wx250s full poses) alone
 
 Besides the bundled configs, the arms include real arms' URDFs shipped as test fixtures
 (``URDF_ARMS``: a 7-DOF Franka Panda and a 6-DOF UR5), imported with ``armd.load_arm``.
@@ -168,6 +169,30 @@ def bench_nearest(arm: Arm, kind: str, count: int, rng: np.random.Generator) -> 
     }
 
 
+def print_closed_form(count: int) -> None:
+    """The closed-form table: wx250s full poses through ``method="auto"`` (all 8 branches, the choice,
+    the FK check), and the branches alone, from the rest pose; the same targets through lm for scale."""
+    arm = load_bench_arm("wx250s")
+    skeleton = arm.model.closed_form
+    poses, _ = targets(arm, count, np.random.default_rng(TARGET_SEED))
+    print(f"\n## closed form, wx250s full pose, {count} targets from rest (times in µs)")
+    print(f"{'what':<24} {'solved':>8} {'median':>9} {'p99':>9}")
+    rows = {
+        "auto (closed form)": lambda pose: arm.ik(pose[:3, 3], pose[:3, :3]),
+        "branches only": lambda pose: skeleton.branches(pose[:3, 3], pose[:3, :3], arm.rest),
+        "lm": lambda pose: arm.ik(pose[:3, 3], pose[:3, :3], method="lm"),
+    }
+    for name, call in rows.items():
+        times, solved = [], 0
+        for pose in poses:
+            start = time.perf_counter()
+            answer = call(pose)
+            times.append(time.perf_counter() - start)
+            solved += bool(getattr(answer, "success", True))
+        micro = np.array(times) * 1e6
+        print(f"{name:<24} {solved / count * 100:>7.2f}% {np.median(micro):>9.1f} {np.percentile(micro, 99):>9.1f}")
+
+
 def print_nearest(count: int) -> None:
     """The nearest-solution table: armd against SLSQP on each of NEAREST_ROWS."""
     print(f"\n## nearest solution against SLSQP (seed = target's q + N(0, {SEED_SPREAD}) rad)")
@@ -198,6 +223,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-batch", action="store_true", help="skip the batched mode")
     parser.add_argument("--nearest-n", type=int, default=2000, help="targets per nearest-solution row (default 2000)")
     parser.add_argument("--nearest-only", action="store_true", help="only the nearest solution against SLSQP")
+    parser.add_argument("--closed-form-only", action="store_true", help="only the closed-form table")
     args = parser.parse_args(argv)
 
     print(
@@ -208,6 +234,9 @@ def main(argv: list[str] | None = None) -> int:
     print("# thresholds: the arm's IK settings (default 1e-4 m, 1e-3 rad); times per solve in ms")
     if args.nearest_only:
         print_nearest(args.nearest_n)
+        return 0
+    if args.closed_form_only:
+        print_closed_form(args.n)
         return 0
     for name in args.arms or [*bundled_configs(), *URDF_ARMS]:
         arm = load_bench_arm(name)
@@ -244,6 +273,7 @@ def main(argv: list[str] | None = None) -> int:
                     flush=True,
                 )
     if args.arms is None:
+        print_closed_form(args.n)
         print_nearest(args.nearest_n)
     return 0
 

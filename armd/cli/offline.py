@@ -39,7 +39,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_position_arguments(ik)
     add_orientation_options(ik)
     ik.add_argument("--seed", nargs="+", type=finite_float, metavar="Q", help="start from these joint angles [rad]")
-    ik.add_argument("--method", default="lm", choices=("lm", "jt", "ccd", "scipy"), help="solver (default lm)")
+    ik.add_argument(
+        "--method",
+        default="auto",
+        choices=("auto", "lm", "jt", "ccd", "scipy"),
+        help="solver (default auto: the closed form for a full pose on an arm that has one, else lm)",
+    )
     add_config_option(ik)
     add_json_option(ik)
     ik.set_defaults(func=run_ik)

@@ -72,7 +72,7 @@ def _minimum_norm(jacobian: np.ndarray, residual: np.ndarray, scale: np.ndarray)
     return np.linalg.lstsq(jacobian / scale, residual, rcond=RANK_TOLERANCE)[0] / scale
 
 
-def _feasible(q: np.ndarray, constraints: Sequence[Inequality]) -> bool:
+def feasible(q: np.ndarray, constraints: Sequence[Inequality]) -> bool:
     """Whether every constraint holds at q."""
     return all(constraint.value(q) >= 0.0 for constraint in constraints)
 
@@ -112,7 +112,7 @@ def _settled(objective: Objective, evaluation: Evaluation) -> bool:
     )
 
 
-def _retract(objective: Objective, q: np.ndarray, scale: np.ndarray) -> Evaluation:
+def retract(objective: Objective, q: np.ndarray, scale: np.ndarray) -> Evaluation:
     """The task at q brought back to its solutions by minimum-norm Gauss–Newton steps (within the limits).
 
     Joints the tangent step left on a limit stay there (as long as the others can make up the
@@ -155,10 +155,10 @@ def nearest(
         alpha = min(1.0, MAX_STEP / float(np.max(np.abs(step))))
         accepted = None
         for _ in range(MAX_HALVINGS + 1):
-            trial = _retract(objective, objective.project(current.q + alpha * step), scale)
+            trial = retract(objective, objective.project(current.q + alpha * step), scale)
             spent += RETRACTIONS + 1
             trial_distance = weighted_distance(trial.q, objective.q_ref, weights)
-            if trial.converged and trial_distance < distance and _feasible(trial.q, constraints):
+            if trial.converged and trial_distance < distance and feasible(trial.q, constraints):
                 accepted = trial
                 break
             alpha *= 0.5

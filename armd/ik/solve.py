@@ -22,15 +22,16 @@ from typing import Any
 import numpy as np
 
 from armd.ik.ccd import solve_ccd
+from armd.ik.closed_form import best_branch
 from armd.ik.jt import solve_jt
 from armd.ik.least_squares import solve_scipy
 from armd.ik.lm import solve_lm
 from armd.ik.model import KinematicModel
-from armd.ik.nearest import Inequality, nearest
+from armd.ik.nearest import Inequality, feasible, nearest
 from armd.ik.objective import Attempt, Evaluation, Objective
 from armd.ik.priority import prioritise
 from armd.ik.result import IKResult
-from armd.ik.target import POSITION, IKInputError, make_seed, make_settings, make_target
+from armd.ik.target import POSE, POSITION, IKInputError, make_seed, make_settings, make_target
 
 LocalMethod = Callable[..., Attempt]  # (objective, q0, max_iterations, deadline, polish=False)
 
@@ -42,6 +43,8 @@ METHODS: dict[str, tuple[LocalMethod, int]] = {
     "ccd": (solve_ccd, 5),
     "scipy": (solve_scipy, 1),
 }
+AUTO = "auto"  # the closed form where the arm and the target kind have one, else lm
+CLOSED_FORM = "closed_form"  # what IKResult.method says when the closed form answered
 CLOSEST_IMPROVEMENT = 1e-3  # [m] a pose farther from q_ref must come this much nearer the target
 
 
@@ -177,7 +180,7 @@ def solve(
     *,
     axis: Any = None,
     seed: Any = None,
-    method: str = "lm",
+    method: str = AUTO,
     constraints: Sequence[Inequality] = (),
     **options: Any,
 ) -> IKResult:
@@ -190,7 +193,8 @@ def solve(
         axis: a direction (3,) in the base frame for the tool's approach axis (e.g. (0, 0, -1)).
         seed: start configuration (dof,), normally the current pose (clipped into the limits);
             default the rest pose. It is also q_ref, the pose preferred among several solutions.
-        method: ``lm`` (default), ``jt``, ``ccd`` or ``scipy``.
+        method: ``auto`` (default: the closed form for a full pose on an arm that has one, see
+            ``armd.ik.closed_form``, else ``lm``), ``lm``, ``jt``, ``ccd`` or ``scipy``.
         constraints: extra inequalities c(q) ≥ 0 (``armd.ik.nearest.Inequality``, e.g. a clearance)
             the nearest-solution stage keeps satisfied.
         **options: any IKSettings field, overriding the model's settings for this call.
@@ -204,25 +208,39 @@ def solve(
         IKInputError (a ValueError): naming the argument that is malformed (shape, NaN/inf, not a rotation, both
             rotation and axis, zero axis, unknown method or option).
     """
-    if method not in METHODS:
-        raise IKInputError("method", f"unknown {method!r}; expected one of {', '.join(METHODS)}")
+    if method != AUTO and method not in METHODS:
+        raise IKInputError("method", f"unknown {method!r}; expected one of {', '.join([AUTO, *METHODS])}")
     target = make_target(position, rotation, axis)
     settings = make_settings(model.settings, options) if options else model.settings
     start = make_seed(seed, model.lower, model.upper, model.rest)
-    local, iteration_factor = METHODS[method]
     objective = Objective(model.chain, target, settings, model.limits(settings.limit_margin), q_ref=start)
+    if method == AUTO:
+        if model.closed_form is not None and target.kind == POSE:
+            at_seed = objective.evaluate(start)  # a seed on the solution is its own nearest
+            branch = at_seed if at_seed.converged and feasible(start, constraints) else None
+            if branch is None:
+                branch, _ = best_branch(objective, model.closed_form, model.distance_weights, constraints)
+            if branch is not None:
+                return _result(branch, iterations=0, restarts=0, method=CLOSED_FORM, timed_out=False)
+        method = "lm"  # no closed form, or no branch within the limits: the numerical solver decides
+    local, iteration_factor = METHODS[method]
     budget = settings.max_iterations * iteration_factor
     outcome = run_attempts(objective, model.starts(start, settings.restarts), local, budget)
     best = outcome.best
     if best.converged:
         best, _ = nearest(objective, best, model.distance_weights, constraints)
+    return _result(best, outcome.iterations, outcome.attempts - 1, method, outcome.timed_out)
+
+
+def _result(best: Evaluation, iterations: int, restarts: int, method: str, timed_out: bool) -> IKResult:
+    """The IKResult of a chosen evaluation."""
     return IKResult(
         q=best.q.copy(),
         success=bool(best.converged),
         position_error=float(best.position_error),
         rotation_error=float(best.rotation_error),
-        iterations=outcome.iterations,
-        restarts=outcome.attempts - 1,
+        iterations=iterations,
+        restarts=restarts,
         method=method,
-        timed_out=outcome.timed_out,
+        timed_out=timed_out,
     )
