@@ -14,6 +14,8 @@ retraction:
    and so are the directions of active caller constraints that g would violate (see below).
 2. The retraction: back onto the task's solutions with up to RETRACTIONS minimum-norm
    Gauss–Newton steps du = (Jr/√w)⁺ r (quadratic convergence, so one or two suffice).
+   Steps are clipped into the limits, never wrapped round (``unwrapped`` undoes, once, a wrap
+   a solver made on the way to the first solution).
 3. Accepted if the task is met again, every constraint holds and q came nearer q_ref; else the
    step is halved (at most MAX_HALVINGS times).
 
@@ -45,6 +47,7 @@ SETTLED = 1e-2  # until both errors are within this fraction of their tolerances
 MAX_STEPS = 40  # tangent steps at most (a few usually suffice: each goes to the tangent plane's nearest point)
 MAX_STEP = 0.5  # [rad or m] the largest joint move of a tangent step tried first; the curvature is felt beyond it
 ACTIVE_BAND = 1e-3  # a constraint below this value steers the tangent step
+APPROACH_ITERATIONS = 30  # Gauss–Newton steps ``approach`` may take from q_ref to the task
 
 
 class Inequality(Protocol):
@@ -112,6 +115,41 @@ def _settled(objective: Objective, evaluation: Evaluation) -> bool:
     )
 
 
+def _clip(objective: Objective, q: np.ndarray) -> np.ndarray:
+    """q clipped into the limits. Never wrapped: a slide toward q_ref does not go the other way round."""
+    return np.minimum(np.maximum(q, objective.limits.lower), objective.limits.upper)
+
+
+def unwrapped(objective: Objective, solution: Evaluation, scale: np.ndarray) -> Evaluation:
+    """``solution``, or the same pose the short way round when a solver wrapped a joint through its
+    seam (a range within a degree of a full turn) and so left it more than half a turn from q_ref.
+
+    The joint moves by a whole turn back toward q_ref (clipped into the limits: the gap of under a
+    degree) and the task is met again; kept if that is a solution nearer q_ref.
+    """
+    offset = solution.q - objective.q_ref
+    far = objective.limits.wraps & (np.abs(offset) > np.pi)
+    if not far.any():
+        return solution
+    turned = _clip(objective, solution.q - np.where(far, np.copysign(2.0 * np.pi, offset), 0.0))
+    trial = retract(objective, turned, scale)
+    weights = scale * scale
+    if trial.converged and weighted_distance(trial.q, objective.q_ref, weights) < weighted_distance(
+        solution.q, objective.q_ref, weights
+    ):
+        return trial
+    return solution
+
+
+def _settle(objective: Objective, solution: Evaluation, scale: np.ndarray) -> Evaluation:
+    """``solution`` brought onto the task's solutions proper (well within the tolerances), if it is not:
+    the tangent plane is theirs, and a solution met only to tolerance is a tolerance away from it."""
+    if _settled(objective, solution):
+        return solution
+    onto = retract(objective, solution.q, scale)
+    return onto if onto.converged else solution
+
+
 def retract(objective: Objective, q: np.ndarray, scale: np.ndarray) -> Evaluation:
     """The task at q brought back to its solutions by minimum-norm Gauss–Newton steps (within the limits).
 
@@ -125,8 +163,40 @@ def retract(objective: Objective, q: np.ndarray, scale: np.ndarray) -> Evaluatio
         if _settled(objective, evaluation):
             break
         step = _minimum_norm(evaluation.jacobian * free, evaluation.residual, scale)
-        evaluation = objective.evaluate(objective.project(evaluation.q + step))
+        evaluation = objective.evaluate(_clip(objective, evaluation.q + step))
     return evaluation
+
+
+def approach(objective: Objective, scale: np.ndarray) -> tuple[Evaluation | None, int]:
+    """From q_ref straight onto the task by weighted minimum-norm Gauss–Newton steps.
+
+    Each step is the smallest move (in ‖·‖_w) that meets the linearised task, the first step
+    SLSQP would take, so the solution reached lies in the seed's own family of solutions rather
+    than wherever a damped method drifts to. Steps are capped at MAX_STEP, backtracked on the task
+    cost, clipped into the limits (joints a step pushes out of them held). Returns the converged
+    evaluation, or None when it does not converge within APPROACH_ITERATIONS (the caller's
+    restarts decide then), and the iterations spent.
+    """
+    evaluation = objective.evaluate(objective.q_ref)
+    for iteration in range(APPROACH_ITERATIONS):
+        if evaluation.converged:
+            return evaluation, iteration
+        q = evaluation.q
+        step = _minimum_norm(evaluation.jacobian, evaluation.residual, scale)
+        held = objective.limits.held(q, step)
+        if held.any():
+            step = _minimum_norm(evaluation.jacobian * ~held, evaluation.residual, scale)
+        longest = float(np.max(np.abs(step)))
+        alpha = min(1.0, MAX_STEP / longest) if longest > 0.0 else 1.0
+        for _ in range(MAX_HALVINGS + 1):
+            trial = objective.evaluate(_clip(objective, q + alpha * step))
+            if trial.cost < evaluation.cost:
+                break
+            alpha *= 0.5
+        else:
+            return None, iteration + 1
+        evaluation = trial
+    return (evaluation if evaluation.converged else None), APPROACH_ITERATIONS
 
 
 def weighted_distance(q: np.ndarray, q_ref: np.ndarray, weights: np.ndarray) -> float:
@@ -144,7 +214,8 @@ def nearest(
     Returns it (``solution`` itself when no step helps) and the task evaluations spent.
     """
     scale = np.sqrt(weights)
-    current = solution
+    current = unwrapped(objective, solution, scale)
+    current = _settle(objective, current, scale)
     spent = 0
     distance = weighted_distance(current.q, objective.q_ref, weights)
     for _ in range(MAX_STEPS):
@@ -155,7 +226,7 @@ def nearest(
         alpha = min(1.0, MAX_STEP / float(np.max(np.abs(step))))
         accepted = None
         for _ in range(MAX_HALVINGS + 1):
-            trial = retract(objective, objective.project(current.q + alpha * step), scale)
+            trial = retract(objective, _clip(objective, current.q + alpha * step), scale)
             spent += RETRACTIONS + 1
             trial_distance = weighted_distance(trial.q, objective.q_ref, weights)
             if trial.converged and trial_distance < distance and feasible(trial.q, constraints):
@@ -168,4 +239,4 @@ def nearest(
         current, distance = accepted, trial_distance
         if gain < GAIN_TOLERANCE:
             break
-    return current, spent
+    return _settle(objective, current, scale), spent

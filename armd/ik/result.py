@@ -19,7 +19,9 @@ class IKResult:
             approach axis and the target axis; 0.0 when no orientation was asked.
         iterations: iterations of the local method, summed over all attempts.
         restarts: attempts after the first (named poses, then seeded random configurations).
-        method: the local method that ran (``lm``, ``jt``, ``ccd``, ``scipy``).
+        method: what answered: a local method (``lm``, ``jt``, ``ccd``, ``scipy``), or for
+            ``method="auto"`` the closed form (``closed_form``) or the Gauss–Newton approach
+            from the seed (``gauss_newton``), falling back to ``lm``.
         timed_out: the wall-clock cap cut the restarts short (a pathological case).
     """
 

@@ -27,7 +27,7 @@ from armd.ik.jt import solve_jt
 from armd.ik.least_squares import solve_scipy
 from armd.ik.lm import solve_lm
 from armd.ik.model import KinematicModel
-from armd.ik.nearest import Inequality, feasible, nearest
+from armd.ik.nearest import Inequality, approach, feasible, nearest
 from armd.ik.objective import Attempt, Evaluation, Objective
 from armd.ik.priority import prioritise
 from armd.ik.result import IKResult
@@ -44,7 +44,8 @@ METHODS: dict[str, tuple[LocalMethod, int]] = {
     "scipy": (solve_scipy, 1),
 }
 AUTO = "auto"  # the closed form where the arm and the target kind have one, else lm
-CLOSED_FORM = "closed_form"  # what IKResult.method says when the closed form answered
+CLOSED_FORM = "closed_form"  # what IKResult.method says when the closed form answered,
+GAUSS_NEWTON = "gauss_newton"  # and when auto's approach from the seed did (``armd.ik.nearest.approach``)
 CLOSEST_IMPROVEMENT = 1e-3  # [m] a pose farther from q_ref must come this much nearer the target
 
 
@@ -194,7 +195,8 @@ def solve(
         seed: start configuration (dof,), normally the current pose (clipped into the limits);
             default the rest pose. It is also q_ref, the pose preferred among several solutions.
         method: ``auto`` (default: the closed form for a full pose on an arm that has one, see
-            ``armd.ik.closed_form``, else ``lm``), ``lm``, ``jt``, ``ccd`` or ``scipy``.
+            ``armd.ik.closed_form``; else Gauss–Newton straight from the seed, see
+            ``armd.ik.nearest.approach``; else ``lm``), ``lm``, ``jt``, ``ccd`` or ``scipy``.
         constraints: extra inequalities c(q) ≥ 0 (``armd.ik.nearest.Inequality``, e.g. a clearance)
             the nearest-solution stage keeps satisfied.
         **options: any IKSettings field, overriding the model's settings for this call.
@@ -222,7 +224,11 @@ def solve(
                 branch, _ = best_branch(objective, model.closed_form, model.distance_weights, constraints)
             if branch is not None:
                 return _result(branch, iterations=0, restarts=0, method=CLOSED_FORM, timed_out=False)
-        method = "lm"  # no closed form, or no branch within the limits: the numerical solver decides
+        found, spent = approach(objective, np.sqrt(model.distance_weights))
+        if found is not None and feasible(found.q, constraints):
+            found, _ = nearest(objective, found, model.distance_weights, constraints)
+            return _result(found, iterations=spent, restarts=0, method=GAUSS_NEWTON, timed_out=False)
+        method = "lm"  # no closed form, no direct approach: lm and its restarts decide
     local, iteration_factor = METHODS[method]
     budget = settings.max_iterations * iteration_factor
     outcome = run_attempts(objective, model.starts(start, settings.restarts), local, budget)
