@@ -216,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--arms", nargs="+", default=None, help=f"bundled names, paths or {', '.join(URDF_ARMS)} (default: all)"
     )
-    parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    parser.add_argument("--methods", nargs="+", default=["auto", *METHODS], choices=["auto", *METHODS])
     parser.add_argument(
         "--kinds", nargs="+", default=["position", "pose", "axis"], choices=["position", "pose", "axis"]
     )

@@ -8,9 +8,10 @@ model's ``distance_weights``), at least locally. All of the below works in the s
 u = √w q, where that distance is Euclidean. From a converged solution, projected gradient with a
 retraction:
 
-1. The tangent step: with the row space of Jr/√w spanned by V (an SVD), the motions that keep
-   the task to first order are N = I − V Vᵀ; the step to the nearest point of that tangent plane
-   is g = N (u_ref − u). Joints on a limit that g pushes outward are held (their columns dropped),
+1. The tangent step: with A = Jr/√w, the motions that keep the task to first order are the null
+   space of A, and the step to the nearest point of that tangent plane is g = N (u_ref − u),
+   N = I − Aᵀ(A Aᵀ)⁻¹A (the projection onto it, written with the small Gram matrix A Aᵀ).
+   Joints on a limit that g pushes outward are held (their columns dropped),
    and so are the directions of active caller constraints that g would violate (see below).
 2. The retraction: back onto the task's solutions with up to RETRACTIONS minimum-norm
    Gauss–Newton steps du = (Jr/√w)⁺ r (quadratic convergence, so one or two suffice).
@@ -36,18 +37,21 @@ from collections.abc import Sequence
 from typing import Protocol
 
 import numpy as np
+from scipy.linalg.lapack import dposv
 
 from armd.ik.objective import MAX_HALVINGS, Evaluation, Objective
 
 GRADIENT_TOLERANCE = 1e-6  # [rad] the projected gradient's norm at which q counts as the nearest,
 GAIN_TOLERANCE = 1e-6  # [rad] or the distance gained by a step under which the slide ends (a limit's zig-zag)
-RANK_TOLERANCE = 1e-6  # singular values of Jr below this fraction of the largest: directions it does not feel
+GRAM_DAMPING = 1e-12  # ε of ``_shortest``, relative to the trace of A Aᵀ: below round-off of what matters
+GRAM_FLOOR = 1e-300  # keeps ε positive for an all-zero A
 RETRACTIONS = 3  # Gauss–Newton steps back onto the task after a tangent step, at most,
 SETTLED = 1e-2  # until both errors are within this fraction of their tolerances
 MAX_STEPS = 40  # tangent steps at most (a few usually suffice: each goes to the tangent plane's nearest point)
 MAX_STEP = 0.5  # [rad or m] the largest joint move of a tangent step tried first; the curvature is felt beyond it
 ACTIVE_BAND = 1e-3  # a constraint below this value steers the tangent step
-APPROACH_ITERATIONS = 30  # Gauss–Newton steps ``approach`` may take from q_ref to the task
+APPROACH_ITERATIONS = 12  # Gauss–Newton steps ``approach`` may take from q_ref to the task: it converges
+APPROACH_HALVINGS = 2  # in a few near the seed; a step shortened more often than this means it is not near
 
 
 class Inequality(Protocol):
@@ -62,17 +66,21 @@ class Inequality(Protocol):
         ...
 
 
-def _row_space(jacobian: np.ndarray) -> np.ndarray:
-    """An orthonormal basis (dof, rank) of the motions the task feels: Jr's right singular vectors."""
-    _, values, right = np.linalg.svd(jacobian, full_matrices=False)
-    if values.size == 0 or values[0] == 0.0:
-        return np.zeros((jacobian.shape[1], 0))
-    return right[values > RANK_TOLERANCE * values[0]].T
+def _shortest(matrix: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """The shortest x with A x ≈ b: Aᵀ (A Aᵀ + ε I)⁻¹ b, ε = GRAM_DAMPING · trace (a rank-deficient
+    A, e.g. more task rows than joints, gets the damped least-squares answer instead of a blow-up).
+    LAPACK's dposv directly: numpy's lstsq and svd cost several times the arithmetic at this size."""
+    gram = matrix.dot(matrix.T)
+    gram.flat[:: gram.shape[0] + 1] += GRAM_DAMPING * max(float(np.trace(gram)), GRAM_FLOOR)
+    _, solved, info = dposv(gram, target)
+    if info != 0:  # not numerically definite: only for an all-zero A, which moves nothing
+        return np.zeros(matrix.shape[1])
+    return matrix.T.dot(solved)
 
 
 def _minimum_norm(jacobian: np.ndarray, residual: np.ndarray, scale: np.ndarray) -> np.ndarray:
     """The dq of least weighted norm ‖√w dq‖ with Jr dq ≈ r (``scale`` = √w)."""
-    return np.linalg.lstsq(jacobian / scale, residual, rcond=RANK_TOLERANCE)[0] / scale
+    return _shortest(jacobian / scale, residual) / scale
 
 
 def feasible(q: np.ndarray, constraints: Sequence[Inequality]) -> bool:
@@ -89,11 +97,8 @@ def tangent_step(
     free = np.ones(q.size, dtype=bool)
     blocked: list[np.ndarray] = []
     for _ in range(q.size + len(constraints)):  # each pass holds at least one more joint or direction
-        basis = _row_space(evaluation.jacobian / scale * free)
-        extra = [row / scale * free for row in blocked]
-        if extra:
-            basis = np.linalg.qr(np.column_stack([basis, *extra]))[0]
-        step = (wanted - basis.dot(basis.T.dot(wanted))) * free / scale
+        felt = np.vstack([evaluation.jacobian / scale * free, *(row / scale * free for row in blocked)])
+        step = (wanted - _shortest(felt, felt.dot(wanted))) * free / scale
         held = objective.limits.held(q, step) & free
         newly_blocked = [
             constraint.gradient(q)
@@ -173,9 +178,10 @@ def approach(objective: Objective, scale: np.ndarray) -> tuple[Evaluation | None
     Each step is the smallest move (in ‖·‖_w) that meets the linearised task, the first step
     SLSQP would take, so the solution reached lies in the seed's own family of solutions rather
     than wherever a damped method drifts to. Steps are capped at MAX_STEP, backtracked on the task
-    cost, clipped into the limits (joints a step pushes out of them held). Returns the converged
-    evaluation, or None when it does not converge within APPROACH_ITERATIONS (the caller's
-    restarts decide then), and the iterations spent.
+    cost (at most APPROACH_HALVINGS times), clipped into the limits (joints a step pushes out of
+    them held). Returns the converged evaluation, or None when it does not converge within
+    APPROACH_ITERATIONS (the caller's restarts decide then: the target is not near the seed), and
+    the iterations spent.
     """
     evaluation = objective.evaluate(objective.q_ref)
     for iteration in range(APPROACH_ITERATIONS):
@@ -188,7 +194,7 @@ def approach(objective: Objective, scale: np.ndarray) -> tuple[Evaluation | None
             step = _minimum_norm(evaluation.jacobian * ~held, evaluation.residual, scale)
         longest = float(np.max(np.abs(step)))
         alpha = min(1.0, MAX_STEP / longest) if longest > 0.0 else 1.0
-        for _ in range(MAX_HALVINGS + 1):
+        for _ in range(APPROACH_HALVINGS + 1):
             trial = objective.evaluate(_clip(objective, q + alpha * step))
             if trial.cost < evaluation.cost:
                 break
