@@ -35,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from armd import Arm, load_arm
 from armd.description.yaml_reader import bundled_configs
 from armd.ik import METHODS
-from armd.kinematics.transforms import rotation_log
+from tests.support.slsqp import slsqp_nearest  # the same reference the tests hold armd to
 
 SLOW_METHODS = ("jt", "ccd", "scipy")  # references: they get --n-slow targets
 TARGET_SEED = 2024  # the targets' and the random seeds' generator seed
@@ -115,30 +115,6 @@ def bench_batch(arm: Arm, kind: str, poses: np.ndarray, seeds: np.ndarray | None
         "per_second": len(poses) / elapsed,
         "iterations": float(np.mean(result.iterations)),
     }
-
-
-def slsqp_nearest(arm: Arm, pose: np.ndarray, kind: str, q_ref: np.ndarray) -> np.ndarray | None:
-    """SLSQP's local minimum of ‖q − q_ref‖²_w subject to the task (position, or full pose), from q_ref."""
-    from scipy.optimize import minimize
-
-    weights = arm.model.distance_weights
-
-    def task(q: np.ndarray) -> np.ndarray:
-        reached = arm.fk(q)
-        error = reached[:3, 3] - pose[:3, 3]
-        return error if kind == "position" else np.concatenate([error, rotation_log(pose[:3, :3].T @ reached[:3, :3])])
-
-    found = minimize(
-        lambda q: float((q - q_ref) @ (weights * (q - q_ref))),
-        q_ref,
-        jac=lambda q: 2.0 * weights * (q - q_ref),
-        method="SLSQP",
-        bounds=list(zip(arm.lower, arm.upper, strict=True)),
-        constraints=[{"type": "eq", "fun": task}],
-        options={"ftol": 1e-12, "maxiter": 500},
-    )
-    met = found.success and np.linalg.norm(task(found.x)[:3]) <= arm.spec.ik.position_tolerance
-    return found.x if met else None
 
 
 def bench_nearest(arm: Arm, kind: str, count: int, rng: np.random.Generator) -> dict:

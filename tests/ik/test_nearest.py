@@ -7,10 +7,10 @@ from functools import cache
 
 import numpy as np
 import pytest
-from scipy.optimize import minimize
 
 from armd import Arm, load_arm
 from armd.ik import IKInputError, solve
+from tests.support.slsqp import slsqp_nearest
 
 SLACK = 1e-3  # [rad] armd's weighted distance may exceed SLSQP's local optimum by this much
 
@@ -23,22 +23,6 @@ def wx250s() -> Arm:
 def weighted_distance(arm: Arm, q: np.ndarray, q_ref: np.ndarray) -> float:
     offset = q - q_ref
     return float(np.sqrt(offset @ (arm.model.distance_weights * offset)))
-
-
-def slsqp_nearest(arm: Arm, position: np.ndarray, q_ref: np.ndarray) -> np.ndarray | None:
-    """A local optimum of the weighted distance to q_ref subject to FK(q) = position, from q_ref (SLSQP)."""
-    weights = arm.model.distance_weights
-    found = minimize(
-        lambda q: float((q - q_ref) @ (weights * (q - q_ref))),
-        q_ref,
-        jac=lambda q: 2.0 * weights * (q - q_ref),
-        method="SLSQP",
-        bounds=list(zip(arm.lower, arm.upper, strict=True)),
-        constraints=[{"type": "eq", "fun": lambda q: arm.fk(q)[:3, 3] - position}],
-        options={"ftol": 1e-12, "maxiter": 500},
-    )
-    met = np.linalg.norm(arm.fk(found.x)[:3, 3] - position) <= 1e-4
-    return found.x if found.success and met else None
 
 
 @pytest.mark.parametrize("position", [(-0.3, 0.2, 0.1), (0.0, 0.3, 0.1)])
@@ -64,7 +48,7 @@ def test_the_answer_is_as_near_the_seed_as_slsqps_local_optimum():
     for q in rng.uniform(arm.lower, arm.upper, size=(30, arm.dof)):
         position = arm.fk(q)[:3, 3]
         seed = np.clip(q + rng.normal(0.0, 0.6, arm.dof), arm.lower, arm.upper)
-        reference = slsqp_nearest(arm, position, seed)
+        reference = slsqp_nearest(arm, arm.fk(q), "position", seed)
         result = arm.ik(position, seed=seed)
         assert result.success
         if reference is not None:
