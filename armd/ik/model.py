@@ -15,13 +15,14 @@ from armd.ik.closed_form import SphericalWrist, detect
 from armd.ik.limits import JointLimits
 from armd.ik.target import make_settings
 from armd.kinematics.chain import Chain
-from armd.kinematics.transforms import rpy_to_matrix
+from armd.kinematics.transforms import rpy_to_matrix, transform
 from armd.spec import ArmSpec, IKSettings
 
 RESTART_SEED = 20_241_212  # the random restarts' generator seed: fixed, so solves are reproducible
 SPREAD_CHUNK = 64  # restart points made at once
 ROLL_WEIGHT = 100.0  # a roll joint's share of the distance to q_ref: 1° of twist weighs as 10° of a bend
 PARALLEL = 1e-9  # |sin| of the angle under which a joint axis runs along its link
+UNREACHABLE_RESTARTS = 5  # restarts for a position beyond the chain's reach bound: no start can meet it
 
 
 
@@ -39,8 +40,19 @@ class KinematicModel:
         self.named = [self.rest, *named]
         self.distance_weights = distance_weights(spec)
         self.closed_form: SphericalWrist | None = detect(self.chain)  # the skeleton with an analytic pose IK
+        self.base_point, self.reach = reach_bound(spec)
         self._limits: dict[float, JointLimits] = {}
         self._spread = np.empty((0, self.dof))
+
+    def out_of_reach(self, position: np.ndarray) -> bool:
+        """Whether no configuration can put the tool at ``position``: it lies beyond ``reach`` of
+        the first joint's origin (a proof, not a guess: see ``reach_bound``)."""
+        return float(np.linalg.norm(position - self.base_point)) > self.reach
+
+    def restarts_for(self, position: np.ndarray, restarts: int) -> int:
+        """How many restarts a target deserves: none beyond UNREACHABLE_RESTARTS when it is out of
+        reach (they cannot meet it, and the closest pose is the stretched arm any start finds)."""
+        return min(restarts, UNREACHABLE_RESTARTS) if self.out_of_reach(position) else restarts
 
     def limits(self, margin: float) -> JointLimits:
         """The JointLimits with this margin band (one per margin value, built once)."""
@@ -80,6 +92,25 @@ class KinematicModel:
             yield pose
         for index in range(restarts - given):
             yield self.random_start(index)
+
+
+def reach_bound(spec: ArmSpec) -> tuple[np.ndarray, float]:
+    """The first joint's origin (base frame) and a bound on the tool's distance from it.
+
+    Every link beyond the first joint's origin adds at most its own length (its offset, plus a
+    prismatic joint's longest travel) to that distance, whatever the joint values: the triangle
+    inequality. The bound is reached by a straight arm, so it is tight for the usual chains.
+    """
+    base = transform(spec.base_origin.xyz, spec.base_origin.rpy)
+    first = spec.joints[0].origin
+    point = base[:3, :3].dot(np.asarray(first.xyz, dtype=float)) + base[:3, 3]
+    reach = float(np.linalg.norm(spec.tool.origin.xyz))
+    for joint in spec.joints[1:]:
+        reach += float(np.linalg.norm(joint.origin.xyz))
+    for joint in spec.joints:
+        if joint.type != "revolute":
+            reach += max(abs(joint.limits.lower), abs(joint.limits.upper))
+    return point, reach
 
 
 def roll_joints(spec: ArmSpec) -> np.ndarray:

@@ -216,7 +216,7 @@ def solve(
     settings = make_settings(model.settings, options) if options else model.settings
     start = make_seed(seed, model.lower, model.upper, model.rest)
     objective = Objective(model.chain, target, settings, model.limits(settings.limit_margin), q_ref=start)
-    if method == AUTO:
+    if method == AUTO and not model.out_of_reach(target.position):
         if model.closed_form is not None and target.kind == POSE:
             at_seed = objective.evaluate(start)  # a seed on the solution is its own nearest
             branch = at_seed if at_seed.converged and feasible(start, constraints) else None
@@ -228,10 +228,12 @@ def solve(
         if found is not None and feasible(found.q, constraints):
             found, _ = nearest(objective, found, model.distance_weights, constraints)
             return _result(found, iterations=spent, restarts=0, method=GAUSS_NEWTON, timed_out=False)
-        method = "lm"  # no closed form, no direct approach: lm and its restarts decide
+    if method == AUTO:
+        method = "lm"  # no closed form, no direct approach, or out of reach: lm and its restarts decide
     local, iteration_factor = METHODS[method]
     budget = settings.max_iterations * iteration_factor
-    outcome = run_attempts(objective, model.starts(start, settings.restarts), local, budget)
+    restarts = model.restarts_for(target.position, settings.restarts)
+    outcome = run_attempts(objective, model.starts(start, restarts), local, budget)
     best = outcome.best
     if best.converged:
         best, _ = nearest(objective, best, model.distance_weights, constraints)
