@@ -9,6 +9,7 @@ limits. Each is solved from the rest pose and from a seeded random seed. Then th
     python bench/ik_bench.py --arms panda ur5     # the URDF arms alone
     python bench/ik_bench.py --nearest-only       # the nearest solution against SLSQP alone
     python bench/ik_bench.py --closed-form-only   # the closed form (wx250s full poses) alone
+    python bench/ik_bench.py --unreachable-only   # positions beyond each arm's reach alone
 
 Besides the bundled configs, the arms include real arms' URDFs shipped as test fixtures
 (``URDF_ARMS``: a 7-DOF Franka Panda and a 6-DOF UR5), imported with ``armd.load_arm``.
@@ -169,6 +170,39 @@ def print_closed_form(count: int) -> None:
         print(f"{name:<24} {solved / count * 100:>7.2f}% {np.median(micro):>9.1f} {np.percentile(micro, 99):>9.1f}")
 
 
+def print_unreachable(names: list[str], count: int) -> None:
+    """Positions 5 % to 100 % beyond each arm's reach bound, in random directions, from rest: time per
+    solve [ms] and restarts, then the same with the full 50 restarts for the closest-approach check."""
+    import armd.ik.model as model_module
+
+    print(f"\n## out of reach: {count} positions per arm beyond its reach bound, from rest (ms)")
+    print(f"{'arm':<18} {'restarts':<8} {'median':>8} {'p99':>8} {'within 1 mm of 50 restarts':>27}")
+    for name in names:
+        arm = load_bench_arm(name)
+        rng = np.random.default_rng(TARGET_SEED)
+        directions = rng.normal(size=(count, 3))
+        directions /= np.linalg.norm(directions, axis=1)[:, None]
+        points = arm.model.base_point + directions * arm.model.reach * rng.uniform(1.05, 2.0, size=(count, 1))
+        rows = {}
+        for restarts in (model_module.UNREACHABLE_RESTARTS, arm.model.settings.restarts):
+            saved, model_module.UNREACHABLE_RESTARTS = model_module.UNREACHABLE_RESTARTS, restarts
+            times, errors = [], []
+            for point in points:
+                start = time.perf_counter()
+                errors.append(arm.ik(point).position_error)
+                times.append(time.perf_counter() - start)
+            model_module.UNREACHABLE_RESTARTS = saved
+            rows[restarts] = (np.array(times) * MS, np.array(errors))
+        (early_times, early), (_, full) = rows.values()
+        within = float(np.mean(early <= full + 1e-3)) * 100
+        for restarts, (times_ms, _) in rows.items():
+            print(
+                f"{arm.spec.name:<18} {restarts:<8} {np.median(times_ms):>8.2f} {np.percentile(times_ms, 99):>8.2f} "
+                f"{(f'{within:.1f} %' if times_ms is early_times else ''):>27}",
+                flush=True,
+            )
+
+
 def print_nearest(count: int) -> None:
     """The nearest-solution table: armd against SLSQP on each of NEAREST_ROWS."""
     print(f"\n## nearest solution against SLSQP (seed = target's q + N(0, {SEED_SPREAD}) rad)")
@@ -200,6 +234,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--nearest-n", type=int, default=2000, help="targets per nearest-solution row (default 2000)")
     parser.add_argument("--nearest-only", action="store_true", help="only the nearest solution against SLSQP")
     parser.add_argument("--closed-form-only", action="store_true", help="only the closed-form table")
+    parser.add_argument("--unreachable-only", action="store_true", help="only the out-of-reach table")
     args = parser.parse_args(argv)
 
     print(
@@ -213,6 +248,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.closed_form_only:
         print_closed_form(args.n)
+        return 0
+    if args.unreachable_only:
+        print_unreachable(args.arms or [*bundled_configs(), *URDF_ARMS], args.n)
         return 0
     for name in args.arms or [*bundled_configs(), *URDF_ARMS]:
         arm = load_bench_arm(name)
@@ -250,6 +288,7 @@ def main(argv: list[str] | None = None) -> int:
                 )
     if args.arms is None:
         print_closed_form(args.n)
+        print_unreachable([*bundled_configs(), *URDF_ARMS], args.n)
         print_nearest(args.nearest_n)
     return 0
 
