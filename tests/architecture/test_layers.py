@@ -57,9 +57,9 @@ def imported_modules(path: Path) -> set[str]:
     return found
 
 
-def own_layer(path: Path) -> str:
+def own_layer(path: Path, package: Path = PACKAGE) -> str:
     """The layer a file belongs to: its package under ``armd/``, or its own name at the top."""
-    relative = path.relative_to(PACKAGE)
+    relative = path.relative_to(package)
     return relative.parts[0] if len(relative.parts) > 1 else relative.stem
 
 
@@ -68,9 +68,9 @@ def module_files() -> list[Path]:
     return sorted(p for p in PACKAGE.rglob("*.py") if own_layer(p) not in {"__init__", "__main__"})
 
 
-def upward_imports(path: Path) -> list[str]:
+def upward_imports(path: Path, package: Path = PACKAGE) -> list[str]:
     """The imports in ``path`` that reach a layer its own layer may not import."""
-    layer = own_layer(path)
+    layer = own_layer(path, package)
     allowed = ALLOWED[layer] | {layer}
     bad = []
     for module in sorted(imported_modules(path)):
@@ -85,17 +85,7 @@ def test_every_layer_is_listed() -> None:
     assert layers <= set(ALLOWED), sorted(layers - set(ALLOWED))
 
 
-# Known upward imports being removed (strict: an entry fails once its import is gone).
-KNOWN_UPWARD = {"ik/batch.py", "ik/context.py", "ik/solve.py"}
-
-
-def _known(path: Path) -> object:
-    name = str(path.relative_to(PACKAGE))
-    marks = [pytest.mark.xfail(strict=True, reason="upward import still present")] if name in KNOWN_UPWARD else []
-    return pytest.param(path, id=name, marks=marks)
-
-
-@pytest.mark.parametrize("path", [_known(p) for p in module_files()])
+@pytest.mark.parametrize("path", module_files(), ids=lambda p: str(p.relative_to(PACKAGE)))
 def test_no_module_imports_a_layer_above_it(path: Path) -> None:
     assert upward_imports(path) == []
 
@@ -105,8 +95,7 @@ def test_the_scan_sees_an_upward_import(tmp_path: Path) -> None:
     fake = tmp_path / "armd" / "kinematics" / "bad.py"
     fake.parent.mkdir(parents=True)
     fake.write_text("from __future__ import annotations\nif True:\n    from armd.control.loop import Loop\n")
-    assert imported_modules(fake) == {"armd.control.loop"}
-    assert "control" not in ALLOWED["kinematics"]
+    assert upward_imports(fake, tmp_path / "armd") == ["armd.control.loop (control)"]
 
 
 def test_at_most_six_top_level_modules() -> None:
