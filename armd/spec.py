@@ -150,6 +150,72 @@ class ServiceSpec:
     stop_timeout: float = 8.0
 
 
+SHAPE_KINDS = ("capsule", "sphere", "box")
+DEFAULT_COLLISION_MARGIN = 0.005  # [m]: clearance below this counts as contact
+
+
+@dataclass(frozen=True)
+class CapsuleSpec:
+    """A capsule in its body's frame: the segment ``start``–``end`` [m] swept by a ball of ``radius`` [m]."""
+
+    start: tuple[float, float, float]
+    end: tuple[float, float, float]
+    radius: float
+    kind: str = "capsule"
+
+
+@dataclass(frozen=True)
+class SphereSpec:
+    """A sphere in its body's frame: ``center`` [m] and ``radius`` [m]."""
+
+    center: tuple[float, float, float]
+    radius: float
+    kind: str = "sphere"
+
+
+@dataclass(frozen=True)
+class BoxSpec:
+    """A box in its body's frame: full edge lengths ``size`` [m], centred on ``origin`` and turned by its rpy."""
+
+    size: tuple[float, float, float]
+    origin: Origin = field(default_factory=Origin)
+    kind: str = "box"
+
+
+Shape = CapsuleSpec | SphereSpec | BoxSpec
+
+
+@dataclass(frozen=True)
+class ObstacleSpec:
+    """A named keep-out shape in the base frame (from the config's workspace, or set at run time)."""
+
+    name: str
+    shape: Shape
+
+
+@dataclass(frozen=True)
+class CollisionSpec:
+    """Collision shapes per body (a link, the base or the tool, by name), the allowed pairs and the margin [m].
+
+    Invariants: every name in ``shapes`` and ``allow`` is a body of the arm (or ``floor``); margin ≥ 0.
+    """
+
+    shapes: dict[str, tuple[Shape, ...]] = field(default_factory=dict)
+    allow: tuple[tuple[str, str], ...] = ()
+    margin: float = DEFAULT_COLLISION_MARGIN
+
+
+@dataclass(frozen=True)
+class WorkspaceSpec:
+    """The environment in the base frame: the floor z = ``z_min`` (None: the base's bottom), an optional
+    box ``bounds`` (min corner, max corner) the arm stays inside, and keep-out shapes.
+    """
+
+    z_min: float | None = None
+    bounds: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
+    keep_out: tuple[ObstacleSpec, ...] = ()
+
+
 @dataclass(frozen=True)
 class ArmSpec:
     """A whole installation: the kinematic chain, its servos, poses, IK settings and the bus.
@@ -171,6 +237,8 @@ class ArmSpec:
     controller: ControllerSpec = field(default_factory=ControllerSpec)
     source: str = "<memory>"
     service: ServiceSpec = field(default_factory=ServiceSpec)
+    collision: CollisionSpec = field(default_factory=CollisionSpec)
+    workspace: WorkspaceSpec = field(default_factory=WorkspaceSpec)
 
     @property
     def dof(self) -> int:

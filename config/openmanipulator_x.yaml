@@ -20,7 +20,11 @@
 #   linearly between those angles (an approximation).
 
 name: openmanipulator_x
-base: {name: world, origin: {xyz: [0, 0, 0]}}
+base:
+  name: world
+  origin: {xyz: [0, 0, 0]}
+  collision:
+    - {type: box, center: [0.012, 0, 0.0085], size: [0.06, 0.06, 0.017]}
 
 joints:
   - name: joint1
@@ -29,24 +33,32 @@ joints:
     axis: [0, 0, 1]
     limits: {lower: -180deg, upper: 180deg, velocity: 3.0, acceleration: 8.0}
     servo: {id: 11, model: XM430-W350}
+    collision:
+      - {type: capsule, from: [0, 0, 0.015], to: [0, 0, 0.0595], radius: 0.021}
   - name: joint2
     type: revolute
     origin: {xyz: [0.0, 0.0, 0.0595]}
     axis: [0, 1, 0]
     limits: {lower: -1.5, upper: 1.5, velocity: 3.0, acceleration: 8.0}
     servo: {id: 12, model: XM430-W350}
+    collision:
+      - {type: capsule, from: [0, 0, 0.02], to: [0.024, 0, 0.128], radius: 0.02}
   - name: joint3
     type: revolute
     origin: {xyz: [0.024, 0.0, 0.128]}
     axis: [0, 1, 0]
     limits: {lower: -1.5, upper: 1.4, velocity: 3.0, acceleration: 8.0}
     servo: {id: 13, model: XM430-W350}
+    collision:
+      - {type: capsule, from: [0.02, 0, 0], to: [0.124, 0, 0], radius: 0.02}
   - name: joint4
     type: revolute
     origin: {xyz: [0.124, 0.0, 0.0]}
     axis: [0, 1, 0]
     limits: {lower: -1.7, upper: 1.97, velocity: 3.0, acceleration: 8.0}
     servo: {id: 14, model: XM430-W350}
+    collision:
+      - {type: capsule, from: [0.02, 0, 0], to: [0.075, 0, 0], radius: 0.021}
 
 # The gripper points along the last link's x axis.
 tool: {name: end_effector_link, origin: {xyz: [0.126, 0.0, 0.0]}, approach: [1, 0, 0]}
@@ -61,6 +73,15 @@ gripper:
   servo: {id: 15, model: XM430-W350}
   open: {angle: -0.667, width: 0.075}
   closed: {angle: 0.667, width: 0.020}
+  collision:
+    - {type: box, center: [-0.02, 0, 0], size: [0.05, 0.08, 0.02]}
 
 # ROBOTIS ships the OpenMANIPULATOR-X servos at 1 Mbps (the ROS 2 description's default is 115200).
 bus: {port: /dev/ttyUSB0, baudrate: 1000000, protocol: 2.0}
+
+# Collision geometry (armd's estimate, review it against your arm): capsules around the link offsets
+# above, 20-21 mm in radius from the XM430-W350 body (28.5 x 46.5 x 34 mm, ROBOTIS e-Manual) that each
+# link carries; the base plate as a 17 mm box up to joint1; the gripper a box over the fingers at
+# the 75 mm stroke. The ROBOTIS URDF collides with its visual meshes, so no primitives are published.
+collision:
+  margin: 0.005

@@ -32,7 +32,11 @@
 #   is linear between them, an approximation of that crank.
 
 name: wx250s
-base: {name: base_link, origin: {xyz: [0, 0, 0]}}
+base:
+  name: base_link
+  origin: {xyz: [0, 0, 0]}
+  collision:
+    - {type: box, center: [0, 0, 0.033], size: [0.10, 0.10, 0.066]}
 
 joints:
   - name: waist
@@ -41,6 +45,8 @@ joints:
     axis: [0, 0, 1]
     limits: {lower: -179.9deg, upper: 179.9deg, velocity: 3.14159, acceleration: 6.28}
     servo: {id: 1, model: XM430-W350}
+    collision:
+      - {type: capsule, from: [0, -0.03, 0.02], to: [0, 0.03, 0.02], radius: 0.02}
   - name: shoulder
     type: revolute
     origin: {xyz: [0.0, 0.0, 0.03865]}
@@ -48,6 +54,8 @@ joints:
     limits: {lower: -108deg, upper: 114deg, velocity: 3.14159, acceleration: 6.28}
     servo: {id: 2, model: XM430-W350}
     shadows: [{id: 3, direction: -1}]
+    collision:
+      - {type: capsule, from: [0, 0, 0.03], to: [0.04975, 0, 0.25], radius: 0.03}
   - name: elbow
     type: revolute
     origin: {xyz: [0.04975, 0.0, 0.25]}
@@ -55,24 +63,32 @@ joints:
     limits: {lower: -123deg, upper: 92deg, velocity: 3.14159, acceleration: 6.28}
     servo: {id: 4, model: XM430-W350}
     shadows: [{id: 5, direction: -1}]
+    collision:
+      - {type: capsule, from: [0.03, 0, 0], to: [0.175, 0, 0], radius: 0.028}
   - name: forearm_roll
     type: revolute
     origin: {xyz: [0.175, 0.0, 0.0]}
     axis: [1, 0, 0]
     limits: {lower: -179.9deg, upper: 179.9deg, velocity: 3.14159, acceleration: 10.5}
     servo: {id: 6, model: XM430-W350}
+    collision:
+      - {type: capsule, from: [0, 0, 0], to: [0.05, 0, 0], radius: 0.025}
   - name: wrist_angle
     type: revolute
     origin: {xyz: [0.075, 0.0, 0.0]}
     axis: [0, 1, 0]
     limits: {lower: -100deg, upper: 123deg, velocity: 3.14159, acceleration: 10.5}
     servo: {id: 7, model: XM430-W350, direction: -1}
+    collision:
+      - {type: capsule, from: [0.02, 0, 0], to: [0.065, 0, 0], radius: 0.025}
   - name: wrist_rotate
     type: revolute
     origin: {xyz: [0.065, 0.0, 0.0]}
     axis: [1, 0, 0]
     limits: {lower: -179.9deg, upper: 179.9deg, velocity: 3.14159, acceleration: 10.5}
     servo: {id: 8, model: XL430-W250}
+    collision:
+      - {type: capsule, from: [0.02, 0, 0], to: [0.055, 0, 0], radius: 0.028}
 
 # The gripper points along the last link's x axis.
 tool: {name: ee_gripper_link, origin: {xyz: [0.093575, 0.0, 0.0]}, approach: [1, 0, 0]}
@@ -87,7 +103,20 @@ gripper:
   servo: {id: 9, model: XL430-W250}
   open: {angle: 1.268, width: 0.074}
   closed: {angle: -0.378, width: 0.030}
+  collision:
+    - {type: box, center: [-0.018, 0, 0], size: [0.045, 0.08, 0.024]}
 
 # Interbotix sets every servo to Baud_Rate 3 (1 Mbps); their U2D2 appears as /dev/ttyDXL with
 # their udev rule, as /dev/ttyUSB0 without it.
 bus: {port: /dev/ttyUSB0, baudrate: 1000000, protocol: 2.0}
+
+# Collision geometry (armd's estimate, review it against your arm): conservative capsules around each
+# link's published offsets above, sized from the XM430/XL430 body (28.5 x 46.5 x 34 mm, ROBOTIS
+# e-Manual; horn axis 11.25 mm below the servo's top) and the brackets around them; the base is a box
+# to the height of the waist servo's top, the gripper a box over the fingers at their widest (74 mm).
+# Interbotix publishes no primitive collision shapes (their URDF collides with the visual meshes).
+# The forearm_roll link lies on the upper arm in the sleep pose, where the elbow's 92 deg limit (not
+# the geometry) keeps them apart: that pair is allowed. `armd check` lists the others' contact rates.
+collision:
+  margin: 0.005
+  allow: [[shoulder, forearm_roll]]

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import yaml
 
+from armd.description.collision_reader import read_geometry
 from armd.description.locate import (
     BUNDLED_DEFAULT,
     SYSTEM_CONFIG,
@@ -51,11 +52,12 @@ __all__ = [
 
 TOP_KEYS = (
     "name", "base", "joints", "tool", "rest", "poses", "ik", "gripper", "bus", "controller", "service",
+    "collision", "workspace",
 )
-JOINT_KEYS = ("name", "type", "origin", "axis", "limits", "servo", "shadows")
+JOINT_KEYS = ("name", "type", "origin", "axis", "limits", "servo", "shadows", "collision")
 LIMIT_KEYS = ("lower", "upper", "velocity", "acceleration")
 SERVO_KEYS = ("id", "model", "offset", "direction")
-GRIPPER_KEYS = ("servo", "open", "closed", "current_limit")
+GRIPPER_KEYS = ("servo", "open", "closed", "current_limit", "collision")
 GRIPPER_END_KEYS = ("angle", "width")
 SERVICE_KEYS = ("socket", "exit_policy", "stop_timeout")
 BAUD_RATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000)
@@ -136,6 +138,7 @@ class _ArmReader:
         bus = self._bus(top.get("bus"))
         service = self._service(top.get("service"))
         controller = self._controller(top.get("controller"))
+        collision, workspace = read_geometry(self.r, top)
         if self.r.problems:
             return None
         return ArmSpec(
@@ -152,6 +155,8 @@ class _ArmReader:
             controller=controller,
             source=self.source,
             service=service,
+            collision=collision,
+            workspace=workspace,
         )
 
     def _must_be_positive(self, node: yaml.Node, path: str, value: float) -> None:
@@ -195,7 +200,7 @@ class _ArmReader:
         default = ArmSpec.__dataclass_fields__["base"].default
         if node is None:
             return default, Origin()
-        values = self.r.mapping(node, "base", ("name", "origin")) or {}
+        values = self.r.mapping(node, "base", ("name", "origin", "collision")) or {}
         name = self.r.text(values["name"], "base.name") if "name" in values else default
         origin = self._origin(values.get("origin"), "base.origin")
         return name or default, origin or Origin()
@@ -204,7 +209,7 @@ class _ArmReader:
         """The end-effector frame and its approach axis."""
         if node is None:
             return ToolSpec()
-        values = self.r.mapping(node, "tool", ("name", "origin", "approach")) or {}
+        values = self.r.mapping(node, "tool", ("name", "origin", "approach", "collision")) or {}
         defaults = ToolSpec()
         name = self.r.text(values["name"], "tool.name") if "name" in values else defaults.name
         origin = self._origin(values.get("origin"), "tool.origin")

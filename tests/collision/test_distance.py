@@ -1,0 +1,123 @@
+"""The exact distances agree with an independent library (coal) on thousands of random and special pairs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from armd.collision.distance import Box, box_box, box_halfspace, segment_box, segment_halfspace, segment_segment
+from armd.kinematics.transforms import rpy_to_matrix
+
+coal = pytest.importorskip("coal")
+
+TOLERANCE = 1e-9  # [m]
+PAIRS = 1500  # random pairs per kind
+
+
+def _rotation(rng: np.random.Generator) -> np.ndarray:
+    return rpy_to_matrix(*rng.uniform(-np.pi, np.pi, 3))
+
+
+def _reference(first: tuple, second: tuple) -> float:
+    """coal's signed distance (GJK/EPA at a tight tolerance) of two (geometry, transform) pairs."""
+    request = coal.DistanceRequest()
+    request.gjk_tolerance = 1e-12
+    request.epa_tolerance = 1e-12
+    request.enable_signed_distance = True
+    return coal.distance(*first, *second, request, coal.DistanceResult())
+
+
+def _coal_capsule(start: np.ndarray, end: np.ndarray, radius: float) -> tuple:
+    """A capsule (or a sphere, for a zero-length segment) as coal places it: along z, centred."""
+    center, direction = 0.5 * (start + end), end - start
+    length = float(np.linalg.norm(direction))
+    if length == 0.0:
+        return coal.Sphere(radius), coal.Transform3s(np.eye(3), center)
+    z = direction / length
+    x = np.cross(z, [1.0, 0.0, 0.0] if abs(z[0]) < 0.9 else [0.0, 1.0, 0.0])
+    x /= np.linalg.norm(x)
+    return coal.Capsule(radius, length), coal.Transform3s(np.column_stack([x, np.cross(z, x), z]), center)
+
+
+def _coal_box(center: np.ndarray, rotation: np.ndarray, half: np.ndarray) -> tuple:
+    return coal.Box(*(2.0 * half)), coal.Transform3s(rotation, center)
+
+
+def _special_segments(rng: np.random.Generator) -> list[tuple[np.ndarray, ...]]:
+    """Parallel (apart, overlapping, collinear), touching, crossing and zero-length segment pairs."""
+    cases = []
+    for _ in range(100):
+        direction = rng.normal(size=3)
+        direction /= np.linalg.norm(direction)
+        normal = np.cross(direction, rng.normal(size=3))
+        normal /= np.linalg.norm(normal)
+        a = rng.uniform(-0.1, 0.1, 3)
+        length = rng.uniform(0.01, 0.2)
+        gap = rng.choice([0.0, rng.uniform(0.0, 0.1)])
+        shift = rng.uniform(-0.3, 0.3)
+        cases.append((a, a + length * direction, a + gap * normal + shift * direction,
+                      a + gap * normal + (shift + rng.uniform(0.0, 0.2)) * direction))
+        point = a + rng.uniform(0, 1) * length * direction
+        cases.append((a, a + length * direction, point, point))  # a sphere centred on the segment
+        cases.append((point, point, point + gap * normal, point + gap * normal))  # two spheres
+        cases.append((a, a + length * direction, point - 0.05 * normal, point + 0.05 * normal))  # crossing
+    return cases
+
+
+def test_capsule_pairs_agree_with_coal() -> None:
+    rng = np.random.default_rng(12)
+    cases = [tuple(rng.uniform(-0.2, 0.2, (4, 3))) for _ in range(PAIRS)] + _special_segments(rng)
+    for p1, q1, p2, q2 in cases:
+        r1, r2 = rng.uniform(0.005, 0.08, 2)
+        ours = float(segment_segment(p1, q1, p2, q2).distance) - r1 - r2
+        reference = _reference(_coal_capsule(p1, q1, r1), _coal_capsule(p2, q2, r2))
+        assert ours == pytest.approx(reference, abs=TOLERANCE), (p1, q1, p2, q2, r1, r2)
+
+
+def test_touching_parallel_capsules_have_zero_distance() -> None:
+    ours = segment_segment(np.zeros(3), np.array([0.2, 0, 0]), np.array([0.1, 0.05, 0]), np.array([0.4, 0.05, 0]))
+    assert float(ours.distance) - 0.02 - 0.03 == pytest.approx(0.0, abs=1e-15)
+
+
+def test_capsule_box_pairs_agree_with_coal() -> None:
+    rng = np.random.default_rng(13)
+    for index in range(PAIRS):
+        a, b = rng.uniform(-0.2, 0.2, (2, 3))
+        if index % 10 == 0:
+            b = a.copy()  # a sphere
+        radius = rng.uniform(0.005, 0.08)
+        center, rotation, half = rng.uniform(-0.2, 0.2, 3), _rotation(rng), rng.uniform(0.01, 0.15, 3)
+        if index % 7 == 0:
+            rotation = np.eye(3)  # a segment parallel to the box's axes: degenerate SAT axes
+            b = a + np.array([rng.uniform(0.01, 0.2), 0.0, 0.0])
+        ours = float(segment_box(a, b, Box(center, rotation, half)).distance) - radius
+        reference = _reference(_coal_capsule(a, b, radius), _coal_box(center, rotation, half))
+        assert ours == pytest.approx(reference, abs=TOLERANCE), (a, b, radius, center, rotation, half)
+
+
+def test_box_pairs_agree_with_coal() -> None:
+    rng = np.random.default_rng(14)
+    for index in range(PAIRS // 2):
+        first = (rng.uniform(-0.2, 0.2, 3), _rotation(rng), rng.uniform(0.01, 0.15, 3))
+        second = (rng.uniform(-0.2, 0.2, 3), _rotation(rng) if index % 5 else first[1], rng.uniform(0.01, 0.15, 3))
+        ours = float(box_box(Box(*first), Box(*second)).distance)
+        assert ours == pytest.approx(_reference(_coal_box(*first), _coal_box(*second)), abs=TOLERANCE)
+
+
+def test_batched_kernels_equal_one_at_a_time() -> None:
+    rng = np.random.default_rng(15)
+    a, b = rng.uniform(-0.2, 0.2, (2, 50, 3))
+    centers, halves = rng.uniform(-0.2, 0.2, (50, 3)), rng.uniform(0.01, 0.1, (50, 3))
+    rotations = np.array([_rotation(rng) for _ in range(50)])
+    batch = segment_box(a, b, Box(centers, rotations, halves)).distance
+    single = [float(segment_box(a[i], b[i], Box(centers[i], rotations[i], halves[i])).distance) for i in range(50)]
+    np.testing.assert_allclose(batch, single, atol=0.0)
+
+
+def test_half_space_distances_are_heights_of_the_lowest_point() -> None:
+    up, floor = np.array([0.0, 0.0, 1.0]), np.array(0.1)
+    contact = segment_halfspace(np.array([0.0, 0.0, 0.3]), np.array([0.1, 0.0, 0.05]), up, floor)
+    assert float(contact.distance) == pytest.approx(-0.05)
+    np.testing.assert_allclose(contact.point_b, [0.1, 0.0, 0.1])
+    box = Box(np.array([0.0, 0.0, 0.5]), rpy_to_matrix(0.0, np.pi / 4, 0.0), np.array([0.1, 0.1, 0.1]))
+    assert float(box_halfspace(box, up, floor).distance) == pytest.approx(0.4 - 0.1 * np.sqrt(2.0))
