@@ -5,7 +5,7 @@
         result = arm.reach([0.2, 0.0, 0.15], axis=[0, 0, -1])
 
 Application errors raise the armd.errors class that carries their code (UnreachableError -32001,
-FaultLatchedError -32002, TorqueOffError -32003, MotionInterrupted -32005); protocol errors raise
+FaultLatchedError -32002, TorqueOffError -32003, CollisionError -32004, MotionInterrupted -32005); protocol errors raise
 RequestError (InvalidParams, MethodNotFound); no reachable service raises ServiceUnavailable.
 Several threads may share one client: replies are matched by id.
 """
@@ -24,13 +24,21 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from armd.errors import ArmdError, FaultLatchedError, MotionError, MotionInterrupted, TorqueOffError, UnreachableError
+from armd.errors import (
+    ArmdError,
+    CollisionError,
+    FaultLatchedError,
+    MotionError,
+    MotionInterrupted,
+    TorqueOffError,
+    UnreachableError,
+)
 from armd.rpc import jsonrpc
 from armd.rpc.socket_paths import client_socket
 
 READ_CHUNK = 65536
 APPLICATION_ERRORS: dict[int, type[MotionError]] = {
-    cls.code: cls for cls in (UnreachableError, FaultLatchedError, TorqueOffError, MotionInterrupted)
+    cls.code: cls for cls in (UnreachableError, FaultLatchedError, TorqueOffError, CollisionError, MotionInterrupted)
 }
 START_HINT = "start one with `armd serve` (or `sudo systemctl start armd`), or try `armd reach X Y Z --sim`"
 

@@ -54,3 +54,9 @@ class MotionInterrupted(MotionError):
     """The motion was interrupted. data: reason (stop | preempted | fault)."""
 
     code = -32005
+
+
+class CollisionError(MotionError):
+    """The motion would collide; nothing moved. data: pair [body, body or obstacle], time [s], q [rad], clearance."""
+
+    code = -32004

@@ -104,7 +104,7 @@ gripper:
   open: {angle: 1.268, width: 0.074}
   closed: {angle: -0.378, width: 0.030}
   collision:
-    - {type: box, center: [-0.018, 0, 0], size: [0.045, 0.08, 0.024]}
+    - {type: capsule, from: [-0.02, -0.026, 0], to: [-0.02, 0.026, 0], radius: 0.024}
 
 # Interbotix sets every servo to Baud_Rate 3 (1 Mbps); their U2D2 appears as /dev/ttyDXL with
 # their udev rule, as /dev/ttyUSB0 without it.
@@ -113,7 +113,7 @@ bus: {port: /dev/ttyUSB0, baudrate: 1000000, protocol: 2.0}
 # Collision geometry (armd's estimate, review it against your arm): conservative capsules around each
 # link's published offsets above, sized from the XM430/XL430 body (28.5 x 46.5 x 34 mm, ROBOTIS
 # e-Manual; horn axis 11.25 mm below the servo's top) and the brackets around them; the base is a box
-# to the height of the waist servo's top, the gripper a box over the fingers at their widest (74 mm).
+# to the height of the waist servo's top, the gripper a capsule across the fingers at their widest (74 mm).
 # Interbotix publishes no primitive collision shapes (their URDF collides with the visual meshes).
 # The forearm_roll link lies on the upper arm in the sleep pose, where the elbow's 92 deg limit (not
 # the geometry) keeps them apart: that pair is allowed. `armd check` lists the others' contact rates.

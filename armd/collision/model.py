@@ -181,7 +181,7 @@ class CollisionModel:
 
     def _gather_order(self) -> None:
         """Order the shape pairs by checked pair so per-pair minima are one ``reduceat``."""
-        owner = np.concatenate([self._groups[key][:, 2] for key in ("ss", "sb", "bb", "sp", "bp")])
+        owner = np.concatenate([self._groups[key][:, 2] for key in ("ss", "sb", "bb", "sp", "bp")])  # _contacts' order
         self._order = np.argsort(owner, kind="stable")
         self._owner = owner
         sorted_owner = owner[self._order]
@@ -213,38 +213,80 @@ class CollisionModel:
         boxes = Box(center, turn @ box["rotation"], np.broadcast_to(box["half"], center.shape))
         return start, end, boxes
 
-    def _contacts(self, q: np.ndarray) -> tuple[Contact, np.ndarray, np.ndarray]:
-        """Every shape pair's contact (N, SP), with the bodies of its a and b sides (−1: a plane)."""
+    def _contacts(self, q: np.ndarray, cutoff: float | None = None) -> tuple[Contact, np.ndarray, np.ndarray]:
+        """Every shape pair's contact (N, SP), with the bodies of its a and b sides (−1: a plane).
+
+        Broad phase: a pair whose bounding spheres are farther apart than ``cutoff`` (None: than an
+        upper bound of the configuration's closest pair) keeps that lower bound as its distance and
+        no witness; every other pair, and every plane, is computed exactly. So the least distance of
+        each configuration, and every distance up to ``cutoff``, is exact.
+        """
         start, end, boxes = self._world_shapes(q)
         radii, seg_body = self._segment_arrays["radius"], self._segment_arrays["body"]
         box_body = self._box_arrays["body"]
+        g = self._groups
         normals = np.array([p[1] for p in self._planes]).reshape(-1, 3)
         offsets = np.array([p[2] for p in self._planes])
-        g = self._groups
-        i, j = g["ss"][:, 0], g["ss"][:, 1]
-        parts = [(_inflate(segment_segment(start[:, i], end[:, i], start[:, j], end[:, j]), radii[i] + radii[j]),
-                  seg_body[i], seg_body[j])]
-        i, j = g["sb"][:, 0], g["sb"][:, 1]
-        contact = segment_box(start[:, i], end[:, i], _take(boxes, j))
-        parts.append((_inflate(contact, radii[i]), seg_body[i], box_body[j]))
-        i, j = g["bb"][:, 0], g["bb"][:, 1]
-        parts.append((box_box(_take(boxes, i), _take(boxes, j)), box_body[i], box_body[j]))
         i, k = g["sp"][:, 0], g["sp"][:, 1]
-        contact = segment_halfspace(start[:, i], end[:, i], normals[k], offsets[k])
-        parts.append((_inflate(contact, radii[i]), seg_body[i], np.full(len(i), -1)))
+        planes = [(_inflate(segment_halfspace(start[:, i], end[:, i], normals[k], offsets[k]), radii[i]),
+                   seg_body[i], np.full(len(i), -1))]
         i, k = g["bp"][:, 0], g["bp"][:, 1]
-        parts.append((box_halfspace(_take(boxes, i), normals[k], offsets[k]), box_body[i], np.full(len(i), -1)))
+        planes.append((box_halfspace(_take(boxes, i), normals[k], offsets[k]), box_body[i], np.full(len(i), -1)))
+        middle = 0.5 * (start + end)
+        segment_reach = 0.5 * np.linalg.norm(end - start, axis=-1) + radii
+        box_reach = np.linalg.norm(boxes.half, axis=-1)
+        spheres = {  # per group: centres and reaches of side a and b, and the radius of each core
+            "ss": (middle, segment_reach, radii, middle, segment_reach, radii),
+            "sb": (middle, segment_reach, radii, boxes.center, box_reach, np.zeros(len(box_body))),
+            "bb": (boxes.center, box_reach, np.zeros(len(box_body)), boxes.center, box_reach, np.zeros(len(box_body))),
+        }
+        bounds = {}
+        upper = np.full(q.shape[0], np.inf)
+        for key, (center_a, reach_a, core_a, center_b, reach_b, core_b) in spheres.items():
+            i, j = g[key][:, 0], g[key][:, 1]
+            apart = np.linalg.norm(center_a[:, i] - center_b[:, j], axis=-1)
+            bounds[key] = apart - reach_a[:, i] - reach_b[:, j]
+            if len(i):
+                upper = np.minimum(upper, (apart - core_a[i] - core_b[j]).min(axis=1))
+        for part in planes:
+            if part[0].distance.shape[1]:
+                upper = np.minimum(upper, part[0].distance.min(axis=1))
+        threshold = upper if cutoff is None else np.full(q.shape[0], cutoff)
+        exact = {
+            "ss": lambda n, i, j: _inflate(
+                segment_segment(start[n, i], end[n, i], start[n, j], end[n, j]), radii[i] + radii[j]
+            ),
+            "sb": lambda n, i, j: _inflate(segment_box(start[n, i], end[n, i], _pick_boxes(boxes, n, j)), radii[i]),
+            "bb": lambda n, i, j: box_box(_pick_boxes(boxes, n, i), _pick_boxes(boxes, n, j)),
+        }
+        sides = {"ss": (seg_body, seg_body), "sb": (seg_body, box_body), "bb": (box_body, box_body)}
+        parts = []
+        for key, lower in bounds.items():
+            rows, columns = np.nonzero(lower <= threshold[:, None])
+            i, j = g[key][columns, 0], g[key][columns, 1]
+            found = exact[key](rows, i, j)
+            distance = lower.copy()
+            distance[rows, columns] = found.distance
+            witness = [np.zeros((*lower.shape, 3)) for _ in range(3)]
+            for array, value in zip(witness, found[1:], strict=True):
+                array[rows, columns] = value
+            body_a, body_b = sides[key]
+            parts.append((Contact(distance, *witness), body_a[g[key][:, 0]], body_b[g[key][:, 1]]))
+        parts += planes
         contact = Contact(*(np.concatenate([part[0][field] for part in parts], axis=1) for field in range(4)))
         return contact, np.concatenate([part[1] for part in parts]), np.concatenate([part[2] for part in parts])
 
     # -- public queries ---------------------------------------------------------------------------
 
-    def distances(self, q: np.ndarray) -> np.ndarray:
-        """Signed distance [m] of every checked pair (N, P) at a batch of configurations q (N, dof)."""
+    def distances(self, q: np.ndarray, cutoff: float = np.inf) -> np.ndarray:
+        """Signed distance [m] of every checked pair (N, P) at a batch of configurations q (N, dof).
+
+        Exact up to ``cutoff`` [m]; a pair farther apart may get a lower bound above the cutoff instead.
+        """
         q = np.atleast_2d(np.asarray(q, dtype=float))
         if not self.pairs:
             return np.zeros((q.shape[0], 0))
-        contact, _, _ = self._contacts(q)
+        contact, _, _ = self._contacts(q, cutoff)
         return np.minimum.reduceat(contact.distance[:, self._order], self._starts, axis=1)
 
     def clearance(self, q: np.ndarray) -> Clearance:
@@ -285,32 +327,61 @@ class CollisionModel:
         moved = np.arange(self.spec.dof)[None, :] < frame[:, None]  # joint j moves frames j + 1 and beyond
         return np.where(moved[:, None, :], columns.transpose(0, 2, 1), 0.0)
 
-    def travel_bounds(self) -> np.ndarray:
-        """R_j (dof,): no point of any shape moves faster than Σ_j R_j |q̇_j| [m/s] (conservative)."""
+    def reach(self) -> np.ndarray:
+        """R (dof, bodies): joint j moves no shape point of a body faster than R[j, body] · |q̇_j| [m/s].
+
+        Bounded by the chain's link lengths (and prismatic travel) from joint j to the body's frame plus
+        the body's farthest shape point; zero for bodies the joint does not move.
+        """
         spec = self.spec
+        arm_bodies = (*spec.joint_names, spec.tool.name)
         extents = [
-            max((shape_extent(s) for s in spec.collision.shapes.get(name, ())), default=0.0)
-            for name in (*spec.joint_names, spec.tool.name)
+            max((shape_extent(s) for s in spec.collision.shapes.get(name, ())), default=0.0) for name in arm_bodies
         ]
         links = [float(np.linalg.norm(j.origin.xyz)) for j in spec.joints[1:]]
         links.append(float(np.linalg.norm(spec.tool.origin.xyz)))
         slides = [0.0 if j.type == "revolute" else max(abs(j.limits.lower), abs(j.limits.upper)) for j in spec.joints]
-        bounds = np.zeros(spec.dof)
+        reach = np.zeros((spec.dof, len(self.body_names)))
         for j, joint in enumerate(spec.joints):
-            if joint.type != "revolute":
-                bounds[j] = 1.0
-                continue
-            reach = 0.0
-            for body in range(j, spec.dof + 1):  # body j is joint j's link; body dof is the tool
-                bounds[j] = max(bounds[j], reach + extents[body])
-                if body < spec.dof:
-                    reach += links[body] + (slides[body + 1] if body + 1 < spec.dof else 0.0)
-        return bounds
+            length = 0.0
+            for link in range(j, spec.dof + 1):  # link j is joint j's body (index j + 1); link dof is the tool
+                reach[j, link + 1] = 1.0 if joint.type != "revolute" else length + extents[link]
+                if link < spec.dof:
+                    length += links[link] + (slides[link + 1] if link + 1 < spec.dof else 0.0)
+        return reach
+
+    def travel_bounds(self) -> np.ndarray:
+        """R_j (dof,): no point of any shape moves faster than Σ_j R_j |q̇_j| [m/s] (conservative)."""
+        return self.reach().max(axis=1)
+
+    def pair_speeds(self, velocity: np.ndarray) -> np.ndarray:
+        """(P,): how fast each checked pair's distance can change [m/s] with joint speeds ``velocity`` (dof,).
+
+        Only the joints between two links move them relative to each other; a link and the environment
+        see every joint up to the link.
+        """
+        reach = self.reach() * np.asarray(velocity, dtype=float)[:, None]
+        index = {name: k for k, name in enumerate(self.body_names)}
+        speeds = np.zeros(len(self.pairs))
+        arm_bodies = self.spec.dof + 2
+        for p, (a, b) in enumerate(self.pairs):
+            first = index[a]
+            second = index.get(b, -1)
+            if 0 <= second < arm_bodies:
+                speeds[p] = reach[first:second, second].sum()
+            else:
+                speeds[p] = reach[:first, first].sum()
+        return speeds
 
 
 def _inflate(contact: Contact, radius: np.ndarray) -> Contact:
     """The contact of the swept shapes: the cores' distance minus the radii."""
     return contact._replace(distance=contact.distance - radius)
+
+
+def _pick_boxes(boxes: Box, rows: np.ndarray, index: np.ndarray) -> Box:
+    """The boxes at (row, shape) index pairs of a batch (N, B, ...): a flat batch (M, ...)."""
+    return Box(boxes.center[rows, index], boxes.rotation[rows, index], boxes.half[rows, index])
 
 
 def _take(boxes: Box, index: np.ndarray) -> Box:

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from armd.arm import Arm
+from armd.control.collision_guard import check_request
 from armd.control.faults import latched_error, only_estop
 from armd.control.loop import GRIPPER_TOLERANCE, ControlLoop, Published
 from armd.control.requests import CallRequest, GripperRequest, Motion, MoveRequest, PathRequest, StopRequest
@@ -181,6 +182,7 @@ class Controller:
 
     def _submit(self, request: MoveRequest | PathRequest | GripperRequest) -> Motion:
         """Queue a motion request; the loop picks it up next cycle."""
+        check_request(self._arm, request, self._loop.published)
         self._loop.requests.put(request)
         return request.motion
 

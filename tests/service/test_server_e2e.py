@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from armd.arm import load_arm
+from armd.collision.model import CollisionModel
 from armd.description.yaml_reader import bundled_configs, bundled_dir
 from armd.errors import ConfigError, MotionInterrupted
 from armd.hal.dynamixel import DynamixelBus
@@ -23,6 +24,8 @@ from tests.support.service_process import REPO, Service, environment, running_se
 
 MAX_MEASURED_ERROR_M = 0.002
 TARGETS_PER_ARM = 2
+CANDIDATES = 50  # random poses drawn, of which the first TARGETS_PER_ARM clear ones are used
+TARGET_CLEARANCE = 0.005  # [m] a target pose at least this far beyond the collision margin
 LIMIT_SHRINK = 0.6  # random poses well inside the limits, where the IK converges from anywhere
 SEED = 7
 SLOW = "0.15"  # a speed fraction that makes a long move last long enough to interrupt
@@ -44,12 +47,15 @@ def wx250s() -> Iterator[Service]:
 
 
 def fk_targets(name: str) -> list[list[float]]:
-    """Tool positions of seeded random joint angles well inside the limits."""
+    """Tool positions of seeded random joint angles well inside the limits, clear of the table and the arm."""
     arm = load_arm(name)
+    model = CollisionModel(arm.spec)
     rng = np.random.default_rng(SEED)
     middle, half = (arm.upper + arm.lower) / 2, (arm.upper - arm.lower) / 2 * LIMIT_SHRINK
-    qs = middle + half * rng.uniform(-1.0, 1.0, size=(TARGETS_PER_ARM, arm.dof))
-    return [arm.fk(q)[:3, 3].tolist() for q in qs]
+    qs = middle + half * rng.uniform(-1.0, 1.0, size=(CANDIDATES, arm.dof))
+    clear = qs[model.clearance(qs).value >= TARGET_CLEARANCE][:TARGETS_PER_ARM]
+    assert len(clear) == TARGETS_PER_ARM
+    return [arm.fk(q)[:3, 3].tolist() for q in clear]
 
 
 @pytest.mark.parametrize("name", bundled_configs())

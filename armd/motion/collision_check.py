@@ -1,0 +1,148 @@
+"""Every planned motion is checked for collisions before its first setpoint (a conservative continuous check).
+
+The trajectory is checked as if sampled at a time step small enough that no point of any collision
+shape travels more than ``RESOLUTION`` between two samples (a coarse pass clears the intervals far
+from contact, see ``check_trajectory``): with R_j the reach of joint j over the shapes it moves
+(``CollisionModel.travel_bounds``) and v_j its velocity limit, Σ R_j v_j dt ≤ RESOLUTION; the joint
+steps actually sampled are checked against the same bound. Between two samples that keep the margin
+the signed distance of any pair can drop by at most RESOLUTION, so with the default 5 mm margin a
+motion that passes never touches. A motion that starts in collision (the arm was put there by hand)
+is allowed only while its clearance never decreases, until it is free, and stays free after that.
+"""
+
+from __future__ import annotations
+
+import weakref
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+
+from armd.collision.model import CollisionModel
+from armd.errors import CollisionError
+from armd.spec import ObstacleSpec
+
+if TYPE_CHECKING:
+    from armd.arm import Arm
+
+RESOLUTION = 0.002  # the most any shape point moves between two checked samples [m]
+MAX_SAMPLES = 200_000  # a longer motion is checked at this many samples and refused if that is too coarse
+NON_DECREASING = 1e-12  # [m] clearance may wobble by this much and still count as not decreasing
+
+
+
+
+
+class Trajectory(Protocol):
+    """What is checked: a motion's duration [s] and its setpoints in time (profiles and lines are such)."""
+
+    @property
+    def duration(self) -> float: ...
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+_models: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def collision_model(arm: Arm) -> CollisionModel:
+    """The arm's collision model (built once per arm, with the config's obstacles)."""
+    model = _models.get(arm)
+    if model is None:
+        model = _models[arm] = CollisionModel(arm.spec)
+    return model
+
+
+def set_obstacles(arm: Arm, obstacles: tuple[ObstacleSpec, ...]) -> CollisionModel:
+    """Replace the run-time obstacles of an arm (the config's keep-out shapes stay); returns the new model."""
+    model = _models[arm] = CollisionModel(arm.spec, (*arm.spec.workspace.keep_out, *obstacles))
+    return model
+
+
+COARSE = 25  # a first pass samples every COARSE-th time; only the intervals it cannot clear are refined
+CHUNK = 2000  # fine samples evaluated per batch (a motion that starts free stops at its first contact)
+
+
+def sample_times(model: CollisionModel, arm: Arm, duration: float, resolution: float = RESOLUTION) -> np.ndarray:
+    """Times [s] along a motion of ``duration`` close enough that no shape point moves more than ``resolution``."""
+    count = int(min(np.ceil(duration * _speed(model, arm) / resolution), MAX_SAMPLES)) + 1
+    return np.linspace(0.0, duration, max(count, 2))
+
+
+def _velocity_limits(arm: Arm) -> np.ndarray:
+    """The joints' velocity limits [rad/s or m/s] (dof,): no planned motion exceeds them."""
+    return np.array([j.limits.velocity for j in arm.spec.joints])
+
+
+def _speed(model: CollisionModel, arm: Arm) -> float:
+    """The fastest any shape point can move at the joints' velocity limits, Σ R_j v_j [m/s]."""
+    return float(model.travel_bounds() @ _velocity_limits(arm))
+
+
+def _configurations(trajectory: Trajectory, times: np.ndarray) -> np.ndarray:
+    """The trajectory's setpoints at ``times`` (M, dof)."""
+    return np.array([trajectory.sample(t)[0] for t in times]).reshape(len(times), -1)
+
+
+def _cleared(model: CollisionModel, arm: Arm, coarse: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Which coarse intervals (K−1,) are as safe as if sampled finely, pair by pair.
+
+    Between two samples Δt apart a pair's distance falls by at most its pair speed · Δt below the
+    smaller end, so an interval whose ends keep margin + speed · Δt − RESOLUTION for every pair
+    needs no finer look (see ``CollisionModel.pair_speeds``).
+    """
+    allowance = model.pair_speeds(_velocity_limits(arm)) * (coarse[1] - coarse[0]) - RESOLUTION
+    distances = model.distances(q, cutoff=model.margin + float(allowance.max(initial=0.0)))
+    lowest = np.minimum(distances[:-1], distances[1:]) - model.margin
+    return np.all(lowest >= allowance, axis=1)
+
+
+def check_trajectory(arm: Arm, trajectory: Trajectory, kind: str) -> None:
+    """Raise CollisionError if the trajectory comes closer than the margin anywhere (see the module doc)."""
+    model = collision_model(arm)
+    if not model.pairs:
+        return
+    coarse = sample_times(model, arm, trajectory.duration, RESOLUTION * COARSE)
+    coarse_q = _configurations(trajectory, coarse)
+    coarse_clearance = model.clearance(coarse_q).value
+    step = trajectory.duration / (sample_times(model, arm, trajectory.duration).size - 1)
+    unclear = np.flatnonzero(~_cleared(model, arm, coarse, coarse_q)) if len(coarse) > 1 else np.array([], int)
+    times, values = [coarse], [coarse_clearance]
+    pending = [np.arange(coarse[k] + step, coarse[k + 1], step) for k in unclear] if step > 0 else []
+    fine = np.concatenate(pending) if pending else np.zeros(0)
+    for begin in range(0, len(fine), CHUNK):
+        chunk = fine[begin : begin + CHUNK]
+        value = model.clearance(_configurations(trajectory, chunk)).value
+        times.append(chunk)
+        values.append(value)
+        if coarse_clearance[0] >= 0.0 and value.min() < 0.0:
+            break
+    all_times = np.concatenate(times)
+    order = np.argsort(all_times, kind="stable")
+    bad = _first_refused(np.concatenate(values)[order])
+    if bad is None:
+        return
+    when = float(all_times[order][bad])
+    q = _configurations(trajectory, np.array([when]))
+    clearance = model.clearance(q)
+    pair = model.pairs[int(clearance.pair[0])]
+    depth = -float(clearance.value[0]) * 1000.0
+    raise CollisionError(
+        f"{kind}: the motion would collide: {pair[0]} with {pair[1]} ({depth:.1f} mm inside the "
+        f"{model.margin * 1000:g} mm margin) at t = {when:.2f} s; nothing moved",
+        {"pair": list(pair), "time": when, "q": [float(x) for x in q[0]], "clearance": float(clearance.value[0])},
+    )
+
+
+def _first_refused(clearance: np.ndarray) -> int | None:
+    """The first sample a motion may not reach: below the margin, unless it only climbs out from its start."""
+    free = clearance >= 0.0
+    if free.all():
+        return None
+    if free[0]:
+        return int(np.argmin(free))
+    exit_index = int(np.argmax(free)) if free.any() else len(clearance)
+    falling = np.flatnonzero(np.diff(clearance[: exit_index + 1]) < -NON_DECREASING)
+    if falling.size:
+        return int(falling[0]) + 1
+    later = np.flatnonzero(~free[exit_index:])
+    return None if not later.size else exit_index + int(later[0])
