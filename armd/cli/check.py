@@ -1,9 +1,12 @@
-"""The human summary ``armd check CONFIG`` prints for a valid arm description."""
+"""The human summary ``armd check CONFIG`` prints for a valid arm description, and its collision report."""
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+
+from armd.collision.model import CollisionModel
 from armd.spec import ArmSpec, JointSpec, ServoSpec
 
 _HEADER = ("joint", "type", "lower", "upper", "max speed", "servos")
@@ -78,3 +81,50 @@ def summarize(spec: ArmSpec) -> str:
         f"bus: {spec.bus.port} at {spec.bus.baudrate} baud, protocol {spec.bus.protocol:g}"
     )
     return "\n".join(lines)
+
+
+SAMPLED_POSES = 4096  # the fixed, seeded set of joint configurations `armd check` samples
+SAMPLE_SEED = 12
+
+
+def sampled_poses(spec: ArmSpec) -> np.ndarray:
+    """SAMPLED_POSES configurations drawn uniformly within the joint limits, the same every run."""
+    rng = np.random.default_rng(SAMPLE_SEED)
+    return rng.uniform(spec.lower, spec.upper, (SAMPLED_POSES, spec.dof))
+
+
+def _pair_names(pairs: list[tuple[str, str]]) -> str:
+    """``a–b, c–d`` or ``none``."""
+    return ", ".join(f"{a}–{b}" for a, b in pairs) or "none"
+
+
+def colliding_poses(spec: ArmSpec, model: CollisionModel) -> list[str]:
+    """A sentence for each of the rest and named poses that comes closer than the margin."""
+    named = {"rest pose": spec.rest, **{f"pose {name!r}": q for name, q in spec.poses.items()}}
+    problems = []
+    for label, q in named.items():
+        if not q:
+            continue
+        clearance = model.clearance(np.array([q]))
+        if clearance.value[0] < 0.0:
+            a, b = model.pairs[int(clearance.pair[0])]
+            problems.append(
+                f"{spec.source}: {label} collides: {a} with {b} "
+                f"({-clearance.value[0] * 1000:.1f} mm inside the {model.margin * 1000:g} mm margin)"
+            )
+    return problems
+
+
+def collision_summary(spec: ArmSpec, model: CollisionModel) -> str:
+    """Which checked pairs touch in every sampled pose (allow them?) and which in none."""
+    if not model.pairs:
+        return "collision: no shapes configured, nothing is checked"
+    touching = model.distances(sampled_poses(spec), cutoff=model.margin) < model.margin
+    always = [pair for pair, column in zip(model.pairs, touching.T, strict=True) if column.all()]
+    never = [pair for pair, column in zip(model.pairs, touching.T, strict=True) if not column.any()]
+    return "\n".join([
+        f"collision: {len(model.pairs)} pairs checked over {SAMPLED_POSES} sampled poses "
+        f"(margin {model.margin * 1000:g} mm)",
+        f"  always in contact (candidates for collision.allow): {_pair_names(always)}",
+        f"  never in contact: {_pair_names(never)}",
+    ])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from typing import Any
 
 from armd.cli.common import (
@@ -138,10 +139,16 @@ def joint_table(names: tuple[str, ...], q: Any) -> str:
 
 def run_check(args: argparse.Namespace) -> int:
     """Print the summary of a valid config, or every problem found (exit 2)."""
-    from armd.cli.check import summarize
+    from armd.cli.check import colliding_poses, collision_summary, summarize
+    from armd.collision.model import CollisionModel
 
     spec = load_config(args)
     if spec is None:
         return EXIT_USAGE
     print(summarize(spec))
-    return EXIT_OK
+    model = CollisionModel(spec)
+    print(collision_summary(spec, model))
+    problems = colliding_poses(spec, model)
+    for problem in problems:
+        print(problem, file=sys.stderr)
+    return EXIT_USAGE if problems else EXIT_OK
