@@ -77,7 +77,7 @@ def main() -> None:
         single = _median_seconds(lambda one=one, model=model: model.clearance(one), SINGLE_REPEATS)
         batched = _median_seconds(lambda batch=batch, model=model: model.clearance(batch), 3)
         trajectory = _two_second_move(arm, model, rng)
-        move = _median_seconds(lambda: check_trajectory(arm, trajectory, "bench"), MOVE_REPEATS)
+        move = _median_seconds(lambda arm=arm, path=trajectory: check_trajectory(arm, path, "bench"), MOVE_REPEATS)
         print(
             f"| {name} ({arm.dof} DOF) | {len(model.pairs)} | {single * 1e6:,.0f} µs | "
             f"{args.n / batched:,.0f} | {move * 1e3:.1f} ms ({trajectory.duration:.2f} s move) |"

@@ -4,7 +4,9 @@ The URDF has one link per frame of the chain — the base, a link after each joi
 the joints' origins, axes and limits exactly as in the spec (numbers written in full), so importing
 it again with ``base=spec.base, tip=spec.tool.name`` gives the same FK. A mounting offset
 (``base_origin``) becomes a fixed joint after the base. The visuals are plain cylinders: one along
-each segment from a frame to the next, and a short, thicker one along each joint's axis.
+each segment from a frame to the next, and a short, thicker one along each joint's axis. Collision
+shapes become <collision> elements of their link: spheres and boxes as they are, a capsule (which
+URDF lacks) as its cylinder and the two end spheres, whose union it is.
 What URDF cannot say (acceleration limits, servos) is written as XML comments beside the joint.
 """
 
@@ -17,7 +19,7 @@ import numpy as np
 
 from armd.description.exact_text import exact_text
 from armd.kinematics.transforms import matrix_to_rpy
-from armd.spec import ArmSpec, JointSpec, Origin
+from armd.spec import ArmSpec, BoxSpec, CapsuleSpec, JointSpec, Origin, Shape
 
 SEGMENT_RADIUS = 0.012  # m: the cylinders between frames, thin enough for a desktop arm
 JOINT_RADIUS = 0.018  # m: the cylinder marking a joint's axis
@@ -45,18 +47,19 @@ def spec_to_urdf(spec: ArmSpec) -> str:
     first_origin = spec.joints[0].origin.xyz
     parent = spec.base
     if spec.base_origin != Origin():
-        lines += _link(spec.base, spec.base_origin.xyz)
+        lines += _link(spec.base, spec.base_origin.xyz, shapes=_shapes(spec, spec.base))
         lines += _fixed_joint(f"{spec.base}_mount", spec.base, names.mount, spec.base_origin)
         parent = names.mount
-    lines += _link(parent, first_origin)
+    base_shapes = _shapes(spec, spec.base) if parent == spec.base else ()
+    lines += _link(parent, first_origin, shapes=base_shapes)
     for index, joint in enumerate(spec.joints):
         child = names.after[index]
         following = spec.joints[index + 1].origin.xyz if index + 1 < spec.dof else spec.tool.origin.xyz
         lines += _moving_joint(joint, parent, child)
-        lines += _link(child, following, joint.axis)
+        lines += _link(child, following, joint.axis, shapes=_shapes(spec, joint.name))
         parent = child
     lines += _fixed_joint(f"{spec.tool.name}_joint", parent, spec.tool.name, spec.tool.origin)
-    lines += [f"{INDENT}<link name={quoteattr(spec.tool.name)}/>", "</robot>", ""]
+    lines += [*_link(spec.tool.name, (0.0, 0.0, 0.0), shapes=_shapes(spec, spec.tool.name)), "</robot>", ""]
     return "\n".join(lines)
 
 
@@ -113,7 +116,17 @@ def _fixed_joint(name: str, parent: str, child: str, origin: Origin) -> list[str
     ]
 
 
-def _link(name: str, towards: tuple[float, float, float], axis: tuple[float, float, float] | None = None) -> list[str]:
+def _shapes(spec: ArmSpec, body: str) -> tuple[Shape, ...]:
+    """The collision shapes of one body of the arm (none when it has none)."""
+    return spec.collision.shapes.get(body, ())
+
+
+def _link(
+    name: str,
+    towards: tuple[float, float, float],
+    axis: tuple[float, float, float] | None = None,
+    shapes: tuple[Shape, ...] = (),
+) -> list[str]:
     """A link whose visuals are a cylinder to the next frame at ``towards`` and one along a joint ``axis``."""
     visuals = []
     if axis is not None:
@@ -122,17 +135,50 @@ def _link(name: str, towards: tuple[float, float, float], axis: tuple[float, flo
     length = float(np.linalg.norm(offset))
     if length > MIN_SEGMENT:
         visuals.append(_cylinder(offset / 2.0, offset, length, SEGMENT_RADIUS, "armd_segment"))
+    visuals += [element for shape in shapes for element in _collision(shape)]
     if not visuals:
         return [f"{INDENT}<link name={quoteattr(name)}/>"]
     return [f"{INDENT}<link name={quoteattr(name)}>", *visuals, f"{INDENT}</link>"]
 
 
+def _along(centre: np.ndarray, direction: np.ndarray) -> str:
+    """The <origin> of a cylinder centred at ``centre`` with its axis along ``direction``."""
+    rpy = matrix_to_rpy(_z_onto(direction / np.linalg.norm(direction)))
+    return _origin(Origin(tuple(float(c) for c in centre), rpy))  # type: ignore[arg-type]
+
+
+def _cylinder_geometry(length: float, radius: float) -> str:
+    """A <geometry> cylinder."""
+    return f'<geometry><cylinder radius="{exact_text(radius)}" length="{exact_text(length)}"/></geometry>'
+
+
 def _cylinder(centre: np.ndarray, direction: np.ndarray, length: float, radius: float, material: str) -> str:
     """One <visual> cylinder centred at ``centre`` with its axis along ``direction``."""
-    rpy = matrix_to_rpy(_z_onto(direction / np.linalg.norm(direction)))
-    origin = _origin(Origin(tuple(float(c) for c in centre), rpy))  # type: ignore[arg-type]
-    geometry = f'<geometry><cylinder radius="{exact_text(radius)}" length="{exact_text(length)}"/></geometry>'
-    return f'{INDENT * 2}<visual>{origin}{geometry}<material name="{material}"/></visual>'
+    geometry = _cylinder_geometry(length, radius)
+    return f'{INDENT * 2}<visual>{_along(centre, direction)}{geometry}<material name="{material}"/></visual>'
+
+
+def _collision(shape: Shape) -> list[str]:
+    """The <collision> elements of one shape (a capsule: its cylinder and its two end spheres)."""
+    if isinstance(shape, BoxSpec):
+        size = f'<geometry><box size="{_vector(shape.size)}"/></geometry>'
+        return [f"{INDENT * 2}<collision>{_origin(shape.origin)}{size}</collision>"]
+    if isinstance(shape, CapsuleSpec):
+        start, end = np.asarray(shape.start, dtype=float), np.asarray(shape.end, dtype=float)
+        ends = [shape.start, shape.end]
+        length = float(np.linalg.norm(end - start))
+    else:
+        ends, length = [shape.center], 0.0
+    elements = [
+        f"{INDENT * 2}<collision>{_origin(Origin(point))}"
+        f'<geometry><sphere radius="{exact_text(shape.radius)}"/></geometry></collision>'
+        for point in (ends if length > 0.0 else ends[:1])
+    ]
+    if length > 0.0:
+        cylinder = _cylinder_geometry(length, shape.radius)
+        elements.insert(0, f"{INDENT * 2}{_comment('armd capsule: this cylinder and the two spheres after it')}")
+        elements.insert(1, f"{INDENT * 2}<collision>{_along((start + end) / 2.0, end - start)}{cylinder}</collision>")
+    return elements
 
 
 def _z_onto(direction: np.ndarray) -> np.ndarray:
