@@ -3,8 +3,8 @@
 The trajectory is checked as if sampled at a time step small enough that no point of any collision
 shape travels more than ``RESOLUTION`` between two samples (a coarse pass clears the intervals far
 from contact, see ``check_trajectory``): with R_j the reach of joint j over the shapes it moves
-(``CollisionModel.travel_bounds``) and v_j its velocity limit, Σ R_j v_j dt ≤ RESOLUTION; the joint
-steps actually sampled are checked against the same bound. Between two samples that keep the margin
+(``CollisionModel.travel_bounds``) and v_j its velocity limit (which no planned motion exceeds),
+Σ R_j v_j dt ≤ RESOLUTION. Between two samples that keep the margin
 the signed distance of any pair can drop by at most RESOLUTION, so with the default 5 mm margin a
 motion that passes never touches. A motion that starts in collision (the arm was put there by hand)
 is allowed only while its clearance never decreases, until it is free, and stays free after that.
@@ -19,17 +19,15 @@ import numpy as np
 
 from armd.collision.model import CollisionModel
 from armd.errors import CollisionError
-from armd.spec import ObstacleSpec
 
 if TYPE_CHECKING:
     from armd.arm import Arm
 
 RESOLUTION = 0.002  # the most any shape point moves between two checked samples [m]
-MAX_SAMPLES = 200_000  # a longer motion is checked at this many samples and refused if that is too coarse
+MAX_SAMPLES = 200_000  # a motion that needs more fine samples than this is refused as too long to check
 NON_DECREASING = 1e-12  # [m] clearance may wobble by this much and still count as not decreasing
-
-
-
+COARSE = 25  # a first pass samples every COARSE-th time; only the intervals it cannot clear are refined
+CHUNK = 2000  # fine samples evaluated per batch (a motion that starts free stops at its first contact)
 
 
 class Trajectory(Protocol):
@@ -50,16 +48,6 @@ def collision_model(arm: Arm) -> CollisionModel:
     if model is None:
         model = _models[arm] = CollisionModel(arm.spec)
     return model
-
-
-def set_obstacles(arm: Arm, obstacles: tuple[ObstacleSpec, ...]) -> CollisionModel:
-    """Replace the run-time obstacles of an arm (the config's keep-out shapes stay); returns the new model."""
-    model = _models[arm] = CollisionModel(arm.spec, (*arm.spec.workspace.keep_out, *obstacles))
-    return model
-
-
-COARSE = 25  # a first pass samples every COARSE-th time; only the intervals it cannot clear are refined
-CHUNK = 2000  # fine samples evaluated per batch (a motion that starts free stops at its first contact)
 
 
 def sample_times(model: CollisionModel, arm: Arm, duration: float, resolution: float = RESOLUTION) -> np.ndarray:
@@ -104,7 +92,10 @@ def check_trajectory(arm: Arm, trajectory: Trajectory, kind: str) -> None:
     coarse = sample_times(model, arm, trajectory.duration, RESOLUTION * COARSE)
     coarse_q = _configurations(trajectory, coarse)
     coarse_clearance = model.clearance(coarse_q).value
-    step = trajectory.duration / (sample_times(model, arm, trajectory.duration).size - 1)
+    fine_count = sample_times(model, arm, trajectory.duration).size
+    if fine_count > MAX_SAMPLES:
+        raise CollisionError(f"{kind}: the motion is too long to check for collisions; nothing moved", {})
+    step = trajectory.duration / (fine_count - 1)
     unclear = np.flatnonzero(~_cleared(model, arm, coarse, coarse_q)) if len(coarse) > 1 else np.array([], int)
     times, values = [coarse], [coarse_clearance]
     pending = [np.arange(coarse[k] + step, coarse[k + 1], step) for k in unclear] if step > 0 else []
