@@ -30,9 +30,10 @@ from typing import NoReturn
 import numpy as np
 
 from armd.description.safe_xml import Element, XmlError, parse_file
+from armd.description.urdf_collision import link_shapes
 from armd.errors import ConfigError
 from armd.kinematics.transforms import matrix_to_rpy, transform
-from armd.spec import ArmSpec, JointSpec, Limits, Origin, ToolSpec
+from armd.spec import ArmSpec, CollisionSpec, JointSpec, Limits, Origin, ToolSpec
 
 log = logging.getLogger(__name__)
 
@@ -312,6 +313,11 @@ class _Importer:
         tool_origin = compose(pending)
         tool_notes = (f"tool frame '{tip}' folds the fixed joint(s) {', '.join(folded)}",) if folded else ()
         rest = tuple(min(max(0.0, j.limits.lower), j.limits.upper) for j in specs)
+        links = {element.attrib.get("name", ""): element for element in self.root.findall("link")}
+        chain = [
+            (j.name, j.type, self.reader.origin(j.element, f"joint '{j.name}'") or Origin(), j.child) for j in path
+        ]
+        shapes, shape_notes = link_shapes(links, chain, base, self.reader.origin, compose)
         spec = ArmSpec(
             name=self.root.attrib.get("name") or Path(self.source).stem,
             joints=tuple(specs),
@@ -319,8 +325,9 @@ class _Importer:
             tool=ToolSpec(name=tip, origin=tool_origin, approach=approach_of(tool_origin)),
             rest=rest,
             source=self.source,
+            collision=CollisionSpec(shapes=shapes),
         )
-        return UrdfImport(spec, self._left_out(path, joints), joint_notes, tool_notes)
+        return UrdfImport(spec, (*self._left_out(path, joints), *shape_notes), joint_notes, tool_notes)
 
     def _moving(self, joint: _Joint, where: str, origin: Origin) -> JointSpec | None:
         """The armd joint of a URDF joint on the chain that is not fixed, or None after recording why not."""

@@ -15,7 +15,7 @@ import re
 from collections.abc import Iterable, Mapping, Sequence
 
 from armd.description.exact_text import exact_text
-from armd.spec import ArmSpec, BusSpec, JointSpec, Origin, ServoSpec
+from armd.spec import ArmSpec, BusSpec, CapsuleSpec, JointSpec, Origin, ServoSpec, Shape, SphereSpec
 
 TODO_SERVO = "TODO servo"
 DEFAULT_SERVO_MODEL = "XM430-W350"  # the servo of the OpenMANIPULATOR-X and many Dynamixel builds
@@ -33,13 +33,18 @@ def spec_to_yaml(
     """The YAML text of an arm; ``header`` lines open the file as comments, notes go beside their section."""
     joint_notes = joint_notes or {}
     lines = [*_comments(header, ""), *([""] if header else []), f"name: {_text(spec.name)}"]
-    base = f"{{name: {_text(spec.base)}, origin: {_origin(spec.base_origin)}}}"
-    lines += [f"base: {base}", "", "joints:"]
+    shapes = spec.collision.shapes
+    base = [("name", _text(spec.base)), ("origin", _origin(spec.base_origin))]
+    lines += [*_section("base", base, shapes.get(spec.base, ())), "", "joints:"]
     for joint in spec.joints:
-        lines += _joint(joint, joint_notes.get(joint.name, ()))
+        lines += [*_joint(joint, joint_notes.get(joint.name, ())), *_collision(shapes.get(joint.name, ()), "    ")]
     lines += ["", *_comments(tool_notes, "")]
-    approach = _vector(spec.tool.approach)
-    lines.append(f"tool: {{name: {_text(spec.tool.name)}, origin: {_origin(spec.tool.origin)}, approach: {approach}}}")
+    tool = [
+        ("name", _text(spec.tool.name)),
+        ("origin", _origin(spec.tool.origin)),
+        ("approach", _vector(spec.tool.approach)),
+    ]
+    lines += _section("tool", tool, shapes.get(spec.tool.name, ()))
     lines += ["", f"rest: {_pose(spec, spec.rest)}"]
     if spec.poses:
         lines += ["", "poses:", *(f"  {_text(name)}: {_pose(spec, q)}" for name, q in spec.poses.items())]
@@ -81,6 +86,31 @@ def _joint(joint: JointSpec, notes: Sequence[str]) -> list[str]:
     if shadows:
         lines.append(f"    shadows: [{', '.join(_servo(s) for s in shadows)}]")
     return lines
+
+
+def _section(key: str, fields: Sequence[tuple[str, str]], shapes: Sequence[Shape]) -> list[str]:
+    """A top-level section: one flow mapping, or a block when it has collision shapes to list."""
+    if not shapes:
+        return [f"{key}: {{{', '.join(f'{name}: {value}' for name, value in fields)}}}"]
+    return [f"{key}:", *(f"  {name}: {value}" for name, value in fields), *_collision(shapes, "  ")]
+
+
+def _collision(shapes: Sequence[Shape], indent: str) -> list[str]:
+    """A ``collision:`` list of shapes, each a flow mapping as the reader takes it."""
+    if not shapes:
+        return []
+    items = []
+    for shape in shapes:
+        if isinstance(shape, CapsuleSpec):
+            ends = f"from: {_vector(shape.start)}, to: {_vector(shape.end)}"
+            text = f"type: capsule, {ends}, radius: {exact_text(shape.radius)}"
+        elif isinstance(shape, SphereSpec):
+            text = f"type: sphere, center: {_vector(shape.center)}, radius: {exact_text(shape.radius)}"
+        else:
+            placed = f"center: {_vector(shape.origin.xyz)}, rpy: {_vector(shape.origin.rpy)}"
+            text = f"type: box, {placed}, size: {_vector(shape.size)}"
+        items.append(f"{indent}  - {{{text}}}")
+    return [f"{indent}collision:", *items]
 
 
 def _servo(servo: ServoSpec) -> str:
