@@ -183,7 +183,8 @@ def joint_table(names: tuple[str, ...], q: Any) -> str:
 
 def run_check(args: argparse.Namespace) -> int:
     """Print the summary of a valid config, or every problem found (exit 2), the service's own checks included."""
-    from armd.cli.check import summarize
+    from armd.cli.check import colliding_poses, collision_summary, summarize
+    from armd.collision.model import CollisionModel
     from armd.errors import ConfigError
     from armd.hal.servo_setup import range_problems
 
@@ -199,4 +200,9 @@ def run_check(args: argparse.Namespace) -> int:
         report_config_error(args, ConfigError(problems))
         return EXIT_USAGE
     print(summarize(spec))
-    return EXIT_OK
+    model = CollisionModel(spec)
+    print(collision_summary(spec, model))
+    problems = colliding_poses(spec, model)
+    for problem in problems:
+        print(problem, file=sys.stderr)
+    return EXIT_USAGE if problems else EXIT_OK

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from armd.arm import Arm
+from armd.control.collision_guard import check_request
 from armd.control.loop import GRIPPER_TOLERANCE, Command, ControlLoop, Mode, Published, refusal
 from armd.control.requests import (
     CallRequest,
@@ -193,7 +194,8 @@ class Controller:
             self._loop.requests.put(request)
 
     def _submit(self, request: MoveRequest | PathRequest | GripperRequest, epoch: int) -> Motion:
-        """Queue a motion request (see ``_queue``) and return its motion."""
+        """Check the motion for collisions, queue it (see ``_queue``) and return its motion."""
+        check_request(self._arm, request, self._loop.published)
         self._queue(request, epoch)
         return request.motion
 

@@ -21,17 +21,18 @@ ALLOWED: dict[str, set[str]] = {
     "kinematics": {"errors", "spec"},
     "dynamixel": {"errors", "spec"},
     "description": {"errors", "spec", "kinematics", "dynamixel"},
-    "ik": {"errors", "spec", "kinematics"},
+    "collision": {"errors", "spec", "kinematics"},
+    "ik": {"errors", "spec", "kinematics", "collision"},
     "arm": {"errors", "spec", "description", "kinematics", "ik"},
-    "motion": {"errors", "spec", "kinematics", "ik", "arm"},
+    "motion": {"errors", "spec", "kinematics", "collision", "ik", "arm"},
     "hal": {"errors", "spec", "dynamixel"},
     "sim": {"errors", "spec", "dynamixel", "kinematics"},  # the load model uses the arm's FK
-    "control": {"errors", "spec", "kinematics", "ik", "arm", "motion", "hal", "dynamixel"},
-    "rpc": {"errors", "spec", "kinematics", "ik", "arm", "motion", "control", "hal"},
+    "control": {"errors", "spec", "kinematics", "collision", "ik", "arm", "motion", "hal", "dynamixel"},
+    "rpc": {"errors", "spec", "kinematics", "collision", "ik", "arm", "motion", "control", "hal"},
     "client": {"errors", "rpc"},
     "service": {"errors", "spec", "description", "arm", "control", "hal", "sim", "rpc", "dynamixel"},
     "cli": {
-        "errors", "spec", "description", "kinematics", "ik", "arm", "motion", "control",
+        "errors", "spec", "description", "kinematics", "collision", "ik", "arm", "motion", "control",
         "dynamixel", "hal", "sim", "rpc", "client", "service",
     },
 }
