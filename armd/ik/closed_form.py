@@ -269,12 +269,10 @@ def into_limits(q: list[float], lower: list[float], upper: list[float], seed: li
 
 def best_branch(
     objective: Objective, skeleton: SphericalWrist, weights: np.ndarray, constraints: Sequence[Inequality] = ()
-) -> tuple[Evaluation | None, int]:
+) -> Evaluation | None:
     """The branch to answer with: within the limits (by whole turns), meeting the pose (polished
     by Gauss–Newton steps if round-off needs them), every constraint held, nearest q_ref (weighted).
-
-    Returns it (None when no branch qualifies: out of reach or outside the limits) and the count
-    of branches found.
+    None when no branch qualifies (out of reach, or outside the limits).
     """
     target = objective.target
     assert target.rotation is not None  # a POSE target: the caller checks the kind
@@ -288,5 +286,5 @@ def best_branch(
     for q in placed:
         evaluation = retract(objective, np.array(q), scale)
         if evaluation.converged and feasible(evaluation.q, constraints):
-            return evaluation, len(branches)
-    return None, len(branches)
+            return evaluation
+    return None

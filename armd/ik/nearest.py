@@ -213,16 +213,12 @@ def weighted_distance(q: np.ndarray, q_ref: np.ndarray, weights: np.ndarray) -> 
 
 def nearest(
     objective: Objective, solution: Evaluation, weights: np.ndarray, constraints: Sequence[Inequality] = ()
-) -> tuple[Evaluation, int]:
+) -> Evaluation:
     """The solution nearest q_ref (distance weighted by ``weights``) reached from ``solution``
-    (converged) along the task's solutions.
-
-    Returns it (``solution`` itself when no step helps) and the task evaluations spent.
-    """
+    (converged) along the task's solutions (``solution`` itself when no step helps)."""
     scale = np.sqrt(weights)
     current = unwrapped(objective, solution, scale)
     current = _settle(objective, current, scale)
-    spent = 0
     distance = weighted_distance(current.q, objective.q_ref, weights)
     for _ in range(MAX_STEPS):
         step = tangent_step(objective, current, scale, constraints)
@@ -233,7 +229,6 @@ def nearest(
         accepted = None
         for _ in range(MAX_HALVINGS + 1):
             trial = retract(objective, _clip(objective, current.q + alpha * step), scale)
-            spent += RETRACTIONS + 1
             trial_distance = weighted_distance(trial.q, objective.q_ref, weights)
             if trial.converged and trial_distance < distance and feasible(trial.q, constraints):
                 accepted = trial
@@ -245,4 +240,4 @@ def nearest(
         current, distance = accepted, trial_distance
         if gain < GAIN_TOLERANCE:
             break
-    return _settle(objective, current, scale), spent
+    return _settle(objective, current, scale)

@@ -221,12 +221,12 @@ def solve(
             at_seed = objective.evaluate(start)  # a seed on the solution is its own nearest
             branch = at_seed if at_seed.converged and feasible(start, constraints) else None
             if branch is None:
-                branch, _ = best_branch(objective, model.closed_form, model.distance_weights, constraints)
+                branch = best_branch(objective, model.closed_form, model.distance_weights, constraints)
             if branch is not None:
                 return _result(branch, iterations=0, restarts=0, method=CLOSED_FORM, timed_out=False)
         found, spent = approach(objective, np.sqrt(model.distance_weights))
         if found is not None and feasible(found.q, constraints):
-            found, _ = nearest(objective, found, model.distance_weights, constraints)
+            found = nearest(objective, found, model.distance_weights, constraints)
             return _result(found, iterations=spent, restarts=0, method=GAUSS_NEWTON, timed_out=False)
     if method == AUTO:
         method = "lm"  # no closed form, no direct approach, or out of reach: lm and its restarts decide
@@ -236,7 +236,7 @@ def solve(
     outcome = run_attempts(objective, model.starts(start, restarts), local, budget)
     best = outcome.best
     if best.converged:
-        best, _ = nearest(objective, best, model.distance_weights, constraints)
+        best = nearest(objective, best, model.distance_weights, constraints)
     return _result(best, outcome.iterations, outcome.attempts - 1, method, outcome.timed_out)
 
 
