@@ -163,9 +163,10 @@ class Server:
         self._publisher_task: asyncio.Task[None] | None = None
 
     async def start(self, claim: SocketClaim | None = None) -> None:
-        """Serve on ``claim`` (a socket claimed earlier), or claim the path now; SocketInUseError if it is live."""
+        """Listen on ``claim`` (a path claimed earlier), or claim the path now; SocketInUseError if it is live."""
         self._claim = claim if claim is not None else SocketClaim(self.path)
-        self._server = await asyncio.start_unix_server(self._serve, sock=self._claim.sock, limit=self.max_message_bytes)
+        sock = self._claim.listen()
+        self._server = await asyncio.start_unix_server(self._serve, sock=sock, limit=self.max_message_bytes)
         self._publisher_task = asyncio.create_task(self.publisher.run(), name="armd-state-publisher")
         log.info("serving on %s", self.path)
 
@@ -266,30 +267,41 @@ class Server:
 
 
 class SocketClaim:
-    """The service's hold on a socket path: an exclusive lock file beside it and the bound, listening socket.
+    """The service's hold on a socket path: an exclusive lock file beside it, then (``listen``) the socket.
 
-    Claim it before opening the bus, so a second service is refused before it touches the servos.
+    Claim it before opening the bus, so a second service is refused before it touches the servos;
+    listen only once the service is ready, so no client ever connects to a service still starting
+    (it would wait unanswered, or be reset when start-up fails).
     """
 
     def __init__(self, path: str | os.PathLike[str]) -> None:
         self.path = Path(path)
         self._released = False
+        self.sock: socket.socket | None = None
         self._lock_fd = acquire_lock(self.path)
         try:
-            self.sock = bind_socket(self.path)
+            check_replaceable(self.path)
         except BaseException:
             os.close(self._lock_fd)
             raise
+
+    def listen(self) -> socket.socket:
+        """Bind and listen on the claimed path (once); the socket to serve."""
+        if self.sock is None:
+            self.sock = bind_socket(self.path)
+        return self.sock
 
     def release(self) -> None:
         """Close the socket, remove the socket and lock files, release the lock (once)."""
         if self._released:
             return
         self._released = True
-        self.sock.close()
-        for path in (self.path, _lock_path(self.path)):
+        if self.sock is not None:
+            self.sock.close()
             with contextlib.suppress(FileNotFoundError):
-                path.unlink()
+                self.path.unlink()
+        with contextlib.suppress(FileNotFoundError):
+            _lock_path(self.path).unlink()
         os.close(self._lock_fd)
 
 
@@ -350,13 +362,19 @@ def acquire_lock(path: Path) -> int:
     return fd
 
 
-def bind_socket(path: Path) -> socket.socket:
-    """A listening Unix socket at path, mode 0660; a stale socket file (nobody listening) is replaced."""
+def check_replaceable(path: Path) -> None:
+    """SocketInUseError unless path is free or a stale socket (nobody listening), which may be replaced."""
     if path.exists() or path.is_symlink():
         if not stat.S_ISSOCK(path.lstat().st_mode):
             raise SocketInUseError(f"{path} exists and is not a socket; refusing to replace it")
         if socket_is_live(path):
             raise SocketInUseError(f"another armd service is already serving {path}; stop it first")
+
+
+def bind_socket(path: Path) -> socket.socket:
+    """A listening Unix socket at path, mode 0660; a stale socket file (nobody listening) is replaced."""
+    check_replaceable(path)
+    if path.is_symlink() or path.exists():
         log.warning("replacing stale socket %s (left by a service that did not shut down)", path)
         path.unlink()
     sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)

@@ -1,9 +1,11 @@
 """``armd serve``: config → socket claim → bus → controller → server; sd_notify; signals; the exit policy.
 
-The socket is claimed before the bus is opened, so a second ``armd serve`` on the same socket is
-refused before it can disturb the servos. SIGTERM or SIGINT: ``STOPPING=1``, stop accepting
-clients, then ``Controller.close(exit_policy)`` stops motion and holds or parks within the stop
-timeout; exit 0. Logs go to stderr (journald under systemd), one line per event.
+The socket path is claimed (its lock) before the bus is opened, so a second ``armd serve`` on the
+same socket is refused before it can disturb the servos; the socket itself appears only once the
+service is ready, so a client never connects to one still starting, and a failed start leaves none.
+SIGTERM or SIGINT: ``STOPPING=1``, stop accepting clients, then ``Controller.close(exit_policy)``
+stops motion and holds or parks within the stop timeout; exit 0. Logs go to stderr (journald under
+systemd), one line per event.
 """
 
 from __future__ import annotations
@@ -114,9 +116,9 @@ def serve(*, config: str | None, sim: bool, port: str | None, socket: str | None
             return asyncio.run(_run(arm, controller, claim, notifier))
     except (ArmdError, OSError, RuntimeError, ValueError) as exc:
         log.error("cannot start: %s", exc)
-        claim.release()
         return EXIT_FAILURE
     finally:
+        claim.release()  # whatever ended it: no socket or lock file is left behind
         notifier.close()
 
 

@@ -22,6 +22,7 @@ from armd.rpc.server import (
     MAX_MESSAGE_BYTES,
     MAX_PENDING_REQUESTS,
     ServerThread,
+    SocketClaim,
     SocketInUseError,
     acquire_lock,
     bind_socket,
@@ -244,6 +245,23 @@ def test_a_second_service_on_the_same_socket_is_refused(service: Path, fake: Fak
         ServerThread(methods, service).start()
     methods.close()
     assert "result" in LineClient(service).call("state")
+
+
+def test_a_claim_holds_the_path_but_no_socket_until_it_listens(socket_dir: Path, fake: FakeController) -> None:
+    path = socket_dir / "armd.sock"
+    claim = SocketClaim(path)
+    assert not path.exists()  # a client gets "no service" at once, not a connection nobody answers
+    with pytest.raises(SocketInUseError, match="already serving"):
+        SocketClaim(path)  # the lock already refuses a second service
+    claim.listen()
+    assert stat.S_ISSOCK(path.lstat().st_mode)
+    claim.release()
+    assert list(socket_dir.iterdir()) == []
+
+
+def test_a_released_claim_that_never_listened_leaves_nothing(socket_dir: Path) -> None:
+    SocketClaim(socket_dir / "armd.sock").release()
+    assert list(socket_dir.iterdir()) == []
 
 
 def test_a_live_socket_without_the_lock_is_not_replaced(socket_dir: Path) -> None:
