@@ -5,8 +5,9 @@
         result = arm.reach([0.2, 0.0, 0.15], axis=[0, 0, -1])
 
 Application errors raise the armd.errors class that carries their code (UnreachableError -32001,
-FaultLatchedError -32002, TorqueOffError -32003, MotionInterrupted -32005); protocol errors raise
-RequestError (InvalidParams, MethodNotFound); no reachable service raises ServiceUnavailable.
+FaultLatchedError -32002, TorqueOffError -32003, MotionInterrupted -32005, BusCommandError -32006);
+protocol errors raise RequestError (InvalidParams, MethodNotFound); no reachable service raises
+ServiceUnavailable.
 Several threads may share one client: replies are matched by id.
 """
 
@@ -24,13 +25,21 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from armd.errors import ArmdError, FaultLatchedError, MotionError, MotionInterrupted, TorqueOffError, UnreachableError
+from armd.errors import (
+    ArmdError,
+    BusCommandError,
+    FaultLatchedError,
+    MotionError,
+    MotionInterrupted,
+    TorqueOffError,
+    UnreachableError,
+)
 from armd.rpc import jsonrpc
 from armd.rpc.socket_paths import client_socket
 
 READ_CHUNK = 65536
 APPLICATION_ERRORS: dict[int, type[MotionError]] = {
-    cls.code: cls for cls in (UnreachableError, FaultLatchedError, TorqueOffError, MotionInterrupted)
+    cls.code: cls for cls in (UnreachableError, FaultLatchedError, TorqueOffError, MotionInterrupted, BusCommandError)
 }
 START_HINT = "start one with `armd serve` (or `sudo systemctl start armd`), or try `armd reach X Y Z --sim`"
 
@@ -157,8 +166,12 @@ class ArmClient:
         return self.call("torque", {"enable": enable})
 
     def clear_faults(self) -> dict[str, Any]:
-        """Reboot faulted servos and clear the latched fault; the arm is left disabled."""
+        """Clear latched faults: reboot only the servos that need it; the rest of the arm keeps holding."""
         return self.call("clear_faults")
+
+    def park(self, *, speed: float | None = None, wait: bool = True) -> dict[str, Any]:
+        """Move to the park pose (the config's sleep pose, else rest), then turn torque off."""
+        return self.call("park", _drop_none({"speed": speed, "wait": wait}))
 
     def config(self) -> dict[str, Any]:
         """The arm's description (joints, limits, origins, tool, poses)."""

@@ -58,6 +58,13 @@ class TorqueOffError(MotionError):
     code = -32003
 
 
+class BusCommandError(MotionError):
+    """A command the servo bus could not carry out (port gone, servo silent, torque refused); the message says
+    what and why, and the service goes on (it reconnects once the port is back)."""
+
+    code = -32006
+
+
 class MotionInterrupted(MotionError):
     """The motion was interrupted. data: reason (stop | preempted | fault)."""
 

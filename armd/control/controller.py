@@ -19,10 +19,11 @@ from typing import Any
 import numpy as np
 
 from armd.arm import Arm
-from armd.control.loop import GRIPPER_TOLERANCE, Command, ControlLoop, Mode, Published, refusal
+from armd.control.loop import GRIPPER_TOLERANCE, Command, ControlLoop, Mode, Published, park_pose, refusal
+from armd.control.recovery import Recovery
 from armd.control.requests import CallRequest, GripperRequest, Motion, MoveRequest, PathRequest, StopRequest
 from armd.control.results import ArmState, GripperResult, JointResult, MotionResult, ReachResult
-from armd.errors import InvalidParam, MotionInterrupted, UnreachableError
+from armd.errors import BusCommandError, BusError, InvalidParam, MotionInterrupted, UnreachableError
 from armd.hal.interface import ServoBus
 from armd.ik.result import IKResult
 from armd.ik.target import Target
@@ -86,9 +87,10 @@ class Controller:
                 self._wait_until(lambda p: p.mode is not Mode.MOVING, timeout)
             published = self._loop.published
             if exit_policy == "park" and published is not None and published.torque and not published.faults:
-                if self._arm.spec.rest:
-                    self.home().wait(max(deadline - time.monotonic(), 0.0))
-                self.torque(False)
+                if park_pose(self._arm) is None or published.limp:
+                    self.torque(False)
+                else:
+                    self.park().wait(max(deadline - time.monotonic(), 0.0))
         finally:
             self._halt.set()
             self._wake.set()
@@ -149,13 +151,20 @@ class Controller:
         return published
 
     def _call(self, function: Callable[[], Any], timeout: float = CALL_TIMEOUT) -> Any:
-        """Run ``function`` in the loop thread and return its value (manual stepping: one cycle inline)."""
+        """Run ``function`` in the loop thread and return its value (manual stepping: one cycle inline).
+
+        A bus failure comes back as BusCommandError naming what was asked: the service keeps serving.
+        """
         self._current()
         request = CallRequest(function)
         self._loop.requests.put(request)
         if self._thread is None:
             self.step()
-        return request.result(timeout)
+        try:
+            return request.result(timeout)
+        except BusError as error:
+            what = getattr(function, "__name__", "the command").replace("_", " ")
+            raise BusCommandError(f"{what}: the servo bus failed: {error}", {"bus": str(error)}) from error
 
     @property
     def stop_count(self) -> int:
@@ -370,12 +379,26 @@ class Controller:
         else:
             self._call(self._loop.torque_off)
 
-    def clear_faults(self) -> None:
-        """Reboot the faulted servos, re-apply their configuration, re-read them; the arm is left disabled.
+    def park(self, *, speed: float | None = None, epoch: int | None = None) -> Motion:
+        """Move to the park pose (``sleep``, else rest), then torque off; a stop on the way keeps it holding."""
+        epoch = self._epoch(epoch)
+        pose = park_pose(self._arm)
+        if pose is None:
+            raise InvalidParam("pose", "this arm has no sleep or rest pose to park in (`armd torque off` drops it)")
+        goal = self._check_goal(pose)
+        scale = self._speed(speed)
+        self._check(Command.MOVE)
+        velocity, acceleration = scaled_limits(self._arm, scale)
+        motion = Motion("park", partial(self._joint_result, goal))
+        return self._submit(MoveRequest(motion, goal, velocity, acceleration, park=True), epoch)
 
-        An emergency stop alone is only released, and the arm keeps holding.
+    def clear_faults(self) -> Recovery | None:
+        """Clear the faults without dropping the arm: reboot and reconfigure only the servos that need it;
+        the healthy joints keep holding, each servo brought back holds where it is measured, one that
+        cannot stays limp (see ``armd.control.recovery``). None: nothing to reboot (no fault, or an
+        e-stop alone, which is only released). BusCommandError when the bus is gone: nothing changed.
         """
-        self._call(self._loop.clear_faults, timeout=CALL_TIMEOUT * 2)
+        return self._call(self._loop.clear_faults, timeout=CALL_TIMEOUT * 2)
 
     def state(self) -> ArmState:
         """The latest published state, with the tool position and the loop's timing."""
@@ -395,6 +418,7 @@ class Controller:
             loop_hz=loop_hz,
             loop_jitter_ms=jitter,
             gripper_width=None if gripper is None else self._gripper_width(gripper),
+            limp=published.limp,
         )
 
     def _loop_timing(self) -> tuple[float | None, float | None]:

@@ -24,6 +24,7 @@ import numpy as np
 
 from armd.arm import Arm
 from armd.control.faults import Fault, FaultMonitor, estop_fault, latched_error, only_estop
+from armd.control.recovery import Limp, Recovery, recover
 from armd.control.requests import CallRequest, GripperRequest, Motion, MoveRequest, PathRequest, StopRequest
 from armd.errors import BusError, MotionError, TorqueOffError
 from armd.hal.interface import BusState, ServoBus
@@ -76,6 +77,7 @@ class Published:
     q_goal: np.ndarray | None
     faults: tuple[Fault, ...]
     bus_state: BusState | None
+    limp: tuple[Limp, ...] = ()
 
 
 def refusal(
@@ -83,12 +85,19 @@ def refusal(
 ) -> MotionError | None:
     """Why ``command`` may not run in state ``now``, or None when it may: the preconditions, in one place.
 
-    A latched fault refuses everything but enabling torque after an e-stop alone. On a disabled arm,
-    a motion is refused when the config wants torque enabled explicitly, and either command when a
-    limp joint stands outside its range (it would never be jumped back to it).
+    A latched fault refuses everything but enabling torque after an e-stop alone. A motion is
+    refused while a servo is limp in a holding arm (torque on tries to hold it again). On a disabled
+    arm, a motion is refused when the config wants torque enabled explicitly, and either command
+    when a limp joint stands outside its range (it would never be jumped back to it).
     """
     if now.faults and not (command is Command.TORQUE_ON and only_estop(now.faults)):
         return latched_error(now.faults)
+    if now.limp and command is Command.MOVE:
+        where = "; ".join(f"{s.joint} (servo {s.servo_id}): {s.reason}" for s in now.limp)
+        return TorqueOffError(
+            f"a servo is limp, so nothing may move: {where}; `armd torque on` tries to hold it again",
+            {"limp": [s.as_dict() for s in now.limp]},
+        )
     if now.torque:
         return None
     if command is Command.MOVE and settings.torque_explicit:
@@ -108,6 +117,13 @@ def _outside_range(arm: Arm, bus_state: BusState | None) -> TorqueOffError | Non
                 {"joint": name, "q": float(value), "lower": float(low), "upper": float(high)},
             )
     return None
+
+
+def park_pose(arm: Arm) -> np.ndarray | None:
+    """Where the arm parks before torque goes off: its ``sleep`` pose, else its rest pose, else None."""
+    if "sleep" in arm.spec.poses:
+        return np.array(arm.spec.poses["sleep"], dtype=float)
+    return np.array(arm.rest, dtype=float) if arm.spec.rest else None
 
 
 def _closed() -> None:
@@ -149,8 +165,10 @@ class ControlLoop:
         self._gripper_watch: tuple[float, float] = (0.0, math.nan)  # (since, angle) for stall detection
         self._gripper_start = 0.0
         self._faults: list[Fault] = []
+        self._limp: dict[int, Limp] = {}  # servos without torque while the arm holds, and why
         self._bus_state: BusState | None = None
         self._last_command = 0.0
+        self._cause = "start-up"  # what the change of mode being made is for, for the log
 
     def begin(self) -> None:
         """Read the bus once: every servo holding → hold where they are, else disabled. Never moves."""
@@ -192,12 +210,14 @@ class ControlLoop:
         """One control cycle: read, check faults, take requests, advance the trajectory, write, publish."""
         now = self._clock()
         self.cycle_starts.append(now)
+        self._cause = "the control loop"
         try:
             state = self._bus.read_state()
         except BusError as error:
             self._latch(self._monitor.bus_failed(error))
         else:
             self._bus_state = state
+            self._follow_limp(state)
             watched = self._setpoint if self._torque and self._mode is not Mode.FAULT else None
             self._latch(self._monitor.check(state, watched, now))
         self._take_requests(now)
@@ -218,13 +238,17 @@ class ControlLoop:
             except queue.Empty:
                 return
             if isinstance(request, StopRequest):
+                self._cause = f"{'estop' if request.estop else request.reason} asked by {request.by}"
                 self._stop(request)
             elif isinstance(request, CallRequest):
-                request.run()
+                self._cause = f"{getattr(request.function, '__name__', 'a call')} asked by {request.by}"
+                request.run(before_reply=self.publish)
             else:
+                self._cause = f"{request.motion.kind} asked by {request.by}"
                 self._last_command = now
                 self._parking = False
                 self._accept(request, now)
+        self._cause = "the control loop"
 
     def _accept(self, request: MoveRequest | PathRequest | GripperRequest, now: float) -> None:
         """Start a motion request, or fail its motion with the reason it cannot start."""
@@ -260,6 +284,7 @@ class ControlLoop:
         self._set_trajectory(trajectory)
         self._motion = motion
         self._q_goal = trajectory.goal.copy()
+        self._parking = isinstance(request, MoveRequest) and request.park
 
     def _check(self, command: Command) -> None:
         """Raise the state machine's refusal of ``command`` in the loop's current state, if any."""
@@ -269,22 +294,46 @@ class ControlLoop:
 
     def _enter(self, mode: Mode) -> None:
         """Change mode along ``TRANSITIONS``; any other change is a bug, latched by the cycle's error handler."""
-        if mode is not self._mode and mode not in TRANSITIONS[self._mode]:
+        if mode is self._mode:
+            return
+        if mode not in TRANSITIONS[self._mode]:
             raise RuntimeError(f"the control loop may not go from {self._mode.value} to {mode.value}")
+        log.info("mode %s -> %s (%s)", self._mode.value, mode.value, self._cause)
         self._mode = mode
 
     def _enable(self) -> None:
-        """Torque on with goal = present, then hold at the freshly measured positions (never a jump)."""
+        """Torque on with goal = present, then hold at the freshly measured positions (never a jump).
+
+        In a holding arm with limp servos, only those come on (the HAL leaves holding servos alone),
+        and only their joints' setpoints move to the measured positions.
+        """
         self._bus.torque(True)
         state = self._bus.read_state()
         self._bus_state = state
         if not np.all(np.isfinite(state.positions)):
             silent = [r.joint for r in state.servos if not r.ok]
             raise BusError(f"torque on: no position from {', '.join(silent)}")
+        held = state.positions
+        if self._torque and self._setpoint is not None:
+            held = np.where(self._limp_joints(), state.positions, self._setpoint)
+        if self._limp:
+            log.info("limp servos hold again (%s): %s", self._cause, ", ".join(str(i) for i in sorted(self._limp)))
+        self._limp.clear()
         self._torque = True
-        self._hold(state.positions)
+        self._hold(held)
         self._setpoint_time = self._clock()
         self._enter(Mode.HOLDING)
+
+    def _limp_joints(self) -> np.ndarray:
+        """Which joints have a limp primary servo (their setpoint follows the measured position)."""
+        return np.array([joint.servos[0].id in self._limp for joint in self._arm.spec.joints], dtype=bool)
+
+    def _follow_limp(self, state: BusState) -> None:
+        """Keep a limp joint's setpoint at its measured position: no following error, no jump when it comes back."""
+        if not self._limp or self._setpoint is None:
+            return
+        limp = self._limp_joints() & np.isfinite(state.positions)
+        self._setpoint = np.where(limp, state.positions, self._setpoint)
 
     def _hold(self, q: np.ndarray) -> None:
         """Hold at q with no trajectory."""
@@ -358,24 +407,27 @@ class ControlLoop:
             return
         self._trajectory = None
         self._velocity = np.zeros(self._arm.dof)
+        self._cause = "parked" if self._parking else "arrived"
         self._enter(Mode.HOLDING)
         self._version += 1
         self._last_command = now
-        if self._motion is not None:
-            self._motion.complete(np.array(measured, dtype=float))
-            self._motion = None
-        if self._parking:
+        motion, self._motion = self._motion, None
+        if self._parking:  # before the motion completes, so its caller finds the arm at rest and limp
             self._parking = False
             self.torque_off()
+        if motion is not None:
+            motion.complete(np.array(measured, dtype=float))
 
     def _park(self, now: float) -> None:
-        """Idle timeout: move to the rest pose, then torque off (against overheating held servos)."""
+        """Idle timeout: move to the park pose, then torque off (against overheating held servos)."""
         self._last_command = now
-        if not self._arm.spec.rest:
+        self._cause = "idle timeout"
+        pose = park_pose(self._arm)
+        if pose is None:
             self.torque_off()
             return
         velocity, acceleration = scaled_limits(self._arm, self.settings.speed)
-        trajectory = plan_joint_move(self._setpoint, self._arm.rest, velocity, acceleration)
+        trajectory = plan_joint_move(self._setpoint, pose, velocity, acceleration)
         self._set_trajectory(trajectory)
         self._q_goal = trajectory.goal.copy()
         self._parking = True
@@ -385,6 +437,7 @@ class ControlLoop:
         self._interrupt_motion("stop")
         self._bus.torque(False)
         self._torque = False
+        self._limp.clear()
         self._trajectory = None
         self._setpoint = None
         self._velocity = np.zeros(self._arm.dof)
@@ -406,10 +459,14 @@ class ControlLoop:
         new = [f for f in faults if (f.servo_id, f.reason) not in known]
         if not new:
             return
+        for fault in new:
+            where = "the bus" if fault.servo_id is None else f"joint {fault.joint}, servo {fault.servo_id}"
+            log.warning("fault latched: %s (%s): %s [%s]", fault.reason, where, fault.message, self._cause)
         first = not self._faults
         self._faults.extend(new)
         if not first:
             return
+        self._cause = f"{new[0].reason} fault"
         self._interrupt_motion("fault")
         if self._gripper_motion is not None:
             self._gripper_motion.interrupt("fault")
@@ -417,6 +474,7 @@ class ControlLoop:
         self._parking = False
         self._enter(Mode.FAULT)
         if self._torque and self.settings.fault_policy == "torque_off":
+            log.warning("fault policy torque_off: turning torque off on every servo")
             try:
                 self.torque_off()
             except BusError:  # the servos that still answer were told; the others cannot be
@@ -427,30 +485,44 @@ class ControlLoop:
             self._hold(np.where(np.isfinite(measured), measured, self._setpoint))
             self._q_goal = self._setpoint.copy()  # held here: the interrupted motion's target is no goal any more
 
-    def clear_faults(self) -> None:
-        """Reboot faulted servos, torque off, re-apply the configuration, re-read: disabled. Loop thread only.
+    def clear_faults(self) -> Recovery | None:
+        """Clear the latched faults without dropping the arm (``armd.control.recovery``). Loop thread only.
 
-        An emergency stop alone is only released: the arm keeps holding (or stays limp) as it is,
-        since turning torque off would drop an arm that has no brakes.
+        Only the servos the faults name are rebooted (a hardware error) and configured again; while
+        the arm holds, their joints come back holding where they are measured and the healthy joints
+        hold throughout. A servo that cannot come back stays limp (``limp`` in the state says why),
+        and the faults of servos that still do not answer stay latched. An emergency stop alone is
+        only released. BusError (the port is gone) leaves everything as it was.
         """
         if only_estop(self._faults):
             self._release_estop()
+            return None
         if not self._faults:
-            return
-        ids = sorted({f.servo_id for f in self._faults if f.servo_id is not None})
-        self._torque, self._setpoint, self._trajectory = False, None, None  # disabled, even if a step below fails
-        self._bus.torque(False)
-        if ids:
-            self._bus.reboot(ids)
-        self._bus.configure()
-        self._bus_state = self._bus.read_state()
-        self._faults.clear()
+            return None
+        log.info("clearing %d fault(s) (%s)", len(self._faults), self._cause)
+        recovery = recover(self._bus, self._faults, holding=self._torque)
+        self._bus_state = recovery.state
+        self._faults = list(recovery.kept)
+        self._limp = {s.servo_id: s for s in recovery.limp} if self._torque else {}
         self._monitor.reset()
-        self._enter(Mode.DISABLED)
+        if self._torque and self._setpoint is not None:
+            measured = recovery.state.positions
+            back = np.array([j.servos[0].id in recovery.restored for j in self._arm.spec.joints], dtype=bool)
+            moved = (back | self._limp_joints()) & np.isfinite(measured)
+            self._hold(np.where(moved, measured, self._setpoint))  # goal = present for the servos brought back
+            self._q_goal = self._setpoint.copy()
         self._version += 1
+        self._enter(Mode.FAULT if self._faults else Mode.HOLDING if self._torque else Mode.DISABLED)
+        for servo in recovery.limp:
+            log.warning("servo %d (%s) stays limp: %s", servo.servo_id, servo.joint, servo.reason)
+        kept = "; ".join(f.message for f in self._faults) or "none"
+        log.info("faults cleared: rebooted %s; holding again %s; still latched: %s",
+                 list(recovery.rebooted) or "none", list(recovery.restored) or "none", kept)  # fmt: skip
+        return recovery
 
     def _release_estop(self) -> None:
         """Unlatch an emergency stop (the only fault latched): hold, or stay disabled; nothing moves."""
+        log.info("emergency stop released (%s)", self._cause)
         self._faults.clear()
         self._enter(Mode.HOLDING if self._torque else Mode.DISABLED)
         self._version += 1
@@ -489,6 +561,7 @@ class ControlLoop:
             q_goal=self._q_goal,
             faults=tuple(self._faults),
             bus_state=self._bus_state,
+            limp=tuple(self._limp.values()),
         )
 
     def publish(self) -> None:
@@ -503,5 +576,5 @@ class ControlLoop:
             self._release_estop()
         self._check(Command.TORQUE_ON)
         self._last_command = self._clock()
-        if not self._torque:
+        if not self._torque or self._limp:
             self._enable()

@@ -3,12 +3,16 @@
 A ``Motion`` is what a motion command returns at once: the loop completes it (or fails it) later,
 from its own thread; callers wait on it or register callbacks. Its result is built lazily in the
 waiting thread, so completing one costs the loop almost nothing.
+
+Each request records who asked for it (``by``, taken from ``REQUESTER`` in the caller's context:
+the socket layer sets it to the peer), so the loop can log who caused each change of mode.
 """
 
 from __future__ import annotations
 
 import threading
 from collections.abc import Callable
+from contextvars import ContextVar
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -19,6 +23,15 @@ from armd.errors import MotionInterrupted
 if TYPE_CHECKING:
     from armd.control.results import MotionResult
     from armd.motion.profile import Trajectory
+
+
+REQUESTER: ContextVar[str] = ContextVar("armd_requester", default="the service")
+"""Who the requests made in this context come from, for the log ("uid 1000 pid 4242")."""
+
+
+def _requester() -> str:
+    """The requester of the current context."""
+    return REQUESTER.get()
 
 
 class Motion:
@@ -90,6 +103,8 @@ class MoveRequest:
     goal: np.ndarray
     velocity: np.ndarray
     acceleration: np.ndarray
+    park: bool = False  # once arrived, torque off (the arm rests in this pose)
+    by: str = field(default_factory=_requester)
 
 
 @dataclass
@@ -99,6 +114,7 @@ class PathRequest:
     motion: Motion
     trajectory: Trajectory
     version: int
+    by: str = field(default_factory=_requester)
 
 
 @dataclass
@@ -107,6 +123,7 @@ class GripperRequest:
 
     motion: Motion
     angle: float
+    by: str = field(default_factory=_requester)
 
 
 @dataclass
@@ -115,6 +132,7 @@ class StopRequest:
 
     estop: bool = False
     reason: str = "stop"
+    by: str = field(default_factory=_requester)
 
 
 @dataclass
@@ -122,16 +140,20 @@ class CallRequest:
     """Run ``function`` in the loop thread (the bus's one owner) and hand back its value or error."""
 
     function: Callable[[], Any]
+    by: str = field(default_factory=_requester)
     done: threading.Event = field(default_factory=threading.Event)
     value: Any = None
     error: BaseException | None = None
 
-    def run(self) -> None:
-        """Run the function, keeping its value or error, and wake the caller."""
+    def run(self, before_reply: Callable[[], None] | None = None) -> None:
+        """Run the function, keeping its value or error, then ``before_reply`` (the loop publishes the state
+        the call left, so the caller reads it at once), and wake the caller."""
         try:
             self.value = self.function()
         except Exception as error:  # handed to the caller, who raises it
             self.error = error
+        if before_reply is not None:
+            before_reply()
         self.done.set()
 
     def result(self, timeout: float | None) -> Any:

@@ -12,6 +12,7 @@ import numpy as np
 
 from armd.control.faults import Fault
 from armd.control.loop import Mode
+from armd.control.recovery import Limp
 from armd.hal.interface import ServoReading
 
 
@@ -52,7 +53,7 @@ MotionResult = JointResult | ReachResult | GripperResult
 
 @dataclass(frozen=True)
 class ArmState:
-    """The controller's snapshot: mode, measured and goal joints, tool, torque, faults, servos, loop timing."""
+    """The controller's snapshot: mode, measured and goal joints, tool, torque, faults, servos, loop timing, limp."""
 
     mode: Mode
     q: np.ndarray | None  # measured; None before the first read
@@ -64,6 +65,7 @@ class ArmState:
     loop_hz: float | None
     loop_jitter_ms: float | None
     gripper_width: float | None  # None: no gripper, or it did not answer
+    limp: tuple[Limp, ...] = ()  # servos without torque while the rest of the arm holds
 
     @property
     def moving(self) -> bool:

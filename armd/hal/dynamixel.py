@@ -329,18 +329,20 @@ class DynamixelBus:
         """Goal Position (same address on every supported model)."""
         return self.plans[0].table["Goal Position"]
 
-    def torque(self, on: bool) -> None:
-        """Torque on (goal = present first, refused if a joint cannot be held) or off (then deferred config)."""
+    def torque(self, on: bool, ids: list[int] | None = None) -> None:
+        """Torque on (goal = present first, refused if a joint cannot be held) or off (then deferred config),
+        of every servo or only of ``ids`` (the others are left as they are)."""
+        plans = list(self.plans) if ids is None else [p for p in self.plans if p.id in ids]
         with self.link.lock:
             if on:
-                self._torque_on()
+                self._torque_on(plans)
             else:
-                self._torque_off()
+                self._torque_off(plans)
 
-    def _torque_off(self) -> None:
-        """Torque off on every servo (all are tried), then apply configuration deferred while holding."""
+    def _torque_off(self, plans: list[ServoPlan]) -> None:
+        """Torque off on ``plans``' servos (all are tried), then apply configuration deferred while holding."""
         failures = []
-        for plan in self.plans:
+        for plan in plans:
             try:
                 self._write(plan, "Torque Enable", 0)
                 self._known[plan.id].torque = False
@@ -354,26 +356,27 @@ class DynamixelBus:
             except BusError as exc:
                 raise BusError(f"torque is off, but applying the deferred configuration failed: {exc}") from exc
 
-    def _torque_on(self) -> None:
-        """Refuse unless every servo answers, none is faulted or fighting and all can be held; then
-        goal = present on every limp servo (shadows first, by their own id) and torque on. Servos
+    def _torque_on(self, plans: list[ServoPlan]) -> None:
+        """Refuse unless each of ``plans``' servos answers, none is faulted or fighting and all can be held;
+        then goal = present on every limp one (shadows first, by their own id) and torque on. Servos
         already holding are left alone (re-setting their goal would let a loaded joint sag)."""
-        state = self.read_state()
-        missing = [f"{r.joint} (servo {r.id}): {r.error}" for r in state.servos if not r.ok]
+        chosen = {p.id for p in plans}
+        servos = [r for r in self.read_state().servos if r.id in chosen]
+        missing = [f"{r.joint} (servo {r.id}): {r.error}" for r in servos if not r.ok]
         if missing:
             raise TorqueRefusedError("torque not enabled, some servos did not answer: " + "; ".join(missing))
-        faulted = [r for r in state.servos if r.hardware_error]
+        faulted = [r for r in servos if r.hardware_error]
         if faulted:
             words = "; ".join(f"servo {r.id} ({r.joint}): {describe_hardware_error(r.hardware_error)}" for r in faulted)
             raise HardwareAlert(
                 faulted[0].id, f"torque not enabled, hardware error latched (reboot to clear): {words}",
                 faulted[0].hardware_error,
             )
-        fighting = [r.error for r in state.servos if self.by_id[r.id].role == SHADOW and r.error]
+        fighting = [r.error for r in servos if self.by_id[r.id].role == SHADOW and r.error]
         if fighting:
             raise TorqueRefusedError("torque not enabled, the pair would fight: " + "; ".join(fighting))
-        self._refresh_status([p.id for p in self.plans])
-        limp = [p for p in self.plans if not self._known[p.id].torque]  # holding servos keep their goal
+        self._refresh_status([p.id for p in plans])
+        limp = [p for p in plans if not self._known[p.id].torque]  # holding servos keep their goal
         self._check_holdable(limp)
         order = [p for p in limp if p.role == SHADOW] + [p for p in limp if p.role != SHADOW]
         for plan in order:
@@ -430,8 +433,9 @@ class DynamixelBus:
 
     # ----- configuration ----------------------------------------------------------------------
 
-    def configure(self) -> ConfigureReport:
-        """Bring mode, limits, speeds, return delay and shadow setup to the config's values.
+    def configure(self, ids: list[int] | None = None) -> ConfigureReport:
+        """Bring mode, limits, speeds, return delay and shadow setup to the config's values (of every
+        servo, or only of ``ids``).
 
         EEPROM values are written only where they differ and only on servos whose torque is
         already off; on a holding servo the differences are reported as deferred and applied by
@@ -439,9 +443,10 @@ class DynamixelBus:
         """
         written: list[str] = []
         deferred: list[str] = []
+        plans = self.plans if ids is None else [p for p in self.plans if p.id in ids]
         with self.link.lock:
-            drive_modes: dict[int, int] = {}
-            for plan in self.plans:
+            drive_modes = {i: k.drive_mode for i, k in self._known.items() if k.drive_mode is not None}
+            for plan in plans:
                 block = self._read_config_block(plan)
                 torque_on = bool(register_value(plan.table, "Torque Enable", block, self._config_span[0]))
                 primary_drive = drive_modes.get(plan.spec.follows) if plan.role == SHADOW else None

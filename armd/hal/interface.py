@@ -106,14 +106,15 @@ class ServoBus(Protocol):
     def write_gripper(self, angle: float) -> float:
         """Command the gripper servo [rad], clamped to its range; returns what was sent."""
 
-    def torque(self, on: bool) -> None:
-        """Enable or disable torque of every servo; enabling first sets goal = present (no jump)."""
+    def torque(self, on: bool, ids: list[int] | None = None) -> None:
+        """Enable or disable torque of every servo (or of ``ids``); enabling first sets goal = present (no jump)."""
 
     def reboot(self, ids: list[int]) -> None:
         """Reboot servos (clears latched hardware errors; they come back with torque off)."""
 
-    def configure(self) -> ConfigureReport:
-        """Bring servo-side guards (mode, limits, profiles, return delay) to the config's values."""
+    def configure(self, ids: list[int] | None = None) -> ConfigureReport:
+        """Bring servo-side guards (mode, limits, profiles, return delay) of every servo (or of ``ids``) to the
+        config's values."""
 
     def scan(self) -> list[ScanEntry]:
         """Every servo that answers on the bus, configured or not."""

@@ -14,6 +14,7 @@ callback settles an asyncio future.
 from __future__ import annotations
 
 import asyncio
+import contextvars
 import json
 import logging
 from collections.abc import Awaitable, Callable
@@ -24,6 +25,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from armd.arm import Arm
+from armd.control.recovery import Recovery
+from armd.control.requests import REQUESTER
 from armd.control.results import ArmState, MotionResult
 from armd.errors import InvalidParam, MotionError
 from armd.ik.target import Target
@@ -35,7 +38,7 @@ log = logging.getLogger(__name__)
 
 PLANNER_THREADS = 4
 LOGGED_PARAMS_CHARS = 200
-LOGGED_METHODS = frozenset({"reach", "move_joints", "home", "gripper", "stop", "torque", "clear_faults"})
+LOGGED_METHODS = frozenset({"reach", "move_joints", "home", "park", "gripper", "stop", "torque", "clear_faults"})
 
 
 class Session(Protocol):
@@ -97,8 +100,11 @@ class ControllerAPI(Protocol):
     def torque(self, enable: bool) -> None:
         """Torque on (goal = present) or off."""
 
-    def clear_faults(self) -> None:
-        """Reboot the faulted servos and clear the latch."""
+    def park(self, *, speed: float | None = None, epoch: int | None = None) -> MotionHandle:
+        """Start a move to the park pose that ends with torque off; InvalidParam("pose") without one."""
+
+    def clear_faults(self) -> Recovery | None:
+        """Clear the faults, rebooting only the servos that need it (None: nothing was rebooted or checked)."""
 
     def state(self) -> ArmState:
         """The latest published state."""
@@ -120,6 +126,7 @@ class Methods:
             "reach": self._reach,
             "move_joints": self._move_joints,
             "home": self._home,
+            "park": self._park,
             "stop": self._stop,
             "state": self._state,
             "torque": self._torque,
@@ -144,6 +151,7 @@ class Methods:
         if method in LOGGED_METHODS:
             shown = json.dumps(params, separators=(",", ":"))[:LOGGED_PARAMS_CHARS]
             log.info("%s from %s: %s", method, session.peer, shown)
+        asked_by = REQUESTER.set(session.peer)  # the controller's requests (and so its log) name the caller
         try:
             return await handler(params, session)
         except RPCError as exc:
@@ -160,15 +168,18 @@ class Methods:
         except Exception as exc:
             log.exception("internal error in %s", method)
             raise RPCError(INTERNAL_ERROR, f"internal error in {method}: {exc}") from None
+        finally:
+            REQUESTER.reset(asked_by)
 
     def close(self) -> None:
         """Release the planner threads (a planning call in progress finishes first)."""
         self._planner.shutdown(wait=True)
 
     async def _plan(self, function: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
-        """Run a controller call on the planner pool."""
+        """Run a controller call on the planner pool, in the caller's context (``REQUESTER``)."""
         loop = asyncio.get_running_loop()
-        return await loop.run_in_executor(self._planner, lambda: function(*args, **kwargs))
+        context = contextvars.copy_context()
+        return await loop.run_in_executor(self._planner, lambda: context.run(function, *args, **kwargs))
 
     def state(self) -> dict[str, Any]:
         """The ``state`` result, as the method and the state notifications send it."""
@@ -207,6 +218,12 @@ class Methods:
         start = partial(self.controller.home, p.pose, speed=p.speed, epoch=self.controller.stop_count)
         return await self._motion(start, p.wait)
 
+    async def _park(self, params: Any, session: Session) -> dict[str, Any]:
+        """`park`: the park pose (sleep, else rest), then torque off; a stop on the way leaves it holding."""
+        p = P.park_params(params)
+        start = partial(self.controller.park, speed=p.speed, epoch=self.controller.stop_count)
+        return await self._motion(start, p.wait)
+
     async def _gripper(self, params: Any, session: Session) -> dict[str, Any]:
         """`gripper`: open, close, or a width [m]."""
         p = P.gripper_params(params)
@@ -231,10 +248,10 @@ class Methods:
         return {"torque": enable}
 
     async def _clear_faults(self, params: Any, session: Session) -> dict[str, Any]:
-        """`clear_faults`: reboot faulted servos; the arm is left disabled (an e-stop alone: as it was)."""
+        """`clear_faults`: reboot only the servos that need it; the rest keeps holding; says what stays limp."""
         P.no_params("clear_faults", params)
-        await self._plan(self.controller.clear_faults)
-        return {"cleared": True}
+        recovery = await self._plan(self.controller.clear_faults)
+        return to_json.clear_result(recovery, self.controller.state())
 
     async def _subscribe(self, params: Any, session: Session) -> dict[str, Any]:
         """`subscribe`: state notifications on this connection at rate_hz."""

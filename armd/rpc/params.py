@@ -274,3 +274,20 @@ def subscribe_params(params: Any) -> float:
 def no_params(method: str, params: Any) -> None:
     """Methods that take none: absent, {} or [] only."""
     Params(method, params).finish()
+
+
+@dataclass(frozen=True)
+class ParkParams:
+    """``park``: the speed of the move to the park pose, and whether to wait for the arm to rest limp."""
+
+    speed: float | None
+    wait: bool
+
+
+def park_params(params: Any) -> ParkParams:
+    """``park``: optional speed and wait."""
+    p = Params("park", params)
+    speed = p.speed()
+    wait = bool(p.boolean("wait", True))
+    p.finish()
+    return ParkParams(speed, wait)

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from armd.arm import Arm
+from armd.control.recovery import Recovery
 from armd.control.results import ArmState, MotionResult
 from armd.hal.interface import ServoReading
 
@@ -68,10 +69,25 @@ def state(snapshot: ArmState, *, gripper: bool) -> dict[str, Any]:
         "servos": [servo(r) for r in snapshot.servos],
         "loop_hz": number(snapshot.loop_hz),
         "loop_jitter_ms": number(snapshot.loop_jitter_ms),
+        "limp": [s.as_dict() for s in snapshot.limp],
     }
     if gripper:
         shaped["gripper_width"] = number(snapshot.gripper_width)
     return shaped
+
+
+def clear_result(recovery: Recovery | None, after: ArmState) -> dict[str, Any]:
+    """The ``clear_faults`` result: whether no fault stays latched, the servos rebooted and holding again,
+    the servos left limp (and why), and the state the arm is in now."""
+    return {
+        "cleared": not after.faults,
+        "rebooted": [] if recovery is None else list(recovery.rebooted),
+        "restored": [] if recovery is None else list(recovery.restored),
+        "limp": [s.as_dict() for s in after.limp],
+        "faults": [f.as_dict() for f in after.faults],
+        "state": after.mode.value,
+        "torque": after.torque,
+    }
 
 
 def arm_description(arm: Arm) -> dict[str, Any]:

@@ -11,7 +11,7 @@ import pytest
 from armd import load_arm
 from armd.control.controller import Controller
 from armd.control.faults import Fault, estop_fault
-from armd.control.loop import TRANSITIONS, Command, Mode, refusal
+from armd.control.loop import TRANSITIONS, Command, Mode, park_pose, refusal
 from armd.control.requests import Motion
 from armd.errors import FaultLatchedError, InvalidParam, MotionInterrupted, TorqueOffError, UnreachableError
 from armd.ik.target import make_target
@@ -296,15 +296,16 @@ def test_each_fault_latches_stops_motion_and_refuses_more(inject, reason: str, s
     json.dumps(to_json.state(state, gripper=False))
 
 
-def test_clear_faults_reboots_the_faulted_servo_leaves_disabled_and_motion_works_again() -> None:
+def test_clear_faults_reboots_only_the_faulted_servo_keeps_holding_and_motion_works_again() -> None:
     controller, bus, clock = make(torque=True)
     bus.hardware_error[7] = 0x04
     run(controller, clock, 2)
     assert controller.state().faults[0].reason == "hardware_error"
+    bus.calls.clear()
     controller.clear_faults()
-    assert ("reboot", (7,)) in bus.calls and ("configure",) in bus.calls
+    assert bus.calls == [("reboot", (7,)), ("configure", (7,)), ("torque", True, (7,))]  # nothing else touched
     state = controller.state()
-    assert state.mode == "disabled" and not state.torque and state.faults == ()
+    assert state.mode == "holding" and state.torque and state.faults == () and state.limp == ()
     motion = controller.move_joints(GOAL, speed=1.0)
     run_until_done(controller, clock, motion)
     assert np.array_equal(bus.writes[-1], GOAL)
@@ -327,7 +328,7 @@ def test_torque_off_fault_policy_drops_torque() -> None:
     assert state.mode == "fault" and not state.torque and not bus.torque_on
 
 
-def test_idle_timeout_parks_at_rest_then_turns_torque_off() -> None:
+def test_idle_timeout_parks_in_the_park_pose_then_turns_torque_off() -> None:
     controller, bus, clock = make(ControllerSpec(idle_timeout=1.0), torque=True)
     motion = controller.move_joints(GOAL, speed=1.0)
     run_until_done(controller, clock, motion)
@@ -335,7 +336,28 @@ def test_idle_timeout_parks_at_rest_then_turns_torque_off() -> None:
     assert bus.torque_on  # not idle long enough yet
     run(controller, clock, 600)
     assert not bus.torque_on and controller.state().mode == "disabled"
-    np.testing.assert_allclose(bus.writes[-1], ARM.rest, atol=1e-12)
+    np.testing.assert_allclose(bus.writes[-1], park_pose(ARM), atol=1e-12)
+
+
+def test_park_moves_to_the_sleep_pose_then_turns_torque_off_before_it_answers() -> None:
+    controller, bus, clock = make(torque=True)
+    motion = controller.park(speed=1.0)
+    run_until_done(controller, clock, motion)
+    np.testing.assert_allclose(motion.wait(0).q, ARM.spec.poses["sleep"])
+    np.testing.assert_allclose(bus.writes[-1], ARM.spec.poses["sleep"])
+    assert not bus.torque_on and controller.state().mode == "disabled"  # already limp when the caller hears
+
+
+def test_a_stop_during_park_keeps_the_arm_holding() -> None:
+    controller, bus, clock = make(torque=True)
+    motion = controller.park(speed=1.0)
+    run(controller, clock, 20)
+    controller.stop()
+    with pytest.raises(MotionInterrupted):
+        run_until_done(controller, clock, motion)
+        motion.wait(0)
+    run(controller, clock, 300)
+    assert bus.torque_on and controller.state().mode == "holding"
 
 
 def test_no_idle_timeout_by_default() -> None:
@@ -396,7 +418,7 @@ def test_the_loop_thread_runs_a_move_and_closes_parking() -> None:
     finally:
         controller.close("park", timeout=10.0)
     assert not bus.torque_on and bus.closed
-    np.testing.assert_allclose(bus.positions, ARM.rest, atol=1e-12)
+    np.testing.assert_allclose(bus.positions, park_pose(ARM), atol=1e-12)
 
 
 def test_reach_reports_the_solver_and_the_measured_pose() -> None:

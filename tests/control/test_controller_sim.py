@@ -17,7 +17,7 @@ import pytest
 from armd import load_arm
 from armd.arm import Arm
 from armd.control.controller import Controller
-from armd.errors import FaultLatchedError, MotionInterrupted
+from armd.errors import FaultLatchedError, MotionInterrupted, TorqueOffError
 from armd.ik.target import make_target
 from armd.motion.profile import full_acceleration
 from armd.spec import ControllerSpec
@@ -248,7 +248,7 @@ def test_after_clear_faults_motion_works_again() -> None:
             assert controller.state().faults[0].servo_id == 5
             controller.clear_faults()
             state = controller.state()
-            assert state.mode == "disabled" and state.faults == () and not state.torque
+            assert state.mode == "holding" and state.faults == () and state.torque
             result = controller.move_joints(arm.rest, speed=1.0).wait(REAL_TIME_LIMIT)
             np.testing.assert_allclose(result.measured_q, arm.rest, atol=3 * TICK)
         finally:
@@ -266,3 +266,90 @@ def test_gripper_closes_and_goes_to_a_width() -> None:
         until_done(controller, sim, opening)
         assert opening.wait(0).measured_width == pytest.approx(0.05, abs=0.001)
         assert controller.state().gripper_width == pytest.approx(0.05, abs=0.001)
+
+
+class TorqueCalls:
+    """Wraps a bus's torque() to keep every call (on, ids)."""
+
+    def __init__(self, bus) -> None:
+        self.calls: list[tuple[bool, tuple[int, ...] | None]] = []
+        self._torque = bus.torque
+        bus.torque = self
+
+    def __call__(self, on: bool, ids=None) -> None:
+        self.calls.append((on, None if ids is None else tuple(ids)))
+        self._torque(on, ids)
+
+
+WRIST = 4  # wrist_angle: servo 7, mounted reversed (direction -1)
+WRIST_SERVO = 7
+
+
+def turn_by_hand(sim: SimArm, arm: Arm, joint: int, angle: float) -> None:
+    """Turn a limp joint's (single) servo by hand to joint ``angle`` [rad]."""
+    servo = arm.spec.joints[joint].servos[0]
+    now = sim.bus.read_state().positions[joint]
+    present = ticks_of(sim, servo.id, "Present Position")
+    sim.servo(servo.id).move_by_hand(present + servo.direction * (angle - now) / TICK)
+
+
+def faulted_wrist(controller: Controller, sim: SimArm, arm: Arm) -> None:
+    """Hold a pose, then overload the wrist servo: its firmware drops its torque and the fault latches."""
+    controller.start(thread=False)
+    until_done(controller, sim, controller.move_joints(TARGET_Q["wx250s"], speed=1.0))
+    sim.inject(f"{WRIST_SERVO}:hardware_error=0x20")
+    for _ in range(50):
+        cycle(controller, sim)
+        if controller.state().faults:
+            break
+    assert [f.servo_id for f in controller.state().faults] == [WRIST_SERVO]
+    sim.clear(WRIST_SERVO)  # the overload is over; the servo's shutdown stays latched until it reboots
+
+
+def test_clear_faults_reboots_only_the_faulted_servo_which_comes_back_holding_where_it_sagged() -> None:
+    with controlled("wx250s") as (controller, sim, arm):
+        faulted_wrist(controller, sim, arm)
+        sagged = TARGET_Q["wx250s"][WRIST] - 0.3
+        turn_by_hand(sim, arm, WRIST, sagged)  # limp, it sagged while the fault was latched
+        healthy = [s.id for j in arm.spec.joints for s in j.servos if s.id != WRIST_SERVO]
+        goals = {i: ticks_of(sim, i, "Goal Position") for i in healthy}
+        calls = TorqueCalls(sim.bus)
+        controller.clear_faults()
+        assert calls.calls == [(True, (WRIST_SERVO,))]  # torque was never turned off, nor on anywhere else
+        state = controller.state()
+        assert state.mode == "holding" and state.torque and state.faults == () and state.limp == ()
+        cycle(controller, sim, 30)
+        for servo_id in healthy:  # held throughout, at the same goals
+            assert sim.servo(servo_id).get("Torque Enable") == 1
+            assert ticks_of(sim, servo_id, "Goal Position") == goals[servo_id]
+        assert sim.servo(WRIST_SERVO).get("Torque Enable") == 1
+        gap = ticks_of(sim, WRIST_SERVO, "Goal Position") - ticks_of(sim, WRIST_SERVO, "Present Position")
+        assert abs(gap) <= 1  # goal = present: no jump back to where it was before it sagged
+        assert controller.state().q[WRIST] == pytest.approx(sagged, abs=3 * TICK)
+        motion = controller.move_joints(arm.rest, speed=1.0)
+        until_done(controller, sim, motion)
+        np.testing.assert_allclose(motion.wait(0).measured_q, arm.rest, atol=3 * TICK)
+
+
+def test_a_servo_that_cannot_hold_after_clear_stays_limp_and_says_why() -> None:
+    with controlled("wx250s") as (controller, sim, arm):
+        faulted_wrist(controller, sim, arm)
+        outside = arm.upper[WRIST] + 0.1
+        turn_by_hand(sim, arm, WRIST, outside)
+        recovery = controller.clear_faults()
+        assert recovery is not None and recovery.rebooted == (WRIST_SERVO,)
+        state = controller.state()
+        assert state.mode == "holding" and state.torque and state.faults == ()
+        assert [(s.joint, s.servo_id) for s in state.limp] == [("wrist_angle", WRIST_SERVO)]
+        assert "outside its range" in state.limp[0].reason
+        cycle(controller, sim, 30)
+        assert sim.servo(WRIST_SERVO).get("Torque Enable") == 0
+        assert all(sim.servo(s.id).get("Torque Enable") == 1 for s in arm.spec.joints[0].servos)
+        assert controller.state().faults == ()  # a limp joint is no following error
+        with pytest.raises(TorqueOffError, match="wrist_angle"):
+            controller.move_joints(arm.rest)
+        turn_by_hand(sim, arm, WRIST, arm.upper[WRIST] - 0.1)  # back into its range
+        controller.torque(True)
+        assert controller.state().limp == () and sim.servo(WRIST_SERVO).get("Torque Enable") == 1
+        motion = controller.move_joints(arm.rest, speed=1.0)
+        until_done(controller, sim, motion)

@@ -113,17 +113,18 @@ class FakeBus:
         self.gripper_angle = angle
         return self.gripper_writes[-1]
 
-    def torque(self, on: bool) -> None:
-        self.calls.append(("torque", on))
-        self.torque_on = on
+    def torque(self, on: bool, ids: list[int] | None = None) -> None:
+        self.calls.append(("torque", on) if ids is None else ("torque", on, tuple(ids)))
+        if ids is None:
+            self.torque_on = on
 
     def reboot(self, ids: list[int]) -> None:
         self.calls.append(("reboot", tuple(ids)))
         for servo_id in ids:
             self.hardware_error.pop(servo_id, None)
 
-    def configure(self) -> ConfigureReport:
-        self.calls.append(("configure",))
+    def configure(self, ids: list[int] | None = None) -> ConfigureReport:
+        self.calls.append(("configure",) if ids is None else ("configure", tuple(ids)))
         return ConfigureReport()
 
     def scan(self) -> list:

@@ -152,6 +152,11 @@ class FakeController:
         rest = np.array(self._arm.spec.rest, dtype=float)
         return self._start("home", {"pose": pose, "speed": speed}, JointResult(rest, rest, None), epoch)
 
+    def park(self, *, speed: float | None = None, epoch: int | None = None) -> FakeMotion:
+        """The rest pose (the fake's park pose)."""
+        rest = np.array(self._arm.spec.rest, dtype=float)
+        return self._start("park", {"speed": speed}, JointResult(rest, rest, None), epoch)
+
     def gripper(
         self, *, action: str | None = None, width: float | None = None, epoch: int | None = None
     ) -> FakeMotion:
