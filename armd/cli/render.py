@@ -90,6 +90,32 @@ def state_table(names: list[str], state: dict[str, Any]) -> str:
     faults = state.get("faults") or []
     lines += ["", _faults_heading(faults)]
     lines += [f"  {_fault_line(fault)}" for fault in faults]
+    lines += _limp_lines(state.get("limp") or [])
+    return "\n".join(lines)
+
+
+def _limp_lines(limp: list[dict[str, Any]]) -> list[str]:
+    """The servos left limp while the rest of the arm holds, each with why (none: no lines)."""
+    if not limp:
+        return []
+    return ["", "limp while the rest holds (`armd torque on` to hold them again):"] + [
+        f"  {servo.get('joint')} (servo {servo.get('servo_id')}): {servo.get('message')}" for servo in limp
+    ]
+
+
+def clear_report(result: dict[str, Any]) -> str:
+    """What `armd clear` prints: the servos rebooted, how the arm is now, and every joint left limp and why."""
+    rebooted = result.get("rebooted") or []
+    lines = [f"rebooted servo(s) {', '.join(str(i) for i in rebooted)}" if rebooted else "no servo needed a reboot"]
+    faults = result.get("faults") or []
+    if faults:
+        lines.append("faults still latched:")
+        lines += [f"  {_fault_line(fault)}" for fault in faults]
+    elif not result.get("torque", True):
+        lines.append("faults cleared; the arm is disabled (`armd torque on`)")
+    else:
+        lines.append("faults cleared; the arm holds where it is")
+    lines += _limp_lines(result.get("limp") or [])
     return "\n".join(lines)
 
 

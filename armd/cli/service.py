@@ -1,4 +1,4 @@
-"""Verbs that talk to the service: reach, joints, home, stop, state, torque, clear, gripper; and serve.
+"""Verbs that talk to the service: reach, joints, home, park, stop, state, torque, clear, gripper; and serve.
 
 Importing this module imports neither numpy nor scipy (the client is standard library only), so
 these verbs start fast; ``serve`` and ``reach --sim`` import the service's modules when they run.
@@ -27,7 +27,7 @@ from armd.cli.common import (
     report_error,
 )
 from armd.cli.offline import add_orientation_options, add_position_arguments, joint_table, target_of
-from armd.cli.render import MM_PER_M, Progress, state_table
+from armd.cli.render import MM_PER_M, Progress, clear_report, state_table
 from armd.client import ArmClient, RequestError, ServiceUnavailable
 from armd.errors import ArmdError, ConfigError, MotionError, UnreachableError
 
@@ -43,8 +43,9 @@ SUMMARIES = {
     "home": "move to the rest pose or a named pose",
     "stop": "stop any motion now",
     "state": "joints, servos, faults and loop rate",
-    "torque": "enable or disable servo torque",
-    "clear": "clear latched faults (reboots the faulted servos; leaves the arm disabled)",
+    "torque": "enable or disable servo torque (off drops the arm: asks first)",
+    "park": "move to the sleep (or rest) pose, then turn torque off",
+    "clear": "clear latched faults (reboots only the servos that need it; the arm keeps holding)",
     "gripper": "open or close the gripper, or set its width",
     "serve": "run the service",
 }
@@ -79,6 +80,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     torque = _verb(subparsers, "torque", run_torque)
     torque.add_argument("enable", choices=("on", "off"), help="off drops an unsupported arm (no brakes)")
+    torque.add_argument("--yes", action="store_true",
+                        help="turn torque off without asking (needed when stdin is not a terminal)")
+
+    park = _verb(subparsers, "park", run_park)
+    _add_motion_options(park)
 
     _verb(subparsers, "clear", run_clear)
 
@@ -300,23 +306,75 @@ def run_stop(args: argparse.Namespace) -> int:
 
 
 def run_torque(args: argparse.Namespace) -> int:
-    """Torque on or off."""
-    return _simple(args, lambda c: c.torque(args.enable == "on"), f"torque {args.enable}")
+    """Torque on, or off once confirmed: off drops a holding arm (Dynamixels have no brakes).
+
+    On a terminal it asks; without one (a script, a pipe) it refuses unless ``--yes`` says the
+    caller means it, since nobody would see a question, and a dropped arm is the one thing
+    `torque off` must never do by accident. An arm already limp is not asked about.
+    """
+    if args.enable == "on":
+        return _simple(args, lambda c: c.torque(True), "torque on")
+
+    def run(client: ArmClient) -> int:
+        """Confirm if the arm holds, then turn torque off."""
+        if not args.yes and client.state()["torque"] and not _confirmed_drop(args):
+            return EXIT_USAGE if not sys.stdin.isatty() else EXIT_FAILURE
+        result = client.torque(False)
+        if args.json:
+            print_json(result)
+        else:
+            print("torque off")
+        return EXIT_OK
+
+    return _guarded(args, run, stops=False)
+
+
+DROP_WARNING = "torque off drops the arm where it is (Dynamixels have no brakes); `armd park` sets it down first"
+
+
+def _confirmed_drop(args: argparse.Namespace) -> bool:
+    """Ask on the terminal whether to drop the arm; without a terminal, refuse and say how to confirm."""
+    if not sys.stdin.isatty():
+        report_error(args, f"{DROP_WARNING}; not a terminal, so not asking: pass --yes to confirm", INVALID_PARAMS)
+        return False
+    sys.stderr.write(f"{DROP_WARNING}.\nTurn torque off now? [y/N] ")
+    sys.stderr.flush()
+    try:
+        answer = sys.stdin.readline().strip().lower()
+    except KeyboardInterrupt:
+        answer = ""
+    if answer in ("y", "yes"):
+        return True
+    sys.stderr.write("torque left on\n")
+    return False
+
+
+def run_park(args: argparse.Namespace) -> int:
+    """Move to the park pose (sleep, else rest), then torque off; Ctrl-C stops it holding."""
+
+    def move(client: ArmClient) -> int:
+        """Send the park and print where the arm rests."""
+        result = client.park(speed=args.speed, wait=not args.no_wait)
+        if not args.no_wait and not args.json:
+            print(joint_table(tuple(client.config()["joint_names"]), result["q"]))
+            print("parked; torque off")
+            return EXIT_OK
+        return _motion_result(args, client, result, not args.no_wait)
+
+    return _guarded(args, move, stops=True)
 
 
 def run_clear(args: argparse.Namespace) -> int:
-    """Clear latched faults; say whether the arm is left disabled or still holds (after an e-stop)."""
+    """Clear latched faults; say what was rebooted, whether the arm holds, and which joint is limp and why."""
 
     def run(client: ArmClient) -> int:
-        """Clear, then report what state that left."""
+        """Clear, then report what state that left (exit 1 while a fault stays latched or a servo limp)."""
         result = client.clear_faults()
         if args.json:
             print_json(result)
-        elif client.state()["torque"]:
-            print("faults cleared; the arm holds where it is")
         else:
-            print("faults cleared; the arm is disabled (`armd torque on`)")
-        return EXIT_OK
+            print(clear_report(result))
+        return EXIT_OK if result.get("cleared", True) and not result.get("limp") else EXIT_FAILURE
 
     return _guarded(args, run, stops=False)
 

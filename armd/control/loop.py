@@ -26,7 +26,7 @@ from armd.arm import Arm
 from armd.control.faults import Fault, FaultMonitor, estop_fault, latched_error, only_estop
 from armd.control.recovery import Limp, Recovery, recover
 from armd.control.requests import CallRequest, GripperRequest, Motion, MoveRequest, PathRequest, StopRequest
-from armd.errors import BusError, MotionError, TorqueOffError
+from armd.errors import BusCommandError, BusError, MotionError, TorqueOffError
 from armd.hal.interface import BusState, ServoBus
 from armd.motion.profile import Trajectory, full_acceleration, plan_joint_move, plan_stop, scaled_limits
 from armd.spec import ControllerSpec
@@ -169,6 +169,7 @@ class ControlLoop:
         self._bus_state: BusState | None = None
         self._last_command = 0.0
         self._cause = "start-up"  # what the change of mode being made is for, for the log
+        self._write_failing = False  # the last setpoint write failed (logged once per outage)
 
     def begin(self) -> None:
         """Read the bus once: every servo holding → hold where they are, else disabled. Never moves."""
@@ -260,6 +261,9 @@ class ControlLoop:
                 return
             if not self._torque:
                 self._enable()
+        except BusError as error:
+            motion.fail(BusCommandError(f"{motion.kind}: enabling torque failed: {error}", {"bus": str(error)}))
+            return
         except Exception as error:
             motion.fail(error)
             return
@@ -451,7 +455,11 @@ class ControlLoop:
         try:
             self._bus.write_positions(self._setpoint)
         except BusError as error:  # the next read meets the same port; its failures are what count
-            log.warning("writing setpoints failed: %s", error)
+            if not self._write_failing:
+                log.warning("writing setpoints failed: %s (not logged again until a write succeeds)", error)
+            self._write_failing = True
+        else:
+            self._write_failing = False
 
     def _latch(self, faults: list[Fault]) -> None:
         """Latch new faults: stop motion, then hold the healthy joints where they are, or torque off, per config."""

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from armd.cli.main import main
-from armd.cli.render import Progress, state_table
+from armd.cli.render import Progress, clear_report, state_table
 from armd.client import ArmClient, InvalidParams, MethodNotFound, ServiceUnavailable
 from armd.errors import FaultLatchedError, MotionInterrupted, UnreachableError
 from armd.rpc.api import Methods
@@ -124,7 +124,7 @@ def test_bad_params_exit_2_and_faults_exit_1(
 
 
 def test_simple_verbs(capsys: pytest.CaptureFixture[str], socket_path: str, fake: FakeController) -> None:
-    assert run(capsys, "torque", "off", "--socket", socket_path)[:2] == (0, "torque off\n")
+    assert run(capsys, "torque", "off", "--yes", "--socket", socket_path)[:2] == (0, "torque off\n")
     assert run(capsys, "stop", "--estop", "--socket", socket_path)[0] == 0
     assert run(capsys, "joints", "0.1", "0.2", "--socket", socket_path)[0] == 0
     assert run(capsys, "home", "--socket", socket_path, "--no-wait")[0] == 0
@@ -132,6 +132,59 @@ def test_simple_verbs(capsys: pytest.CaptureFixture[str], socket_path: str, fake
     assert code == 2 and "no gripper" in err
     assert [name for name, _ in fake.calls] == ["torque", "stop", "move_joints", "home"]
     assert fake.calls[1][1] == {"estop": True}
+
+
+class Terminal:
+    """A stdin that is a terminal and answers one line."""
+
+    def __init__(self, answer: str) -> None:
+        self._answer = answer
+
+    def isatty(self) -> bool:
+        return True
+
+    def readline(self) -> str:
+        return self._answer + "\n"
+
+
+def test_torque_off_without_a_terminal_needs_yes_and_drops_nothing(
+    capsys: pytest.CaptureFixture[str], socket_path: str, fake: FakeController
+) -> None:
+    code, _, err = run(capsys, "torque", "off", "--socket", socket_path)
+    assert code == 2 and "--yes" in err and "armd park" in err
+    assert fake.calls == []
+
+
+@pytest.mark.parametrize(("answer", "sent"), [("y", True), ("n", False), ("", False)])
+def test_torque_off_on_a_terminal_asks_first(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, socket_path: str, fake: FakeController,
+    answer: str, sent: bool,
+) -> None:  # fmt: skip
+    monkeypatch.setattr(sys, "stdin", Terminal(answer))
+    code, _, err = run(capsys, "torque", "off", "--socket", socket_path)
+    assert "drops the arm" in err and "[y/N]" in err
+    assert (code == 0) == sent
+    assert fake.calls == ([("torque", {"enable": False})] if sent else [])
+
+
+def test_park_moves_to_the_park_pose_then_says_torque_is_off(
+    capsys: pytest.CaptureFixture[str], socket_path: str, fake: FakeController
+) -> None:
+    code, out, _ = run(capsys, "park", "--speed", "0.5", "--socket", socket_path)
+    assert code == 0 and "parked; torque off" in out
+    assert fake.calls == [("park", {"speed": 0.5})]
+
+
+def test_clear_report_says_what_was_rebooted_and_which_joint_is_limp_and_why() -> None:
+    result = {
+        "cleared": True, "rebooted": [7], "restored": [], "faults": [], "state": "holding", "torque": True,
+        "limp": [{"joint": "wrist_angle", "servo_id": 7, "message": "it cannot hold: outside its range"}],
+    }  # fmt: skip
+    report = clear_report(result)
+    assert "rebooted servo(s) 7" in report and "holds where it is" in report
+    assert "wrist_angle (servo 7): it cannot hold: outside its range" in report and "`armd torque on`" in report
+    table = state_table(["wrist_angle"], {"state": "holding", "q": [0.1], "torque": True, "limp": result["limp"]})
+    assert "limp while the rest holds" in table and "wrist_angle (servo 7): it cannot hold" in table
 
 
 def test_state_table(capsys: pytest.CaptureFixture[str], socket_path: str) -> None:

@@ -191,8 +191,8 @@ def test_sigterm_applies_the_exit_policy_and_exits_0(tmp_path: Path) -> None:
         assert "stopping" in log
         with DynamixelBus(arm.spec, port=bus.device) as hal:
             state = hal.read_state()
-        assert not any(servo.torque for servo in state.servos)  # parked, then torque off
-        assert np.allclose(state.positions, arm.rest, atol=0.02)
+        assert not any(servo.torque for servo in state.servos)  # parked (in the sleep pose), then torque off
+        assert np.allclose(state.positions, arm.spec.poses["sleep"], atol=0.02)
 
 
 def test_unplugged_servo_mid_move_latches_a_fault_shown_by_state(tmp_path: Path) -> None:
