@@ -86,6 +86,22 @@ class FaultMonitor:
         self._bus_failures = 0
         self._lagging_since = np.full(spec.dof, np.nan)
 
+    def threshold(self, fault: Fault) -> str:
+        """The threshold that latched ``fault``, in words for the log (its message has the measured value)."""
+        settings = self._settings
+        if fault.reason in ("missing", "comm"):
+            return f"{settings.missing_cycles} failed cycles in a row"
+        if fault.reason == "overheating":
+            return f"{settings.temperature_limit:g} °C"
+        if fault.reason == "voltage" and fault.servo_id is not None:
+            low, high = self._voltage_range.get(fault.servo_id, UNKNOWN_MODEL_VOLTAGE)
+            return f"{low:g}..{high:g} V"
+        if fault.reason == "following_error":
+            return f"{settings.following_error:g} rad for {settings.following_time:g} s"
+        if fault.reason == "hardware_error":
+            return "any Hardware Error Status bit"
+        return "none"
+
     def reset(self) -> None:
         """Forget counters and timers (after clear_faults)."""
         self._silent_cycles.clear()

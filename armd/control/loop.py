@@ -39,6 +39,7 @@ GRIPPER_TOLERANCE = 0.005  # the gripper has arrived within this of its goal (ab
 GRIPPER_STALL_TIME = 0.3  # a gripper that has not moved for this long is holding something [s]
 GRIPPER_STALL_MOTION = 0.005  # ... where "not moved" means less than this [rad]
 GRIPPER_TIMEOUT = 5.0  # a gripper move ends after this at the latest [s]
+LOOP_CAUSE = "the control loop"  # the cause logged for what the loop does by itself
 
 
 class Mode(str, Enum):
@@ -211,7 +212,7 @@ class ControlLoop:
         """One control cycle: read, check faults, take requests, advance the trajectory, write, publish."""
         now = self._clock()
         self.cycle_starts.append(now)
-        self._cause = "the control loop"
+        self._cause = LOOP_CAUSE
         try:
             state = self._bus.read_state()
         except BusError as error:
@@ -249,7 +250,7 @@ class ControlLoop:
                 self._last_command = now
                 self._parking = False
                 self._accept(request, now)
-        self._cause = "the control loop"
+        self._cause = LOOP_CAUSE
 
     def _accept(self, request: MoveRequest | PathRequest | GripperRequest, now: float) -> None:
         """Start a motion request, or fail its motion with the reason it cannot start."""
@@ -468,13 +469,15 @@ class ControlLoop:
         if not new:
             return
         for fault in new:
-            where = "the bus" if fault.servo_id is None else f"joint {fault.joint}, servo {fault.servo_id}"
-            log.warning("fault latched: %s (%s): %s [%s]", fault.reason, where, fault.message, self._cause)
+            where = "the whole arm" if fault.servo_id is None else f"joint {fault.joint}, servo {fault.servo_id}"
+            log.warning("fault latched: %s (%s): %s [threshold %s; %s]",
+                        fault.reason, where, fault.message, self._monitor.threshold(fault), self._cause)  # fmt: skip
         first = not self._faults
         self._faults.extend(new)
         if not first:
             return
-        self._cause = f"{new[0].reason} fault"
+        if self._cause == LOOP_CAUSE:  # not asked for (an estop is): the fault is the cause
+            self._cause = f"{new[0].reason} fault"
         self._interrupt_motion("fault")
         if self._gripper_motion is not None:
             self._gripper_motion.interrupt("fault")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 
 import numpy as np
 import pytest
@@ -12,7 +13,7 @@ from armd import load_arm
 from armd.control.controller import Controller
 from armd.control.faults import Fault, estop_fault
 from armd.control.loop import TRANSITIONS, Command, Mode, park_pose, refusal
-from armd.control.requests import Motion
+from armd.control.requests import REQUESTER, Motion
 from armd.errors import FaultLatchedError, InvalidParam, MotionInterrupted, TorqueOffError, UnreachableError
 from armd.ik.target import make_target
 from armd.motion.profile import full_acceleration, scaled_limits
@@ -573,3 +574,52 @@ def test_the_loop_refuses_a_mode_change_outside_the_table() -> None:
     assert controller.state().mode is Mode.FAULT
     with pytest.raises(RuntimeError, match="from fault to moving"):
         controller._loop._enter(Mode.MOVING)
+
+
+def loop_log(caplog: pytest.LogCaptureFixture) -> list[str]:
+    """What the control loop logged."""
+    return [record.getMessage() for record in caplog.records if record.name == "armd.control.loop"]
+
+
+@pytest.mark.parametrize(
+    ("inject", "expected"),
+    [
+        (lambda bus: bus.temperature.__setitem__(2, 90.0), ["overheating", "shoulder, servo 2", "90 °C", "65 °C"]),
+        (lambda bus: bus.hardware_error.__setitem__(7, 0x20), ["hardware_error", "servo 7", "overload"]),
+        (lambda bus: bus.silent.add(6), ["missing", "servo 6", "5 cycles", "5 failed cycles in a row"]),
+        (lambda bus: bus.stuck.add(0), ["following_error", "waist", "rad from its setpoint", "0.3 rad for 0.5 s"]),
+    ],
+    ids=["overheating", "hardware_error", "missing", "following_error"],
+)
+def test_every_latch_is_logged_with_reason_joint_servo_measured_value_and_threshold(
+    caplog: pytest.LogCaptureFixture, inject, expected: list[str]
+) -> None:
+    controller, bus, clock = make(torque=True)
+    motion = controller.move_joints(GOAL, speed=1.0)
+    with caplog.at_level(logging.INFO, logger="armd.control.loop"):
+        inject(bus)
+        run_until_done(controller, clock, motion)
+    latched = [line for line in loop_log(caplog) if line.startswith("fault latched")]
+    assert len(latched) == 1 and all(part in latched[0] for part in expected), latched
+    assert any(line.endswith("-> fault (" + expected[0] + " fault)") for line in loop_log(caplog)), loop_log(caplog)
+
+
+def test_clears_estops_and_mode_changes_are_logged_with_who_asked(caplog: pytest.LogCaptureFixture) -> None:
+    controller, bus, clock = make(torque=True)
+    with caplog.at_level(logging.INFO, logger="armd.control.loop"):
+        token = REQUESTER.set("uid 1000 pid 42")
+        try:
+            controller.stop(estop=True)
+            run(controller, clock, 1)
+            controller.clear_faults()
+            bus.hardware_error[7] = 0x04
+            run(controller, clock, 2)
+            controller.clear_faults()
+        finally:
+            REQUESTER.reset(token)
+    lines = loop_log(caplog)
+    assert "mode holding -> fault (estop asked by uid 1000 pid 42)" in lines
+    assert "emergency stop released (clear_faults asked by uid 1000 pid 42)" in lines
+    assert "clearing 1 fault(s) (clear_faults asked by uid 1000 pid 42)" in lines
+    assert any(line.startswith("faults cleared: rebooted [7]") for line in lines), lines
+    assert "mode fault -> holding (clear_faults asked by uid 1000 pid 42)" in lines

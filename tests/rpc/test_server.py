@@ -16,6 +16,7 @@ from typing import Any
 
 import pytest
 
+from armd import load_arm
 from armd.control.controller import Controller
 from armd.rpc.api import ControllerAPI, Methods
 from armd.rpc.server import (
@@ -28,6 +29,7 @@ from armd.rpc.server import (
     bind_socket,
 )
 from tests.support.chains import planar_two_link
+from tests.support.fake_bus import FakeBus
 from tests.support.fake_controller import FakeController
 from tests.support.line_client import MALFORMED, REPLY_TIMEOUT, LineClient
 from tests.support.service_process import wait_for
@@ -350,3 +352,24 @@ def test_controllers_take_the_calls_the_socket_layer_makes(implementation: type)
         actual = inspect.signature(getattr(implementation, name)).parameters
         assert [(p.name, p.kind) for p in actual.values()] == [(p.name, p.kind) for p in expected.values()], name
     assert isinstance(inspect.getattr_static(implementation, "arm"), property)
+
+
+def test_the_loop_logs_who_asked_for_each_change_of_mode(socket_dir: Path, caplog: pytest.LogCaptureFixture) -> None:
+    arm = load_arm("wx250s")
+    controller = Controller(arm, FakeBus(arm.spec))
+    controller.start()
+    methods = Methods(controller)
+    path = socket_dir / "armd.sock"
+    try:
+        with caplog.at_level(logging.INFO, logger="armd.control.loop"), ServerThread(methods, path):
+            client = LineClient(path)
+            assert "result" in client.call("torque", {"enable": True})
+            assert "result" in client.call("stop", {"estop": True})
+            client.close()
+    finally:
+        controller.close("hold")
+        methods.close()
+    lines = [record.getMessage() for record in caplog.records if record.name == "armd.control.loop"]
+    peer = f"uid {os.getuid()} pid {os.getpid()}"
+    assert f"mode disabled -> holding (torque_on asked by {peer})" in lines
+    assert f"mode holding -> fault (estop asked by {peer})" in lines
