@@ -142,7 +142,8 @@ class ControllerSpec:
 @dataclass(frozen=True)
 class ServiceSpec:
     """How ``armd serve`` runs: its socket (None: resolved from the environment), what it does on exit
-    (``hold``: leave torque on; ``park``: move to the rest pose, then torque off) and within how long [s].
+    (``hold``: leave torque on; ``park``: move to the sleep pose, else rest, then torque off) and within
+    how long [s].
     """
 
     socket: str | None = None

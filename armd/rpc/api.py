@@ -5,7 +5,7 @@ the controller method of the same name with typed values, and shapes the typed r
 contract's JSON (``armd.rpc.to_json``). The client (``armd.client.ArmClient``) has a method of the
 same name for each, and the CLI verbs (``armd.cli.service``) call those.
 
-Planning calls (reach, move_joints, home, gripper, torque, clear_faults) run on a small thread pool,
+Planning calls (reach, move_joints, home, park, gripper, torque, clear_faults) run on a small thread pool,
 so IK never blocks the event loop; ``stop``, ``state`` and ``config`` are quick and run inline, so a
 ``stop`` is never queued behind planning. A pending ``wait`` holds no thread: the motion's done
 callback settles an asyncio future.
