@@ -164,7 +164,7 @@ class Controller:
             return request.result(timeout)
         except BusError as error:
             what = getattr(function, "__name__", "the command").replace("_", " ")
-            raise BusCommandError(f"{what}: the servo bus failed: {error}", {"bus": str(error)}) from error
+            raise BusCommandError(f"{what}: {error}", {"bus": str(error)}) from error
 
     @property
     def stop_count(self) -> int:

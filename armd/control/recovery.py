@@ -14,7 +14,7 @@ import logging
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
-from armd.control.faults import Fault
+from armd.control.faults import ESTOP, Fault
 from armd.errors import BusError
 from armd.hal.interface import BusState, ServoBus, ServoReading
 
@@ -52,12 +52,13 @@ def recover(bus: ServoBus, faults: Sequence[Fault], *, holding: bool) -> Recover
     """Reboot, reconfigure and (``holding``) re-enable the servos the faults name; the others are left alone.
 
     Raises BusError only from the first read, before anything was changed (the port is gone). A
-    fault of the whole bus (no servo named) names every servo: any of them may have lost power.
+    fault of the whole bus (no servo named, not an e-stop) names every servo: any may have lost power.
     """
     state = bus.read_state()
     readings = {r.id: r for r in state.servos}
     named = {f.servo_id for f in faults if f.servo_id is not None}
-    affected = set(readings) if any(f.servo_id is None for f in faults) else named & set(readings)
+    whole_bus = any(f.servo_id is None and f.reason != ESTOP for f in faults)
+    affected = set(readings) if whole_bus else named & set(readings)
     limp = {i: Limp(i, readings[i].joint, f"does not answer: {readings[i].error}") for i in affected
             if not readings[i].ok}  # fmt: skip
     unreachable = set(limp)

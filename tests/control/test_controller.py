@@ -14,7 +14,14 @@ from armd.control.controller import Controller
 from armd.control.faults import Fault, estop_fault
 from armd.control.loop import TRANSITIONS, Command, Mode, park_pose, refusal
 from armd.control.requests import REQUESTER, Motion
-from armd.errors import FaultLatchedError, InvalidParam, MotionInterrupted, TorqueOffError, UnreachableError
+from armd.errors import (
+    BusCommandError,
+    FaultLatchedError,
+    InvalidParam,
+    MotionInterrupted,
+    TorqueOffError,
+    UnreachableError,
+)
 from armd.ik.target import make_target
 from armd.motion.profile import full_acceleration, scaled_limits
 from armd.rpc import to_json
@@ -623,3 +630,31 @@ def test_clears_estops_and_mode_changes_are_logged_with_who_asked(caplog: pytest
     assert "clearing 1 fault(s) (clear_faults asked by uid 1000 pid 42)" in lines
     assert any(line.startswith("faults cleared: rebooted [7]") for line in lines), lines
     assert "mode fault -> holding (clear_faults asked by uid 1000 pid 42)" in lines
+
+
+def test_clearing_an_estop_with_another_fault_touches_only_the_faulted_servo() -> None:
+    controller, bus, clock = make(torque=True)
+    controller.stop(estop=True)
+    bus.hardware_error[7] = 0x04
+    run(controller, clock, 2)
+    bus.calls.clear()
+    controller.clear_faults()
+    assert bus.calls == [("reboot", (7,)), ("configure", (7,)), ("torque", True, (7,))]
+    assert controller.state().mode == "holding"
+
+
+def test_clear_faults_while_the_port_is_gone_says_so_changes_nothing_and_works_once_it_is_back() -> None:
+    controller, bus, clock = make(torque=True)
+    bus.read_fails = True
+    run(controller, clock, 10)
+    latched = controller.state().faults
+    assert [f.reason for f in latched] == ["comm"]
+    with pytest.raises(BusCommandError, match="read timed out"):
+        controller.clear_faults()
+    state = controller.state()
+    assert state.faults == latched and state.torque and state.mode == "fault"
+    bus.read_fails = False
+    bus.calls.clear()
+    controller.clear_faults()
+    assert controller.state().mode == "holding" and controller.state().faults == ()
+    assert ("torque", False) not in bus.calls
