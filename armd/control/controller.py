@@ -10,6 +10,7 @@ clock, so no test depends on machine speed.
 from __future__ import annotations
 
 import contextlib
+import logging
 import threading
 import time
 from collections.abc import Callable
@@ -23,13 +24,15 @@ from armd.control.loop import GRIPPER_TOLERANCE, Command, ControlLoop, Mode, Pub
 from armd.control.recovery import Recovery
 from armd.control.requests import CallRequest, GripperRequest, Motion, MoveRequest, PathRequest, StopRequest
 from armd.control.results import ArmState, GripperResult, JointResult, MotionResult, ReachResult
-from armd.errors import BusCommandError, BusError, InvalidParam, MotionInterrupted, UnreachableError
+from armd.errors import BusCommandError, BusError, InvalidParam, MotionError, MotionInterrupted, UnreachableError
 from armd.hal.interface import ServoBus
 from armd.ik.result import IKResult
 from armd.ik.target import Target
 from armd.motion.line import plan_line
 from armd.motion.profile import scaled_limits
 from armd.spec import EXIT_POLICIES, FAULT_POLICIES, ControllerSpec
+
+log = logging.getLogger(__name__)
 
 JITTER_PERCENTILE = 99.0  # loop_jitter_ms is this percentile of |period − nominal|
 CALL_TIMEOUT = 5.0  # how long a caller waits for the loop to run a bus call [s]
@@ -90,7 +93,7 @@ class Controller:
                 if park_pose(self._arm) is None or published.limp:
                     self.torque(False)
                 else:
-                    self.park().wait(max(deadline - time.monotonic(), 0.0))
+                    self._park_on_exit(max(deadline - time.monotonic(), 0.0))
         finally:
             self._halt.set()
             self._wake.set()
@@ -98,6 +101,13 @@ class Controller:
                 self._thread.join(max(deadline - time.monotonic(), self._period * 10))
             self._loop.shutdown()
             self._bus.close()
+
+    def _park_on_exit(self, timeout: float) -> None:
+        """The exit policy ``park``; cut short (a fault, a stop, the time up), the arm holds where it got to."""
+        try:
+            self.park().wait(timeout)
+        except (MotionError, TimeoutError) as error:
+            log.warning("parking on exit did not finish (%s); the arm holds where it is", error)
 
     def add_tick_listener(self, callback: Callable[[], None]) -> None:
         """Call ``callback()`` from the loop thread after every cycle (watchdog pings); it must be quick."""

@@ -1,4 +1,4 @@
-"""The bus process killed under a running service: it says the port is gone, keeps serving, recovers when back."""
+"""Bus faults under a running service: a killed bus process (the port gone, then back); an overloaded servo."""
 
 from __future__ import annotations
 
@@ -46,3 +46,24 @@ def test_clear_faults_after_the_bus_process_is_killed_says_the_port_is_gone_then
                 log = service.log()
         assert "Traceback" not in log and "internal error" not in log, log
         assert log.count("writing setpoints failed") <= 2, log  # once per outage, not once per cycle
+
+
+def test_armd_clear_reboots_the_overloaded_servo_and_the_arm_keeps_holding() -> None:
+    config = bundled_dir() / "wx250s.yaml"
+    with sim_bus(config) as bus, running_service("--config", str(config), "--port", bus.device) as service:
+        client = service.client()
+        client.home()
+        assert bus.command("fault 7 hardware_error 0x20").startswith("ok")
+        wait_for(lambda: client.state()["state"] == "fault", what="the overload to latch")
+        assert bus.command("clear 7").startswith("ok")  # the overload is over; the servo's latch is not
+        cleared = service.cli("clear")
+        assert cleared.returncode == 0, cleared.stdout + cleared.stderr
+        assert "rebooted servo(s) 7" in cleared.stdout and "holds where it is" in cleared.stdout
+        state = client.state()
+        assert state["state"] == "holding" and state["torque"] and state["limp"] == []
+        shown = service.cli("state")
+        assert "state holding" in shown.stdout and "faults: none" in shown.stdout
+        client.close()
+        log = service.log()
+    assert "fault latched: hardware_error (joint wrist_angle, servo 7)" in log and "overload" in log
+    assert "servo 7 (wrist_angle) rebooted" in log
