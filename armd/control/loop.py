@@ -1,7 +1,8 @@
 """The control loop's state machine: what runs in the loop thread, one ``step()`` per cycle.
 
 Modes (``Mode``): disabled (torque off) → holding → moving → holding; fault (latched until
-``clear_faults``; an emergency stop is a fault that enabling torque again also releases).
+``clear_faults``, which leaves a holding arm holding; an emergency stop is a fault that enabling
+torque again also releases).
 ``TRANSITIONS`` lists every change of mode the loop may make, and ``refusal`` every precondition of
 a command: the controller asks it before planning, the loop again before starting.
 Every cycle reads the servos, runs the fault checks, takes queued requests, advances the active
@@ -56,7 +57,7 @@ TRANSITIONS: dict[Mode, frozenset[Mode]] = {
     Mode.DISABLED: frozenset({Mode.HOLDING, Mode.FAULT}),  # torque on; a fault
     Mode.HOLDING: frozenset({Mode.MOVING, Mode.DISABLED, Mode.FAULT}),  # a motion or parking; torque off; a fault
     Mode.MOVING: frozenset({Mode.HOLDING, Mode.DISABLED, Mode.FAULT}),  # settled; torque off; a fault
-    Mode.FAULT: frozenset({Mode.DISABLED, Mode.HOLDING}),  # cleared (or torque off); an e-stop alone released
+    Mode.FAULT: frozenset({Mode.DISABLED, Mode.HOLDING}),  # cleared: holding on (or limp); torque off; e-stop released
 }
 
 
