@@ -1,11 +1,14 @@
-"""Benchmark of the service on the simulated bus: socket round trip, `armd state` process time,
+"""Benchmark of the service on the simulated bus: socket and WebSocket round trips, `armd state` process time,
 state-notification throughput with many subscribers (and the loop rate meanwhile), resident memory.
 
     python bench/service_bench.py                   # memory run of 60 s
     python bench/service_bench.py --memory-s 600    # the 10-minute run
 
-Targets: round trip p99 <= 5 ms; `armd state` <= 150 ms; loop rate unaffected by 100 subscribers;
-resident memory <= 120 MB and flat over the run. Prints a table; asserts nothing.
+    python bench/service_bench.py --stop            # only: stop latency under floods
+
+Targets: round trip p99 <= 5 ms (WebSocket: <= 10 ms); stop to the first braking setpoint p99 <= 15 ms
+under every flood; `armd state` <= 150 ms; loop rate unaffected by 100 subscribers, loop jitter by
+10 web clients at 30 Hz; resident memory <= 120 MB and flat over the run. Prints a table; asserts nothing.
 """
 
 from __future__ import annotations
@@ -14,18 +17,23 @@ import argparse
 import contextlib
 import json
 import os
+import re
 import selectors
 import socket
 import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
+
+from websockets.sync.client import ClientConnection, connect  # noqa: E402
 
 from armd.client import ArmClient, ServiceUnavailable  # noqa: E402
 from armd.errors import FaultLatchedError  # noqa: E402
@@ -38,28 +46,39 @@ MEMORY_SAMPLE_S = 10.0
 MOVE_EVERY_S = 3.0
 START_TIMEOUT_S = 60.0
 KIB = 1024
+WEB_CLIENTS = 10
+WEB_RATE_HZ = 30.0
+WEB_LOAD_S = 5.0
+PAGE_LINE = re.compile(rb"serving the web page on http://(\S+)/")
 
 
 @contextlib.contextmanager
-def service(config: str) -> Iterator[tuple[subprocess.Popen[bytes], str]]:
-    """`armd serve --sim` in a subprocess, on a fresh socket; yields (process, socket path) once it answers."""
+def service(config: str) -> Iterator[tuple[subprocess.Popen[bytes], str, str]]:
+    """`armd serve --sim --http` in a subprocess, on a fresh socket and port; yields (process, socket path,
+    WebSocket URL) once both answer."""
     with tempfile.TemporaryDirectory(prefix="armd-bench-", dir="/tmp") as directory:
         path = os.path.join(directory, "armd.sock")
-        process = subprocess.Popen(
-            [sys.executable, "-m", "armd", "serve", "--sim", "--config", config, "--socket", path],
-            cwd=REPO, stderr=subprocess.DEVNULL, env={**os.environ, "PYTHONPATH": str(REPO)},
-        )  # fmt: skip
+        log_path = Path(directory) / "serve.log"
+        with log_path.open("wb") as log:
+            process = subprocess.Popen(
+                [sys.executable, "-m", "armd", "serve", "--sim", "--config", config, "--socket", path,
+                 "--http", "127.0.0.1:0"],
+                cwd=REPO, stderr=log, env={**os.environ, "PYTHONPATH": str(REPO)},
+            )  # fmt: skip
         try:
             deadline = time.monotonic() + START_TIMEOUT_S
             while True:
                 try:
                     ArmClient(path).close()
-                    break
+                    page = PAGE_LINE.search(log_path.read_bytes())
+                    if page:
+                        break
                 except ServiceUnavailable:
-                    if process.poll() is not None or time.monotonic() > deadline:
-                        raise RuntimeError("the service did not start") from None
-                    time.sleep(0.05)
-            yield process, path
+                    pass
+                if process.poll() is not None or time.monotonic() > deadline:
+                    raise RuntimeError("the service did not start")
+                time.sleep(0.05)
+            yield process, path, f"ws://{page.group(1).decode()}/rpc"
         finally:
             process.terminate()
             process.wait(START_TIMEOUT_S)
@@ -80,6 +99,50 @@ def round_trip(path: str) -> tuple[float, float]:
             client.state()
             times.append((time.perf_counter() - start) * 1e3)
     return percentile(times, 0.5), percentile(times, 0.99)
+
+
+def web_round_trip(url: str) -> tuple[float, float]:
+    """p50 and p99 [ms] of `state` through the WebSocket."""
+    times = []
+    request = json.dumps({"jsonrpc": "2.0", "id": 1, "method": "state"})
+    with connect(url) as ws:
+        for _ in range(ROUND_TRIPS):
+            start = time.perf_counter()
+            ws.send(request)
+            ws.recv()
+            times.append((time.perf_counter() - start) * 1e3)
+    return percentile(times, 0.5), percentile(times, 0.99)
+
+
+def web_load(path: str, url: str) -> tuple[float, float, float]:
+    """(notifications/s received, loop jitter [ms] before, during) with WEB_CLIENTS WebSocket subscribers,
+    each reading as a page does."""
+    with ArmClient(path) as client:
+        jitter_before = client.state()["loop_jitter_ms"]
+    received = [0] * WEB_CLIENTS
+    done = threading.Event()
+
+    def drain(index: int, ws: ClientConnection) -> None:
+        """Read notifications until told to stop."""
+        while not done.is_set():
+            with contextlib.suppress(TimeoutError):
+                ws.recv(timeout=0.5)
+                received[index] += 1
+
+    with contextlib.ExitStack() as stack:
+        clients = [stack.enter_context(connect(url)) for _ in range(WEB_CLIENTS)]
+        for ws in clients:
+            ws.send(json.dumps({"jsonrpc": "2.0", "id": 1, "method": "subscribe", "params": {"rate_hz": WEB_RATE_HZ}}))
+        threads = [threading.Thread(target=drain, args=(i, ws)) for i, ws in enumerate(clients)]
+        for thread in threads:
+            thread.start()
+        time.sleep(WEB_LOAD_S)  # a benchmark's measuring window, not a test's wait
+        with ArmClient(path) as client:
+            jitter_during = client.state()["loop_jitter_ms"]
+        done.set()
+        for thread in threads:
+            thread.join()
+    return sum(received) / WEB_LOAD_S, jitter_before, jitter_during
 
 
 def state_process(path: str) -> tuple[float, float]:
@@ -173,19 +236,186 @@ def memory_run(process: subprocess.Popen[bytes], path: str, duration: float) -> 
     return samples, faults
 
 
+# -- stop under floods ---------------------------------------------------------------------------
+
+STOP_TRIALS = 25
+STOP_MOVE_S = 0.4  # how long the arm moves before each stop [s]
+FLOOD_CONNECTIONS = 150
+FLOOD_PIPELINED = 3000
+
+FLOOD_SCRIPT = r"""
+import json, socket, sys, time
+path, kind, connections, pipelined = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+state = {"jsonrpc": "2.0", "method": "state"}
+if kind == "batches":  # the largest batch accepted, back to back, replies read
+    line = (json.dumps([state] * 64) + "\n").encode()
+    with socket.socket(socket.AF_UNIX) as s:
+        s.connect(path)
+        s.setblocking(False)
+        while True:
+            try:
+                s.sendall(line)
+            except BlockingIOError:
+                time.sleep(0.001)
+            try:
+                while s.recv(1 << 20):
+                    pass
+            except BlockingIOError:
+                pass
+elif kind == "huge-batch":  # 20,000 notifications in one line, over and over (refused whole)
+    line = (json.dumps([state] * 20000) + "\n").encode()
+    with socket.socket(socket.AF_UNIX) as s:
+        s.connect(path)
+        while True:
+            s.sendall(line)
+            s.recv(1 << 16)
+else:  # many connections pipelining requests and never reading a reply
+    request = b"".join(
+        (json.dumps({**state, "id": i}) + "\n").encode() for i in range(pipelined)
+    )
+    sockets = []
+    for _ in range(connections):
+        s = socket.socket(socket.AF_UNIX)
+        s.connect(path)
+        s.setblocking(False)
+        sockets.append([s, request])
+    while True:
+        for entry in sockets:
+            s, rest = entry
+            if rest:
+                try:
+                    entry[1] = rest[s.send(rest):]
+                except (BlockingIOError, BrokenPipeError, ConnectionResetError):
+                    pass
+        time.sleep(0.01)
+"""
+
+FLOODS = {
+    "no flood": None,
+    "batches of 64 `state` back to back": ("batches", 1, 0),
+    "20,000-entry batches (refused)": ("huge-batch", 1, 0),
+    f"{FLOOD_CONNECTIONS} connections x {FLOOD_PIPELINED} pipelined, unread": (
+        "pipeline", FLOOD_CONNECTIONS, FLOOD_PIPELINED,
+    ),
+}  # fmt: skip
+
+
+class RecordingBus:
+    """The service's bus with every setpoint write time-stamped (what the servos were told, and when)."""
+
+    def __init__(self, bus: Any) -> None:
+        self._bus = bus
+        self.writes: list[tuple[float, Any]] = []
+
+    def write_positions(self, q: Any) -> Any:
+        """Record, then send, one cycle's setpoints."""
+        self.writes.append((time.monotonic(), q.copy()))
+        return self._bus.write_positions(q)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._bus, name)
+
+
+def first_deceleration(writes: list[tuple[float, Any]], after: float) -> float | None:
+    """When the first setpoint after ``after`` stepped less far than the one before it (the brake began)."""
+    import numpy as np
+
+    for (_, q0), (_, q1), (t2, q2) in zip(writes, writes[1:], writes[2:], strict=False):
+        if t2 > after and np.max(np.abs(q2 - q1)) < np.max(np.abs(q1 - q0)) - 1e-9:
+            return t2
+    return None
+
+
+def stop_latencies(bus: RecordingBus, path: str, arm: Any, trials: int) -> list[float]:
+    """Stop latency [ms] of ``trials`` stops, each sent while joint 0 moves at full speed."""
+    latencies = []
+    with ArmClient(path) as client:
+        for trial in range(trials):
+            far = list(arm.rest)
+            far[0] = arm.upper[0] * 0.8 if trial % 2 == 0 else arm.lower[0] * 0.8
+            client.move_joints(far, speed=1.0, wait=False)
+            time.sleep(STOP_MOVE_S)
+            sent = time.monotonic()
+            client.stop()
+            deadline = sent + 2.0
+            while (braked := first_deceleration(bus.writes[-400:], sent)) is None and time.monotonic() < deadline:
+                time.sleep(0.005)
+            if braked is not None:
+                latencies.append((braked - sent) * 1000.0)
+            while client.state()["moving"]:
+                time.sleep(0.02)
+    return latencies
+
+
+def stop_under_floods(config: str, trials: int) -> list[tuple[str, str, str]]:
+    """Rows: stop → first decelerating setpoint, p50 / p99 / max, with no flood and under each flood."""
+    from armd.arm import load_arm
+    from armd.rpc.api import Methods
+    from armd.rpc.server import ServerThread
+    from armd.service.daemon import open_bus, start_controller
+
+    arm = load_arm(config)
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="armd-bench-", dir="/tmp") as directory, open_bus(
+        arm, sim=True, port=None
+    ) as real_bus:
+        bus = RecordingBus(real_bus)
+        controller = start_controller(arm, bus)
+        methods = Methods(controller)
+        path = os.path.join(directory, "armd.sock")
+        try:
+            with ServerThread(methods, path):
+                ArmClient(path).torque(True)
+                for name, flood in FLOODS.items():
+                    flooder = None
+                    if flood is not None:
+                        kind, connections, pipelined = flood
+                        flooder = subprocess.Popen(
+                            [sys.executable, "-c", FLOOD_SCRIPT, path, kind, str(connections), str(pipelined)],
+                            stderr=subprocess.DEVNULL,
+                        )
+                        time.sleep(1.0)  # let the flood build up
+                    try:
+                        latencies = stop_latencies(bus, path, arm, trials)
+                    finally:
+                        if flooder is not None:
+                            flooder.kill()
+                            flooder.wait()
+                    p50, p99 = percentile(latencies, 0.5), percentile(latencies, 0.99)
+                    value = f"{p50:.1f} / {p99:.1f} / {max(latencies):.1f} ms ({len(latencies)})"
+                    rows.append((f"stop -> braking setpoint p50/p99/max, {name}", value, "p99 <= 15 ms"))
+        finally:
+            controller.close("hold", arm.spec.service.stop_timeout)
+            methods.close()
+    return rows
+
+
 def main() -> int:
     """Run every measurement and print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--config", default="wx250s", help="bundled name or path (default wx250s)")
     parser.add_argument("--memory-s", type=float, default=60.0, help="length of the memory run [s] (issue: 600)")
+    parser.add_argument("--stop", action="store_true", help="only the stop latency under floods")
+    parser.add_argument("--stop-trials", type=int, default=STOP_TRIALS, help="stops per flood")
     args = parser.parse_args()
-    with service(args.config) as (process, path):
+    if args.stop:
+        print_table(stop_under_floods(args.config, args.stop_trials))
+        return 0
+    with service(args.config) as (process, path, url):
         startup_rss = rss_mib(process.pid)
         p50, p99 = round_trip(path)
+        web_p50, web_p99 = web_round_trip(url)
+        web_rate, jitter_before, jitter_during = web_load(path, url)
         state_median, state_max = state_process(path)
         rows = [
             ("socket round trip `state` p50", f"{p50:.2f} ms", ""),
             ("socket round trip `state` p99", f"{p99:.2f} ms", "<= 5 ms"),
+            ("WebSocket round trip `state` p50", f"{web_p50:.2f} ms", ""),
+            ("WebSocket round trip `state` p99", f"{web_p99:.2f} ms", "<= 10 ms"),
+            (f"notifications/s, {WEB_CLIENTS} WebSocket clients at {WEB_RATE_HZ:g} Hz", f"{web_rate:.0f}",
+             f"ideal {WEB_CLIENTS * WEB_RATE_HZ:.0f}"),
+            (f"loop jitter before / with {WEB_CLIENTS} WebSocket clients",
+             f"{jitter_before:.2f} / {jitter_during:.2f} ms", "same"),
             ("`armd state` process, median", f"{state_median:.0f} ms", "<= 150 ms"),
             ("`armd state` process, max", f"{state_max:.0f} ms", ""),
         ]
@@ -200,11 +430,17 @@ def main() -> int:
         rows.append((f"resident memory over {args.memory_s:.0f} s: first / last / max",
                      f"{rss[0]:.1f} / {rss[-1]:.1f} / {max(rss):.1f} MiB", "flat"))  # fmt: skip
         rows.append(("faults latched during the memory run (cleared)", f"{faults}", "0"))
+    rows += stop_under_floods(args.config, args.stop_trials)
+    print_table(rows)
+    return 0
+
+
+def print_table(rows: list[tuple[str, str, str]]) -> None:
+    """The measures as an aligned table."""
     width = max(len(name) for name, _, _ in rows)
     print(f"{'measure':<{width}}  {'value':>24}  target")
     for name, value, target in rows:
         print(f"{name:<{width}}  {value:>24}  {target}")
-    return 0
 
 
 if __name__ == "__main__":

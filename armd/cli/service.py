@@ -10,6 +10,7 @@ import argparse
 import math
 import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from armd.cli.common import (
@@ -25,6 +26,7 @@ from armd.cli.common import (
     finite_float,
     print_json,
     report_error,
+    urdf_config_message,
 )
 from armd.cli.offline import add_orientation_options, add_position_arguments, joint_table, target_of
 from armd.cli.render import MM_PER_M, Progress, clear_report, state_table
@@ -60,6 +62,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     reach.add_argument("--linear", action="store_true", help="move the tool along a straight line")
     reach.add_argument("--closest", action="store_true", help="if out of reach, go to the closest pose (exit 4)")
     reach.add_argument("--sim", action="store_true", help="run a private service on a simulated arm, then exit")
+    reach.add_argument("--sim-fast", action="store_true", help="as --sim, the simulated bus without wire timing")
     add_config_option(reach)
 
     joints = _verb(subparsers, "joints", run_joints)
@@ -94,9 +97,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     serve = subparsers.add_parser("serve", help=SUMMARIES["serve"], description="Run the armd service (foreground).")
     source = serve.add_mutually_exclusive_group()
-    source.add_argument("--sim", action="store_true", help="serve a simulated arm (a simulated bus process)")
+    source.add_argument("--sim", action="store_true",
+                        help="serve a simulated arm (a simulated bus process, bytes taking their wire time)")
+    source.add_argument("--sim-fast", action="store_true", help="as --sim, but the bus answers at once (tests)")
     source.add_argument("--port", metavar="DEVICE", help="serial device, overriding the config's bus.port")
     serve.add_argument("--socket", metavar="PATH", help="socket path (default: $ARMD_SOCKET, $RUNTIME_DIRECTORY, ...)")
+    serve.add_argument("--http", metavar="[HOST:]PORT",
+                       help="also serve the web page and its WebSocket API (host default 127.0.0.1; "
+                            "a non-loopback host needs `armd http-token` first)")
     add_config_option(serve)
     serve.set_defaults(func=run_serve)
 
@@ -115,7 +123,7 @@ def _verb(
 
 def _add_motion_options(parser: argparse.ArgumentParser) -> None:
     """--speed and --no-wait, shared by the motion verbs."""
-    parser.add_argument("--speed", type=finite_float, metavar="S", help="fraction of the configured limits, (0, 1]")
+    parser.add_argument("--speed", type=finite_float, metavar="S", help="fraction of the configured limits, [0.01, 1]")
     parser.add_argument("--no-wait", action="store_true", help="return once the motion has started")
 
 
@@ -178,11 +186,11 @@ def _started(args: argparse.Namespace, result: dict[str, Any]) -> int:
 
 def run_reach(args: argparse.Namespace) -> int:
     """Reach a point through the running service, or (``--sim``) through a private simulated one."""
-    if args.sim:
+    if args.sim or args.sim_fast:
         from armd.service.daemon import local_sim_service
 
         try:
-            with local_sim_service(args.config) as socket_path:
+            with local_sim_service(args.config, sim_fast=args.sim_fast) as socket_path:
                 args.socket = str(socket_path)
                 return _guarded(args, lambda client: _reach(args, client), stops=True)
         except ConfigError as exc:
@@ -408,7 +416,12 @@ def run_state(args: argparse.Namespace) -> int:
 
 
 def run_serve(args: argparse.Namespace) -> int:
-    """The long-running service (see armd.service.daemon)."""
+    """The long-running service (see armd.service.daemon); a URDF config is refused with the way to convert it."""
     from armd.service.daemon import serve
 
-    return serve(config=args.config, sim=args.sim, port=args.port, socket=args.socket)
+    if args.config is not None and args.config.lower().endswith(".urdf"):
+        report_error(args, urdf_config_message(Path(args.config)), INVALID_PARAMS, {"path": args.config})
+        return EXIT_USAGE
+    return serve(
+        config=args.config, sim=args.sim, port=args.port, socket=args.socket, sim_fast=args.sim_fast, http=args.http
+    )

@@ -22,7 +22,15 @@ import numpy as np
 from armd.arm import Arm
 from armd.control.loop import GRIPPER_TOLERANCE, Command, ControlLoop, Mode, Published, park_pose, refusal
 from armd.control.recovery import Recovery
-from armd.control.requests import CallRequest, GripperRequest, Motion, MoveRequest, PathRequest, StopRequest
+from armd.control.requests import (
+    CallRequest,
+    GripperRequest,
+    HoldRequest,
+    Motion,
+    MoveRequest,
+    PathRequest,
+    StopRequest,
+)
 from armd.control.results import ArmState, GripperResult, JointResult, MotionResult, ReachResult
 from armd.errors import BusCommandError, BusError, InvalidParam, MotionError, MotionInterrupted, UnreachableError
 from armd.hal.interface import ServoBus
@@ -30,13 +38,14 @@ from armd.ik.result import IKResult
 from armd.ik.target import Target
 from armd.motion.line import plan_line
 from armd.motion.profile import scaled_limits
-from armd.spec import EXIT_POLICIES, FAULT_POLICIES, ControllerSpec
+from armd.spec import EXIT_POLICIES, FAULT_POLICIES, ControllerSpec, joint_range_text, joint_value_text
 
 log = logging.getLogger(__name__)
 
 JITTER_PERCENTILE = 99.0  # loop_jitter_ms is this percentile of |period − nominal|
 CALL_TIMEOUT = 5.0  # how long a caller waits for the loop to run a bus call [s]
-HOLD_WAIT = 10.0  # how long a linear move waits for a preempted motion to brake [s]
+HOLD_WAIT = 10.0  # how long a linear move waits for a preempted motion to brake (and torque to come on) [s]
+REST_POSE = "rest"  # the name `home` takes for the config's rest pose, beside the named poses
 
 
 class Controller:
@@ -63,6 +72,7 @@ class Controller:
         self._lower, self._upper = arm.lower, arm.upper
         self._stop_lock = threading.Lock()
         self._stops = 0  # stops asked for; each cancels the motions requested before it, planned or not
+        self._state_cache: tuple[Published, ArmState] | None = None  # a flood of state calls costs one FK a cycle
 
     @property
     def arm(self) -> Arm:
@@ -190,27 +200,36 @@ class Controller:
         if self._stops != epoch:
             raise MotionInterrupted(f"{kind}: interrupted (stop) while it was being planned", {"reason": "stop"})
 
-    def _submit(self, request: MoveRequest | PathRequest | GripperRequest, epoch: int) -> Motion:
+    def _queue(self, request: MoveRequest | PathRequest | GripperRequest | HoldRequest, epoch: int) -> None:
         """Queue a motion request unless a stop came after it; the loop picks it up next cycle.
 
         The check and the queueing hold the stop lock, so a stop either comes before (and cancels the
         request here) or after (and the loop meets the request before the stop in its queue).
         """
+        kind = request.kind if isinstance(request, HoldRequest) else request.motion.kind
         with self._stop_lock:
-            self._check_not_stopped(epoch, request.motion.kind)
+            self._check_not_stopped(epoch, kind)
             self._loop.requests.put(request)
+
+    def _submit(self, request: MoveRequest | PathRequest | GripperRequest, epoch: int) -> Motion:
+        """Queue a motion request (see ``_queue``) and return its motion."""
+        self._queue(request, epoch)
         return request.motion
 
     def _speed(self, speed: float | None) -> float:
-        """The speed scale: the config's default, or the caller's (in (0, 1], checked at the entry)."""
+        """The speed scale: the config's default, or the caller's (in [0.01, 1], checked at the entry)."""
         return self.settings.speed if speed is None else speed
 
     def _check_goal(self, q: np.ndarray) -> np.ndarray:
         """q when every angle lies within its joint's limits, else InvalidParam naming the joint and its range."""
         q = np.asarray(q, dtype=float)
-        for name, value, low, high in zip(self._arm.joint_names, q, self._lower, self._upper, strict=True):
+        for joint, value, low, high in zip(self._arm.spec.joints, q, self._lower, self._upper, strict=True):
             if not low <= value <= high:
-                raise InvalidParam("q", f"joint {name} {value:g} rad is outside [{low:g}, {high:g}]")
+                raise InvalidParam(
+                    "q",
+                    f"joint {joint.name} {joint_value_text(value, joint.type)} is outside its limits "
+                    f"{joint_range_text(low, high, joint.type)}",
+                )
         return q
 
     def _check(self, command: Command) -> Published:
@@ -259,14 +278,14 @@ class Controller:
         return np.asarray(self._arm.fk(q)[:3, 3], dtype=float)
 
     def home(self, pose: str | None = None, *, speed: float | None = None, epoch: int | None = None) -> Motion:
-        """Move to a named pose, or the rest pose when ``pose`` is None."""
-        if pose is None:
+        """Move to a named pose, or the rest pose when ``pose`` is None or ``"rest"``."""
+        poses = self._arm.spec.poses
+        if pose is None or (pose == REST_POSE and pose not in poses):
             if not self._arm.spec.rest:
                 raise InvalidParam("pose", "this arm has no rest pose configured")
             return self.move_joints(self._arm.rest, speed=speed, epoch=epoch)
-        poses = self._arm.spec.poses
         if pose not in poses:
-            known = ", ".join(sorted(poses)) or "none"
+            known = ", ".join([REST_POSE, *sorted(poses)])
             raise InvalidParam("pose", f"unknown pose {pose!r} (configured: {known})")
         return self.move_joints(np.array(poses[pose], dtype=float), speed=speed, epoch=epoch)
 
@@ -321,22 +340,16 @@ class Controller:
             pose = self._arm.fk(closest.q)
             target = pose[:3, 3]
             rotation = pose[:3, :3] if rotation is not None else None
-        published = self._current()
-        if published.mode is Mode.MOVING:
-            self._loop.requests.put(StopRequest(reason="preempted"))
-            published = self._wait_until(lambda p: p.mode is not Mode.MOVING, HOLD_WAIT)
-        if not published.torque:
-            self._check_not_stopped(epoch, "reach")  # a stop since: no torque on for a motion that will not run
-            self.torque(True)
-            published = self._wait_until(lambda p: p.torque, CALL_TIMEOUT)
-        self._check(Command.MOVE)
+        hold = HoldRequest("reach")
+        self._queue(hold, epoch)
+        if self._thread is None:
+            self.step()
+        setpoint, version = hold.hold_point(HOLD_WAIT if self._thread is not None else 0.0)
         velocity, acceleration = scaled_limits(self._arm, scale)
-        trajectory, last = plan_line(
-            self._arm, published.setpoint, target, velocity, acceleration, rotation=rotation, axis=axis
-        )
+        trajectory, last = plan_line(self._arm, setpoint, target, velocity, acceleration, rotation=rotation, axis=axis)
         goal = trajectory.goal.copy()
         motion = Motion("reach", partial(self._reach_result, target, goal, last))
-        return self._submit(PathRequest(motion, trajectory, published.version), epoch)
+        return self._submit(PathRequest(motion, trajectory, version), epoch)
 
     def gripper(self, *, action: str | None = None, width: float | None = None, epoch: int | None = None) -> Motion:
         """Open or close (``action``), else go to ``width`` [m]; closing on an object stops there and holds it."""
@@ -411,8 +424,17 @@ class Controller:
         return self._call(self._loop.clear_faults, timeout=CALL_TIMEOUT * 2)
 
     def state(self) -> ArmState:
-        """The latest published state, with the tool position and the loop's timing."""
+        """The latest published state, with the tool position and the loop's timing (computed once per cycle)."""
         published = self._current()
+        cached = self._state_cache
+        if cached is not None and cached[0] is published:
+            return cached[1]
+        state = self._snapshot(published)
+        self._state_cache = (published, state)
+        return state
+
+    def _snapshot(self, published: Published) -> ArmState:
+        """The ArmState of one published cycle."""
         bus_state = published.bus_state
         q = None if bus_state is None else bus_state.positions
         gripper = None if bus_state is None or self._arm.spec.gripper is None else bus_state.gripper

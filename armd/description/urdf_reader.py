@@ -124,7 +124,7 @@ class _Reader:
         if len(numbers) != 3 or not all(math.isfinite(n) for n in numbers):
             self.problem(element, where, f'<{element.tag} {attribute}="{value}">: expected three finite numbers')
             return None
-        return numbers  # type: ignore[return-value]
+        return numbers
 
     def origin(self, element: Element, where: str) -> Origin | None:
         """The <origin> child of a joint (identity when absent), None if malformed."""
@@ -276,8 +276,8 @@ class _Importer:
                 continue
             cycle = upward[upward.index(link):]
             closing = max((joints[child] for child in cycle), key=lambda joint: order[joint.name])
-            start = cycle.index(closing.parent)
-            from_parent_up = cycle[start:] + cycle[:start]
+            cut = cycle.index(closing.parent)
+            from_parent_up = cycle[cut:] + cycle[:cut]
             links = " → ".join([*reversed(from_parent_up), closing.child])
             self.reader.problem(closing.element, f"joint '{closing.name}'", f"closes a cycle of joints: {links}")
 
@@ -337,7 +337,7 @@ class _Importer:
         tool_origin = compose(pending)
         tool_notes = (f"tool frame '{tip}' folds the fixed joint(s) {', '.join(folded)}",) if folded else ()
         rest = tuple(min(max(0.0, j.limits.lower), j.limits.upper) for j in specs)
-        spec = ArmSpec(
+        arm = ArmSpec(
             name=self.root.attrib.get("name") or Path(self.source).stem,
             joints=tuple(specs),
             base=base,
@@ -345,7 +345,7 @@ class _Importer:
             rest=rest,
             source=self.source,
         )
-        return UrdfImport(spec, self._left_out(path, joints), joint_notes, tool_notes)
+        return UrdfImport(arm, self._left_out(path, joints), joint_notes, tool_notes)
 
     def _moving(self, joint: _Joint, where: str, origin: Origin) -> JointSpec | None:
         """The armd joint of a URDF joint on the chain that is not fixed, or None after recording why not."""
@@ -390,6 +390,8 @@ class _Importer:
                 else 'a continuous joint needs <limit velocity="..."/>: armd needs a speed limit',
             )
             return None
+        lower: float | None
+        upper: float | None
         if joint.type == "continuous":
             lower, upper = -CONTINUOUS_LIMIT, CONTINUOUS_LIMIT
         else:

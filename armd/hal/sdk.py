@@ -20,6 +20,7 @@ Every call takes the link's lock: all bus access goes through one owner, whichev
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import math
 import os
@@ -27,7 +28,7 @@ import select
 import termios
 import threading
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TypeVar
@@ -79,6 +80,8 @@ FAST_SLOT_OVERHEAD = 4
 BITS_PER_BYTE = 10
 """8 data bits, one start and one stop bit."""
 MS_PER_S = 1000.0
+SDK_BAUD_MAX = 4_000_000
+"""The fastest rate dynamixel-sdk 4.1.0 opens (its getCFlagBaud stops there)."""
 USB_LATENCY_SYSFS = "/sys/bus/usb-serial/devices/{name}/latency_timer"
 SLOW_LATENCY_MS = 2
 DEVICE_GONE = (OSError, serial.SerialException, termios.error)
@@ -92,10 +95,12 @@ FACTORY_RETURN_DELAY_S = 250 * RETURN_DELAY_UNIT_S
 class Timing:
     """How long to wait for replies and how often to retry.
 
-    Packet timeout = wire time of the expected reply + 2 × ``latency_s`` (USB adapter) +
-    the servos' Return Delay Time once per expected reply + ``margin_s`` (the instruction's
-    own transmit time, servo turnaround, host scheduling). ``retries`` bounds the extra attempts
-    of a unicast read or write; ``quiet_s`` is the silence that ends the draining of stray bytes
+    Packet timeout = wire time of the instruction bytes not yet sent + wire time of the expected
+    reply + 2 × ``latency_s`` (USB adapter) + the servos' Return Delay Time once per expected
+    reply + ``margin_s`` (servo turnaround, host scheduling). ``retries`` bounds the extra attempts
+    of a unicast read or write; ``startup_retries`` those of start-up's pings and configuration
+    reads, where a transient miss (a USB hiccup, a busy host) must not refuse the whole arm;
+    ``quiet_s`` is the silence that ends the draining of stray bytes
     after a failure. ``poll_s``: from this long before a reply is due until this long after,
     the HAL polls the port instead of sleeping (see ``ArmdPortHandler.readPort``).
     """
@@ -103,6 +108,7 @@ class Timing:
     margin_s: float = 0.004
     latency_s: float = 0.0
     retries: int = 2
+    startup_retries: int = 5
     quiet_s: float = 0.002
     drain_max_s: float = 0.05
     poll_s: float = 0.0003
@@ -158,6 +164,9 @@ class ArmdPortHandler(PortHandler):
     back (both on the monotonic clock, in seconds).
     """
 
+    is_open: bool
+    """Set by the SDK's PortHandler; declared here for the type checker."""
+
     def __init__(self, port_name: str, timing: Timing) -> None:
         super().__init__(port_name)
         self.timing = timing
@@ -190,13 +199,16 @@ class ArmdPortHandler(PortHandler):
         self.is_open = False
 
     def setPacketTimeout(self, packet_length: int) -> None:
-        """Deadline for ``packet_length`` reply bytes: their wire time, latency, return delays and margin.
+        """Deadline for ``packet_length`` reply bytes: the instruction bytes still on the wire, the
+        reply's wire time, latency, return delays and margin.
 
-        The reply is due once the instructions still on the wire, the return delays and the
-        reply's own bytes have passed, plus the adapter's latency.
+        The SDK calls this once the instruction is written, but writing only queues it: at a low
+        baud rate its bytes take longer to leave the adapter than the reply takes to come back,
+        so the deadline counts from when the wire is free, not from the write.
         """
         self.packet_start_time = self.getCurrentTime()
-        self.packet_timeout = self.tx_time_per_byte * packet_length + self._overhead_ms()
+        sending_ms = max(0.0, self.wire_free_s * MS_PER_S - self.packet_start_time)
+        self.packet_timeout = sending_ms + self.tx_time_per_byte * packet_length + self._overhead_ms()
         self.reply_due_s = (max(self.packet_start_time / MS_PER_S, self.wire_free_s) + self.timing.latency_s
                             + self.replies * self.return_delay_s + packet_length * self.byte_time_s)
 
@@ -338,9 +350,20 @@ class SdkLink:
             if not self.port.setBaudRate(self.baudrate):
                 raise PortError(
                     f"{self.port_name}: baud rate {self.baudrate} is not supported by dynamixel-sdk "
-                    "(it opens 9600 .. 4000000 only); choose another"
+                    f"(it opens 9600 .. {SDK_BAUD_MAX} only); choose another"
                 )
             self.lost = False
+
+    @contextlib.contextmanager
+    def patient(self) -> Iterator[None]:
+        """Inside the block, unicast exchanges are retried ``timing.startup_retries`` times (start-up)."""
+        with self.lock:
+            everyday = self.timing
+            self.timing = replace(everyday, retries=everyday.startup_retries)
+            try:
+                yield
+            finally:
+                self.timing = everyday
 
     def use_latency(self, latency_s: float) -> None:
         """Count the adapter's measured latency timer in every packet timeout (unless the caller set one)."""

@@ -19,6 +19,13 @@ Register rules (what a host sees):
 - Bus Watchdog (98): with torque on, if no instruction reaches the servo for value × 20 ms, the
   servo holds where it is, the register reads −1 and goal writes get Data Range Error until 0
   is written to it.
+- Indirect Address n holds an address in the RAM area (64 up to the last Indirect Data byte;
+  Data Range Error outside it); Indirect Data n then stands for that byte, with its properties.
+  An access that covers Indirect Data bytes is carried out on the bytes they stand for: a read
+  returns them, a write is split into runs of consecutive target bytes, each checked by the
+  rules above (an item of 2 or 4 bytes needs all its bytes mapped in order, else Data Length
+  Error), and applied only if every run passes. Indirect Addresses are RAM: reboot resets them,
+  so each Indirect Data byte stands for itself again.
 
 Physical model (integrated in steps of at most 1 ms of simulated time):
 - A profile generator turns Goal Position (or Goal Velocity) into Position/Velocity Trajectory:
@@ -35,15 +42,21 @@ Physical model (integrated in steps of at most 1 ms of simulated time):
   ``THERMAL_TAU_S``, and Overheating is raised above Temperature Limit. Input voltage is the
   model's nominal supply unless a ``voltage`` fault sags it; outside the voltage limits it
   raises Input Voltage error. Each latches or not per Shutdown, as above.
-- Current and PWM modes hold the shaft still (no load model to accelerate).
+- Load (``armd.sim.load``): ``load_torque`` [N·m] pushes the shaft in its + direction; holding
+  it takes −load_torque / (stall torque / stall current) of extra current. A load the current
+  limit cannot hold stalls the shaft where it is. ``obstacle`` (tick, direction) stops the
+  shaft at that tick when it moves that way (a gripper closing on an object); pressed against
+  it, the controller winds up and the current goes to the limit. The e-Manual gives no time for Overload;
+  ``OVERLOAD_TIME_S`` is this model's.
+- Current and PWM modes hold the shaft still (no dynamics to accelerate).
 """
 
 from __future__ import annotations
 
 import math
-import struct
 from dataclasses import dataclass
 
+from armd.dynamixel.blocks import RegisterBlock, block_span
 from armd.dynamixel.control_table import (
     BAUD_RATES,
     BUS_WATCHDOG_TRIPPED,
@@ -54,10 +67,12 @@ from armd.dynamixel.control_table import (
     HardwareError,
     OperatingMode,
     Register,
+    indirect_address_name,
     table_for,
 )
-from armd.dynamixel.protocol import ErrorNumber, FactoryResetOption
-from armd.dynamixel.units import AMPS_PER_CURRENT_UNIT, VELOCITY_UNIT_RPM
+from armd.dynamixel.models import model_facts
+from armd.dynamixel.protocol import ALERT_BIT, ErrorNumber, FactoryResetOption
+from armd.dynamixel.units import VELOCITY_UNIT_RPM, VOLTS_PER_UNIT
 from armd.sim.injection import ServoFaults
 
 TICKS_PER_S_PER_VELOCITY_UNIT = VELOCITY_UNIT_RPM * TICKS_PER_TURN / 60.0
@@ -81,17 +96,9 @@ IN_POSITION_TICKS = 2
 FOLLOWING_ERROR_TICKS = 128
 SETTLED_TICKS = 0.05
 
-NOMINAL_SUPPLY_V = {"XM430-W350": 12.0, "XL430-W250": 11.1, "XL330-M288": 5.0}
-MAX_CURRENT_A = {"XL430-W250": 1.4}
-"""Stall current of models without a Current Limit register."""
-
-PRESENT_BLOCK_ADDRESS = 120
-PRESENT_BLOCK = struct.Struct("<HBBhhiiiiHB")
-"""Realtime Tick, Moving, Moving Status, Present PWM/Current (or Load)/Velocity/Position,
-Velocity/Position Trajectory, Present Input Voltage, Present Temperature: the same on all models."""
+PRESENT_FIRST, PRESENT_LAST = "Realtime Tick", "Present Temperature"
+"""The registers the model's state is written into, as one block (the HAL reads the same table)."""
 REALTIME_TICK_WRAP = 32768
-INT16 = (-(2**15), 2**15 - 1)
-INT32 = (-(2**31), 2**31 - 1)
 
 POSITION_MODES = (
     OperatingMode.POSITION,
@@ -125,6 +132,7 @@ class SimServo:
         if goal_limit_policy not in ("reject", "clamp"):
             raise ValueError(f"goal_limit_policy must be 'reject' or 'clamp', not {goal_limit_policy!r}")
         self.model = model
+        self.facts = model_facts(model)
         self.table = table_for(model)
         self.memory = bytearray(self.table.size)
         self._layout = {r.name: (r.address, r.end, r.signed) for r in self.table}
@@ -133,6 +141,17 @@ class SimServo:
         self.boot_time = boot_time
         self.faults = ServoFaults()
         self.has_current_register = "Current Limit" in self.table
+        effort = "Present Current" if self.facts.has_current_sensing else "Present Load"
+        numbering, first = [], 1
+        for bank in self.facts.indirect_banks:
+            numbering.append((first, bank))
+            first += bank.count
+        self._indirect_numbering = tuple(numbering)
+        """(number of the bank's first Indirect Address, bank) per bank."""
+        self._present = RegisterBlock(self.table, *block_span(self.table, PRESENT_FIRST, PRESENT_LAST), (
+            "Realtime Tick", "Moving", "Moving Status", "Present PWM", effort, "Present Velocity",
+            "Present Position", "Velocity Trajectory", "Position Trajectory", "Present Input Voltage",
+            "Present Temperature"))
         for reg in self.table:
             self._store(reg, reg.default)
         self.set("ID", dxl_id)
@@ -146,6 +165,8 @@ class SimServo:
         self.watchdog_tripped = False
         self.last_instruction_at = 0.0
         self.staged: _Staged | None = None
+        self.load_torque = 0.0
+        self.obstacle: tuple[float, int] | None = None
         self._overload_time = 0.0
         self._traj_position = self.position
         self._traj_velocity = 0.0
@@ -162,6 +183,10 @@ class SimServo:
         if self._dirty:
             self._refresh_registers()
         return self._get(name)
+
+    def _get_register(self, reg: Register) -> int:
+        """Register ``reg``'s stored value."""
+        return int.from_bytes(self.memory[reg.address : reg.end], "little", signed=reg.signed)
 
     def _get(self, name: str) -> int:
         """Register ``name`` as stored, without bringing the Present registers up to date."""
@@ -222,7 +247,7 @@ class SimServo:
 
     def status_error(self, number: int) -> int:
         """A status packet's ERR byte: ``number`` plus the alert bit if a hardware error is set."""
-        return number | (0x80 if self.hardware_error else 0)
+        return number | (ALERT_BIT if self.hardware_error else 0)
 
     def available(self, now: float) -> bool:
         """Whether the servo is powered, connected and done booting at time ``now``."""
@@ -231,24 +256,68 @@ class SimServo:
     # ----- host access ---------------------------------------------------------------------
 
     def read(self, address: int, length: int) -> tuple[int, bytes]:
-        """A host read: (error number, bytes); gaps inside the range read as zero."""
+        """A host read: (error number, bytes); gaps inside the range read as zero, Indirect Data as its targets."""
         end = address + length
         if length <= 0 or end > self.table.size or self.table.covering(address) is None:
             return ErrorNumber.ACCESS, b""
         if self._dirty:
             self._refresh_registers()
-        return ErrorNumber.NONE, bytes(self.memory[address:end])
+        if not self._touches_indirect_data(address, end):
+            return ErrorNumber.NONE, bytes(self.memory[address:end])
+        return ErrorNumber.NONE, bytes(self.memory[self._mapped_address(a)] for a in range(address, end))
 
-    def write(self, address: int, data: bytes) -> int:
-        """A host write: checked, then applied entirely or not at all; returns the error number."""
-        error, items = self.check_write(address, data)
+    def write(self, address: int, data: bytes, *, through_secondary: bool = False) -> int:
+        """A host write: checked, then applied entirely or not at all; returns the error number.
+
+        ``through_secondary``: the instruction reached this servo by its Secondary ID, through
+        which the EEPROM area cannot be changed (Access Error, nothing applied).
+        """
+        error, items = self.check_write(address, data, through_secondary=through_secondary)
         if error == ErrorNumber.NONE:
             for reg, value in items:
                 self._apply(reg, value)
         return error
 
-    def check_write(self, address: int, data: bytes) -> tuple[int, list[tuple[Register, int]]]:
+    def _touches_indirect_data(self, address: int, end: int) -> bool:
+        """Whether [address, end) covers any Indirect Data byte."""
+        return any(bank.data < end and address < bank.data + bank.count for bank in self.facts.indirect_banks)
+
+    def _mapped_address(self, address: int) -> int:
+        """The byte an access to ``address`` reaches: an Indirect Data byte's mapped address, else itself."""
+        for number_base, bank in self._indirect_numbering:
+            if bank.data <= address < bank.data + bank.count:
+                pointer = self.table[indirect_address_name(number_base + address - bank.data)]
+                return self._get_register(pointer)
+        return address
+
+    def _runs(self, address: int, data: bytes) -> list[tuple[int, bytes]]:
+        """A write of ``data`` at ``address`` as runs of consecutive target bytes: (target address, bytes)."""
+        runs: list[tuple[int, bytearray]] = []
+        for offset, byte in enumerate(data):
+            target = self._mapped_address(address + offset)
+            if runs and runs[-1][0] + len(runs[-1][1]) == target:
+                runs[-1][1].append(byte)
+            else:
+                runs.append((target, bytearray([byte])))
+        return [(start, bytes(chunk)) for start, chunk in runs]
+
+    def check_write(self, address: int, data: bytes, *,
+                    through_secondary: bool = False) -> tuple[int, list[tuple[Register, int]]]:
         """Validate a host write; return (error number, the (register, value) pairs it sets)."""
+        end = address + len(data)
+        if data and end <= self.table.size and self._touches_indirect_data(address, end):
+            checked: list[tuple[Register, int]] = []
+            for start, chunk in self._runs(address, data):
+                error, items = self._check_direct_write(start, chunk, through_secondary)
+                if error != ErrorNumber.NONE:
+                    return error, []
+                checked += items
+            return ErrorNumber.NONE, checked
+        return self._check_direct_write(address, data, through_secondary)
+
+    def _check_direct_write(self, address: int, data: bytes,
+                            through_secondary: bool) -> tuple[int, list[tuple[Register, int]]]:
+        """Validate a write of ``data`` at ``address`` taken literally (no Indirect Data mapping)."""
         end = address + len(data)
         if not data:
             return ErrorNumber.DATA_LENGTH, []
@@ -265,7 +334,7 @@ class SimServo:
             items.append((reg, reg.decode(data[cursor - address : reg.end - address])))
             cursor = reg.end
         for reg, _ in items:
-            if not reg.writable or (reg.eeprom and self.torque_on):
+            if not reg.writable or (reg.eeprom and (self.torque_on or through_secondary)):
                 return ErrorNumber.ACCESS, []
         checked: list[tuple[Register, int]] = []
         for reg, value in items:
@@ -330,9 +399,9 @@ class SimServo:
 
     # ----- instructions other than read/write ---------------------------------------------------
 
-    def reg_write(self, address: int, data: bytes) -> int:
-        """Stage a write for Action; returns the error number of its check."""
-        error, _ = self.check_write(address, data)
+    def reg_write(self, address: int, data: bytes, *, through_secondary: bool = False) -> int:
+        """Stage a write for Action; returns the error number of its check (EEPROM refused as in ``write``)."""
+        error, _ = self.check_write(address, data, through_secondary=through_secondary)
         if error == ErrorNumber.NONE:
             self.staged = _Staged(address, bytes(data))
             self.set("Registered Instruction", 1)
@@ -359,8 +428,9 @@ class SimServo:
 
     def factory_reset(self, option: int, now: float) -> None:
         """Restore EEPROM defaults (keeping ID, or ID and baud rate, per ``option``), then reboot."""
-        keep = {FactoryResetOption.KEEP_ID: ("ID",),
-                FactoryResetOption.KEEP_ID_AND_BAUD: ("ID", "Baud Rate")}.get(option, ())
+        kept: dict[int, tuple[str, ...]] = {FactoryResetOption.KEEP_ID: ("ID",),
+                                            FactoryResetOption.KEEP_ID_AND_BAUD: ("ID", "Baud Rate")}
+        keep = kept.get(option, ())
         old_offset, old_reverse = self._get("Homing Offset"), self._reverse
         for reg in self.table:
             if reg.eeprom and reg.name not in keep:
@@ -369,10 +439,17 @@ class SimServo:
         self.reboot(now)
 
     def clear_multi_turn(self) -> int:
-        """Bring Present Position back within one turn; Result Fail while moving."""
+        """Bring Present Position back within one turn; Result Fail while moving.
+
+        The e-Manual says only that the count of turns is reset while the servo stands still;
+        it is silent on Goal Position. Here Goal Position drops by the same whole turns, so a
+        Clear never makes the servo move: not at once, and not when torque comes on later.
+        """
         if self.get("Moving"):
             return ErrorNumber.RESULT_FAIL
-        self._wrap_to_one_turn()
+        shift = self._wrap_to_one_turn()
+        goal = self.table["Goal Position"]
+        self._store(goal, min(max(self._get("Goal Position") + shift, goal.minimum), goal.maximum))
         self._refresh_registers()
         return ErrorNumber.NONE
 
@@ -431,23 +508,26 @@ class SimServo:
         self._dirty = True
 
     def _idle(self) -> bool:
-        """Whether nothing but cooling can happen: limp, or settled with no stall load."""
+        """Whether nothing but holding and cooling can happen: limp, or settled under a load it can hold."""
         if not self.torque_on or self.mode not in (*POSITION_MODES, OperatingMode.VELOCITY):
             return True
+        if self._overloaded():
+            return False
         at_rest = self._traj_velocity == 0.0 and self.position == self._traj_position
         if self.mode == OperatingMode.VELOCITY:
             return at_rest and (self.watchdog_tripped or self._get("Goal Velocity") == 0)
         return at_rest and self._traj_position == self._target
 
     def _rest(self, dt: float) -> None:
-        """Advance an idle servo by ``dt`` at once: no motion, no current, cooling."""
+        """Advance an idle servo by ``dt`` at once: no motion, the holding current, heating or cooling toward it."""
         if not self.torque_on:
             self._hold_here()
         self.velocity = 0.0
-        self.current = 0.0
+        self.current = self._holding_current()
         self._traj_accel = 0.0
-        self._overload_time = 0.0
-        self.temperature = AMBIENT_C + (self.temperature - AMBIENT_C) * math.exp(-dt / THERMAL_TAU_S)
+        self._update_overload(dt)
+        settled = AMBIENT_C + HEATING_C_PER_A2 * self.current**2
+        self.temperature = settled + (self.temperature - settled) * math.exp(-dt / THERMAL_TAU_S)
 
     def _substep(self, dt: float) -> None:
         """One integration step of motion, current, overload and temperature."""
@@ -458,13 +538,14 @@ class SimServo:
             self._step_velocity_profile(dt)
         else:
             self._hold_here()
-        if self.torque_on and not self.faults.stall and self.mode in (*POSITION_MODES,
-                                                                       OperatingMode.VELOCITY):
+        if self.torque_on and not self.faults.stall and not self._overloaded() and self.mode in (
+                *POSITION_MODES, OperatingMode.VELOCITY):
             error = self._traj_position - self.position
             if abs(error) > SETTLED_TICKS or self._traj_velocity:
                 self.position += error * (1.0 - math.exp(-dt / TRACKING_TAU_S))
             else:
                 self.position = self._traj_position
+            self._stop_at_obstacle()
         self.velocity = (self.position - previous) / dt
         self._update_current()
         self._update_overload(dt)
@@ -526,13 +607,37 @@ class SimServo:
         self._traj_accel = (self._traj_velocity - old) / dt
         self._traj_position += self._traj_velocity * dt
 
+    def _holding_current(self) -> float:
+        """The current [A] that holds ``load_torque`` (0 with torque off)."""
+        return -self.load_torque / self.facts.torque_per_amp if self.torque_on else 0.0
+
+    def _overloaded(self) -> bool:
+        """Whether the load needs more current than the limit gives: the shaft cannot hold it."""
+        return abs(self._holding_current()) > self._current_limit()
+
+    def _pressing_obstacle(self, error: float) -> bool:
+        """Whether the shaft stands at ``obstacle`` with the trajectory beyond it."""
+        if self.obstacle is None:
+            return False
+        tick, direction = self.obstacle
+        return self.position == tick and error * direction > SETTLED_TICKS
+
+    def _stop_at_obstacle(self) -> None:
+        """Keep the shaft from moving past ``obstacle`` in its direction."""
+        if self.obstacle is not None:
+            tick, direction = self.obstacle
+            if (self.position - tick) * direction > 0.0:
+                self.position = tick
+
     def _update_current(self) -> None:
-        """Motor current from following error, acceleration and friction, within the limit."""
+        """Motor current from following error, acceleration, friction and load, within the limit."""
         if not self.torque_on:
             self.current = 0.0
             return
         error = self._traj_position - self.position
-        current = CURRENT_PER_TICK_A * error + CURRENT_PER_ACCEL_A * self._traj_accel
+        current = CURRENT_PER_TICK_A * error + CURRENT_PER_ACCEL_A * self._traj_accel + self._holding_current()
+        if self._pressing_obstacle(error):  # the controller's integral winds up against it
+            current = math.copysign(math.inf, error)
         if abs(self.velocity) > SETTLED_TICKS:
             current += math.copysign(FRICTION_A, self.velocity)
         limit = self._current_limit()
@@ -541,8 +646,8 @@ class SimServo:
     def _current_limit(self) -> float:
         """The current limit [A]: Current Limit where the model has one, else its stall current."""
         if self.has_current_register:
-            return self._get("Current Limit") * AMPS_PER_CURRENT_UNIT[self.model]
-        return MAX_CURRENT_A[self.model]
+            return self._get("Current Limit") * self._amps_per_unit
+        return self.facts.stall_current_a
 
     def _update_overload(self, dt: float) -> None:
         """Latch Overload after sustained current near the limit."""
@@ -568,11 +673,11 @@ class SimServo:
         """The input voltage [V] now: nominal, or what a ``voltage`` fault set."""
         if self.faults.voltage is not None:
             return self.faults.voltage
-        return NOMINAL_SUPPLY_V[self.model]
+        return self.facts.nominal_supply_v
 
     def _check_supply(self) -> None:
         """Latch Input Voltage error when the supply is outside the voltage limits."""
-        decivolts = round(self.supply_voltage * 10)
+        decivolts = round(self.supply_voltage / VOLTS_PER_UNIT)
         outside = not self._get("Min Voltage Limit") <= decivolts <= self._get("Max Voltage Limit")
         if outside and not self.hardware_error & HardwareError.INPUT_VOLTAGE:
             self.raise_hardware_error(HardwareError.INPUT_VOLTAGE)
@@ -605,14 +710,15 @@ class SimServo:
         self.position = (-1.0 if self._reverse else 1.0) * shaft + self._get("Homing Offset")
         self._hold_here()
 
-    def _wrap_to_one_turn(self) -> None:
-        """Present Position back within one turn, keeping Homing Offset."""
+    def _wrap_to_one_turn(self) -> int:
+        """Present Position back within one turn, keeping Homing Offset; returns the shift [ticks], whole turns."""
         offset = self._get("Homing Offset")
-        wrapped = (self.position - offset) % TICKS_PER_TURN + offset
-        shift = wrapped - self.position
-        self.position = wrapped
+        turns = math.floor((self.position - offset) / TICKS_PER_TURN)
+        shift = -turns * TICKS_PER_TURN
+        self.position += shift
         self._traj_position += shift
         self._target += shift
+        return shift
 
     def _hold_here(self) -> None:
         """Make the trajectory stand at the shaft's position with no motion."""
@@ -692,11 +798,11 @@ class SimServo:
         return vmax, vmax / accel_time
 
     def _refresh_registers(self) -> None:
-        """Write the model's state into the Present/Trajectory/status registers (120-146)."""
+        """Write the model's state into the Present/Trajectory/status registers (the Present block)."""
         self._dirty = False
         limit = self._current_limit()
         if self.has_current_register:
-            current_units = round(self.current / AMPS_PER_CURRENT_UNIT[self.model])
+            current_units = round(self.current / self._amps_per_unit)
         else:
             current_units = round(self.current / limit * LOAD_FULL_SCALE)
         velocity_units = round(self.velocity / TICKS_PER_S_PER_VELOCITY_UNIT)
@@ -710,23 +816,24 @@ class SimServo:
         if abs(self._traj_position - self.position) > FOLLOWING_ERROR_TICKS:
             status |= MOVING_STATUS_FOLLOWING_ERROR
         torque = self.torque_on
-        PRESENT_BLOCK.pack_into(
-            self.memory,
-            PRESENT_BLOCK_ADDRESS,
+        self._present.pack_into(self.memory, (
             round(self.time / MS) % REALTIME_TICK_WRAP,
             int(moving and torque),
             status if torque else 0,
-            _clamp(round(self.current / limit * PWM_FULL_SCALE), INT16),
-            _clamp(current_units, INT16),
-            _clamp(velocity_units, INT32),
-            _clamp(round(self.position), INT32),
-            _clamp(round(self._traj_velocity / TICKS_PER_S_PER_VELOCITY_UNIT), INT32),
-            _clamp(round(self._traj_position), INT32),
-            round(self.supply_voltage * 10),
-            _clamp(round(self.temperature), (0, 255)),
-        )
+            round(self.current / limit * PWM_FULL_SCALE),
+            current_units,
+            velocity_units,
+            round(self.position),
+            round(self._traj_velocity / TICKS_PER_S_PER_VELOCITY_UNIT),
+            round(self._traj_position),
+            round(self.supply_voltage / VOLTS_PER_UNIT),
+            round(self.temperature),
+        ))
 
-
-def _clamp(value: int, bounds: tuple[int, int]) -> int:
-    """``value`` within ``bounds`` (what a register of that width can hold)."""
-    return min(max(value, bounds[0]), bounds[1])
+    @property
+    def _amps_per_unit(self) -> float:
+        """Amps per current unit of a model with current sensing."""
+        amps = self.facts.amps_per_current_unit
+        if amps is None:
+            raise ValueError(f"{self.model} has no current sensing")
+        return amps

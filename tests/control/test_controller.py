@@ -117,8 +117,8 @@ def test_torque_explicit_refuses_motion_on_a_disabled_arm_at_once() -> None:
 @pytest.mark.parametrize(
     ("call", "message"),
     [
-        (lambda c: c.move_joints(np.array([0, 0, 2.5, 0, 0, 0])), "q: joint elbow 2.5 rad is outside"),
-        (lambda c: c.move_joints(np.array([0, 0, np.nan, 0, 0, 0])), "q: joint elbow nan rad is outside"),
+        (lambda c: c.move_joints(np.array([0, 0, 2.5, 0, 0, 0])), "q: joint elbow 2.5 rad = 143.239deg is outside its"),
+        (lambda c: c.move_joints(np.array([0, 0, np.nan, 0, 0, 0])), "q: joint elbow nan rad = nandeg is outside its"),
         (lambda c: c.home("nowhere"), "pose: unknown pose 'nowhere'"),
         (lambda c: c.gripper(width=0.5), "width: must be a number in [0.03, 0.074]"),
     ],
@@ -485,7 +485,7 @@ def test_torque_on_is_refused_naming_a_joint_left_outside_its_range() -> None:
     outside = np.array(ARM.rest)
     outside[2] = ARM.upper[2] + 0.2  # the elbow, pushed past its limit by hand while limp
     controller, bus, _clock = make(positions=outside)
-    with pytest.raises(TorqueOffError, match=r"joint elbow is at [0-9.]+ rad, outside its range"):
+    with pytest.raises(TorqueOffError, match=r"joint elbow is at [0-9.]+ rad = [0-9.]+deg, outside its range"):
         controller.move_joints(ARM.rest)
     with pytest.raises(TorqueOffError, match="joint elbow"):
         controller.torque(True)
@@ -593,7 +593,7 @@ def loop_log(caplog: pytest.LogCaptureFixture) -> list[str]:
     [
         (lambda bus: bus.temperature.__setitem__(2, 90.0), ["overheating", "shoulder, servo 2", "90 °C", "65 °C"]),
         (lambda bus: bus.hardware_error.__setitem__(7, 0x20), ["hardware_error", "servo 7", "overload"]),
-        (lambda bus: bus.silent.add(6), ["missing", "servo 6", "5 cycles", "5 failed cycles in a row"]),
+        (lambda bus: bus.silent.add(6), ["missing", "servo 6", "cycles", "5 silent cycles in a row over 0.05 s"]),
         (lambda bus: bus.stuck.add(0), ["following_error", "waist", "rad from its setpoint", "0.3 rad for 0.5 s"]),
     ],
     ids=["overheating", "hardware_error", "missing", "following_error"],
@@ -658,3 +658,21 @@ def test_clear_faults_while_the_port_is_gone_says_so_changes_nothing_and_works_o
     controller.clear_faults()
     assert controller.state().mode == "holding" and controller.state().faults == ()
     assert ("torque", False) not in bus.calls
+
+
+def test_a_linear_reach_preempts_a_running_move_brakes_then_follows_its_line() -> None:
+    """The linear reach is a loop request: the loop brakes the running move, then hands over the hold point."""
+    bus = FakeBus(ARM.spec, torque=True)
+    controller = Controller(ARM, bus)
+    controller.start()
+    try:
+        first = controller.move_joints(GOAL, speed=0.3)
+        target = ARM.fk(ARM.rest + 0.1)[:3, 3]
+        line = controller.reach(make_target(target), linear=True, speed=1.0)
+        with pytest.raises(MotionInterrupted) as caught:
+            first.wait(timeout=10.0)
+        assert caught.value.data["reason"] == "preempted"
+        result = line.wait(timeout=30.0)
+        assert result.measured_error is not None and result.measured_error <= 1e-4
+    finally:
+        controller.close("hold", timeout=10.0)

@@ -17,7 +17,7 @@ import pytest
 from armd import load_arm
 from armd.arm import Arm
 from armd.control.controller import Controller
-from armd.errors import FaultLatchedError, MotionInterrupted, TorqueOffError
+from armd.errors import FaultLatchedError, InvalidParam, MotionInterrupted, TorqueOffError
 from armd.ik.target import make_target
 from armd.motion.profile import full_acceleration
 from armd.spec import ControllerSpec
@@ -353,3 +353,13 @@ def test_a_servo_that_cannot_hold_after_clear_stays_limp_and_says_why() -> None:
         assert controller.state().limp == () and sim.servo(WRIST_SERVO).get("Torque Enable") == 1
         motion = controller.move_joints(arm.rest, speed=1.0)
         until_done(controller, sim, motion)
+
+
+def test_home_names_rest_among_the_poses_and_takes_it() -> None:
+    with controlled("wx250s") as (controller, sim, arm):
+        controller.start(thread=False)
+        with pytest.raises(InvalidParam, match=r"unknown pose 'nosuch' \(configured: rest, home, sleep\)"):
+            controller.home("nosuch")
+        until_done(controller, sim, controller.home("home"))
+        until_done(controller, sim, controller.home("rest"))
+        assert np.allclose(controller.state().q, arm.rest, atol=5 * TICK)

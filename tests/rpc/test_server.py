@@ -20,11 +20,13 @@ from armd import load_arm
 from armd.control.controller import Controller
 from armd.rpc.api import ControllerAPI, Methods
 from armd.rpc.server import (
+    MAX_BATCH_ENTRIES,
     MAX_MESSAGE_BYTES,
     MAX_PENDING_REQUESTS,
     ServerThread,
     SocketClaim,
     SocketInUseError,
+    StatePublisher,
     acquire_lock,
     bind_socket,
 )
@@ -333,7 +335,6 @@ def test_a_flood_of_requests_is_throttled_per_connection(service: Path, fake: Fa
     flooder.close()
 
 
-
 def test_motion_commands_are_logged_with_the_callers_uid(client: LineClient, caplog: pytest.LogCaptureFixture) -> None:
     with caplog.at_level(logging.INFO, logger="armd.rpc.api"):
         client.call("torque", {"enable": True})
@@ -373,3 +374,60 @@ def test_the_loop_logs_who_asked_for_each_change_of_mode(socket_dir: Path, caplo
     peer = f"uid {os.getuid()} pid {os.getpid()}"
     assert f"mode disabled -> holding (torque_on asked by {peer})" in lines
     assert f"mode holding -> fault (estop asked by {peer})" in lines
+
+
+def test_a_stop_in_a_batch_runs_before_the_batch_s_other_entries(client: LineClient, fake: FakeController) -> None:
+    batch = [{"jsonrpc": "2.0", "method": "state", "id": i} for i in range(MAX_BATCH_ENTRIES - 1)]
+    batch.append({"jsonrpc": "2.0", "method": "stop", "id": "stop"})
+    client.send_raw(json.dumps(batch).encode() + b"\n")
+    replies = client.read()
+    assert [reply["id"] for reply in replies] == [*range(MAX_BATCH_ENTRIES - 1), "stop"]  # in entry order
+    assert fake.state_reads_at_stop == 0  # the stop was not queued behind the states
+
+
+def test_a_batch_over_the_limit_is_refused_whole_and_the_connection_goes_on(
+    client: LineClient, fake: FakeController
+) -> None:
+    batch = [{"jsonrpc": "2.0", "method": "state"} for _ in range(MAX_BATCH_ENTRIES + 1)]
+    client.send_raw(json.dumps(batch).encode() + b"\n")
+    reply = client.read()
+    assert reply["id"] is None and error_code(reply) == -32600
+    assert f"at most {MAX_BATCH_ENTRIES}" in reply["error"]["message"]
+    assert fake.state_reads == 0
+    assert "result" in client.call("state")
+
+
+def test_a_failed_state_publisher_does_not_stop_the_shutdown(
+    socket_dir: Path, fake: FakeController, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    """Whatever killed the publisher, close() still ends the server (the daemon then applies its exit policy)."""
+
+    async def broken(self: StatePublisher) -> None:
+        raise RuntimeError("publisher broke")
+
+    monkeypatch.setattr(StatePublisher, "run", broken)
+    methods = Methods(fake)
+    server = ServerThread(methods, socket_dir / "armd.sock")
+    server.start()
+    client = LineClient(socket_dir / "armd.sock")
+    assert "result" in client.call("state")
+    client.close()
+    with caplog.at_level(logging.ERROR, logger="armd.rpc.server"):
+        server.close()
+    methods.close()
+    assert "publisher broke" in caplog.text
+    assert not (socket_dir / "armd.sock").exists()
+
+
+def test_a_huge_refused_value_gives_a_short_message_and_log_line(
+    client: LineClient, fake: FakeController, caplog: pytest.LogCaptureFixture
+) -> None:
+    huge = "x" * 500_000
+    with caplog.at_level(logging.INFO, logger="armd.rpc.api"):
+        for method, params, param in [("move_joints", {"q": huge}, "q"), ("home", {"pose": huge}, "pose")]:
+            reply = client.call(method, params)
+            assert reply["error"]["data"] == {"param": param}
+            assert len(reply["error"]["message"]) < 1000
+        assert len(client.call(huge)["error"]["message"]) < 1000  # an unknown method's name, quoted
+    assert caplog.records and all(len(record.getMessage()) < 1000 for record in caplog.records)
+    assert not any(name in ("move_joints", "home") for name, _ in fake.calls)
