@@ -16,6 +16,7 @@ from typing import Any
 
 import pytest
 
+from armd import load_arm
 from armd.control.controller import Controller
 from armd.rpc.api import ControllerAPI, Methods
 from armd.rpc.server import (
@@ -23,12 +24,14 @@ from armd.rpc.server import (
     MAX_MESSAGE_BYTES,
     MAX_PENDING_REQUESTS,
     ServerThread,
+    SocketClaim,
     SocketInUseError,
     StatePublisher,
     acquire_lock,
     bind_socket,
 )
 from tests.support.chains import planar_two_link
+from tests.support.fake_bus import FakeBus
 from tests.support.fake_controller import FakeController
 from tests.support.line_client import MALFORMED, REPLY_TIMEOUT, LineClient
 from tests.support.service_process import wait_for
@@ -248,6 +251,23 @@ def test_a_second_service_on_the_same_socket_is_refused(service: Path, fake: Fak
     assert "result" in LineClient(service).call("state")
 
 
+def test_a_claim_holds_the_path_but_no_socket_until_it_listens(socket_dir: Path, fake: FakeController) -> None:
+    path = socket_dir / "armd.sock"
+    claim = SocketClaim(path)
+    assert not path.exists()  # a client gets "no service" at once, not a connection nobody answers
+    with pytest.raises(SocketInUseError, match="already serving"):
+        SocketClaim(path)  # the lock already refuses a second service
+    claim.listen()
+    assert stat.S_ISSOCK(path.lstat().st_mode)
+    claim.release()
+    assert list(socket_dir.iterdir()) == []
+
+
+def test_a_released_claim_that_never_listened_leaves_nothing(socket_dir: Path) -> None:
+    SocketClaim(socket_dir / "armd.sock").release()
+    assert list(socket_dir.iterdir()) == []
+
+
 def test_a_live_socket_without_the_lock_is_not_replaced(socket_dir: Path) -> None:
     path = socket_dir / "other.sock"
     listener = bind_socket(path)
@@ -333,6 +353,27 @@ def test_controllers_take_the_calls_the_socket_layer_makes(implementation: type)
         actual = inspect.signature(getattr(implementation, name)).parameters
         assert [(p.name, p.kind) for p in actual.values()] == [(p.name, p.kind) for p in expected.values()], name
     assert isinstance(inspect.getattr_static(implementation, "arm"), property)
+
+
+def test_the_loop_logs_who_asked_for_each_change_of_mode(socket_dir: Path, caplog: pytest.LogCaptureFixture) -> None:
+    arm = load_arm("wx250s")
+    controller = Controller(arm, FakeBus(arm.spec))
+    controller.start()
+    methods = Methods(controller)
+    path = socket_dir / "armd.sock"
+    try:
+        with caplog.at_level(logging.INFO, logger="armd.control.loop"), ServerThread(methods, path):
+            client = LineClient(path)
+            assert "result" in client.call("torque", {"enable": True})
+            assert "result" in client.call("stop", {"estop": True})
+            client.close()
+    finally:
+        controller.close("hold")
+        methods.close()
+    lines = [record.getMessage() for record in caplog.records if record.name == "armd.control.loop"]
+    peer = f"uid {os.getuid()} pid {os.getpid()}"
+    assert f"mode disabled -> holding (torque_on asked by {peer})" in lines
+    assert f"mode holding -> fault (estop asked by {peer})" in lines
 
 
 def test_a_stop_in_a_batch_runs_before_the_batch_s_other_entries(client: LineClient, fake: FakeController) -> None:
