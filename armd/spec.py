@@ -6,12 +6,33 @@ builds these from YAML (and from URDF) and guarantees the invariants stated on e
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
 
 import numpy as np
 
 JOINT_TYPES = ("revolute", "prismatic")
+
+
+def _number_text(value: float) -> str:
+    """A number for a message, short but exact enough to recognise."""
+    return f"{value:.6g}"
+
+
+def joint_value_text(value: float, joint_type: str | None) -> str:
+    """A joint value for a message: metres, or radians with degrees beside them, whichever the user wrote."""
+    if joint_type == "prismatic":
+        return f"{_number_text(value)} m"
+    return f"{_number_text(value)} rad = {_number_text(math.degrees(value))}deg"
+
+
+def joint_range_text(lower: float, upper: float, joint_type: str | None) -> str:
+    """A joint's position range for a message, in the units of ``joint_value_text``."""
+    if joint_type == "prismatic":
+        return f"{_number_text(lower)}..{_number_text(upper)} m"
+    degrees = f"{_number_text(math.degrees(lower))}..{_number_text(math.degrees(upper))}deg"
+    return f"{_number_text(lower)}..{_number_text(upper)} rad = {degrees}"
 EXIT_POLICIES = ("hold", "park")
 
 
@@ -127,6 +148,8 @@ class ControllerSpec:
 
     rate_hz: float = 100.0
     missing_cycles: int = 5
+    missing_time: float = 0.05
+    """A servo is missing after ``missing_cycles`` silent cycles in a row lasting at least this long [s]."""
     temperature_limit: float = 65.0
     voltage_min: float | None = None
     voltage_max: float | None = None
@@ -143,12 +166,80 @@ class ControllerSpec:
 @dataclass(frozen=True)
 class ServiceSpec:
     """How ``armd serve`` runs: its socket (None: resolved from the environment), what it does on exit
-    (``hold``: leave torque on; ``park``: move to the rest pose, then torque off) and within how long [s].
+    (``hold``: leave torque on; ``park``: move to the sleep pose, else rest, then torque off) and within
+    how long [s]; ``http`` is the web page's ``[HOST:]PORT`` (None: no web page).
     """
 
     socket: str | None = None
     exit_policy: str = "hold"
     stop_timeout: float = 8.0
+    http: str | None = None
+
+
+SHAPE_KINDS = ("capsule", "sphere", "box")
+DEFAULT_COLLISION_MARGIN = 0.005  # [m]: clearance below this counts as contact
+
+
+@dataclass(frozen=True)
+class CapsuleSpec:
+    """A capsule in its body's frame: the segment ``start``–``end`` [m] swept by a ball of ``radius`` [m]."""
+
+    start: tuple[float, float, float]
+    end: tuple[float, float, float]
+    radius: float
+    kind: str = "capsule"
+
+
+@dataclass(frozen=True)
+class SphereSpec:
+    """A sphere in its body's frame: ``center`` [m] and ``radius`` [m]."""
+
+    center: tuple[float, float, float]
+    radius: float
+    kind: str = "sphere"
+
+
+@dataclass(frozen=True)
+class BoxSpec:
+    """A box in its body's frame: full edge lengths ``size`` [m], centred on ``origin`` and turned by its rpy."""
+
+    size: tuple[float, float, float]
+    origin: Origin = field(default_factory=Origin)
+    kind: str = "box"
+
+
+Shape = CapsuleSpec | SphereSpec | BoxSpec
+
+
+@dataclass(frozen=True)
+class ObstacleSpec:
+    """A named keep-out shape in the base frame (from the config's workspace, or set at run time)."""
+
+    name: str
+    shape: Shape
+
+
+@dataclass(frozen=True)
+class CollisionSpec:
+    """Collision shapes per body (a link, the base or the tool, by name), the allowed pairs and the margin [m].
+
+    Invariants: every name in ``shapes`` and ``allow`` is a body of the arm (or ``floor``); margin ≥ 0.
+    """
+
+    shapes: dict[str, tuple[Shape, ...]] = field(default_factory=dict)
+    allow: tuple[tuple[str, str], ...] = ()
+    margin: float = DEFAULT_COLLISION_MARGIN
+
+
+@dataclass(frozen=True)
+class WorkspaceSpec:
+    """The environment in the base frame: the floor z = ``z_min`` (None: the base's bottom), an optional
+    box ``bounds`` (min corner, max corner) the arm stays inside, and keep-out shapes.
+    """
+
+    z_min: float | None = None
+    bounds: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
+    keep_out: tuple[ObstacleSpec, ...] = ()
 
 
 POSE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_-]{0,63}")
@@ -185,6 +276,8 @@ class ArmSpec:
     controller: ControllerSpec = field(default_factory=ControllerSpec)
     source: str = "<memory>"
     service: ServiceSpec = field(default_factory=ServiceSpec)
+    collision: CollisionSpec = field(default_factory=CollisionSpec)
+    workspace: WorkspaceSpec = field(default_factory=WorkspaceSpec)
 
     @property
     def dof(self) -> int:

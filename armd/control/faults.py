@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armd.dynamixel.models import MODEL_INPUT_VOLTAGE, UNKNOWN_MODEL_VOLTAGE
 from armd.errors import FaultLatchedError
 from armd.hal.bus_errors import describe_hardware_error
 from armd.hal.interface import BusState
@@ -21,13 +22,6 @@ FAULT_REASONS = ("missing", "comm", "hardware_error", "overheating", "voltage", 
 ESTOP = "estop"
 """The reason of the fault an emergency stop latches; enabling torque again releases it."""
 
-# Rated input voltage ranges [V] of the models armd knows (e-Manual specifications).
-MODEL_INPUT_VOLTAGE = {
-    "XM430-W350": (10.0, 14.8),
-    "XL430-W250": (6.5, 12.0),
-    "XL330-M288": (3.7, 6.0),
-}
-UNKNOWN_MODEL_VOLTAGE = (0.0, math.inf)  # a model without rated range is not voltage-checked
 
 
 @dataclass(frozen=True)
@@ -83,12 +77,34 @@ class FaultMonitor:
             high = settings.voltage_max if settings.voltage_max is not None else high
             self._voltage_range[servo.id] = (low, high)
         self._silent_cycles: dict[int, int] = {}
+        self._silent_since: dict[int, float] = {}
+        self._reported: set[int] = set()
         self._bus_failures = 0
         self._lagging_since = np.full(spec.dof, np.nan)
+
+    def threshold(self, fault: Fault) -> str:
+        """The threshold that latched ``fault``, in words for the log (its message has the measured value)."""
+        settings = self._settings
+        if fault.reason == "missing":
+            return f"{settings.missing_cycles} silent cycles in a row over {settings.missing_time:g} s"
+        if fault.reason == "comm":
+            return f"{settings.missing_cycles} failed cycles in a row"
+        if fault.reason == "overheating":
+            return f"{settings.temperature_limit:g} °C"
+        if fault.reason == "voltage" and fault.servo_id is not None:
+            low, high = self._voltage_range.get(fault.servo_id, UNKNOWN_MODEL_VOLTAGE)
+            return f"{low:g}..{high:g} V"
+        if fault.reason == "following_error":
+            return f"{settings.following_error:g} rad for {settings.following_time:g} s"
+        if fault.reason == "hardware_error":
+            return "any Hardware Error Status bit"
+        return "none"
 
     def reset(self) -> None:
         """Forget counters and timers (after clear_faults)."""
         self._silent_cycles.clear()
+        self._silent_since.clear()
+        self._reported.clear()
         self._bus_failures = 0
         self._lagging_since[:] = np.nan
 
@@ -108,18 +124,26 @@ class FaultMonitor:
         for reading in state.servos:
             where = f"servo {reading.id} ({reading.joint})"
             if not reading.ok:
+                # A transient miss (a busy host, a USB hiccup) is tolerated: missing takes both
+                # missing_cycles silent cycles in a row and missing_time since the first of them.
                 count = self._silent_cycles.get(reading.id, 0) + 1
                 self._silent_cycles[reading.id] = count
-                if count == settings.missing_cycles:
+                since = self._silent_since.setdefault(reading.id, now)
+                due = count >= settings.missing_cycles and now - since >= settings.missing_time
+                if due and reading.id not in self._reported:
+                    self._reported.add(reading.id)
                     silent = reading.silent or not reading.error
                     why = f": {reading.error}" if reading.error else ""
+                    span = f"{count} cycles ({(now - since) * 1000:.0f} ms)"
                     if silent:
-                        message = f"{where} did not answer for {count} cycles{why}"
+                        message = f"{where} did not answer for {span}{why}"
                     else:
-                        message = f"{where} gave no usable reply for {count} cycles{why}"
+                        message = f"{where} gave no usable reply for {span}{why}"
                     faults.append(Fault("missing" if silent else "comm", message, reading.joint, reading.id))
                 continue
             self._silent_cycles[reading.id] = 0
+            self._silent_since.pop(reading.id, None)
+            self._reported.discard(reading.id)
             if reading.hardware_error:
                 bits = describe_hardware_error(reading.hardware_error)
                 message = f"{where} reports a hardware error: {bits}"

@@ -3,12 +3,16 @@
 A ``Motion`` is what a motion command returns at once: the loop completes it (or fails it) later,
 from its own thread; callers wait on it or register callbacks. Its result is built lazily in the
 waiting thread, so completing one costs the loop almost nothing.
+
+Each request records who asked for it (``by``, taken from ``REQUESTER`` in the caller's context:
+the socket layer sets it to the peer), so the loop can log who caused each change of mode.
 """
 
 from __future__ import annotations
 
 import threading
 from collections.abc import Callable
+from contextvars import ContextVar
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -19,6 +23,20 @@ from armd.errors import MotionInterrupted
 if TYPE_CHECKING:
     from armd.control.results import MotionResult
     from armd.motion.profile import Trajectory
+
+
+REQUESTER: ContextVar[str] = ContextVar("armd_requester", default="the service")
+"""Who the requests made in this context come from, for the log ("uid 1000 pid 4242")."""
+
+
+def _requester() -> str:
+    """The requester of the current context."""
+    return REQUESTER.get()
+
+
+def interrupted(kind: str, reason: str) -> MotionInterrupted:
+    """The error of a motion interrupted for ``reason``: stop | preempted | fault."""
+    return MotionInterrupted(f"{kind}: interrupted ({reason})", {"reason": reason})
 
 
 class Motion:
@@ -68,7 +86,7 @@ class Motion:
 
     def interrupt(self, reason: str) -> None:
         """Finish as interrupted: stop | preempted | fault."""
-        self.fail(MotionInterrupted(f"{self.kind}: interrupted ({reason})", {"reason": reason}))
+        self.fail(interrupted(self.kind, reason))
 
     def _settle(self, measured: np.ndarray | None, error: BaseException | None) -> None:
         """Record the outcome, mark done and run the callbacks; a motion finishes once, later outcomes are ignored."""
@@ -91,6 +109,8 @@ class MoveRequest:
     velocity: np.ndarray
     acceleration: np.ndarray
     hold_after: float | None = None  # a streamed setpoint: brake and hold if no request follows within this [s]
+    park: bool = False  # once arrived, torque off (the arm rests in this pose)
+    by: str = field(default_factory=_requester)
 
 
 @dataclass
@@ -100,6 +120,42 @@ class PathRequest:
     motion: Motion
     trajectory: Trajectory
     version: int
+    by: str = field(default_factory=_requester)
+
+
+@dataclass
+class HoldRequest:
+    """Bring the arm to a hold and hand over the hold point: what a linear reach or a playback plans from.
+
+    The loop brakes a running motion (preempting it) and enables torque if needed, then hands over
+    its setpoint and version; or fails the request with the reason it cannot (a fault, a stop).
+    """
+
+    kind: str = "reach"
+    by: str = field(default_factory=_requester)
+    done: threading.Event = field(default_factory=threading.Event)
+    setpoint: np.ndarray | None = None
+    version: int = -1
+    error: BaseException | None = None
+
+    def hand_over(self, setpoint: np.ndarray, version: int) -> None:
+        """The arm holds at ``setpoint`` (loop version ``version``): the caller may plan from there."""
+        self.setpoint, self.version = setpoint, version
+        self.done.set()
+
+    def fail(self, error: BaseException) -> None:
+        """The hold point will not come: ``hold_point`` raises ``error``."""
+        self.error = error
+        self.done.set()
+
+    def hold_point(self, timeout: float) -> tuple[np.ndarray, int]:
+        """The setpoint and version handed over, in the caller's thread; the loop's refusal is raised here."""
+        if not self.done.wait(timeout):
+            raise TimeoutError(f"the arm did not come to a hold within {timeout} s")
+        if self.error is not None:
+            raise self.error
+        assert self.setpoint is not None  # hand_over set it
+        return self.setpoint, self.version
 
 
 @dataclass
@@ -108,6 +164,7 @@ class GripperRequest:
 
     motion: Motion
     angle: float
+    by: str = field(default_factory=_requester)
 
 
 @dataclass
@@ -116,6 +173,7 @@ class StopRequest:
 
     estop: bool = False
     reason: str = "stop"
+    by: str = field(default_factory=_requester)
 
 
 @dataclass
@@ -123,16 +181,20 @@ class CallRequest:
     """Run ``function`` in the loop thread (the bus's one owner) and hand back its value or error."""
 
     function: Callable[[], Any]
+    by: str = field(default_factory=_requester)
     done: threading.Event = field(default_factory=threading.Event)
     value: Any = None
     error: BaseException | None = None
 
-    def run(self) -> None:
-        """Run the function, keeping its value or error, and wake the caller."""
+    def run(self, before_reply: Callable[[], None] | None = None) -> None:
+        """Run the function, keeping its value or error, then ``before_reply`` (the loop publishes the state
+        the call left, so the caller reads it at once), and wake the caller."""
         try:
             self.value = self.function()
         except Exception as error:  # handed to the caller, who raises it
             self.error = error
+        if before_reply is not None:
+            before_reply()
         self.done.set()
 
     def result(self, timeout: float | None) -> Any:

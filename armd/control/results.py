@@ -12,6 +12,7 @@ import numpy as np
 
 from armd.control.faults import Fault
 from armd.control.loop import Mode
+from armd.control.recovery import Limp
 from armd.hal.interface import ServoReading
 
 
@@ -64,7 +65,7 @@ MotionResult = JointResult | ReachResult | GripperResult | PlayResult
 
 @dataclass(frozen=True)
 class ArmState:
-    """The controller's snapshot: mode, measured and goal joints, tool, torque, faults, servos, loop timing."""
+    """The controller's snapshot: mode, measured and goal joints, tool, torque, faults, servos, loop timing, limp."""
 
     mode: Mode
     q: np.ndarray | None  # measured; None before the first read
@@ -78,6 +79,7 @@ class ArmState:
     gripper_width: float | None  # None: no gripper, or it did not answer
     teaching: tuple[str, ...] = ()  # the joints limp for teaching by hand
     time: float | None = None  # when the servos were read [s, monotonic clock]; None before the first read
+    limp: tuple[Limp, ...] = ()  # servos without torque while the rest of the arm holds
 
     @property
     def moving(self) -> bool:

@@ -9,15 +9,15 @@ are collected, not raised one by one, so that a user sees all of them at once, e
 
 from __future__ import annotations
 
-import difflib
 import math
 import re
 from collections.abc import Iterable
 from pathlib import Path
+from typing import cast
 
 import yaml
 
-from armd.errors import ConfigError
+from armd.errors import ConfigError, suggestion
 
 _NUMBER = re.compile(r"[+-]?(?:\d(?:_?\d)*(?:\.(?:\d(?:_?\d)*)?)?|\.\d(?:_?\d)*)(?:[eE][+-]?\d+)?")
 _INTEGER = re.compile(r"[+-]?\d(?:_?\d)*")
@@ -26,7 +26,6 @@ _NON_FINITE = {".inf", ".nan", "inf", "nan", "infinity"}
 _BOOL_TAG = "tag:yaml.org,2002:bool"
 _NULL_TAG = "tag:yaml.org,2002:null"
 _MERGE_TAG = "tag:yaml.org,2002:merge"
-_SUGGESTION_CUTOFF = 0.6  # difflib similarity above which a misspelt name gets a suggestion
 MAX_CONFIG_BYTES = 1_000_000  # an arm description is a few kB; a larger file is refused unread
 MAX_NESTING = 64  # mappings and lists nested deeper than this are refused (the composer recurses)
 MAX_NUMBER_CHARS = 64  # a number's text longer than this is refused before it is parsed
@@ -37,17 +36,6 @@ def child(path: str, key: str | int) -> str:
     if isinstance(key, int):
         return f"{path}[{key}]"
     return f"{path}.{key}" if path else key
-
-
-def suggestion(word: str, candidates: Iterable[str]) -> str:
-    """A ``(did you mean 'x'?)`` hint for a misspelt name, or the list of valid names."""
-    options = sorted(candidates)
-    close = difflib.get_close_matches(word, options, n=1, cutoff=_SUGGESTION_CUTOFF)
-    if close:
-        return f" (did you mean '{close[0]}'?)"
-    if options:
-        return f" (expected one of: {', '.join(options)})"
-    return ""
 
 
 class Problems:
@@ -121,7 +109,7 @@ def _first_mark_deeper_than(text: str, limit: int) -> yaml.Mark | None:
         if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
             depth += 1
             if depth > limit:
-                return event.start_mark
+                return cast(yaml.Mark, event.start_mark)  # the pure-Python parser's Mark (SafeLoader)
         elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
             depth -= 1
     return None
@@ -158,7 +146,7 @@ class NodeReader:
             self.error(node, path, f"must be a mapping (got {_describe(node)})")
             return None
         seen: dict[str, yaml.Node] = {}
-        pairs = []
+        pairs: list[tuple[yaml.Node, yaml.Node]] = []
         for key, value in node.value:
             if key.tag == _MERGE_TAG:
                 self.error(key, path, "merge keys ('<<') are not supported; write the keys out")

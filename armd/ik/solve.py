@@ -15,24 +15,23 @@ orientation, then nearness to the seed.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from armd.ik.ccd import solve_ccd
-from armd.ik.context import context_of
+from armd.ik.closed_form import best_branch
 from armd.ik.jt import solve_jt
-from armd.ik.least_squares import solve_scipy
+from armd.ik.least_squares import import_least_squares, solve_scipy
 from armd.ik.lm import solve_lm
+from armd.ik.model import KinematicModel
+from armd.ik.nearest import Inequality, approach, feasible, nearest
 from armd.ik.objective import Attempt, Evaluation, Objective
 from armd.ik.priority import prioritise
 from armd.ik.result import IKResult
-from armd.ik.target import POSITION, make_seed, make_settings, make_target
-
-if TYPE_CHECKING:
-    from armd.arm import Arm
+from armd.ik.target import POSE, POSITION, IKInputError, make_seed, make_settings, make_target
 
 LocalMethod = Callable[..., Attempt]  # (objective, q0, max_iterations, deadline, polish=False)
 
@@ -44,6 +43,9 @@ METHODS: dict[str, tuple[LocalMethod, int]] = {
     "ccd": (solve_ccd, 5),
     "scipy": (solve_scipy, 1),
 }
+AUTO = "auto"  # the closed form where the arm and the target kind have one, else lm
+CLOSED_FORM = "closed_form"  # what IKResult.method says when the closed form answered,
+GAUSS_NEWTON = "gauss_newton"  # and when auto's approach from the seed did (``armd.ik.nearest.approach``)
 CLOSEST_IMPROVEMENT = 1e-3  # [m] a pose farther from q_ref must come this much nearer the target
 
 
@@ -173,26 +175,31 @@ def run_attempts(
 
 
 def solve(
-    arm: Arm,
+    model: KinematicModel,
     position: Any,
     rotation: Any = None,
     *,
     axis: Any = None,
     seed: Any = None,
-    method: str = "lm",
+    method: str = AUTO,
+    constraints: Sequence[Inequality] = (),
     **options: Any,
 ) -> IKResult:
     """Joint angles putting the tool at ``position`` [m], optionally with ``rotation`` or ``axis``.
 
     Args:
-        arm: the arm (its chain, limits, named poses and IK settings).
+        model: the arm's kinematic model (its chain, limits, named poses and IK settings).
         position: target tool position (3,) in the base frame [m].
         rotation: target tool orientation, a 3×3 rotation matrix or (roll, pitch, yaw) [rad].
         axis: a direction (3,) in the base frame for the tool's approach axis (e.g. (0, 0, -1)).
         seed: start configuration (dof,), normally the current pose (clipped into the limits);
             default the rest pose. It is also q_ref, the pose preferred among several solutions.
-        method: ``lm`` (default), ``jt``, ``ccd`` or ``scipy``.
-        **options: any IKSettings field, overriding ``arm.spec.ik`` for this call.
+        method: ``auto`` (default: the closed form for a full pose on an arm that has one, see
+            ``armd.ik.closed_form``; else Gauss–Newton straight from the seed, see
+            ``armd.ik.nearest.approach``; else ``lm``), ``lm``, ``jt``, ``ccd`` or ``scipy``.
+        constraints: extra inequalities c(q) ≥ 0 (``armd.ik.nearest.Inequality``, e.g. a clearance)
+            the nearest-solution stage keeps satisfied.
+        **options: any IKSettings field, overriding the model's settings for this call.
 
     Returns:
         IKResult; for a target it cannot meet the closest pose found, with ``success=False`` and the
@@ -200,27 +207,50 @@ def solve(
         goes (the rule is ``preferred``'s).
 
     Raises:
-        ValueError: naming the argument that is malformed (shape, NaN/inf, not a rotation, both
+        IKInputError (a ValueError): naming the argument that is malformed (shape, NaN/inf, not a rotation, both
             rotation and axis, zero axis, unknown method or option).
     """
-    if method not in METHODS:
-        raise ValueError(f"method: unknown {method!r}; expected one of {', '.join(METHODS)}")
+    if method != AUTO and method not in METHODS:
+        raise IKInputError("method", f"unknown {method!r}; expected one of {', '.join([AUTO, *METHODS])}")
     target = make_target(position, rotation, axis)
-    context = context_of(arm)
-    settings = make_settings(context.settings, options) if options else context.settings
-    start = make_seed(seed, context.lower, context.upper, context.rest)
+    settings = make_settings(model.settings, options) if options else model.settings
+    start = make_seed(seed, model.lower, model.upper, model.rest)
+    objective = Objective(model.chain, target, settings, model.limits(settings.limit_margin), q_ref=start)
+    if method == AUTO and not model.out_of_reach(target.position):
+        if model.closed_form is not None and target.kind == POSE:
+            at_seed = objective.evaluate(start)  # a seed on the solution is its own nearest
+            branch = at_seed if at_seed.converged and feasible(start, constraints) else None
+            if branch is None:
+                branch = best_branch(objective, model.closed_form, model.distance_weights, constraints)
+            if branch is not None:
+                return _result(branch, iterations=0, restarts=0, method=CLOSED_FORM, timed_out=False)
+        found, spent = approach(objective, np.sqrt(model.distance_weights))
+        if found is not None and feasible(found.q, constraints):
+            found = nearest(objective, found, model.distance_weights, constraints)
+            return _result(found, iterations=spent, restarts=0, method=GAUSS_NEWTON, timed_out=False)
+    if method == AUTO:
+        method = "lm"  # no closed form, no direct approach, or out of reach: lm and its restarts decide
     local, iteration_factor = METHODS[method]
-    objective = Objective(context.chain, target, settings, context.limits(settings.limit_margin), q_ref=start)
+    if local is solve_scipy:
+        import_least_squares()  # before run_attempts starts the clock
     budget = settings.max_iterations * iteration_factor
-    outcome = run_attempts(objective, context.starts(start, settings.restarts), local, budget)
+    restarts = model.restarts_for(target.position, settings.restarts)
+    outcome = run_attempts(objective, model.starts(start, restarts), local, budget)
     best = outcome.best
+    if best.converged:
+        best = nearest(objective, best, model.distance_weights, constraints)
+    return _result(best, outcome.iterations, outcome.attempts - 1, method, outcome.timed_out)
+
+
+def _result(best: Evaluation, iterations: int, restarts: int, method: str, timed_out: bool) -> IKResult:
+    """The IKResult of a chosen evaluation."""
     return IKResult(
         q=best.q.copy(),
         success=bool(best.converged),
         position_error=float(best.position_error),
         rotation_error=float(best.rotation_error),
-        iterations=outcome.iterations,
-        restarts=outcome.attempts - 1,
+        iterations=iterations,
+        restarts=restarts,
         method=method,
-        timed_out=outcome.timed_out,
+        timed_out=timed_out,
     )

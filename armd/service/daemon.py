@@ -1,9 +1,11 @@
 """``armd serve``: config → socket claim → bus → controller → server; sd_notify; signals; the exit policy.
 
-The socket is claimed before the bus is opened, so a second ``armd serve`` on the same socket is
-refused before it can disturb the servos. SIGTERM or SIGINT: ``STOPPING=1``, stop accepting
-clients, then ``Controller.close(exit_policy)`` stops motion and holds or parks within the stop
-timeout; exit 0. Logs go to stderr (journald under systemd), one line per event.
+The socket path is claimed (its lock) before the bus is opened, so a second ``armd serve`` on the
+same socket is refused before it can disturb the servos; the socket itself appears only once the
+service is ready, so a client never connects to one still starting, and a failed start leaves none.
+SIGTERM or SIGINT: ``STOPPING=1``, stop accepting clients, then ``Controller.close(exit_policy)``
+stops motion and holds or parks within the stop timeout; exit 0. Logs go to stderr (journald under
+systemd), one line per event.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from armd.hal.interface import ServoBus
 from armd.rpc.api import Methods
 from armd.rpc.server import Server, ServerThread, SocketClaim, SocketInUseError
 from armd.rpc.socket_paths import SocketPathError, service_socket
+from armd.rpc.websocket import WebAddressError, WebPlan, WebServer, plan_web
 from armd.service.exit_codes import EXIT_FAILURE, EXIT_OK, EXIT_USAGE
 from armd.service.systemd import Notifier, WatchdogPinger, watchdog_interval
 
@@ -35,6 +38,7 @@ if TYPE_CHECKING:  # imported when the service starts (SciPy comes with it)
 log = logging.getLogger("armd")
 
 LOG_FORMAT = "%(levelname)s %(name)s: %(message)s"
+GIL_SWITCH_S = 0.0005  # the longest another thread holds the GIL while the control loop waits for it [s]
 REPLY_GRACE_S = 1.0  # on shutdown, how long interrupted waits get to receive their reply
 
 
@@ -50,9 +54,13 @@ def import_controller() -> None:
 
 @contextlib.contextmanager
 def open_bus(
-    arm: Arm, *, sim: bool, port: str | None, meanwhile: Callable[[], None] = import_controller
+    arm: Arm, *, sim: bool, port: str | None, meanwhile: Callable[[], None] = import_controller,
+    sim_fast: bool = False,
 ) -> Iterator[ServoBus]:
     """The opened ServoBus: on ``port`` (or the config's), or on a simulated bus in its own process.
+
+    The simulated bus takes the wire's time (bytes at the baud rate, Return Delay Time), so loop
+    rates and timeouts that work on it work on a real bus; ``sim_fast`` answers at once instead.
 
     ``meanwhile`` runs while the simulated bus's process starts (it only waits), and always before the
     bus is opened: the SDK's reads are timing-sensitive, so nothing may compete with them for the GIL.
@@ -64,7 +72,7 @@ def open_bus(
             from armd.sim.process import start_sim_bus
 
             with ThreadPoolExecutor(1, thread_name_prefix="armd-sim-start") as pool:
-                starting = pool.submit(start_sim_bus, arm.spec)
+                starting = pool.submit(start_sim_bus, arm.spec, wire_timing=not sim_fast)
                 try:
                     meanwhile()
                 finally:
@@ -81,22 +89,32 @@ def open_bus(
 
 
 def start_controller(arm: Arm, bus: ServoBus) -> Controller:
-    """The controller on an opened bus, its loop started (it never moves on start)."""
+    """The controller on an opened bus, its loop started (it never moves on start).
+
+    The interpreter's thread switch interval is shortened first: the loop thread gives up the GIL at
+    every bus read and write, and must get it back within a fraction of a period however busy the
+    event loop thread is with other clients (a stop waits on the loop thread's next cycle).
+    """
     from armd.control.controller import Controller
 
+    sys.setswitchinterval(GIL_SWITCH_S)
     controller = Controller(arm, bus, arm.spec.controller)
     controller.start()
     return controller
 
 
-def serve(*, config: str | None, sim: bool, port: str | None, socket: str | None) -> int:
+def serve(
+    *, config: str | None, sim: bool, port: str | None, socket: str | None, sim_fast: bool = False,
+    http: str | None = None,
+) -> int:
     """Run the service until SIGTERM/SIGINT; returns the exit code."""
     configure_logging()
     notifier = Notifier()
     try:
         arm = load_arm(config)
         path = service_socket(socket, arm.spec.service.socket)
-    except (ConfigError, SocketPathError) as exc:
+        web = plan_web(http, arm.spec.service.http)
+    except (ConfigError, SocketPathError, WebAddressError) as exc:
         log.error("%s", exc)
         return EXIT_USAGE
     try:
@@ -105,22 +123,22 @@ def serve(*, config: str | None, sim: bool, port: str | None, socket: str | None
         log.error("cannot serve on %s: %s", path, exc)
         return EXIT_FAILURE
     try:
-        with open_bus(arm, sim=sim, port=port) as bus:
+        with open_bus(arm, sim=sim or sim_fast, port=port, sim_fast=sim_fast) as bus:
             controller = start_controller(arm, bus)
             interval = watchdog_interval()
             if interval is not None and notifier.enabled:
                 controller.add_tick_listener(WatchdogPinger(notifier, interval))
                 log.info("systemd watchdog: pinging every %.2f s from the control loop", interval)
-            return asyncio.run(_run(arm, controller, claim, notifier))
+            return asyncio.run(_run(arm, controller, claim, notifier, web))
     except (ArmdError, OSError, RuntimeError, ValueError) as exc:
         log.error("cannot start: %s", exc)
-        claim.release()
         return EXIT_FAILURE
     finally:
+        claim.release()  # whatever ended it: no socket or lock file is left behind
         notifier.close()
 
 
-async def _run(arm: Arm, controller: Controller, claim: SocketClaim, notifier: Notifier) -> int:
+async def _run(arm: Arm, controller: Controller, claim: SocketClaim, notifier: Notifier, web: WebPlan | None) -> int:
     """Serve until a stop signal, then shut down in order."""
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()
@@ -129,8 +147,11 @@ async def _run(arm: Arm, controller: Controller, claim: SocketClaim, notifier: N
     methods = Methods(controller)
     server = Server(methods, claim.path)
     policy = arm.spec.service.exit_policy
+    web_server = WebServer(server, web) if web is not None else None
     try:
         await server.start(claim)
+        if web_server is not None:
+            await web_server.start()
         status = f"serving {arm.spec.name} ({arm.dof} joints) on {claim.path}"
         notifier.ready(status)
         log.info("%s", status)
@@ -140,6 +161,8 @@ async def _run(arm: Arm, controller: Controller, claim: SocketClaim, notifier: N
         controller.stop()
         await server.finish_pending(REPLY_GRACE_S)
     finally:
+        if web_server is not None:
+            await web_server.close()
         await server.close()
         await loop.run_in_executor(None, lambda: controller.close(policy, arm.spec.service.stop_timeout))
         methods.close()
@@ -148,14 +171,15 @@ async def _run(arm: Arm, controller: Controller, claim: SocketClaim, notifier: N
 
 
 @contextlib.contextmanager
-def local_sim_service(config: str | None) -> Iterator[Path]:
+def local_sim_service(config: str | None, *, sim_fast: bool = False) -> Iterator[Path]:
     """A private service on a simulated bus, in this process, on a socket in a fresh temporary directory.
 
     What ``armd reach --sim`` runs: it never touches a running service or its socket.
     """
     configure_logging(logging.WARNING)
     arm = load_arm(config)
-    with tempfile.TemporaryDirectory(prefix="armd-sim-") as directory, open_bus(arm, sim=True, port=None) as bus:
+    with (tempfile.TemporaryDirectory(prefix="armd-sim-") as directory,
+          open_bus(arm, sim=True, port=None, sim_fast=sim_fast) as bus):
         controller = start_controller(arm, bus)
         methods = Methods(controller)
         path = Path(directory) / "armd.sock"

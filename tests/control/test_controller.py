@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 
 import numpy as np
 import pytest
@@ -11,9 +12,16 @@ import pytest
 from armd import load_arm
 from armd.control.controller import Controller
 from armd.control.faults import Fault, estop_fault
-from armd.control.loop import TRANSITIONS, Command, Mode, refusal
-from armd.control.requests import Motion
-from armd.errors import FaultLatchedError, InvalidParam, MotionInterrupted, TorqueOffError, UnreachableError
+from armd.control.loop import TRANSITIONS, Command, Mode, park_pose, refusal
+from armd.control.requests import REQUESTER, Motion
+from armd.errors import (
+    BusCommandError,
+    FaultLatchedError,
+    InvalidParam,
+    MotionInterrupted,
+    TorqueOffError,
+    UnreachableError,
+)
 from armd.ik.target import make_target
 from armd.motion.profile import full_acceleration, scaled_limits
 from armd.rpc import to_json
@@ -109,8 +117,8 @@ def test_torque_explicit_refuses_motion_on_a_disabled_arm_at_once() -> None:
 @pytest.mark.parametrize(
     ("call", "message"),
     [
-        (lambda c: c.move_joints(np.array([0, 0, 2.5, 0, 0, 0])), "q: joint elbow 2.5 rad is outside"),
-        (lambda c: c.move_joints(np.array([0, 0, np.nan, 0, 0, 0])), "q: joint elbow nan rad is outside"),
+        (lambda c: c.move_joints(np.array([0, 0, 2.5, 0, 0, 0])), "q: joint elbow 2.5 rad = 143.239deg is outside its"),
+        (lambda c: c.move_joints(np.array([0, 0, np.nan, 0, 0, 0])), "q: joint elbow nan rad = nandeg is outside its"),
         (lambda c: c.home("nowhere"), "pose: unknown pose 'nowhere'"),
         (lambda c: c.gripper(width=0.5), "width: must be a number in [0.03, 0.074]"),
     ],
@@ -296,15 +304,16 @@ def test_each_fault_latches_stops_motion_and_refuses_more(inject, reason: str, s
     json.dumps(to_json.state(state, gripper=False))
 
 
-def test_clear_faults_reboots_the_faulted_servo_leaves_disabled_and_motion_works_again() -> None:
+def test_clear_faults_reboots_only_the_faulted_servo_keeps_holding_and_motion_works_again() -> None:
     controller, bus, clock = make(torque=True)
     bus.hardware_error[7] = 0x04
     run(controller, clock, 2)
     assert controller.state().faults[0].reason == "hardware_error"
+    bus.calls.clear()
     controller.clear_faults()
-    assert ("reboot", (7,)) in bus.calls and ("configure",) in bus.calls
+    assert bus.calls == [("reboot", (7,)), ("configure", (7,)), ("torque", True, (7,))]  # nothing else touched
     state = controller.state()
-    assert state.mode == "disabled" and not state.torque and state.faults == ()
+    assert state.mode == "holding" and state.torque and state.faults == () and state.limp == ()
     motion = controller.move_joints(GOAL, speed=1.0)
     run_until_done(controller, clock, motion)
     assert np.array_equal(bus.writes[-1], GOAL)
@@ -327,7 +336,7 @@ def test_torque_off_fault_policy_drops_torque() -> None:
     assert state.mode == "fault" and not state.torque and not bus.torque_on
 
 
-def test_idle_timeout_parks_at_rest_then_turns_torque_off() -> None:
+def test_idle_timeout_parks_in_the_park_pose_then_turns_torque_off() -> None:
     controller, bus, clock = make(ControllerSpec(idle_timeout=1.0), torque=True)
     motion = controller.move_joints(GOAL, speed=1.0)
     run_until_done(controller, clock, motion)
@@ -335,7 +344,28 @@ def test_idle_timeout_parks_at_rest_then_turns_torque_off() -> None:
     assert bus.torque_on  # not idle long enough yet
     run(controller, clock, 600)
     assert not bus.torque_on and controller.state().mode == "disabled"
-    np.testing.assert_allclose(bus.writes[-1], ARM.rest, atol=1e-12)
+    np.testing.assert_allclose(bus.writes[-1], park_pose(ARM), atol=1e-12)
+
+
+def test_park_moves_to_the_sleep_pose_then_turns_torque_off_before_it_answers() -> None:
+    controller, bus, clock = make(torque=True)
+    motion = controller.park(speed=1.0)
+    run_until_done(controller, clock, motion)
+    np.testing.assert_allclose(motion.wait(0).q, ARM.spec.poses["sleep"])
+    np.testing.assert_allclose(bus.writes[-1], ARM.spec.poses["sleep"])
+    assert not bus.torque_on and controller.state().mode == "disabled"  # already limp when the caller hears
+
+
+def test_a_stop_during_park_keeps_the_arm_holding() -> None:
+    controller, bus, clock = make(torque=True)
+    motion = controller.park(speed=1.0)
+    run(controller, clock, 20)
+    controller.stop()
+    with pytest.raises(MotionInterrupted):
+        run_until_done(controller, clock, motion)
+        motion.wait(0)
+    run(controller, clock, 300)
+    assert bus.torque_on and controller.state().mode == "holding"
 
 
 def test_no_idle_timeout_by_default() -> None:
@@ -396,7 +426,7 @@ def test_the_loop_thread_runs_a_move_and_closes_parking() -> None:
     finally:
         controller.close("park", timeout=10.0)
     assert not bus.torque_on and bus.closed
-    np.testing.assert_allclose(bus.positions, ARM.rest, atol=1e-12)
+    np.testing.assert_allclose(bus.positions, park_pose(ARM), atol=1e-12)
 
 
 def test_reach_reports_the_solver_and_the_measured_pose() -> None:
@@ -455,7 +485,7 @@ def test_torque_on_is_refused_naming_a_joint_left_outside_its_range() -> None:
     outside = np.array(ARM.rest)
     outside[2] = ARM.upper[2] + 0.2  # the elbow, pushed past its limit by hand while limp
     controller, bus, _clock = make(positions=outside)
-    with pytest.raises(TorqueOffError, match=r"joint elbow is at [0-9.]+ rad, outside its range"):
+    with pytest.raises(TorqueOffError, match=r"joint elbow is at [0-9.]+ rad = [0-9.]+deg, outside its range"):
         controller.move_joints(ARM.rest)
     with pytest.raises(TorqueOffError, match="joint elbow"):
         controller.torque(True)
@@ -551,3 +581,98 @@ def test_the_loop_refuses_a_mode_change_outside_the_table() -> None:
     assert controller.state().mode is Mode.FAULT
     with pytest.raises(RuntimeError, match="from fault to moving"):
         controller._loop._enter(Mode.MOVING)
+
+
+def loop_log(caplog: pytest.LogCaptureFixture) -> list[str]:
+    """What the control loop logged."""
+    return [record.getMessage() for record in caplog.records if record.name == "armd.control.loop"]
+
+
+@pytest.mark.parametrize(
+    ("inject", "expected"),
+    [
+        (lambda bus: bus.temperature.__setitem__(2, 90.0), ["overheating", "shoulder, servo 2", "90 °C", "65 °C"]),
+        (lambda bus: bus.hardware_error.__setitem__(7, 0x20), ["hardware_error", "servo 7", "overload"]),
+        (lambda bus: bus.silent.add(6), ["missing", "servo 6", "cycles", "5 silent cycles in a row over 0.05 s"]),
+        (lambda bus: bus.stuck.add(0), ["following_error", "waist", "rad from its setpoint", "0.3 rad for 0.5 s"]),
+    ],
+    ids=["overheating", "hardware_error", "missing", "following_error"],
+)
+def test_every_latch_is_logged_with_reason_joint_servo_measured_value_and_threshold(
+    caplog: pytest.LogCaptureFixture, inject, expected: list[str]
+) -> None:
+    controller, bus, clock = make(torque=True)
+    motion = controller.move_joints(GOAL, speed=1.0)
+    with caplog.at_level(logging.INFO, logger="armd.control.loop"):
+        inject(bus)
+        run_until_done(controller, clock, motion)
+    latched = [line for line in loop_log(caplog) if line.startswith("fault latched")]
+    assert len(latched) == 1 and all(part in latched[0] for part in expected), latched
+    assert any(line.endswith("-> fault (" + expected[0] + " fault)") for line in loop_log(caplog)), loop_log(caplog)
+
+
+def test_clears_estops_and_mode_changes_are_logged_with_who_asked(caplog: pytest.LogCaptureFixture) -> None:
+    controller, bus, clock = make(torque=True)
+    with caplog.at_level(logging.INFO, logger="armd.control.loop"):
+        token = REQUESTER.set("uid 1000 pid 42")
+        try:
+            controller.stop(estop=True)
+            run(controller, clock, 1)
+            controller.clear_faults()
+            bus.hardware_error[7] = 0x04
+            run(controller, clock, 2)
+            controller.clear_faults()
+        finally:
+            REQUESTER.reset(token)
+    lines = loop_log(caplog)
+    assert "mode holding -> fault (estop asked by uid 1000 pid 42)" in lines
+    assert "emergency stop released (clear_faults asked by uid 1000 pid 42)" in lines
+    assert "clearing 1 fault(s) (clear_faults asked by uid 1000 pid 42)" in lines
+    assert any(line.startswith("faults cleared: rebooted [7]") for line in lines), lines
+    assert "mode fault -> holding (clear_faults asked by uid 1000 pid 42)" in lines
+
+
+def test_clearing_an_estop_with_another_fault_touches_only_the_faulted_servo() -> None:
+    controller, bus, clock = make(torque=True)
+    controller.stop(estop=True)
+    bus.hardware_error[7] = 0x04
+    run(controller, clock, 2)
+    bus.calls.clear()
+    controller.clear_faults()
+    assert bus.calls == [("reboot", (7,)), ("configure", (7,)), ("torque", True, (7,))]
+    assert controller.state().mode == "holding"
+
+
+def test_clear_faults_while_the_port_is_gone_says_so_changes_nothing_and_works_once_it_is_back() -> None:
+    controller, bus, clock = make(torque=True)
+    bus.read_fails = True
+    run(controller, clock, 10)
+    latched = controller.state().faults
+    assert [f.reason for f in latched] == ["comm"]
+    with pytest.raises(BusCommandError, match="read timed out"):
+        controller.clear_faults()
+    state = controller.state()
+    assert state.faults == latched and state.torque and state.mode == "fault"
+    bus.read_fails = False
+    bus.calls.clear()
+    controller.clear_faults()
+    assert controller.state().mode == "holding" and controller.state().faults == ()
+    assert ("torque", False) not in bus.calls
+
+
+def test_a_linear_reach_preempts_a_running_move_brakes_then_follows_its_line() -> None:
+    """The linear reach is a loop request: the loop brakes the running move, then hands over the hold point."""
+    bus = FakeBus(ARM.spec, torque=True)
+    controller = Controller(ARM, bus)
+    controller.start()
+    try:
+        first = controller.move_joints(GOAL, speed=0.3)
+        target = ARM.fk(ARM.rest + 0.1)[:3, 3]
+        line = controller.reach(make_target(target), linear=True, speed=1.0)
+        with pytest.raises(MotionInterrupted) as caught:
+            first.wait(timeout=10.0)
+        assert caught.value.data["reason"] == "preempted"
+        result = line.wait(timeout=30.0)
+        assert result.measured_error is not None and result.measured_error <= 1e-4
+    finally:
+        controller.close("hold", timeout=10.0)

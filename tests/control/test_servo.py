@@ -11,6 +11,7 @@ from armd.errors import InvalidParam, TorqueOffError
 from armd.ik.target import POSITION, Target
 from armd.motion.profile import scaled_limits
 from tests.support.fake_bus import FakeBus, FakeClock
+from tests.support.stepped import stepped_controller
 
 ARM = load_arm("wx250s")
 PERIOD = 0.01
@@ -19,12 +20,8 @@ START = np.array(ARM.rest)
 
 
 def started() -> tuple[Controller, FakeBus, FakeClock]:
-    """A manually stepped controller on a fake bus at the rest pose, torque on."""
-    clock = FakeClock()
-    bus = FakeBus(ARM.spec, START, torque=True)
-    controller = Controller(ARM, bus, clock=clock)
-    controller.start(thread=False)
-    return controller, bus, clock
+    """A manually stepped controller on a fake bus standing at the rest pose, torque on."""
+    return stepped_controller(ARM, START)
 
 
 def cycle(controller: Controller, clock: FakeClock, cycles: int = 1) -> None:

@@ -18,6 +18,7 @@ from armd.control.controller import Controller
 from armd.errors import InvalidParam, TorqueOffError
 from tests.support.hand import TICK, signed_register, turn_by_hand
 from tests.support.sim_arm import SimArm, sim_arm
+from tests.support.stepped import stepped_controller
 
 PERIOD = 0.01
 ARM = load_arm("wx250s")
@@ -143,3 +144,19 @@ def test_torque_off_ends_teach_and_teach_on_a_limp_arm_holds_the_base_first() ->
         cycle(controller, sim)
         assert torque_of(sim, arm)["waist"] == [1]
         assert controller.state().mode.value == "teaching"
+
+
+def test_clearing_a_fault_while_teaching_keeps_teaching_and_the_taught_joints_limp() -> None:
+    controller, bus, clock = stepped_controller(ARM, np.array(ARM.rest))
+    controller.teach([ARM.joint_names[ELBOW]])
+    elbow_servo = ARM.spec.joints[ELBOW].servos[0].id
+    bus.hardware_error[elbow_servo] = 0x04  # overheating: latched
+    controller.step()
+    clock.advance(PERIOD)
+    assert controller.state().mode.value == "fault"
+    controller.clear_faults()
+    controller.step()
+    clock.advance(PERIOD)
+    state = controller.state()
+    assert state.mode.value == "teaching" and state.teaching == (ARM.joint_names[ELBOW],)
+    assert ELBOW in bus.limp  # a rebooted taught servo goes limp again: the hand still moves it

@@ -114,10 +114,13 @@ class FakeBus:
         self.gripper_angle = angle
         return self.gripper_writes[-1]
 
-    def torque(self, on: bool) -> None:
-        self.calls.append(("torque", on))
-        self.torque_on = on
-        self.limp.clear()
+    def torque(self, on: bool, ids: list[int] | None = None) -> None:
+        self.calls.append(("torque", on) if ids is None else ("torque", on, tuple(ids)))
+        if ids is None:
+            self.torque_on = on
+            self.limp.clear()
+        else:
+            self.limp.difference_update(i for i, joint in enumerate(self.spec.joints) if joint.servos[0].id in ids)
 
     def relax(self, joints: list[int]) -> None:
         self.calls.append(("relax", tuple(joints)))
@@ -128,8 +131,8 @@ class FakeBus:
         for servo_id in ids:
             self.hardware_error.pop(servo_id, None)
 
-    def configure(self) -> ConfigureReport:
-        self.calls.append(("configure",))
+    def configure(self, ids: list[int] | None = None) -> ConfigureReport:
+        self.calls.append(("configure",) if ids is None else ("configure", tuple(ids)))
         return ConfigureReport()
 
     def scan(self) -> list:
