@@ -92,14 +92,10 @@ class _Batch:
     """The task of a batch of targets: residuals, Jacobians and errors for rows of q at once."""
 
     def __init__(self, model: KinematicModel, points: np.ndarray, matrices: np.ndarray | None) -> None:
-        settings = model.settings
         self.chain = model.chain
         self.points = points
         self.matrices = matrices
-        self.position_weight = settings.position_weight
-        self.rotation_weight = settings.rotation_weight
-        self.position_tolerance = settings.position_tolerance
-        self.rotation_tolerance = settings.rotation_tolerance
+        self.settings = model.settings
 
     def evaluate(self, q: np.ndarray, rows: np.ndarray):
         """For targets ``rows`` at configurations q (n, dof): residual (n, k), Jr (n, k, dof),
@@ -107,7 +103,7 @@ class _Batch:
         rotation, position, jacobian = self.chain.unrolled.pose_and_jacobian_batch(q)
         delta = self.points[rows] - position
         position_error = np.linalg.norm(delta, axis=1)
-        wp, wr = self.position_weight, self.rotation_weight
+        wp, wr = self.settings.position_weight, self.settings.rotation_weight
         if self.matrices is None:
             residual = wp * delta
             weighted = wp * jacobian[:, :3]
@@ -125,7 +121,9 @@ class _Batch:
             residual = np.concatenate([wp * delta, wr * error], axis=1)
             weighted = np.concatenate([wp * jacobian[:, :3], wr * angular], axis=1)
         cost = 0.5 * np.einsum("ni,ni->n", residual, residual)
-        converged = (position_error <= self.position_tolerance) & (rotation_error <= self.rotation_tolerance)
+        converged = (position_error <= self.settings.position_tolerance) & (
+            rotation_error <= self.settings.rotation_tolerance
+        )
         return residual, weighted, position_error, rotation_error, cost, converged
 
 

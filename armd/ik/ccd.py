@@ -10,44 +10,37 @@ evaluations). Simple and robust far from the target, slow near it: a reference.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
-from armd.ik.objective import LIMIT_GAIN, Attempt, Objective, Progress, line_search
+from armd.ik.objective import LIMIT_GAIN, Attempt, Evaluation, Objective, descend, line_search
 
 
 def solve_ccd(
     objective: Objective, q0: np.ndarray, max_iterations: int, deadline: float, polish: bool = False
 ) -> Attempt:
     """Run coordinate sweeps from q0 until the tolerances are met, it stalls, or the budget ends."""
-    evaluation = objective.evaluate(q0)
-    progress = Progress.polishing() if polish else Progress.first_order()
-    iterations = 0
-    dof = q0.size
-    while not evaluation.converged and iterations < max_iterations:
-        if time.perf_counter() > deadline:
-            return Attempt(evaluation, iterations, timed_out=True)
-        iterations += 1
-        sweep_start = evaluation
-        for joint in range(dof):
-            q, column = evaluation.q, evaluation.jacobian[:, joint]
-            weight = objective.soft_weight(evaluation)
-            slope = float(column.dot(evaluation.residual)) - weight * (q[joint] - objective.q_ref[joint])
-            curvature = float(column.dot(column)) + weight
-            violation = objective.violation(q)
-            if violation is not None and violation[joint] != 0.0:
-                slope -= weight * LIMIT_GAIN * violation[joint]
-                curvature += weight * LIMIT_GAIN
-            step = np.zeros(dof)
-            step[joint] = slope / curvature
-            if objective.limits.held(q, step)[joint] or step[joint] == 0.0:
-                continue
-            trial, _ = line_search(objective, evaluation, step, weight)
-            if trial is not None:
-                evaluation = trial
-            if evaluation.converged:
-                break
-        if progress.stalled(sweep_start, evaluation):
+    return descend(objective, q0, max_iterations, deadline, polish, sweep)
+
+
+def sweep(objective: Objective, evaluation: Evaluation) -> Evaluation:
+    """One sweep over the joints, each a Newton step along its own coordinate with the line search."""
+    dof = evaluation.q.size
+    for joint in range(dof):
+        q, column = evaluation.q, evaluation.jacobian[:, joint]
+        weight = objective.soft_weight(evaluation)
+        slope = float(column.dot(evaluation.residual)) - weight * (q[joint] - objective.q_ref[joint])
+        curvature = float(column.dot(column)) + weight
+        violation = objective.violation(q)
+        if violation is not None and violation[joint] != 0.0:
+            slope -= weight * LIMIT_GAIN * violation[joint]
+            curvature += weight * LIMIT_GAIN
+        step = np.zeros(dof)
+        step[joint] = slope / curvature
+        if objective.limits.held(q, step)[joint] or step[joint] == 0.0:
+            continue
+        trial, _ = line_search(objective, evaluation, step, weight)
+        if trial is not None:
+            evaluation = trial
+        if evaluation.converged:
             break
-    return Attempt(evaluation, iterations)
+    return evaluation

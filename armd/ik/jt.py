@@ -9,46 +9,35 @@ linear convergence: a reference.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
-from armd.ik.objective import LIMIT_GAIN, Attempt, Objective, Progress, line_search
+from armd.ik.objective import LIMIT_GAIN, Attempt, Evaluation, Objective, descend, line_search
 
 
 def solve_jt(
     objective: Objective, q0: np.ndarray, max_iterations: int, deadline: float, polish: bool = False
 ) -> Attempt:
     """Run steepest descent from q0 until the tolerances are met, it stalls, or the budget ends."""
-    evaluation = objective.evaluate(q0)
-    progress = Progress.polishing() if polish else Progress.first_order()
-    iterations = 0
-    while not evaluation.converged and iterations < max_iterations:
-        if time.perf_counter() > deadline:
-            return Attempt(evaluation, iterations, timed_out=True)
-        iterations += 1
-        q, jacobian = evaluation.q, evaluation.jacobian
-        weight = objective.soft_weight(evaluation)
-        direction = jacobian.T.dot(evaluation.residual) - weight * (q - objective.q_ref)
-        violation = objective.violation(q)
-        if violation is not None:
-            direction -= weight * LIMIT_GAIN * violation
-        direction[objective.limits.held(q, direction)] = 0.0
-        squared = float(direction.dot(direction))
-        if squared == 0.0:
-            break
-        # gᵀ H g of the Gauss–Newton model H = JrᵀJr + λ_k (I + G D), D the joints in their band.
-        along = jacobian.dot(direction)
-        curvature = float(along.dot(along)) + weight * squared
-        if violation is not None:
-            banded = direction[violation != 0.0]
-            curvature += weight * LIMIT_GAIN * float(banded.dot(banded))
-        step = direction * (squared / curvature)
-        trial, _ = line_search(objective, evaluation, step, weight)
-        if trial is None:
-            break
-        stalled = progress.stalled(evaluation, trial)
-        evaluation = trial
-        if stalled:
-            break
-    return Attempt(evaluation, iterations)
+    return descend(objective, q0, max_iterations, deadline, polish, steepest_step)
+
+
+def steepest_step(objective: Objective, evaluation: Evaluation) -> Evaluation | None:
+    """One scaled steepest-descent step with the line search, or None when there is no descent direction."""
+    q, jacobian = evaluation.q, evaluation.jacobian
+    weight = objective.soft_weight(evaluation)
+    direction = jacobian.T.dot(evaluation.residual) - weight * (q - objective.q_ref)
+    violation = objective.violation(q)
+    if violation is not None:
+        direction -= weight * LIMIT_GAIN * violation
+    direction[objective.limits.held(q, direction)] = 0.0
+    squared = float(direction.dot(direction))
+    if squared == 0.0:
+        return None
+    # gᵀ H g of the Gauss–Newton model H = JrᵀJr + λ_k (I + G D), D the joints in their band.
+    along = jacobian.dot(direction)
+    curvature = float(along.dot(along)) + weight * squared
+    if violation is not None:
+        banded = direction[violation != 0.0]
+        curvature += weight * LIMIT_GAIN * float(banded.dot(banded))
+    trial, _ = line_search(objective, evaluation, direction * (squared / curvature), weight)
+    return trial

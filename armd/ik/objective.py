@@ -33,6 +33,8 @@ The residual's Jacobian Jr is oriented so that r(q + dq) ≈ r(q) − Jr dq.
 from __future__ import annotations
 
 import math
+import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -262,3 +264,33 @@ class Progress:
         """Record one iteration; True once ``patience`` slow ones came in a row."""
         self.slow = self.slow + 1 if after.cost > (1.0 - self.fraction) * before.cost else 0
         return self.slow >= self.patience
+
+
+def descend(
+    objective: Objective,
+    q0: np.ndarray,
+    max_iterations: int,
+    deadline: float,
+    polish: bool,
+    iterate: Callable[[Objective, Evaluation], Evaluation | None],
+) -> Attempt:
+    """The loop of the first-order methods (jt, ccd): ``iterate`` from q0 until converged, stalled or out of budget.
+
+    ``iterate`` makes one iteration from an evaluation and returns the new one, or None when it
+    found no step that lowers f_k.
+    """
+    evaluation = objective.evaluate(q0)
+    progress = Progress.polishing() if polish else Progress.first_order()
+    iterations = 0
+    while not evaluation.converged and iterations < max_iterations:
+        if time.perf_counter() > deadline:
+            return Attempt(evaluation, iterations, timed_out=True)
+        iterations += 1
+        trial = iterate(objective, evaluation)
+        if trial is None:
+            break
+        stalled = progress.stalled(evaluation, trial)
+        evaluation = trial
+        if stalled:
+            break
+    return Attempt(evaluation, iterations)
