@@ -35,7 +35,6 @@ if TYPE_CHECKING:  # imported when the service starts (SciPy comes with it)
 log = logging.getLogger("armd")
 
 LOG_FORMAT = "%(levelname)s %(name)s: %(message)s"
-GIL_SWITCH_S = 0.0005  # the longest another thread holds the GIL while the control loop waits for it [s]
 REPLY_GRACE_S = 1.0  # on shutdown, how long interrupted waits get to receive their reply
 
 
@@ -82,15 +81,9 @@ def open_bus(
 
 
 def start_controller(arm: Arm, bus: ServoBus) -> Controller:
-    """The controller on an opened bus, its loop started (it never moves on start).
-
-    The interpreter's thread switch interval is shortened first: the loop thread gives up the GIL at
-    every bus read and write, and must get it back within a fraction of a period however busy the
-    event loop thread is with other clients (a stop waits on the loop thread's next cycle).
-    """
+    """The controller on an opened bus, its loop started (it never moves on start)."""
     from armd.control.controller import Controller
 
-    sys.setswitchinterval(GIL_SWITCH_S)
     controller = Controller(arm, bus, arm.spec.controller)
     controller.start()
     return controller
