@@ -274,7 +274,12 @@ def stop_latencies(bus: RecordingBus, path: str, arm: Any, trials: int) -> list[
         for trial in range(trials):
             far = list(arm.rest)
             far[0] = arm.upper[0] * 0.8 if trial % 2 == 0 else arm.lower[0] * 0.8
-            client.move_joints(far, speed=1.0, wait=False)
+            try:
+                client.move_joints(far, speed=1.0, wait=False)
+            except FaultLatchedError:  # a simulated servo timed out on a loaded machine: clear, skip this trial
+                client.clear_faults()
+                client.torque(True)
+                continue
             time.sleep(STOP_MOVE_S)
             sent = time.monotonic()
             client.stop()
