@@ -7,6 +7,8 @@ The rates the SDK cannot open are refused with a message that says so.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -15,10 +17,13 @@ from armd.errors import BusError
 from armd.hal.dynamixel import DynamixelBus
 from armd.hal.sdk import SDK_BAUD_MAX
 from armd.spec import ArmSpec, BusSpec
-from tests.support.sim_arm import sim_arm
+from tests.support.sim_arm import TEST_TIMING, sim_arm
 from tests.support.sim_rig import joint, servo_spec
 
 CYCLES = 5
+PATIENT = replace(TEST_TIMING, margin_s=1.0)
+"""Ten times the slowest exchange (about 0.1 s at 9600 baud): the in-process simulator may be starved
+on a busy machine. That the timeouts themselves follow the baud rate is tested in test_hal_sdk."""
 
 
 def two_joint_spec(baudrate: int) -> ArmSpec:
@@ -29,7 +34,7 @@ def two_joint_spec(baudrate: int) -> ArmSpec:
 
 @pytest.mark.parametrize("baudrate", [rate for rate in BAUD_RATES.values() if rate <= SDK_BAUD_MAX])
 def test_start_up_and_the_cycle_work_with_wire_timing_at(baudrate: int) -> None:
-    with sim_arm(two_joint_spec(baudrate), wire_timing=True) as arm:
+    with sim_arm(two_joint_spec(baudrate), wire_timing=True, timing=PATIENT) as arm:
         arm.bus.configure()
         for _ in range(CYCLES):
             state = arm.bus.read_state()
