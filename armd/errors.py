@@ -78,7 +78,20 @@ class TorqueOffError(MotionError):
     code = -32003
 
 
+class BusCommandError(MotionError):
+    """A command the servo bus could not carry out (port gone, servo silent, torque refused); the message says
+    what and why, and the service goes on (it reconnects once the port is back)."""
+
+    code = -32006
+
+
 class MotionInterrupted(MotionError):
     """The motion was interrupted. data: reason (stop | preempted | fault)."""
 
     code = -32005
+
+
+class CollisionError(MotionError):
+    """The motion would collide; nothing moved. data: pair [body, body or obstacle], time [s], q [rad], clearance."""
+
+    code = -32004

@@ -7,9 +7,16 @@ limits. Each is solved from the rest pose and from a seeded random seed. Then th
     python bench/ik_bench.py                      # everything (a few minutes)
     python bench/ik_bench.py --n 300 --methods lm # quick
     python bench/ik_bench.py --arms panda ur5     # the URDF arms alone
+    python bench/ik_bench.py --nearest-only       # the nearest solution against SLSQP alone
+    python bench/ik_bench.py --closed-form-only   # the closed form (wx250s full poses) alone
+    python bench/ik_bench.py --unreachable-only   # positions beyond each arm's reach alone
 
 Besides the bundled configs, the arms include real arms' URDFs shipped as test fixtures
 (``URDF_ARMS``: a 7-DOF Franka Panda and a 6-DOF UR5), imported with ``armd.load_arm``.
+
+The nearest-solution table compares armd's answer with ``scipy.optimize.minimize(method="SLSQP")``
+minimising the same weighted distance ‖q − q_ref‖²_w subject to the task, started at the seed:
+the share of targets where armd's distance is within NEAREST_SLACK of SLSQP's (or below it).
 """
 
 from __future__ import annotations
@@ -29,15 +36,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from armd import Arm, load_arm
 from armd.description.yaml_reader import bundled_configs
 from armd.ik import METHODS
+from tests.support.slsqp import slsqp_nearest  # the same reference the tests hold armd to
 
 SLOW_METHODS = ("jt", "ccd", "scipy")  # references: they get --n-slow targets
 TARGET_SEED = 2024  # the targets' and the random seeds' generator seed
 MS = 1e3
+NEAREST_SLACK = 1e-3  # [rad] armd's weighted distance may exceed SLSQP's by this much
+NEAREST_ROWS = (("wx250s", "position"), ("panda", "pose"))  # the redundant targets of each arm
+SEED_SPREAD = 0.5  # [rad] a nearest-row seed is the target's configuration plus this much noise
 REPOSITORY = Path(__file__).resolve().parent.parent
 # name → (URDF file in the repository, base link, tip link): arms people know, from their URDFs
 URDF_ARMS = {
-    "panda": ("tests/urdf/panda.urdf", "panda_link0", "panda_hand_tcp"),
-    "ur5": ("tests/urdf/ur5.urdf", "base_link", "tool0"),
+    "panda": ("tests/support/urdf/panda.urdf", "panda_link0", "panda_hand_tcp"),
+    "ur5": ("tests/support/urdf/ur5.urdf", "base_link", "tool0"),
 }
 
 
@@ -107,6 +118,105 @@ def bench_batch(arm: Arm, kind: str, poses: np.ndarray, seeds: np.ndarray | None
     }
 
 
+def bench_nearest(arm: Arm, kind: str, count: int, rng: np.random.Generator) -> dict:
+    """armd against SLSQP on redundant targets from seeds near a solution: share within the slack, times."""
+    q = rng.uniform(arm.lower, arm.upper, size=(count, arm.dof))
+    seeds = np.clip(q + rng.normal(0.0, SEED_SPREAD, q.shape), arm.lower, arm.upper)
+    weights = arm.model.distance_weights
+    within = compared = solved = 0
+    times = []
+    for pose, seed in zip(arm.fk(q), seeds, strict=True):
+        start = time.perf_counter()
+        result = arm.ik(pose[:3, 3], seed=seed, **target_arguments(arm, pose, kind))
+        times.append(time.perf_counter() - start)
+        solved += result.success
+        reference = slsqp_nearest(arm, pose, kind, seed)
+        if reference is None or not result.success:
+            continue
+        compared += 1
+        ours, theirs = (float(np.sqrt((x - seed) @ (weights * (x - seed)))) for x in (result.q, reference))
+        within += ours <= theirs + NEAREST_SLACK
+    times_ms = np.array(times) * MS
+    return {
+        "solved": solved / count,
+        "compared": compared,
+        "within": within / max(compared, 1),
+        "median": float(np.median(times_ms)),
+        "p99": float(np.percentile(times_ms, 99)),
+    }
+
+
+def print_closed_form(count: int) -> None:
+    """The closed-form table: wx250s full poses through ``method="auto"`` (all 8 branches, the choice,
+    the FK check), and the branches alone, from the rest pose; the same targets through lm for scale."""
+    arm = load_bench_arm("wx250s")
+    skeleton = arm.model.closed_form
+    poses, _ = targets(arm, count, np.random.default_rng(TARGET_SEED))
+    print(f"\n## closed form, wx250s full pose, {count} targets from rest (times in µs)")
+    print(f"{'what':<24} {'solved':>8} {'median':>9} {'p99':>9}")
+    rows = {
+        "auto (closed form)": lambda pose: arm.ik(pose[:3, 3], pose[:3, :3]),
+        "branches only": lambda pose: skeleton.branches(pose[:3, 3], pose[:3, :3], arm.rest),
+        "lm": lambda pose: arm.ik(pose[:3, 3], pose[:3, :3], method="lm"),
+    }
+    for name, call in rows.items():
+        times, solved = [], 0
+        for pose in poses:
+            start = time.perf_counter()
+            answer = call(pose)
+            times.append(time.perf_counter() - start)
+            solved += bool(getattr(answer, "success", True))
+        micro = np.array(times) * 1e6
+        print(f"{name:<24} {solved / count * 100:>7.2f}% {np.median(micro):>9.1f} {np.percentile(micro, 99):>9.1f}")
+
+
+def print_unreachable(names: list[str], count: int) -> None:
+    """Positions 5 % to 100 % beyond each arm's reach bound, in random directions, from rest: time per
+    solve [ms] and restarts, then the same with the full 50 restarts for the closest-approach check."""
+    import armd.ik.model as model_module
+
+    print(f"\n## out of reach: {count} positions per arm beyond its reach bound, from rest (ms)")
+    print(f"{'arm':<18} {'restarts':<8} {'median':>8} {'p99':>8} {'within 1 mm of 50 restarts':>27}")
+    for name in names:
+        arm = load_bench_arm(name)
+        rng = np.random.default_rng(TARGET_SEED)
+        directions = rng.normal(size=(count, 3))
+        directions /= np.linalg.norm(directions, axis=1)[:, None]
+        points = arm.model.base_point + directions * arm.model.reach * rng.uniform(1.05, 2.0, size=(count, 1))
+        rows = {}
+        for restarts in (model_module.UNREACHABLE_RESTARTS, arm.model.settings.restarts):
+            saved, model_module.UNREACHABLE_RESTARTS = model_module.UNREACHABLE_RESTARTS, restarts
+            times, errors = [], []
+            for point in points:
+                start = time.perf_counter()
+                errors.append(arm.ik(point).position_error)
+                times.append(time.perf_counter() - start)
+            model_module.UNREACHABLE_RESTARTS = saved
+            rows[restarts] = (np.array(times) * MS, np.array(errors))
+        (early_times, early), (_, full) = rows.values()
+        within = float(np.mean(early <= full + 1e-3)) * 100
+        for restarts, (times_ms, _) in rows.items():
+            print(
+                f"{arm.spec.name:<18} {restarts:<8} {np.median(times_ms):>8.2f} {np.percentile(times_ms, 99):>8.2f} "
+                f"{(f'{within:.1f} %' if times_ms is early_times else ''):>27}",
+                flush=True,
+            )
+
+
+def print_nearest(count: int) -> None:
+    """The nearest-solution table: armd against SLSQP on each of NEAREST_ROWS."""
+    print(f"\n## nearest solution against SLSQP (seed = target's q + N(0, {SEED_SPREAD}) rad)")
+    print(f"{'arm':<10} {'target':<9} {'N':>6} {'solved':>8} {'compared':>8} {'within':>8} {'median':>8} {'p99':>8}")
+    for name, kind in NEAREST_ROWS:
+        arm = load_bench_arm(name)
+        row = bench_nearest(arm, kind, count, np.random.default_rng(TARGET_SEED))
+        print(
+            f"{name:<10} {kind:<9} {count:>6} {row['solved'] * 100:>7.2f}% {row['compared']:>8} "
+            f"{row['within'] * 100:>7.2f}% {row['median']:>8.3f} {row['p99']:>8.3f}",
+            flush=True,
+        )
+
+
 def main(argv: list[str] | None = None) -> int:
     """Parse the flags, run the selected benchmarks, print the tables."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -116,11 +226,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--arms", nargs="+", default=None, help=f"bundled names, paths or {', '.join(URDF_ARMS)} (default: all)"
     )
-    parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    parser.add_argument("--methods", nargs="+", default=["auto", *METHODS], choices=["auto", *METHODS])
     parser.add_argument(
         "--kinds", nargs="+", default=["position", "pose", "axis"], choices=["position", "pose", "axis"]
     )
     parser.add_argument("--no-batch", action="store_true", help="skip the batched mode")
+    parser.add_argument("--nearest-n", type=int, default=2000, help="targets per nearest-solution row (default 2000)")
+    parser.add_argument("--nearest-only", action="store_true", help="only the nearest solution against SLSQP")
+    parser.add_argument("--closed-form-only", action="store_true", help="only the closed-form table")
+    parser.add_argument("--unreachable-only", action="store_true", help="only the out-of-reach table")
     args = parser.parse_args(argv)
 
     print(
@@ -129,6 +243,15 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(f"# command: python bench/ik_bench.py {' '.join(argv if argv is not None else sys.argv[1:])}")
     print("# thresholds: the arm's IK settings (default 1e-4 m, 1e-3 rad); times per solve in ms")
+    if args.nearest_only:
+        print_nearest(args.nearest_n)
+        return 0
+    if args.closed_form_only:
+        print_closed_form(args.n)
+        return 0
+    if args.unreachable_only:
+        print_unreachable(args.arms or [*bundled_configs(), *URDF_ARMS], args.n)
+        return 0
     for name in args.arms or [*bundled_configs(), *URDF_ARMS]:
         arm = load_bench_arm(name)
         kinds = [kind for kind in kinds_of(arm) if kind in args.kinds]
@@ -163,6 +286,10 @@ def main(argv: list[str] | None = None) -> int:
                     f"{row['iterations']:>6.1f}",
                     flush=True,
                 )
+    if args.arms is None:
+        print_closed_form(args.n)
+        print_unreachable([*bundled_configs(), *URDF_ARMS], args.n)
+        print_nearest(args.nearest_n)
     return 0
 
 

@@ -10,6 +10,7 @@ clock, so no test depends on machine speed.
 from __future__ import annotations
 
 import contextlib
+import logging
 import threading
 import time
 from collections.abc import Callable
@@ -19,10 +20,20 @@ from typing import Any
 import numpy as np
 
 from armd.arm import Arm
-from armd.control.loop import GRIPPER_TOLERANCE, Command, ControlLoop, Mode, Published, refusal
-from armd.control.requests import CallRequest, GripperRequest, Motion, MoveRequest, PathRequest, StopRequest
+from armd.control.collision_guard import check_request
+from armd.control.loop import GRIPPER_TOLERANCE, Command, ControlLoop, Mode, Published, park_pose, refusal
+from armd.control.recovery import Recovery
+from armd.control.requests import (
+    CallRequest,
+    GripperRequest,
+    HoldRequest,
+    Motion,
+    MoveRequest,
+    PathRequest,
+    StopRequest,
+)
 from armd.control.results import ArmState, GripperResult, JointResult, MotionResult, ReachResult
-from armd.errors import InvalidParam, MotionInterrupted, UnreachableError
+from armd.errors import BusCommandError, BusError, InvalidParam, MotionError, MotionInterrupted, UnreachableError
 from armd.hal.interface import ServoBus
 from armd.ik.result import IKResult
 from armd.ik.target import Target
@@ -30,9 +41,11 @@ from armd.motion.line import plan_line
 from armd.motion.profile import scaled_limits
 from armd.spec import EXIT_POLICIES, FAULT_POLICIES, ControllerSpec, joint_range_text, joint_value_text
 
+log = logging.getLogger(__name__)
+
 JITTER_PERCENTILE = 99.0  # loop_jitter_ms is this percentile of |period − nominal|
 CALL_TIMEOUT = 5.0  # how long a caller waits for the loop to run a bus call [s]
-HOLD_WAIT = 10.0  # how long a linear move waits for a preempted motion to brake [s]
+HOLD_WAIT = 10.0  # how long a linear move waits for a preempted motion to brake (and torque to come on) [s]
 REST_POSE = "rest"  # the name `home` takes for the config's rest pose, beside the named poses
 
 
@@ -60,6 +73,7 @@ class Controller:
         self._lower, self._upper = arm.lower, arm.upper
         self._stop_lock = threading.Lock()
         self._stops = 0  # stops asked for; each cancels the motions requested before it, planned or not
+        self._state_cache: tuple[Published, ArmState] | None = None  # a flood of state calls costs one FK a cycle
 
     @property
     def arm(self) -> Arm:
@@ -87,9 +101,10 @@ class Controller:
                 self._wait_until(lambda p: p.mode is not Mode.MOVING, timeout)
             published = self._loop.published
             if exit_policy == "park" and published is not None and published.torque and not published.faults:
-                if self._arm.spec.rest:
-                    self.home().wait(max(deadline - time.monotonic(), 0.0))
-                self.torque(False)
+                if park_pose(self._arm) is None or published.limp:
+                    self.torque(False)
+                else:
+                    self._park_on_exit(max(deadline - time.monotonic(), 0.0))
         finally:
             self._halt.set()
             self._wake.set()
@@ -97,6 +112,13 @@ class Controller:
                 self._thread.join(max(deadline - time.monotonic(), self._period * 10))
             self._loop.shutdown()
             self._bus.close()
+
+    def _park_on_exit(self, timeout: float) -> None:
+        """The exit policy ``park``; cut short (a fault, a stop, the time up), the arm holds where it got to."""
+        try:
+            self.park().wait(timeout)
+        except (MotionError, TimeoutError) as error:
+            log.warning("parking on exit did not finish (%s); the arm holds where it is", error)
 
     def add_tick_listener(self, callback: Callable[[], None]) -> None:
         """Call ``callback()`` from the loop thread after every cycle (watchdog pings); it must be quick."""
@@ -150,13 +172,20 @@ class Controller:
         return published
 
     def _call(self, function: Callable[[], Any], timeout: float = CALL_TIMEOUT) -> Any:
-        """Run ``function`` in the loop thread and return its value (manual stepping: one cycle inline)."""
+        """Run ``function`` in the loop thread and return its value (manual stepping: one cycle inline).
+
+        A bus failure comes back as BusCommandError naming what was asked: the service keeps serving.
+        """
         self._current()
         request = CallRequest(function)
         self._loop.requests.put(request)
         if self._thread is None:
             self.step()
-        return request.result(timeout)
+        try:
+            return request.result(timeout)
+        except BusError as error:
+            what = getattr(function, "__name__", "the command").replace("_", " ")
+            raise BusCommandError(f"{what}: {error}", {"bus": str(error)}) from error
 
     @property
     def stop_count(self) -> int:
@@ -172,19 +201,25 @@ class Controller:
         if self._stops != epoch:
             raise MotionInterrupted(f"{kind}: interrupted (stop) while it was being planned", {"reason": "stop"})
 
-    def _submit(self, request: MoveRequest | PathRequest | GripperRequest, epoch: int) -> Motion:
+    def _queue(self, request: MoveRequest | PathRequest | GripperRequest | HoldRequest, epoch: int) -> None:
         """Queue a motion request unless a stop came after it; the loop picks it up next cycle.
 
         The check and the queueing hold the stop lock, so a stop either comes before (and cancels the
         request here) or after (and the loop meets the request before the stop in its queue).
         """
+        kind = request.kind if isinstance(request, HoldRequest) else request.motion.kind
         with self._stop_lock:
-            self._check_not_stopped(epoch, request.motion.kind)
+            self._check_not_stopped(epoch, kind)
             self._loop.requests.put(request)
+
+    def _submit(self, request: MoveRequest | PathRequest | GripperRequest, epoch: int) -> Motion:
+        """Check the motion for collisions, queue it (see ``_queue``) and return its motion."""
+        check_request(self._arm, request, self._loop.published)
+        self._queue(request, epoch)
         return request.motion
 
     def _speed(self, speed: float | None) -> float:
-        """The speed scale: the config's default, or the caller's (in (0, 1], checked at the entry)."""
+        """The speed scale: the config's default, or the caller's (in [0.01, 1], checked at the entry)."""
         return self.settings.speed if speed is None else speed
 
     def _check_goal(self, q: np.ndarray) -> np.ndarray:
@@ -307,22 +342,16 @@ class Controller:
             pose = self._arm.fk(closest.q)
             target = pose[:3, 3]
             rotation = pose[:3, :3] if rotation is not None else None
-        published = self._current()
-        if published.mode is Mode.MOVING:
-            self._loop.requests.put(StopRequest(reason="preempted"))
-            published = self._wait_until(lambda p: p.mode is not Mode.MOVING, HOLD_WAIT)
-        if not published.torque:
-            self._check_not_stopped(epoch, "reach")  # a stop since: no torque on for a motion that will not run
-            self.torque(True)
-            published = self._wait_until(lambda p: p.torque, CALL_TIMEOUT)
-        self._check(Command.MOVE)
+        hold = HoldRequest("reach")
+        self._queue(hold, epoch)
+        if self._thread is None:
+            self.step()
+        setpoint, version = hold.hold_point(HOLD_WAIT if self._thread is not None else 0.0)
         velocity, acceleration = scaled_limits(self._arm, scale)
-        trajectory, last = plan_line(
-            self._arm, published.setpoint, target, velocity, acceleration, rotation=rotation, axis=axis
-        )
+        trajectory, last = plan_line(self._arm, setpoint, target, velocity, acceleration, rotation=rotation, axis=axis)
         goal = trajectory.goal.copy()
         motion = Motion("reach", partial(self._reach_result, target, goal, last))
-        return self._submit(PathRequest(motion, trajectory, published.version), epoch)
+        return self._submit(PathRequest(motion, trajectory, version), epoch)
 
     def gripper(self, *, action: str | None = None, width: float | None = None, epoch: int | None = None) -> Motion:
         """Open or close (``action``), else go to ``width`` [m]; closing on an object stops there and holds it."""
@@ -375,16 +404,39 @@ class Controller:
         else:
             self._call(self._loop.torque_off)
 
-    def clear_faults(self) -> None:
-        """Reboot the faulted servos, re-apply their configuration, re-read them; the arm is left disabled.
+    def park(self, *, speed: float | None = None, epoch: int | None = None) -> Motion:
+        """Move to the park pose (``sleep``, else rest), then torque off; a stop on the way keeps it holding."""
+        epoch = self._epoch(epoch)
+        pose = park_pose(self._arm)
+        if pose is None:
+            raise InvalidParam("pose", "this arm has no sleep or rest pose to park in (`armd torque off` drops it)")
+        goal = self._check_goal(pose)
+        scale = self._speed(speed)
+        self._check(Command.MOVE)
+        velocity, acceleration = scaled_limits(self._arm, scale)
+        motion = Motion("park", partial(self._joint_result, goal))
+        return self._submit(MoveRequest(motion, goal, velocity, acceleration, park=True), epoch)
 
-        An emergency stop alone is only released, and the arm keeps holding.
+    def clear_faults(self) -> Recovery | None:
+        """Clear the faults without dropping the arm: reboot and reconfigure only the servos that need it;
+        the healthy joints keep holding, each servo brought back holds where it is measured, one that
+        cannot stays limp (see ``armd.control.recovery``). None: nothing to reboot (no fault, or an
+        e-stop alone, which is only released). BusCommandError when the bus is gone: nothing changed.
         """
-        self._call(self._loop.clear_faults, timeout=CALL_TIMEOUT * 2)
+        return self._call(self._loop.clear_faults, timeout=CALL_TIMEOUT * 2)
 
     def state(self) -> ArmState:
-        """The latest published state, with the tool position and the loop's timing."""
+        """The latest published state, with the tool position and the loop's timing (computed once per cycle)."""
         published = self._current()
+        cached = self._state_cache
+        if cached is not None and cached[0] is published:
+            return cached[1]
+        state = self._snapshot(published)
+        self._state_cache = (published, state)
+        return state
+
+    def _snapshot(self, published: Published) -> ArmState:
+        """The ArmState of one published cycle."""
         bus_state = published.bus_state
         q = None if bus_state is None else bus_state.positions
         gripper = None if bus_state is None or self._arm.spec.gripper is None else bus_state.gripper
@@ -400,6 +452,7 @@ class Controller:
             loop_hz=loop_hz,
             loop_jitter_ms=jitter,
             gripper_width=None if gripper is None else self._gripper_width(gripper),
+            limp=published.limp,
         )
 
     def _loop_timing(self) -> tuple[float | None, float | None]:

@@ -2,10 +2,21 @@
 
 Each method has one handler here, named after it: it reads its params (``armd.rpc.params``), calls
 the controller method of the same name with typed values, and shapes the typed result as the
-contract's JSON (``armd.rpc.to_json``). The client (``armd.client.ArmClient``) has a method of the
-same name for each, and the CLI verbs (``armd.cli.service``) call those.
+contract's JSON (``armd.rpc.to_json``). One action, in its three places:
 
-Planning calls (reach, move_joints, home, gripper, torque, clear_faults) run on a small thread pool,
+    socket method   ArmClient method      CLI verb (armd.cli.service)
+    reach           reach                 armd reach
+    move_joints     move_joints           armd joints
+    home            home                  armd home
+    gripper         gripper               armd gripper
+    stop            stop                  armd stop (and Ctrl-C during a motion verb)
+    state           state                 armd state
+    subscribe       subscribe, states     armd state --watch; the progress bar of armd reach
+    torque          torque                armd torque on|off
+    clear_faults    clear_faults          armd clear
+    config          config                (the joint names of the tables)
+
+Planning calls (reach, move_joints, home, park, gripper, torque, clear_faults) run on a small thread pool,
 so IK never blocks the event loop; ``stop``, ``state`` and ``config`` are quick and run inline, so a
 ``stop`` is never queued behind planning. A pending ``wait`` holds no thread: the motion's done
 callback settles an asyncio future.
@@ -14,16 +25,20 @@ callback settles an asyncio future.
 from __future__ import annotations
 
 import asyncio
+import contextvars
 import json
 import logging
 from collections.abc import Awaitable, Callable
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from functools import partial
 from typing import Any, Protocol
 
 import numpy as np
 
 from armd.arm import Arm
+from armd.control.recovery import Recovery
+from armd.control.requests import REQUESTER
 from armd.control.results import ArmState, MotionResult
 from armd.errors import InvalidParam, MotionError
 from armd.ik.target import Target
@@ -35,7 +50,7 @@ log = logging.getLogger(__name__)
 
 PLANNER_THREADS = 4
 LOGGED_PARAMS_CHARS = 200
-LOGGED_METHODS = frozenset({"reach", "move_joints", "home", "gripper", "stop", "torque", "clear_faults"})
+LOGGED_METHODS = frozenset({"reach", "move_joints", "home", "park", "gripper", "stop", "torque", "clear_faults"})
 
 
 class Session(Protocol):
@@ -97,14 +112,26 @@ class ControllerAPI(Protocol):
     def torque(self, enable: bool) -> None:
         """Torque on (goal = present) or off."""
 
-    def clear_faults(self) -> None:
-        """Reboot the faulted servos and clear the latch."""
+    def park(self, *, speed: float | None = None, epoch: int | None = None) -> MotionHandle:
+        """Start a move to the park pose that ends with torque off; InvalidParam("pose") without one."""
+
+    def clear_faults(self) -> Recovery | None:
+        """Clear the faults, rebooting only the servos that need it (None: nothing was rebooted or checked)."""
 
     def state(self) -> ArmState:
         """The latest published state."""
 
 
-Handler = Callable[[Any, Session], Awaitable[dict[str, Any]]]  # (the JSON params, the caller) -> the result
+@dataclass(frozen=True)
+class Call:
+    """One call of a method: its JSON params, the connection it came on, and the stop count when it arrived."""
+
+    params: Any
+    session: Session
+    epoch: int  # a stop after this cancels the call's motion, even while it is still waiting or planning
+
+
+Handler = Callable[[Call], Awaitable[dict[str, Any]]]
 
 
 class Methods:
@@ -120,6 +147,7 @@ class Methods:
             "reach": self._reach,
             "move_joints": self._move_joints,
             "home": self._home,
+            "park": self._park,
             "stop": self._stop,
             "state": self._state,
             "torque": self._torque,
@@ -135,23 +163,32 @@ class Methods:
         """The method names this service answers, sorted (for the -32601 message)."""
         return sorted(self._table)
 
-    async def call(self, method: str, params: Any, session: Session) -> Any:
-        """Run one method; every failure comes out as an RPCError with the contract's code."""
+    def epoch(self) -> int:
+        """The stop count now: what a request arriving now is stamped with (see ``ControllerAPI.stop_count``)."""
+        return self.controller.stop_count
+
+    async def call(self, method: str, params: Any, session: Session, *, epoch: int | None = None) -> Any:
+        """Run one method; every failure comes out as an RPCError with the contract's code.
+
+        ``epoch``: the stop count when the request arrived (default: now); a stop since cancels its motion.
+        """
         handler = self._table.get(method)
         if handler is None:
             hint = " (this arm has no gripper)" if method == "gripper" else ""
-            raise RPCError(METHOD_NOT_FOUND, f"method not found: {method!r}{hint}; methods: {', '.join(self.names)}")
+            named = P.shown(method)
+            raise RPCError(METHOD_NOT_FOUND, f"method not found: {named}{hint}; methods: {', '.join(self.names)}")
         if method in LOGGED_METHODS:
             shown = json.dumps(params, separators=(",", ":"))[:LOGGED_PARAMS_CHARS]
             log.info("%s from %s: %s", method, session.peer, shown)
+        asked_by = REQUESTER.set(session.peer)  # the controller's requests (and so its log) name the caller
         try:
-            return await handler(params, session)
+            return await handler(Call(params, session, self.epoch() if epoch is None else epoch))
         except RPCError as exc:
             if method in LOGGED_METHODS:
-                log.info("%s refused: %s", method, exc.message)
+                log.info("%s refused: %s", method, P.clip(exc.message, LOGGED_PARAMS_CHARS))
             raise
         except MotionError as exc:
-            log.info("%s: %s", method, exc)
+            log.info("%s: %s", method, P.clip(str(exc), LOGGED_PARAMS_CHARS))
             raise RPCError(exc.code, str(exc), exc.data) from None
         except InvalidParam as exc:
             raise RPCError(INVALID_PARAMS, str(exc), {"param": exc.param}) from None
@@ -160,15 +197,18 @@ class Methods:
         except Exception as exc:
             log.exception("internal error in %s", method)
             raise RPCError(INTERNAL_ERROR, f"internal error in {method}: {exc}") from None
+        finally:
+            REQUESTER.reset(asked_by)
 
     def close(self) -> None:
         """Release the planner threads (a planning call in progress finishes first)."""
         self._planner.shutdown(wait=True)
 
     async def _plan(self, function: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
-        """Run a controller call on the planner pool."""
+        """Run a controller call on the planner pool, in the caller's context (``REQUESTER``)."""
         loop = asyncio.get_running_loop()
-        return await loop.run_in_executor(self._planner, lambda: function(*args, **kwargs))
+        context = contextvars.copy_context()
+        return await loop.run_in_executor(self._planner, lambda: context.run(function, *args, **kwargs))
 
     def state(self) -> dict[str, Any]:
         """The ``state`` result, as the method and the state notifications send it."""
@@ -182,69 +222,75 @@ class Methods:
         await _done(motion)
         return to_json.motion_result(motion.wait(0))
 
-    async def _reach(self, params: Any, session: Session) -> dict[str, Any]:
+    async def _reach(self, call: Call) -> dict[str, Any]:
         """`reach`: the target validated at the wire; the controller solves the IK in a planner thread.
 
         Every motion method hands the controller the stop count at the request's arrival, so a stop
         that comes while the request waits for a planner thread or is being planned cancels it.
         """
-        p = P.reach_params(params)
+        p = P.reach_params(call.params)
         start = partial(
             self.controller.reach, p.target, speed=p.speed, linear=p.linear, allow_closest=p.allow_closest,
-            epoch=self.controller.stop_count,
+            epoch=call.epoch,
         )  # fmt: skip
         return await self._motion(start, p.wait)
 
-    async def _move_joints(self, params: Any, session: Session) -> dict[str, Any]:
+    async def _move_joints(self, call: Call) -> dict[str, Any]:
         """`move_joints`: one angle per joint; the controller checks them against the limits."""
-        p = P.move_joints_params(params, self.controller.arm.dof)
-        start = partial(self.controller.move_joints, p.q, speed=p.speed, epoch=self.controller.stop_count)
+        p = P.move_joints_params(call.params, self.controller.arm.dof)
+        start = partial(self.controller.move_joints, p.q, speed=p.speed, epoch=call.epoch)
         return await self._motion(start, p.wait)
 
-    async def _home(self, params: Any, session: Session) -> dict[str, Any]:
+    async def _home(self, call: Call) -> dict[str, Any]:
         """`home`: the rest pose, or a named pose."""
-        p = P.home_params(params)
-        start = partial(self.controller.home, p.pose, speed=p.speed, epoch=self.controller.stop_count)
+        p = P.home_params(call.params)
+        start = partial(self.controller.home, p.pose, speed=p.speed, epoch=call.epoch)
         return await self._motion(start, p.wait)
 
-    async def _gripper(self, params: Any, session: Session) -> dict[str, Any]:
+    async def _park(self, call: Call) -> dict[str, Any]:
+        """`park`: the park pose (sleep, else rest), then torque off; a stop on the way leaves it holding."""
+        p = P.park_params(call.params)
+        start = partial(self.controller.park, speed=p.speed, epoch=call.epoch)
+        return await self._motion(start, p.wait)
+
+    async def _gripper(self, call: Call) -> dict[str, Any]:
         """`gripper`: open, close, or a width [m]."""
-        p = P.gripper_params(params)
-        start = partial(self.controller.gripper, action=p.action, width=p.width, epoch=self.controller.stop_count)
+        p = P.gripper_params(call.params)
+        start = partial(self.controller.gripper, action=p.action, width=p.width, epoch=call.epoch)
         return await self._motion(start, p.wait)
 
-    async def _stop(self, params: Any, session: Session) -> dict[str, Any]:
+    async def _stop(self, call: Call) -> dict[str, Any]:
         """`stop`: inline on the event loop, so it never queues behind planning."""
-        estop = P.stop_params(params)
+        estop = P.stop_params(call.params)
         self.controller.stop(estop=estop)
         return {"stopped": True, "estop": estop}
 
-    async def _state(self, params: Any, session: Session) -> dict[str, Any]:
+    async def _state(self, call: Call) -> dict[str, Any]:
         """`state`: the controller's published snapshot."""
-        P.no_params("state", params)
+        P.no_params("state", call.params)
         return self.state()
 
-    async def _torque(self, params: Any, session: Session) -> dict[str, Any]:
+    async def _torque(self, call: Call) -> dict[str, Any]:
         """`torque`: enable or disable."""
-        enable = P.torque_params(params)
+        enable = P.torque_params(call.params)
         await self._plan(self.controller.torque, enable)
         return {"torque": enable}
 
-    async def _clear_faults(self, params: Any, session: Session) -> dict[str, Any]:
-        """`clear_faults`: reboot faulted servos; the arm is left disabled (an e-stop alone: as it was)."""
-        P.no_params("clear_faults", params)
-        await self._plan(self.controller.clear_faults)
-        return {"cleared": True}
+    async def _clear_faults(self, call: Call) -> dict[str, Any]:
+        """`clear_faults`: reboot only the servos that need it; the rest keeps holding; says what stays limp."""
+        P.no_params("clear_faults", call.params)
+        recovery = await self._plan(self.controller.clear_faults)
+        return to_json.clear_result(recovery, self.controller.state())
 
-    async def _subscribe(self, params: Any, session: Session) -> dict[str, Any]:
+    async def _subscribe(self, call: Call) -> dict[str, Any]:
         """`subscribe`: state notifications on this connection at rate_hz."""
-        rate = P.subscribe_params(params)
-        session.subscribe(rate)
+        rate = P.subscribe_params(call.params)
+        call.session.subscribe(rate)
         return {"rate_hz": rate}
 
-    async def _config_method(self, params: Any, session: Session) -> dict[str, Any]:
+    async def _config_method(self, call: Call) -> dict[str, Any]:
         """`config`: the arm's description, computed once."""
-        P.no_params("config", params)
+        P.no_params("config", call.params)
         return self._config
 
 
@@ -265,4 +311,3 @@ async def _done(motion: MotionHandle) -> None:
 
     motion.add_done_callback(on_done)
     await future
-

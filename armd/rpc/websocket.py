@@ -306,7 +306,7 @@ class WebServer:
     # -- WebSocket: messages in, replies and notifications out ----------------------------------
 
     async def _serve(self, websocket: ServerConnection) -> None:
-        """One client, served as the socket serves a connection: each message in its own task."""
+        """One client, served as the socket serves a connection: each message through ``Server.handle_line``."""
         assert websocket.request is not None
         writer = WebSocketWriter(websocket)
         connection = Connection(self.server, cast(asyncio.StreamWriter, writer))  # a duck: see WebSocketWriter
@@ -325,16 +325,13 @@ class WebServer:
                         break
                     if consumed:
                         continue
-                await connection.slots.acquire()  # backpressure on this client alone
                 line = message.encode() if isinstance(message, str) else message
-                task = asyncio.create_task(self.server._handle_line(connection, line))
-                connection.tasks.add(task)
-                task.add_done_callback(connection.finished)
+                await self.server.handle_line(connection, line)  # the socket's own path: stops first, then queued
         except ConnectionClosed:
             pass
         finally:
-            if connection.tasks:
-                await asyncio.gather(*connection.tasks, return_exceptions=True)
+            if not connection.idle.is_set():
+                await connection.idle.wait()
             self.connections.discard(connection)
             writer.finish(*((1000, "") if authenticated else (POLICY_VIOLATION, "authentication failed")))
             await writer.task

@@ -1,9 +1,11 @@
 """``armd serve``: config → socket claim → bus → controller → server; sd_notify; signals; the exit policy.
 
-The socket is claimed before the bus is opened, so a second ``armd serve`` on the same socket is
-refused before it can disturb the servos. SIGTERM or SIGINT: ``STOPPING=1``, stop accepting
-clients, then ``Controller.close(exit_policy)`` stops motion and holds or parks within the stop
-timeout; exit 0. Logs go to stderr (journald under systemd), one line per event.
+The socket path is claimed (its lock) before the bus is opened, so a second ``armd serve`` on the
+same socket is refused before it can disturb the servos; the socket itself appears only once the
+service is ready, so a client never connects to one still starting, and a failed start leaves none.
+SIGTERM or SIGINT: ``STOPPING=1``, stop accepting clients, then ``Controller.close(exit_policy)``
+stops motion and holds or parks within the stop timeout; exit 0. Logs go to stderr (journald under
+systemd), one line per event.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ if TYPE_CHECKING:  # imported when the service starts (SciPy comes with it)
 log = logging.getLogger("armd")
 
 LOG_FORMAT = "%(levelname)s %(name)s: %(message)s"
+GIL_SWITCH_S = 0.0005  # the longest another thread holds the GIL while the control loop waits for it [s]
 REPLY_GRACE_S = 1.0  # on shutdown, how long interrupted waits get to receive their reply
 
 
@@ -86,9 +89,15 @@ def open_bus(
 
 
 def start_controller(arm: Arm, bus: ServoBus) -> Controller:
-    """The controller on an opened bus, its loop started (it never moves on start)."""
+    """The controller on an opened bus, its loop started (it never moves on start).
+
+    The interpreter's thread switch interval is shortened first: the loop thread gives up the GIL at
+    every bus read and write, and must get it back within a fraction of a period however busy the
+    event loop thread is with other clients (a stop waits on the loop thread's next cycle).
+    """
     from armd.control.controller import Controller
 
+    sys.setswitchinterval(GIL_SWITCH_S)
     controller = Controller(arm, bus, arm.spec.controller)
     controller.start()
     return controller
@@ -123,9 +132,9 @@ def serve(
             return asyncio.run(_run(arm, controller, claim, notifier, web))
     except (ArmdError, OSError, RuntimeError, ValueError) as exc:
         log.error("cannot start: %s", exc)
-        claim.release()
         return EXIT_FAILURE
     finally:
+        claim.release()  # whatever ended it: no socket or lock file is left behind
         notifier.close()
 
 

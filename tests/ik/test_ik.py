@@ -22,6 +22,7 @@ SIX_DOF_KINDS = ("position", "pose", "axis")
 # How many seeded targets each method gets per arm and kind in the round trips, and the share of
 # them it must solve. The first-order methods are slow references: fewer targets, lower floors.
 SAMPLES = {"lm": 8, "scipy": 4, "jt": 3, "ccd": 3}
+NO_CLOCK_S = 1e6  # iterations and restarts bound these solves; the wall clock must not (a busy machine)
 SOLVE_RATE_FLOOR = {"lm": 1.0, "scipy": 0.75, "jt": 0.6, "ccd": 0.6}
 
 
@@ -80,7 +81,9 @@ def test_round_trip_fk_ik_fk(name, kind, method):
     solved = 0
     for q in random_q(arm, rng, SAMPLES[method]):
         target = target_of(arm, q, kind)
-        result = arm.ik(target["position"], target.get("rotation"), axis=target.get("axis"), method=method)
+        result = arm.ik(
+            target["position"], target.get("rotation"), axis=target.get("axis"), method=method, time_limit=NO_CLOCK_S
+        )
         assert_within_limits(arm, result.q)
         position_error, rotation_error = errors_of(arm, result.q, target)
         # The reported errors are those of the returned q, and success is judged on them.
@@ -370,12 +373,12 @@ def test_bad_batch_input_is_refused_naming_the_argument(call, named):
 
 
 def test_restart_starts_are_the_seed_the_named_poses_then_a_fixed_spread_within_limits():
-    from armd.ik.context import SolverContext
+    from armd.ik import KinematicModel
 
     arm = arm_named("wx250s")
     seed = np.full(arm.dof, 0.1)
-    starts = list(SolverContext(arm).starts(seed, 12))
-    again = list(SolverContext(Arm(arm.spec)).starts(seed, 12))
+    starts = list(arm.model.starts(seed, 12))
+    again = list(KinematicModel(arm.spec).starts(seed, 12))
     assert len(starts) == 13 and all(np.array_equal(a, b) for a, b in zip(starts, again, strict=True))
     assert np.array_equal(starts[0], seed)
     named = [arm.rest, *(np.array(pose) for pose in arm.spec.poses.values())]

@@ -16,17 +16,22 @@ from typing import Any
 
 import pytest
 
+from armd import load_arm
 from armd.control.controller import Controller
 from armd.rpc.api import ControllerAPI, Methods
 from armd.rpc.server import (
+    MAX_BATCH_ENTRIES,
     MAX_MESSAGE_BYTES,
     MAX_PENDING_REQUESTS,
     ServerThread,
+    SocketClaim,
     SocketInUseError,
+    StatePublisher,
     acquire_lock,
     bind_socket,
 )
 from tests.support.chains import planar_two_link
+from tests.support.fake_bus import FakeBus
 from tests.support.fake_controller import FakeController
 from tests.support.line_client import MALFORMED, REPLY_TIMEOUT, LineClient
 from tests.support.service_process import wait_for
@@ -246,6 +251,23 @@ def test_a_second_service_on_the_same_socket_is_refused(service: Path, fake: Fak
     assert "result" in LineClient(service).call("state")
 
 
+def test_a_claim_holds_the_path_but_no_socket_until_it_listens(socket_dir: Path, fake: FakeController) -> None:
+    path = socket_dir / "armd.sock"
+    claim = SocketClaim(path)
+    assert not path.exists()  # a client gets "no service" at once, not a connection nobody answers
+    with pytest.raises(SocketInUseError, match="already serving"):
+        SocketClaim(path)  # the lock already refuses a second service
+    claim.listen()
+    assert stat.S_ISSOCK(path.lstat().st_mode)
+    claim.release()
+    assert list(socket_dir.iterdir()) == []
+
+
+def test_a_released_claim_that_never_listened_leaves_nothing(socket_dir: Path) -> None:
+    SocketClaim(socket_dir / "armd.sock").release()
+    assert list(socket_dir.iterdir()) == []
+
+
 def test_a_live_socket_without_the_lock_is_not_replaced(socket_dir: Path) -> None:
     path = socket_dir / "other.sock"
     listener = bind_socket(path)
@@ -313,7 +335,6 @@ def test_a_flood_of_requests_is_throttled_per_connection(service: Path, fake: Fa
     flooder.close()
 
 
-
 def test_motion_commands_are_logged_with_the_callers_uid(client: LineClient, caplog: pytest.LogCaptureFixture) -> None:
     with caplog.at_level(logging.INFO, logger="armd.rpc.api"):
         client.call("torque", {"enable": True})
@@ -332,3 +353,81 @@ def test_controllers_take_the_calls_the_socket_layer_makes(implementation: type)
         actual = inspect.signature(getattr(implementation, name)).parameters
         assert [(p.name, p.kind) for p in actual.values()] == [(p.name, p.kind) for p in expected.values()], name
     assert isinstance(inspect.getattr_static(implementation, "arm"), property)
+
+
+def test_the_loop_logs_who_asked_for_each_change_of_mode(socket_dir: Path, caplog: pytest.LogCaptureFixture) -> None:
+    arm = load_arm("wx250s")
+    controller = Controller(arm, FakeBus(arm.spec))
+    controller.start()
+    methods = Methods(controller)
+    path = socket_dir / "armd.sock"
+    try:
+        with caplog.at_level(logging.INFO, logger="armd.control.loop"), ServerThread(methods, path):
+            client = LineClient(path)
+            assert "result" in client.call("torque", {"enable": True})
+            assert "result" in client.call("stop", {"estop": True})
+            client.close()
+    finally:
+        controller.close("hold")
+        methods.close()
+    lines = [record.getMessage() for record in caplog.records if record.name == "armd.control.loop"]
+    peer = f"uid {os.getuid()} pid {os.getpid()}"
+    assert f"mode disabled -> holding (torque_on asked by {peer})" in lines
+    assert f"mode holding -> fault (estop asked by {peer})" in lines
+
+
+def test_a_stop_in_a_batch_runs_before_the_batch_s_other_entries(client: LineClient, fake: FakeController) -> None:
+    batch = [{"jsonrpc": "2.0", "method": "state", "id": i} for i in range(MAX_BATCH_ENTRIES - 1)]
+    batch.append({"jsonrpc": "2.0", "method": "stop", "id": "stop"})
+    client.send_raw(json.dumps(batch).encode() + b"\n")
+    replies = client.read()
+    assert [reply["id"] for reply in replies] == [*range(MAX_BATCH_ENTRIES - 1), "stop"]  # in entry order
+    assert fake.state_reads_at_stop == 0  # the stop was not queued behind the states
+
+
+def test_a_batch_over_the_limit_is_refused_whole_and_the_connection_goes_on(
+    client: LineClient, fake: FakeController
+) -> None:
+    batch = [{"jsonrpc": "2.0", "method": "state"} for _ in range(MAX_BATCH_ENTRIES + 1)]
+    client.send_raw(json.dumps(batch).encode() + b"\n")
+    reply = client.read()
+    assert reply["id"] is None and error_code(reply) == -32600
+    assert f"at most {MAX_BATCH_ENTRIES}" in reply["error"]["message"]
+    assert fake.state_reads == 0
+    assert "result" in client.call("state")
+
+
+def test_a_failed_state_publisher_does_not_stop_the_shutdown(
+    socket_dir: Path, fake: FakeController, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    """Whatever killed the publisher, close() still ends the server (the daemon then applies its exit policy)."""
+
+    async def broken(self: StatePublisher) -> None:
+        raise RuntimeError("publisher broke")
+
+    monkeypatch.setattr(StatePublisher, "run", broken)
+    methods = Methods(fake)
+    server = ServerThread(methods, socket_dir / "armd.sock")
+    server.start()
+    client = LineClient(socket_dir / "armd.sock")
+    assert "result" in client.call("state")
+    client.close()
+    with caplog.at_level(logging.ERROR, logger="armd.rpc.server"):
+        server.close()
+    methods.close()
+    assert "publisher broke" in caplog.text
+    assert not (socket_dir / "armd.sock").exists()
+
+
+def test_a_huge_refused_value_gives_a_short_message_and_log_line(
+    client: LineClient, fake: FakeController, caplog: pytest.LogCaptureFixture
+) -> None:
+    huge = "x" * 500_000
+    with caplog.at_level(logging.INFO, logger="armd.rpc.api"):
+        for method, params, param in [("move_joints", {"q": huge}, "q"), ("home", {"pose": huge}, "pose")]:
+            reply = client.call(method, params)
+            assert reply["error"]["data"] == {"param": param}
+            assert len(reply["error"]["message"]) < 1000
+        assert len(client.call(huge)["error"]["message"]) < 1000  # an unknown method's name, quoted
+    assert caplog.records and all(len(record.getMessage()) < 1000 for record in caplog.records)
+    assert not any(name in ("move_joints", "home") for name, _ in fake.calls)

@@ -79,6 +79,7 @@ class FakeController:
         self.pending: list[FakeMotion] = []
         self.state_reads = 0
         self.stops = 0
+        self.state_reads_at_stop: int | None = None  # how many state reads had run when the last stop came
         self.plan_gate: threading.Event | None = None  # when set by a test, motion calls wait for it (slow planning)
         self.planning = threading.Event()  # set when a motion call starts (before the gate)
         self._lock = threading.Lock()
@@ -152,6 +153,11 @@ class FakeController:
         rest = np.array(self._arm.spec.rest, dtype=float)
         return self._start("home", {"pose": pose, "speed": speed}, JointResult(rest, rest, None), epoch)
 
+    def park(self, *, speed: float | None = None, epoch: int | None = None) -> FakeMotion:
+        """The rest pose (the fake's park pose)."""
+        rest = np.array(self._arm.spec.rest, dtype=float)
+        return self._start("park", {"speed": speed}, JointResult(rest, rest, None), epoch)
+
     def gripper(
         self, *, action: str | None = None, width: float | None = None, epoch: int | None = None
     ) -> FakeMotion:
@@ -165,6 +171,7 @@ class FakeController:
         with self._lock:
             self.stops += 1
             self.calls.append(("stop", {"estop": estop}))
+            self.state_reads_at_stop = self.state_reads
             pending, self.pending = self.pending, []
         for motion in pending:
             motion.finish(MotionInterrupted("motion interrupted by stop", {"reason": "stop"}))
