@@ -105,6 +105,8 @@ def test_the_page_draws_the_pose_of_the_daemons_fk(page: Any, service: Service, 
     arm = load_arm(CONFIG)
     q, tool, _ = drawn(page)
     assert np.allclose(tool, arm.fk(q)[:3, 3], atol=FK_TOLERANCE, rtol=0)
+    shapes = sum(len(body) for body in arm.spec.collision.shapes.values()) + len(arm.spec.workspace.keep_out)
+    assert shapes > 0 and page.evaluate("armd.view.draw(), armd.view.shapesDrawn") == shapes
     subscriptions = [json.loads(frame) for frame in page.sent_frames if '"subscribe"' in frame]
     assert subscriptions and subscriptions[0]["params"]["rate_hz"] >= 30
     for path in filter(None, [tmp_path / "page.png", os.environ.get(SCREENSHOT_ENV)]):

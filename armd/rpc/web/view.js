@@ -112,7 +112,21 @@ export class Camera {
 
 // -- drawing
 
-const COLOURS = { x: "#d33", y: "#2a2", z: "#36d", arm: "#4a5866", joint: "#f2a93b", preview: "rgba(240,140,30,0.45)" };
+const IDENTITY = { R: [[1, 0, 0], [0, 1, 0], [0, 0, 1]], p: [0, 0, 0] };
+
+// Each collision body's frame: the base is the base frame itself, a joint's link moves with it, the tool with the tool.
+function bodyFrames(config, frames) {
+  const bodies = { [config.base]: IDENTITY, [config.tool.name]: frames[frames.length - 1] };
+  config.joints.forEach((joint, i) => (bodies[joint.name] = frames[i + 1]));
+  return bodies;
+}
+
+function place(frame, point) {
+  return add(frame.p, matVec(frame.R, point));
+}
+
+const COLOURS = { x: "#d33", y: "#2a2", z: "#36d", arm: "#4a5866", joint: "#f2a93b", preview: "rgba(240,140,30,0.45)",
+  shape: "rgba(60,130,200,0.25)", obstacle: "rgba(200,40,40,0.35)" };
 
 export class View {
   constructor(canvas, config) {
@@ -212,8 +226,16 @@ export class View {
     this.drawFloor(line);
     this.drawAxes(line, { R: [[1, 0, 0], [0, 1, 0], [0, 0, 1]], p: [0, 0, 0] }, 0.1, 2);
     if (this.previewQ) this.drawArm(at, line, dotAt, this.previewQ, COLOURS.preview, COLOURS.preview, focal);
+    this.shapesDrawn = 0;
+    const workspace = this.config.workspace || { keep_out: [] };
+    workspace.keep_out.forEach((obstacle) => this.drawShape(at, line, dotAt, IDENTITY, obstacle.shape, COLOURS.obstacle, focal));
     if (this.q) {
       const frames = this.drawArm(at, line, dotAt, this.q, COLOURS.arm, COLOURS.joint, focal);
+      const bodies = bodyFrames(this.config, frames);
+      const shapes = (this.config.collision && this.config.collision.shapes) || {};
+      Object.entries(shapes).forEach(([body, list]) => {
+        if (bodies[body]) list.forEach((shape) => this.drawShape(at, line, dotAt, bodies[body], shape, COLOURS.shape, focal));
+      });
       this.drawAxes(line, frames[frames.length - 1], 0.05, 2);
       this.drawnQ = [...this.q];
       this.drawnTool = [...frames[frames.length - 1].p];
@@ -221,6 +243,27 @@ export class View {
     if (this.goal) this.drawMarker(at, ctx, this.goal, "#1a9c4a", "goal");
     if (this.target) this.drawMarker(at, ctx, this.target, "#b0309b", "IK target");
     this.frames += 1;
+  }
+
+  // One collision shape (capsule, sphere, box) given in a body's frame.
+  drawShape(at, line, dotAt, frame, shape, colour, focal) {
+    this.shapesDrawn += 1;
+    if (shape.kind === "capsule") {
+      const a = place(frame, shape.start), b = place(frame, shape.end);
+      const middle = at(scale(add(a, b), 0.5));
+      this.ctx.lineCap = "round";
+      line(a, b, colour, middle ? Math.max(2, (2 * focal * shape.radius) / middle.depth) : 2);
+      this.ctx.lineCap = "butt";
+    } else if (shape.kind === "sphere") {
+      dotAt(place(frame, shape.center), shape.radius, colour);
+    } else if (shape.kind === "box") {
+      const turn = matMul(frame.R, rpyMatrix(shape.origin.rpy));
+      const centre = place(frame, shape.origin.xyz);
+      const corner = (i) => add(centre, matVec(turn, shape.size.map((edge, k) => ((i >> k) & 1 ? 0.5 : -0.5) * edge)));
+      for (let i = 0; i < 8; i++) {
+        for (let k = 0; k < 3; k++) if (!((i >> k) & 1)) line(corner(i), corner(i | (1 << k)), colour, 1.5);
+      }
+    }
   }
 
   drawFloor(line) {
