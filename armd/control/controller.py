@@ -82,6 +82,8 @@ class Controller:
         self._wake = threading.Event()  # set by stop() and close(): the loop runs its next cycle at once
         self._thread: threading.Thread | None = None
         self._lower, self._upper = arm.lower, arm.upper
+        self._stops = 0  # stops so far: one during a motion's collision check cancels that motion
+        self._stop_lock = threading.Lock()  # orders a stop's request against a checked motion's
 
     @property
     def arm(self) -> Arm:
@@ -181,9 +183,14 @@ class Controller:
         return request.result(timeout)
 
     def _submit(self, request: MoveRequest | PathRequest | GripperRequest) -> Motion:
-        """Queue a motion request; the loop picks it up next cycle."""
+        """Queue a motion request once it is checked; a stop that comes during the check cancels it."""
+        stops = self._stops
         check_request(self._arm, request, self._loop.published)
-        self._loop.requests.put(request)
+        with self._stop_lock:
+            if self._stops != stops:
+                request.motion.interrupt("stop")
+                return request.motion
+            self._loop.requests.put(request)
         return request.motion
 
     def _speed(self, speed: float | None) -> float:
@@ -390,7 +397,9 @@ class Controller:
         ``estop``: hold at once where the joints are (or torque off, per fault_policy) and latch
         an "estop" fault, released by ``torque(True)`` or ``clear_faults``.
         """
-        self._loop.requests.put(StopRequest(estop=bool(estop)))
+        with self._stop_lock:
+            self._stops += 1
+            self._loop.requests.put(StopRequest(estop=bool(estop)))
         self._wake.set()
 
     def torque(self, enable: bool) -> None:
