@@ -76,16 +76,31 @@ def test_base_not_found_suggests_a_close_name_and_lists_the_links(urdf):
     )
 
 
-def test_tip_not_found_without_a_close_name_still_lists_the_links(urdf):
-    message = problems(urdf(), tip="camera_mount")
-    assert "tip link 'camera_mount' not found; links in the file: base, upper, lower, hand" in message
-    assert "did you mean" not in message
+# Base and tip names that do not make a chain: the names given, what the message says and what it must not.
+END_PROBLEMS = {
+    "tip-without-close-name": (
+        {"tip": "camera_mount"},
+        ["tip link 'camera_mount' not found; links in the file: base, upper, lower, hand"],
+        ["did you mean"],
+    ),
+    "both-ends-missing": (
+        {"base": "bas", "tip": "hnd"},
+        ["base link 'bas' not found; did you mean 'base'?", "tip link 'hnd' not found; did you mean 'hand'?"],
+        [],
+    ),
+    "swapped": (
+        {"base": "hand", "tip": "base"},
+        ["no chain from base 'hand' down to tip 'base'", "'hand' is below 'base': swap base and tip"],
+        [],
+    ),
+}
 
 
-def test_both_ends_missing_are_both_reported(urdf):
-    message = problems(urdf(), base="bas", tip="hnd")
-    assert "base link 'bas' not found; did you mean 'base'?" in message
-    assert "tip link 'hnd' not found; did you mean 'hand'?" in message
+@pytest.mark.parametrize(("ends", "said", "unsaid"), END_PROBLEMS.values(), ids=END_PROBLEMS.keys())
+def test_ends_that_make_no_chain_are_explained(urdf, ends, said, unsaid):
+    message = problems(urdf(), **ends)
+    assert all(text in message for text in said), message
+    assert not any(text in message for text in unsaid), message
 
 
 def test_no_path_between_base_and_tip_shows_what_is_above_the_tip(urdf):
@@ -97,12 +112,6 @@ def test_no_path_between_base_and_tip_shows_what_is_above_the_tip(urdf):
     message = problems(path, base="lower", tip="camera")
     assert "no chain from base 'lower' down to tip 'camera': above 'camera' are camera → upper → base" in message
     assert "swap" not in message
-
-
-def test_swapped_base_and_tip_are_pointed_out(urdf):
-    message = problems(urdf(), base="hand", tip="base")
-    assert "no chain from base 'hand' down to tip 'base'" in message
-    assert "'hand' is below 'base': swap base and tip" in message
 
 
 def test_xacro_element_is_refused_with_the_way_out(urdf):
