@@ -50,7 +50,7 @@ PAGE_FILES: dict[str, tuple[str, str]] = {  # URL path -> (file in PAGE_DIR, con
 }
 RPC_PATH = "/rpc"
 AUTH_METHOD = "authenticate"
-AUTH_FAILED = -32006
+AUTH_FAILED = -32007
 POLICY_VIOLATION = 1008  # WebSocket close code
 DEFAULT_HOST = "127.0.0.1"
 MAX_AUTH_FAILURES = 5  # per client address within AUTH_WINDOW_S; then it is refused until the window passes
