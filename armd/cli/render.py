@@ -8,18 +8,27 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Callable
 from typing import Any
 
 BAR_WIDTH = 24
 MM_PER_M = 1000.0
 
 
-class Progress:
-    """The one-line progress bar on a terminal: elapsed time and the tool's remaining distance."""
+LEFT_AFTER = 0.1  # the share of a move done before its time left is estimated
 
-    def __init__(self, target: list[float]) -> None:
+
+class Progress:
+    """The one-line progress bar on a terminal: elapsed time, the tool's remaining distance, time left.
+
+    Time left is the elapsed time scaled by the share of the distance still to go (the move's own
+    profile is not known here), shown once a tenth of the way is done.
+    """
+
+    def __init__(self, target: list[float], clock: Callable[[], float] = time.monotonic) -> None:
         self._target = target
-        self._start = time.monotonic()
+        self._clock = clock
+        self._start = clock()
         self._initial: float | None = None
 
     def update(self, state: dict[str, Any]) -> None:
@@ -33,8 +42,9 @@ class Progress:
         done = min(max(1.0 - remaining / self._initial, 0.0), 1.0)
         filled = round(done * BAR_WIDTH)
         bar = "#" * filled + "." * (BAR_WIDTH - filled)
-        elapsed = time.monotonic() - self._start
-        sys.stderr.write(f"\r[{bar}] {elapsed:5.1f} s  {remaining * MM_PER_M:7.1f} mm to go")
+        elapsed = self._clock() - self._start
+        left = f"  ~{elapsed * (1.0 - done) / done:4.1f} s left" if done >= LEFT_AFTER else ""
+        sys.stderr.write(f"\r[{bar}] {elapsed:5.1f} s  {remaining * MM_PER_M:7.1f} mm to go{left}")
         sys.stderr.flush()
 
     def clear(self) -> None:

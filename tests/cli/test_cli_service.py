@@ -219,13 +219,16 @@ def test_state_table_shows_an_estop_as_the_arms_fault_released_by_torque_on() ->
     assert "`armd torque on` to resume" in table
 
 
-def test_progress_bar_shows_elapsed_and_remaining(capsys: pytest.CaptureFixture[str]) -> None:
-    progress = Progress([0.0, 0.0, 0.1])
+def test_progress_bar_shows_elapsed_remaining_and_time_left(capsys: pytest.CaptureFixture[str]) -> None:
+    now = [10.0]
+    progress = Progress([0.0, 0.0, 0.1], clock=lambda: now[0])
     progress.update({"tool_position": [0.0, 0.0, 0.3]})
-    progress.update({"tool_position": [0.0, 0.0, 0.2]})
+    now[0] = 13.0  # a quarter of the way in 3 s: 9 s to go
+    progress.update({"tool_position": [0.0, 0.0, 0.25]})
     progress.clear()
-    err = capsys.readouterr().err
-    assert "200.0 mm to go" in err and "100.0 mm to go" in err and "############" in err
+    first, second = capsys.readouterr().err.split("\r")[1:3]
+    assert "200.0 mm to go" in first and "left" not in first
+    assert "150.0 mm to go" in second and "######" in second and "~ 9.0 s left" in second
 
 
 def test_client_raises_one_class_per_code(socket_path: str, fake: FakeController) -> None:
