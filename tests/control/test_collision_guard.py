@@ -28,11 +28,11 @@ def test_a_move_through_the_table_is_refused_before_it_is_queued() -> None:
     controller, bus, clock = make()
     written = len(bus.writes)
     with pytest.raises(CollisionError) as refused:
-        controller.move_joints([0.0, 1.9, 0.0, 0.0, 0.0, 0.0])
+        controller.move_joints(np.array([0.0, 1.9, 0.0, 0.0, 0.0, 0.0]))
     assert refused.value.data["pair"][1] == "floor"
     clock.advance(PERIOD)
     controller.step()
-    assert controller.state()["state"] == "holding"
+    assert controller.state().mode == "holding"
     assert all(np.allclose(w, ARM.rest) for w in bus.writes[written:])  # nothing moved
 
 
@@ -45,12 +45,11 @@ def test_a_stop_during_the_check_cancels_the_motion(monkeypatch: pytest.MonkeyPa
         controller.stop()  # what a second client does while the first one's move is being checked
 
     monkeypatch.setattr(controller_module, "check_request", check_then_stop)
-    motion = controller.move_joints([0.5, *ARM.rest[1:]])
     with pytest.raises(MotionInterrupted) as interrupted:
-        motion.wait(0)
+        controller.move_joints(np.array([0.5, *ARM.rest[1:]]))
     assert interrupted.value.data["reason"] == "stop"
     for _ in range(5):
         clock.advance(PERIOD)
         controller.step()
-    assert controller.state()["state"] == "holding"
+    assert controller.state().mode == "holding"
     assert all(np.allclose(w, ARM.rest) for w in bus.writes)  # the cancelled move never started
