@@ -15,33 +15,33 @@ import sys
 from armd import __version__
 from armd.cli.common import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_USAGE
 
-# verb -> (module that defines it, one-line summary)
-VERBS: dict[str, tuple[str, str]] = {
-    "fk": ("armd.cli.offline", "tool pose of joint angles (no motion)"),
-    "ik": ("armd.cli.offline", "joint angles that reach a point (no motion)"),
-    "check": ("armd.cli.offline", "validate a config and summarise the arm"),
-    "reach": ("armd.cli.service", "move the tool to a point (through the service, or --sim)"),
-    "joints": ("armd.cli.service", "move to joint angles"),
-    "home": ("armd.cli.service", "move to the rest pose or a named pose"),
-    "stop": ("armd.cli.service", "stop any motion now"),
-    "state": ("armd.cli.service", "joints, servos, faults and loop rate"),
-    "torque": ("armd.cli.service", "enable or disable servo torque"),
-    "park": ("armd.cli.service", "move to the sleep (or rest) pose, then turn torque off"),
-    "clear": ("armd.cli.service", "clear latched faults (reboots only the servos that need it; the arm keeps holding)"),
-    "gripper": ("armd.cli.service", "open or close the gripper, or set its width"),
-    "serve": ("armd.cli.service", "run the service"),
-    "teach": ("armd.cli.teach", "let joints go limp to move the arm by hand; Ctrl-C holds them"),
-    "pose": ("armd.cli.poses", "save the measured pose under a name, list or delete poses"),
-    "jog": ("armd.cli.jog", "move the tool or one joint with keys"),
-    "record": ("armd.cli.record", "record the measured joint positions to a CSV file"),
-    "play": ("armd.cli.record", "play a recording (a joint move to its start, then within the limits)"),
-    "http-token": ("armd.cli.web", "print the web API's token (creating it in the state directory if there is none)"),
-    "sim-bus": ("armd.cli.sim_bus", "the simulated servo bus alone, on a pty (prints its device path)"),
-    "scan": ("armd.cli.servos", "list every servo that answers on a port"),
-    "setup-servo": ("armd.cli.servos", "give a new servo its id and baud rate"),
-    "find-port": ("armd.cli.ports", "find the serial device of an adapter (unplug it, replug it)"),
-    "urdf2yaml": ("armd.cli.urdf", "a URDF chain as a commented armd config"),
-    "yaml2urdf": ("armd.cli.urdf", "an armd config as a URDF, for URDF viewers"),
+# verb -> the module that defines it (and owns its help text)
+VERBS: dict[str, str] = {
+    "fk": "armd.cli.offline",
+    "ik": "armd.cli.offline",
+    "check": "armd.cli.offline",
+    "reach": "armd.cli.service",
+    "joints": "armd.cli.service",
+    "home": "armd.cli.service",
+    "stop": "armd.cli.service",
+    "state": "armd.cli.service",
+    "torque": "armd.cli.service",
+    "park": "armd.cli.service",
+    "clear": "armd.cli.service",
+    "gripper": "armd.cli.service",
+    "serve": "armd.cli.service",
+    "teach": "armd.cli.teach",
+    "pose": "armd.cli.poses",
+    "jog": "armd.cli.jog",
+    "record": "armd.cli.record",
+    "play": "armd.cli.record",
+    "http-token": "armd.cli.web",
+    "sim-bus": "armd.cli.sim_bus",
+    "scan": "armd.cli.servos",
+    "setup-servo": "armd.cli.servos",
+    "find-port": "armd.cli.ports",
+    "urdf2yaml": "armd.cli.urdf",
+    "yaml2urdf": "armd.cli.urdf",
 }
 
 
@@ -69,7 +69,7 @@ def build_parser(verb: str | None) -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"armd {__version__}")
     subparsers = parser.add_subparsers(dest="verb", metavar="VERB")
-    modules = {VERBS[verb][0]} if verb in VERBS else {module for module, _ in VERBS.values()}
+    modules = {VERBS[verb]} if verb in VERBS else set(VERBS.values())
     for module in sorted(modules):
         importlib.import_module(module).register(subparsers)
     return parser

@@ -6,14 +6,17 @@ import argparse
 import sys
 
 from armd.cli.common import EXIT_FAILURE, EXIT_OK
-from armd.cli.main import VERBS
 from armd.rpc.tokens import ensure_token, token_path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the http-token verb."""
-    summary = VERBS["http-token"][1]
-    parser = subparsers.add_parser("http-token", help=summary, description=summary[0].upper() + summary[1:] + ".")
+    parser = subparsers.add_parser(
+        "http-token",
+        help="print the web API's token (creating it in the state directory if there is none)",
+        description="Print the token web clients must show when the page is served on a non-loopback address, "
+        "creating it in the state directory if there is none.",
+    )
     parser.set_defaults(func=run_http_token)
 
 
