@@ -9,35 +9,10 @@ import pytest
 from armd.description import safe_xml
 from armd.description.urdf_reader import MAX_LINKS, load_urdf, read_urdf
 from armd.errors import ConfigError
+from tests.support.urdf_arms import URDF_TEXTS
 
-# Line numbers below are this text's: 7 joint shoulder, 10 its origin, 12 its limit; 14 elbow, 19 its limit.
-TWO_JOINTS = """<?xml version="1.0"?>
-<robot name="two">
-  <link name="base"/>
-  <link name="upper"/>
-  <link name="lower"/>
-  <link name="hand"/>
-  <joint name="shoulder" type="revolute">
-    <parent link="base"/>
-    <child link="upper"/>
-    <origin xyz="0 0 0.1" rpy="0 0 0"/>
-    <axis xyz="0 1 0"/>
-    <limit lower="-1" upper="1" velocity="2" effort="1"/>
-  </joint>
-  <joint name="elbow" type="revolute">
-    <parent link="upper"/>
-    <child link="lower"/>
-    <origin xyz="0.2 0 0"/>
-    <axis xyz="0 1 0"/>
-    <limit lower="-2" upper="2" velocity="2" effort="1"/>
-  </joint>
-  <joint name="wrist" type="fixed">
-    <parent link="lower"/>
-    <child link="hand"/>
-    <origin xyz="0.1 0 0"/>
-  </joint>
-</robot>
-"""
+# Line numbers below are two_joints.urdf's: 7 joint shoulder, 10 its origin, 12 its limit; 14 elbow, 19 its limit.
+TWO_JOINTS = (URDF_TEXTS / "two_joints.urdf").read_text()
 
 MEBIBYTE = 1024 * 1024
 

@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 
 URDF_DIR = Path(__file__).parent / "urdf"
+URDF_TEXTS = Path(__file__).parent / "urdf_texts"
+"""Small made-up URDF texts that unit tests read (and edit), apart from the real arms of URDF_DIR."""
 
 
 @dataclass(frozen=True)
