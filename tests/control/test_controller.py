@@ -27,6 +27,7 @@ from armd.motion.profile import full_acceleration, scaled_limits
 from armd.rpc import to_json
 from armd.spec import ControllerSpec
 from tests.support.fake_bus import FakeBus, FakeClock
+from tests.support.motion_checks import assert_acceleration_within, assert_interrupted
 
 ARM = load_arm("wx250s")
 PERIOD = 0.01  # the default 100 Hz
@@ -142,14 +143,11 @@ def test_stop_decelerates_from_the_next_cycle_within_the_acceleration_limit() ->
     run(controller, clock, 1)  # obeyed within one period
     after = (bus.writes[-1] - bus.writes[-2]) / PERIOD
     assert np.linalg.norm(after) < np.linalg.norm(before)
-    with pytest.raises(MotionInterrupted) as caught:
-        motion.wait(0)
-    assert caught.value.data["reason"] == "stop"
+    assert_interrupted(motion, "stop")
     run(controller, clock, 200)
     assert controller.state().mode == "holding"
     writes = np.array(bus.writes)
-    steps = np.diff(writes, axis=0) / PERIOD
-    assert np.all(np.abs(np.diff(steps, axis=0)) / PERIOD <= full_acceleration(ARM) * 1.001 + 1e-6)
+    assert_acceleration_within(writes, PERIOD, full_acceleration(ARM))
     assert np.array_equal(writes[-1], writes[-2])  # holding still
     assert not np.allclose(writes[-1], GOAL)  # stopped short
 
@@ -170,9 +168,7 @@ def test_estop_holds_at_once_where_the_joints_are_and_latches() -> None:
     run(controller, clock, 10)
     assert all(np.array_equal(w, held) for w in bus.writes[-10:])
     assert not np.allclose(held, GOAL)
-    with pytest.raises(MotionInterrupted) as caught:
-        motion.wait(0)
-    assert caught.value.data["reason"] == "stop"
+    assert_interrupted(motion, "stop")
     state = controller.state()
     assert state.mode == "fault" and state.torque
     assert [f.reason for f in state.faults] == ["estop"]
@@ -236,11 +232,8 @@ def test_preemption_blends_without_a_velocity_jump() -> None:
     other = np.array([-0.4, 0.2, -0.1, -0.3, 0.0, 0.4])
     second = controller.move_joints(other, speed=1.0)
     run_until_done(controller, clock, second)
-    with pytest.raises(MotionInterrupted) as caught:
-        first.wait(0)
-    assert caught.value.data["reason"] == "preempted"
-    steps = np.diff(np.array(bus.writes), axis=0) / PERIOD
-    assert np.all(np.abs(np.diff(steps, axis=0)) / PERIOD <= full_acceleration(ARM) * 1.001 + 1e-6)
+    assert_interrupted(first, "preempted")
+    assert_acceleration_within(bus.writes, PERIOD, full_acceleration(ARM))
     assert np.array_equal(bus.writes[-1], other)
 
 
@@ -290,9 +283,7 @@ def test_each_fault_latches_stops_motion_and_refuses_more(inject, reason: str, s
     assert state.mode == "fault"
     assert [(f.reason, f.servo_id) for f in state.faults][:1] == [(reason, servo_id)]
     assert state.faults[0].message
-    with pytest.raises(MotionInterrupted) as caught:
-        motion.wait(0)
-    assert caught.value.data["reason"] == "fault"
+    assert_interrupted(motion, "fault")
     held = bus.writes[-1]
     run(controller, clock, 10)
     assert all(np.array_equal(w, held) for w in bus.writes[-10:])  # no further motion
@@ -496,9 +487,7 @@ def test_close_ends_motions_still_queued_so_no_caller_waits_forever() -> None:
     controller, _bus, _clock = make(torque=True)
     queued = controller.move_joints(GOAL)
     controller.close("hold")
-    with pytest.raises(MotionInterrupted) as caught:
-        queued.wait(0)
-    assert caught.value.data["reason"] == "stop"
+    assert_interrupted(queued, "stop")
 
 
 def test_a_motion_finishes_once() -> None:

@@ -17,10 +17,11 @@ import pytest
 from armd import load_arm
 from armd.arm import Arm
 from armd.control.controller import Controller
-from armd.errors import FaultLatchedError, InvalidParam, MotionInterrupted, TorqueOffError
+from armd.errors import FaultLatchedError, InvalidParam, TorqueOffError
 from armd.ik.target import make_target
 from armd.motion.profile import full_acceleration
 from armd.spec import ControllerSpec
+from tests.support.motion_checks import assert_acceleration_within, assert_interrupted
 from tests.support.sim_arm import SimArm, sim_arm
 
 PERIOD = 0.01
@@ -150,15 +151,12 @@ def test_stop_mid_move_decelerates_and_holds_short_of_the_goal() -> None:
         cycle(controller, sim, 40)
         controller.stop()
         cycle(controller, sim, 1)
-        with pytest.raises(MotionInterrupted) as caught:
-            motion.wait(0)
-        assert caught.value.data["reason"] == "stop"
+        assert_interrupted(motion, "stop")
         cycle(controller, sim, 150)
         state = controller.state()
         assert state.mode == "holding"
         sent = np.array(recorder.sent)
-        velocity = np.diff(sent, axis=0) / PERIOD
-        assert np.all(np.abs(np.diff(velocity, axis=0)) / PERIOD <= full_acceleration(arm) * 1.001 + 1e-6)
+        assert_acceleration_within(sent, PERIOD, full_acceleration(arm))
         assert np.array_equal(sent[-1], sent[-2])
         assert np.max(np.abs(np.array(state.q) - goal)) > 0.1
         np.testing.assert_allclose(state.q, sent[-1], atol=3 * TICK)
@@ -173,11 +171,8 @@ def test_preempt_mid_move_blends_and_arrives_at_the_new_goal() -> None:
         other = arm.rest + np.array([-0.5, -0.1, 0.2, -0.4, 0.3, -0.6])
         second = controller.move_joints(other, speed=1.0)
         until_done(controller, sim, second)
-        with pytest.raises(MotionInterrupted) as caught:
-            first.wait(0)
-        assert caught.value.data["reason"] == "preempted"
-        velocity = np.diff(np.array(recorder.sent), axis=0) / PERIOD
-        assert np.all(np.abs(np.diff(velocity, axis=0)) / PERIOD <= full_acceleration(arm) * 1.001 + 1e-6)
+        assert_interrupted(first, "preempted")
+        assert_acceleration_within(recorder.sent, PERIOD, full_acceleration(arm))
         np.testing.assert_allclose(second.wait(0).measured_q, other, atol=3 * TICK)
 
 
@@ -214,9 +209,7 @@ def test_each_injected_fault_latches_the_right_fault_and_stops_motion(inject, se
         state = controller.state()
         assert state.mode == "fault"
         assert (servo_id, reason) in [(f.servo_id, f.reason) for f in state.faults], state.faults
-        with pytest.raises(MotionInterrupted) as caught:
-            motion.wait(0)
-        assert caught.value.data["reason"] == "fault"
+        assert_interrupted(motion, "fault")
         cycle(controller, sim, 5)
         before = np.array(controller.state().q, dtype=float)
         cycle(controller, sim, 30)

@@ -63,25 +63,30 @@ def test_without_geometry_nothing_is_checked_and_the_margin_is_5_mm(tmp_path: Pa
     assert spec.collision.shapes == {} and spec.collision.margin == 0.005 and spec.workspace.z_min is None
 
 
-@pytest.mark.parametrize(
-    ("old", "new", "expected"),
-    [
-        ("radius: 0.03}", "radius: -0.03}", r"joints\[1\]\.collision\[0\]\.radius: must be positive"),
-        ("{type: capsule,", "{type: cylinder,", r"collision\[0\]\.type: unknown value 'cylinder'"),
-        ("to: [0, 0, 0.2], ", "", r"collision\[0\]\.to: missing"),
-        ("size: [0.1, 0.1, 0.04]", "size: [0.1, 0, 0.04]", r"base\.collision\[0\]\.size: every edge length must be"),
-        ("radius: 0.02}", "radius: 0.02, height: 1}", r"tool\.collision\[0\]\.height: unknown key"),
-        ("[[base_link, j2]]", "[[base_link, j3]]",
-         r"collision\.allow\[0\]\[1\]: unknown body 'j3' \(expected one of: base_link"),
-        ("[[base_link, j2]]", "[[j2, j2]]", r"collision\.allow\[0\]: a body is never checked against itself"),
-        ("[[base_link, j2]]", "[[j2]]", r"collision\.allow\[0\]: must name 2 bodies"),
-        ("margin: 0.004", "margin: -1", r"collision\.margin: must not be negative"),
-        ("max: [0.5, 0.5, 0.8]", "max: [0.5, -0.6, 0.8]", r"workspace\.bounds\.max: must exceed min"),
-        ("z_min: -0.01", "z_min: low", r"workspace\.z_min: must be a number"),
-        ("{type: sphere, center: [0, 0.3", "{name: crate, type: sphere, center: [0, 0.3",
-         r"keep_out\[1\]\.name: duplicate obstacle name 'crate'"),
-    ],
-)
+# Each bad edit of GEOMETRY (old text, new text) and the problem it must raise, by the section it breaks.
+BAD_SHAPES = [
+    ("radius: 0.03}", "radius: -0.03}", r"joints\[1\]\.collision\[0\]\.radius: must be positive"),
+    ("{type: capsule,", "{type: cylinder,", r"collision\[0\]\.type: unknown value 'cylinder'"),
+    ("to: [0, 0, 0.2], ", "", r"collision\[0\]\.to: missing"),
+    ("size: [0.1, 0.1, 0.04]", "size: [0.1, 0, 0.04]", r"base\.collision\[0\]\.size: every edge length must be"),
+    ("radius: 0.02}", "radius: 0.02, height: 1}", r"tool\.collision\[0\]\.height: unknown key"),
+]
+BAD_PAIRS_AND_MARGIN = [
+    ("[[base_link, j2]]", "[[base_link, j3]]",
+     r"collision\.allow\[0\]\[1\]: unknown body 'j3' \(expected one of: base_link"),
+    ("[[base_link, j2]]", "[[j2, j2]]", r"collision\.allow\[0\]: a body is never checked against itself"),
+    ("[[base_link, j2]]", "[[j2]]", r"collision\.allow\[0\]: must name 2 bodies"),
+    ("margin: 0.004", "margin: -1", r"collision\.margin: must not be negative"),
+]
+BAD_WORKSPACE = [
+    ("max: [0.5, 0.5, 0.8]", "max: [0.5, -0.6, 0.8]", r"workspace\.bounds\.max: must exceed min"),
+    ("z_min: -0.01", "z_min: low", r"workspace\.z_min: must be a number"),
+    ("{type: sphere, center: [0, 0.3", "{name: crate, type: sphere, center: [0, 0.3",
+     r"keep_out\[1\]\.name: duplicate obstacle name 'crate'"),
+]
+
+
+@pytest.mark.parametrize(("old", "new", "expected"), BAD_SHAPES + BAD_PAIRS_AND_MARGIN + BAD_WORKSPACE)
 def test_bad_geometry_is_reported_with_its_place(tmp_path: Path, old: str, new: str, expected: str) -> None:
     assert GEOMETRY.count(old) == 1, old
     text = GEOMETRY.replace(old, new)

@@ -14,7 +14,6 @@ from dynamixel_sdk import (
     GroupSyncWrite,
 )
 
-from armd.dynamixel.control_table import table_for
 from armd.dynamixel.protocol import (
     ErrorNumber,
     FactoryResetOption,
@@ -27,12 +26,8 @@ from armd.sim.clock import SimClock
 from armd.sim.codec import InstructionPacket
 from armd.sim.injection import FaultCommand
 from armd.sim.servo import SimServo
-from tests.support.sim_rig import SIX_IDS, rig, six_servos
+from tests.support.sim_rig import GOAL, PRESENT, SIX_IDS, TORQUE, XM, rig, six_servos
 
-XM = table_for("XM430-W350")
-GOAL = XM["Goal Position"].address
-PRESENT = XM["Present Position"].address
-TORQUE = XM["Torque Enable"].address
 SRL = XM["Status Return Level"].address
 
 

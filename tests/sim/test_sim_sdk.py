@@ -15,16 +15,10 @@ from dynamixel_sdk import (
     GroupSyncWrite,
 )
 
-from armd.dynamixel.control_table import table_for
 from armd.dynamixel.protocol import ALERT_BIT, ErrorNumber, build_instruction
 from armd.sim.bus import BusOptions
 from armd.sim.servo import SimServo
-from tests.support.sim_rig import SIX_IDS, Rig, rig, six_servos
-
-XM = table_for("XM430-W350")
-GOAL = XM["Goal Position"].address
-PRESENT = XM["Present Position"].address
-TORQUE = XM["Torque Enable"].address
+from tests.support.sim_rig import GOAL, PRESENT, SIX_IDS, TORQUE, XM, Rig, rig, six_servos
 
 
 def le4(value: int) -> list[int]:

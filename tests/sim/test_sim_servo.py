@@ -19,6 +19,12 @@ def write(servo: SimServo, name: str, value: int) -> int:
     return servo.write(reg.address, reg.encode(value))
 
 
+def write_all(servo: SimServo, *writes: tuple[str, int]) -> None:
+    """Host writes of each (register, value) in order: set-up whose error numbers the test does not check."""
+    for name, value in writes:
+        write(servo, name, value)
+
+
 def run(servo: SimServo, seconds: float, step: float = 0.05) -> list[int]:
     """Advance ``servo`` in steps; Present Position after each."""
     trace = []
@@ -49,10 +55,8 @@ def test_power_up_state() -> None:
 
 def test_velocity_based_profile_is_trapezoidal_and_respects_profile_velocity() -> None:
     servo = SimServo("XM430-W350")
-    write(servo, "Profile Velocity", 50)
-    write(servo, "Profile Acceleration", 10)
-    write(servo, "Torque Enable", 1)
-    write(servo, "Goal Position", 4000)
+    profile = (("Profile Velocity", 50), ("Profile Acceleration", 10))
+    write_all(servo, *profile, ("Torque Enable", 1), ("Goal Position", 4000))
     assert servo.get("Moving Status") >> 4 == 3  # trapezoidal
     trace = run(servo, 3.0)
     peak = max(b - a for a, b in itertools.pairwise(trace)) / 0.05
@@ -63,11 +67,8 @@ def test_velocity_based_profile_is_trapezoidal_and_respects_profile_velocity() -
 
 def test_time_based_profile_arrives_in_the_profile_time() -> None:
     servo = SimServo("XM430-W350")
-    write(servo, "Drive Mode", 4)
-    write(servo, "Profile Velocity", 1000)  # ms
-    write(servo, "Profile Acceleration", 300)  # ms
-    write(servo, "Torque Enable", 1)
-    write(servo, "Goal Position", 2048 + 1000)
+    profile_ms = (("Profile Velocity", 1000), ("Profile Acceleration", 300))
+    write_all(servo, ("Drive Mode", 4), *profile_ms, ("Torque Enable", 1), ("Goal Position", 2048 + 1000))
     trace = run(servo, 1.5)
     assert 2048 + 900 < trace[round(1.0 / 0.05) - 1] <= 3048  # close after 1 s (tracking lag)
     assert trace[round(0.5 / 0.05) - 1] == pytest.approx(2048 + 500, abs=40)  # symmetric
@@ -86,8 +87,7 @@ def test_goal_outside_position_limits_rejected_or_clamped() -> None:
 
 def test_extended_position_ignores_limits_and_counts_turns() -> None:
     servo = SimServo("XM430-W350")
-    write(servo, "Operating Mode", 4)
-    write(servo, "Torque Enable", 1)
+    write_all(servo, ("Operating Mode", 4), ("Torque Enable", 1))
     assert write(servo, "Goal Position", 2048 + 2 * 4096) == ErrorNumber.NONE
     assert run(servo, 5.0)[-1] == 2048 + 2 * 4096
     write(servo, "Torque Enable", 0)
@@ -97,9 +97,7 @@ def test_extended_position_ignores_limits_and_counts_turns() -> None:
 
 def test_velocity_limit_caps_speed_and_velocity_mode_runs() -> None:
     servo = SimServo("XM430-W350")
-    write(servo, "Velocity Limit", 40)
-    write(servo, "Operating Mode", 1)
-    write(servo, "Torque Enable", 1)
+    write_all(servo, ("Velocity Limit", 40), ("Operating Mode", 1), ("Torque Enable", 1))
     assert write(servo, "Goal Velocity", 41) == ErrorNumber.DATA_LIMIT
     assert write(servo, "Goal Velocity", -40) == ErrorNumber.NONE
     run(servo, 0.5)
@@ -128,9 +126,7 @@ def test_torque_on_drives_to_a_stale_goal() -> None:
 
 def test_mode_change_resets_profile_and_goal_limits() -> None:
     servo = SimServo("XM430-W350")
-    write(servo, "Profile Velocity", 100)
-    write(servo, "Goal Current", 10)
-    write(servo, "Operating Mode", 5)
+    write_all(servo, ("Profile Velocity", 100), ("Goal Current", 10), ("Operating Mode", 5))
     assert servo.get("Profile Velocity") == 0
     assert servo.get("Goal Current") == servo.get("Current Limit")
 

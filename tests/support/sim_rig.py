@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 from dynamixel_sdk import PacketHandler, PortHandler
 
+from armd.dynamixel.control_table import table_for
 from armd.sim.bus import BusOptions, SimBus
 from armd.sim.clock import SimClock
 from armd.sim.servo import SimServo
@@ -20,6 +21,11 @@ thread or process starved by a busy machine is not taken for a silent servo."""
 BAUD = 1_000_000
 BAUD_REGISTER_1M = 3
 SIX_IDS = (1, 2, 3, 4, 5, 6)
+XM = table_for("XM430-W350")
+"""The control table of the rigs' default servo, and below the addresses the bus tests use most."""
+GOAL = XM["Goal Position"].address
+PRESENT = XM["Present Position"].address
+TORQUE = XM["Torque Enable"].address
 
 
 class PatientPortHandler(PortHandler):
