@@ -86,15 +86,30 @@ def load_config(args: argparse.Namespace) -> ArmSpec | None:
         return None
 
 
+def add_verb(
+    subparsers: argparse._SubParsersAction,
+    name: str,
+    run: Callable[[argparse.Namespace], int],
+    *,
+    summary: str,
+    description: str,
+) -> argparse.ArgumentParser:
+    """A verb's parser: ``summary`` in the verb list, ``description`` atop its --help, ``run`` what it runs."""
+    parser = subparsers.add_parser(name, help=summary, description=description)
+    parser.set_defaults(func=run)
+    return parser
+
+
 def add_service_verb(
     subparsers: argparse._SubParsersAction, name: str, summary: str, run: Callable[[argparse.Namespace], int]
 ) -> argparse.ArgumentParser:
     """A verb that talks to the service: its summary as help and description, with --socket and --json."""
-    parser = subparsers.add_parser(name, help=summary, description=summary[0].upper() + summary[1:] + ".")
+    parser = add_verb(subparsers, name, run, summary=summary, description=summary[0].upper() + summary[1:] + ".")
     parser.add_argument("--socket", metavar="PATH", help="service socket (default: $ARMD_SOCKET, /run/armd/armd.sock)")
     add_json_option(parser)
-    parser.set_defaults(func=run)
     return parser
+
+
 def report_config_error(args: argparse.Namespace, error: ConfigError) -> None:
     """Every problem of a config, one per line, and how many (exit 2 follows)."""
     message = f"{error}\n{len(error.problems)} problem(s) found."

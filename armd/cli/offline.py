@@ -14,6 +14,7 @@ from armd.cli.common import (
     INVALID_PARAMS,
     add_config_option,
     add_json_option,
+    add_verb,
     finite_float,
     load_config,
     print_json,
@@ -29,17 +30,18 @@ UNREACHABLE = -32001
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the fk, ik and check verbs."""
-    fk = subparsers.add_parser(
-        "fk", help="tool pose of joint angles", description="Print the tool pose of joint angles."
+    fk = add_verb(
+        subparsers, "fk", run_fk, summary="tool pose of joint angles",
+        description="Print the tool pose of joint angles.",
     )
     fk.add_argument("q", nargs="+", type=finite_float, metavar="Q", help="joint angles [rad, or with --deg]")
     fk.add_argument("--deg", action="store_true", help="angles are in degrees")
     add_config_option(fk)
     add_json_option(fk)
-    fk.set_defaults(func=run_fk)
 
-    ik = subparsers.add_parser(
-        "ik", help="joint angles that reach a point", description="Solve the IK for a target; nothing moves."
+    ik = add_verb(
+        subparsers, "ik", run_ik, summary="joint angles that reach a point",
+        description="Solve the IK for a target; nothing moves.",
     )
     add_position_arguments(ik)
     add_orientation_options(ik)
@@ -52,14 +54,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_config_option(ik)
     add_json_option(ik)
-    ik.set_defaults(func=run_ik)
 
-    check = subparsers.add_parser("check", help="validate a config", description="Validate a config and summarise it.")
+    check = add_verb(
+        subparsers, "check", run_check, summary="validate a config", description="Validate a config and summarise it."
+    )
     check.add_argument(
         "config_path", nargs="?", metavar="CONFIG", help="a path or a bundled name (default: as --config)"
     )
     add_config_option(check)
-    check.set_defaults(func=run_check)
 
 
 def add_position_arguments(parser: argparse.ArgumentParser) -> None:

@@ -13,7 +13,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
-from armd.cli.common import EXIT_FAILURE, EXIT_OK, EXIT_USAGE, add_json_option, print_json, report_error
+from armd.cli.common import EXIT_FAILURE, EXIT_OK, EXIT_USAGE, add_json_option, add_verb, print_json, report_error
 
 PORT_PATTERNS = ("/dev/ttyUSB*", "/dev/ttyACM*")
 """Where USB serial adapters appear: FTDI and CH340 as ttyUSB, the OpenRB-150 and OpenCR as ttyACM."""
@@ -71,14 +71,15 @@ def ask_on_stderr(prompt: str) -> str:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the find-port verb."""
-    find = subparsers.add_parser(
+    find = add_verb(
+        subparsers,
         "find-port",
-        help="find the serial device of an adapter (unplug it, replug it)",
+        run_find_port,
+        summary="find the serial device of an adapter (unplug it, replug it)",
         description="Find which serial device is the servo adapter (U2D2, OpenRB-150, ...): unplug it when "
         "asked, plug it back in, and the device that appeared is printed.",
     )
     add_json_option(find)
-    find.set_defaults(func=run_find_port)
 
 
 def run_find_port(

@@ -22,7 +22,8 @@ from armd.cli.common import (
     EXIT_USAGE,
     INVALID_PARAMS,
     add_config_option,
-    add_json_option,
+    add_service_verb,
+    add_verb,
     finite_float,
     print_json,
     report_error,
@@ -98,7 +99,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     gripper.add_argument("action", metavar="open|close|WIDTH", help="open, close, or a width [m]")
     gripper.add_argument("--no-wait", action="store_true", help="return once the motion has started")
 
-    serve = subparsers.add_parser("serve", help=SUMMARIES["serve"], description="Run the armd service (foreground).")
+    serve = add_verb(subparsers, "serve", run_serve, summary=SUMMARIES["serve"],
+                     description="Run the armd service (foreground).")
     source = serve.add_mutually_exclusive_group()
     source.add_argument("--sim", action="store_true",
                         help="serve a simulated arm (a simulated bus process, bytes taking their wire time)")
@@ -109,19 +111,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                        help="also serve the web page and its WebSocket API (host default 127.0.0.1; "
                             "a non-loopback host needs `armd http-token` first)")
     add_config_option(serve)
-    serve.set_defaults(func=run_serve)
 
 
 def _verb(
     subparsers: argparse._SubParsersAction, name: str, run: Callable[[argparse.Namespace], int]
 ) -> argparse.ArgumentParser:
     """A verb that talks to the service (its summary from SUMMARIES); --socket and --json come with it."""
-    summary = SUMMARIES[name]
-    parser = subparsers.add_parser(name, help=summary, description=summary[0].upper() + summary[1:] + ".")
-    parser.add_argument("--socket", metavar="PATH", help="service socket (default: $ARMD_SOCKET, /run/armd/armd.sock)")
-    add_json_option(parser)
-    parser.set_defaults(func=run)
-    return parser
+    return add_service_verb(subparsers, name, SUMMARIES[name], run)
 
 
 def _add_motion_options(parser: argparse.ArgumentParser) -> None:

@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from armd.cli.common import EXIT_FAILURE, EXIT_OK, add_json_option, print_json, report_error
+from armd.cli.common import EXIT_FAILURE, EXIT_OK, add_json_option, add_verb, print_json, report_error
 from armd.cli.ports import PORT_PATTERNS, candidate_ports
 from armd.cli.progress import ProgressLine
 
@@ -19,9 +19,11 @@ BUS_FAILURE = -32000
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the scan and setup-servo verbs."""
-    scan = subparsers.add_parser(
+    scan = add_verb(
+        subparsers,
         "scan",
-        help="list every servo that answers on a port",
+        run_scan,
+        summary="list every servo that answers on a port",
         description="Ping every id on the port and show each servo's model, firmware, torque, position, "
         "homing offset, drive mode and hardware error. Nothing is written.",
     )
@@ -31,11 +33,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     rates.add_argument("--baud", type=int, metavar="B", help=f"baud rate (default {DEFAULT_SCAN_BAUDRATE})")
     rates.add_argument("--all-bauds", action="store_true", help="try every Dynamixel baud rate (slow)")
     add_json_option(scan)
-    scan.set_defaults(func=run_scan)
 
-    setup = subparsers.add_parser(
+    setup = add_verb(
+        subparsers,
         "setup-servo",
-        help="give a new servo its id and baud rate",
+        run_setup_servo,
+        summary="give a new servo its id and baud rate",
         description="Set up one servo: a new servo is id 1 at 57600 baud. Refuses an id already on the bus "
         "and a servo with torque on.",
     )
@@ -51,7 +54,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help=f"the baud rate it answers at now (default {FACTORY_BAUDRATE})",
     )
     add_json_option(setup)
-    setup.set_defaults(func=run_setup_servo)
 
 
 def run_scan(args: argparse.Namespace) -> int:

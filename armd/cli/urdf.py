@@ -6,14 +6,16 @@ import argparse
 import sys
 from pathlib import Path
 
-from armd.cli.common import EXIT_FAILURE, EXIT_OK, EXIT_USAGE, INVALID_PARAMS, report_error
+from armd.cli.common import EXIT_FAILURE, EXIT_OK, EXIT_USAGE, INVALID_PARAMS, add_verb, report_error
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the urdf2yaml and yaml2urdf verbs."""
-    to_yaml = subparsers.add_parser(
+    to_yaml = add_verb(
+        subparsers,
         "urdf2yaml",
-        help="turn a URDF chain into an armd config",
+        run_urdf2yaml,
+        summary="turn a URDF chain into an armd config",
         description="Write a commented armd YAML config of the chain from --base to --tip of a URDF file. "
         "The servo mapping is left for you to fill in (marked TODO servo), unless --servo-ids gives it.",
     )
@@ -25,16 +27,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--servo-ids", nargs="+", type=int, metavar="ID", help="one bus id per joint, in chain order (offsets 0)"
     )
     to_yaml.add_argument("--servo-model", metavar="M", help="model of those servos (default: XM430-W350)")
-    to_yaml.set_defaults(func=run_urdf2yaml)
 
-    to_urdf = subparsers.add_parser(
+    to_urdf = add_verb(
+        subparsers,
         "yaml2urdf",
-        help="turn an armd config into a URDF",
+        run_yaml2urdf,
+        summary="turn an armd config into a URDF",
         description="Write a URDF of an armd arm (links, joints, limits, cylinders) for URDF viewers.",
     )
     to_urdf.add_argument("config", metavar="CONFIG", help="an armd config: a path or a bundled name")
     to_urdf.add_argument("-o", "--output", metavar="FILE", help="write here instead of to stdout")
-    to_urdf.set_defaults(func=run_yaml2urdf)
 
 
 def run_urdf2yaml(args: argparse.Namespace) -> int:

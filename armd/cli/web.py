@@ -5,19 +5,20 @@ from __future__ import annotations
 import argparse
 import sys
 
-from armd.cli.common import EXIT_FAILURE, EXIT_OK
+from armd.cli.common import EXIT_FAILURE, EXIT_OK, add_verb
 from armd.rpc.tokens import ensure_token, token_path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the http-token verb."""
-    parser = subparsers.add_parser(
+    add_verb(
+        subparsers,
         "http-token",
-        help="print the web API's token (creating it in the state directory if there is none)",
+        run_http_token,
+        summary="print the web API's token (creating it in the state directory if there is none)",
         description="Print the token web clients must show when the page is served on a non-loopback address, "
         "creating it in the state directory if there is none.",
     )
-    parser.set_defaults(func=run_http_token)
 
 
 def run_http_token(args: argparse.Namespace) -> int:
