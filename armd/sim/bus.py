@@ -301,21 +301,20 @@ class SimBus:
 
     def _write(self, packet: InstructionPacket) -> list[Reply]:
         """Write: checked and applied on every addressed servo; the primary acknowledges."""
-        if len(packet.params) < 3:
-            return self._unicast(packet, lambda s: (ErrorNumber.DATA_LENGTH, b""))
-        address = int.from_bytes(packet.params[:2], "little")
-        data = packet.params[2:]
-        return self._unicast(packet, lambda s: (s.write(address, data), b""),
-                             lambda s: s.write(address, data, through_secondary=True))
+        return self._addressed_write(packet, SimServo.write)
 
     def _reg_write(self, packet: InstructionPacket) -> list[Reply]:
         """Reg Write: stage the write until Action."""
+        return self._addressed_write(packet, SimServo.reg_write)
+
+    def _addressed_write(self, packet: InstructionPacket, store: Callable[..., int]) -> list[Reply]:
+        """Write or Reg Write (``store``) of the packet's address and data on every addressed servo."""
         if len(packet.params) < 3:
             return self._unicast(packet, lambda s: (ErrorNumber.DATA_LENGTH, b""))
         address = int.from_bytes(packet.params[:2], "little")
         data = packet.params[2:]
-        return self._unicast(packet, lambda s: (s.reg_write(address, data), b""),
-                             lambda s: s.reg_write(address, data, through_secondary=True))
+        return self._unicast(packet, lambda s: (store(s, address, data), b""),
+                             lambda s: store(s, address, data, through_secondary=True))
 
     def _action(self, packet: InstructionPacket) -> list[Reply]:
         """Action: run staged writes (broadcast: every servo that has one)."""
