@@ -161,11 +161,8 @@ def _collision(
 
 def _pair(r: NodeReader, node: yaml.Node, path: str, bodies: set[str]) -> tuple[str, str] | None:
     """Two different body names ``[a, b]``."""
-    items = r.sequence(node, path)
+    items = r.sized_sequence(node, path, 2, "must name 2 bodies")
     if items is None:
-        return None
-    if len(items) != 2:
-        r.error(node, path, f"must name 2 bodies (got {len(items)})")
         return None
     names = [r.text(item, child(path, i)) for i, item in enumerate(items)]
     ok = True

@@ -196,6 +196,14 @@ class NodeReader:
             return None
         return list(node.value)
 
+    def sized_sequence(self, node: yaml.Node, path: str, size: int, requirement: str) -> list[yaml.Node] | None:
+        """The item nodes of a list of ``size`` items; another count reports ``requirement`` and the count."""
+        items = self.sequence(node, path)
+        if items is not None and len(items) != size:
+            self.error(node, path, f"{requirement} (got {len(items)})")
+            return None
+        return items
+
     def text(self, node: yaml.Node, path: str) -> str | None:
         """A non-empty string (any plain or quoted scalar that is not null or a boolean)."""
         if not isinstance(node, yaml.ScalarNode) or node.tag in (_NULL_TAG, _BOOL_TAG):
@@ -274,11 +282,8 @@ class NodeReader:
         self, node: yaml.Node, path: str, *, angle: bool = False
     ) -> tuple[float, float, float] | None:
         """Three numbers ``[x, y, z]`` (angles when ``angle``); every bad element is reported."""
-        items = self.sequence(node, path)
+        items = self.sized_sequence(node, path, 3, "must have 3 elements")
         if items is None:
-            return None
-        if len(items) != 3:
-            self.error(node, path, f"must have 3 elements (got {len(items)})")
             return None
         values = [self.number(item, child(path, i), angle=angle) for i, item in enumerate(items)]
         if any(value is None for value in values):
