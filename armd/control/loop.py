@@ -433,7 +433,7 @@ class ControlLoop:
 
         An estop instead latches a fault at once: the joints hold where they are measured (or
         torque goes off, per ``fault_policy``), and no motion is accepted until torque is enabled
-        again or the faults are cleared (DAEMON.md §5: an e-stop is latched, and resetting it does
+        again or the faults are cleared (an e-stop is latched, and resetting it does
         not restart motion).
         """
         self._parking = False

@@ -21,7 +21,7 @@ from armd.hal.interface import BusState, ServoBus, ServoReading
 log = logging.getLogger(__name__)
 
 REBOOT_REASONS = frozenset({"hardware_error"})
-"""Fault reasons that only a reboot clears (the servo's Shutdown latch, DYNAMIXEL.md §2.3)."""
+"""Fault reasons that only a reboot clears (the servo's Shutdown latch, per the e-Manual)."""
 
 
 @dataclass(frozen=True)

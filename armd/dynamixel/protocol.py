@@ -8,7 +8,7 @@ LEN counts every byte after itself (INST, ERR for status packets, params, CRC). 
 INST..params region every ``FF FF FD`` is followed by a stuffed ``FD``; the CRC (CRC-16/UMTS:
 polynomial 0x8005, init 0, unreflected) covers the stuffed bytes from the first FF onward.
 Fast Sync/Bulk Read replies are one combined packet, never stuffed, in which each slot ends
-with the running CRC of everything before it (DYNAMIXEL.md §1.7).
+with the running CRC of everything before it.
 """
 
 from __future__ import annotations

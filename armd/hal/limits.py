@@ -1,6 +1,6 @@
 """Clamping of commanded joint goals: the HAL's last software guard before bytes reach a servo.
 
-Rules (DESIGN.md, invariants):
+Rules (the service's invariants):
 - a goal that is NaN or infinite is refused, never clamped (it means a bug upstream);
 - a goal is clamped into the joint's range [lower, upper];
 - a joint found outside its range (moved by hand while limp) may only be commanded between

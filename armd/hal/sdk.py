@@ -1,6 +1,6 @@
 """The thin, patched layer over dynamixel-sdk 4.1.0: one owner per port, computed timeouts, no stuck state.
 
-What it fixes in the SDK (DYNAMIXEL.md §1.3, §1.6):
+What it fixes in the SDK:
 - packet timeouts: the SDK adds a hard-coded 2 × 16 ms latency to every timeout, so a missing
   servo costs ~34 ms; here the timeout is the wire time of the reply plus the adapter's real
   latency (``Timing``) and a small margin;
