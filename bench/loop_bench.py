@@ -5,7 +5,7 @@ with the loop for the GIL; the servos are configured (``configure()``) as the se
 
 Prints a table: for each requested rate, the achieved rate and the period jitter (|period − nominal|,
 p50/p99/max); the highest rate sustained (achieved ≥ 98 % of nominal); and the time from a ``stop``
-request to the first decelerating setpoint. Run: ``/work/venv/bin/python bench/loop_bench.py``.
+request to the first decelerating setpoint. Run: ``python bench/loop_bench.py``.
 """
 
 from __future__ import annotations

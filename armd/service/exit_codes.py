@@ -1,4 +1,4 @@
-"""The process exit codes of the service and of every CLI verb (the contract in DESIGN.md)."""
+"""The process exit codes of the service and of every CLI verb (the README lists them)."""
 
 from __future__ import annotations
 
