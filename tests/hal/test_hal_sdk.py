@@ -54,7 +54,7 @@ def test_transmit_stuffs_a_header_pattern_in_the_data() -> None:
 def test_transmit_without_a_pattern_is_the_sdks_packet() -> None:
     handler, port = ArmdPacketHandler(), RecordingPort()
     handler.txPacket(port, write_packet([0x00, 0x08, 0x00, 0x00]))
-    expected = "FF FF FD 00 01 09 00 03 74 00 00 08 00 00 42 89"  # the e-Manual's Protocol 2.0 example packet
+    expected = "FF FF FD 00 01 09 00 03 74 00 00 08 00 00 42 89"  # Write Goal Position (116) = 2048 to id 1
     assert " ".join(f"{b:02X}" for b in port.sent) == expected
 
 
