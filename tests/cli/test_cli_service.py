@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from armd.cli.main import main
-from armd.cli.render import Progress, clear_report, state_table
+from armd.cli.render import MISSING, Progress, clear_report, state_table
 from armd.client import ArmClient, InvalidParams, MethodNotFound, ServiceUnavailable
 from armd.errors import FaultLatchedError, MotionInterrupted, UnreachableError
 from armd.rpc.api import Methods
@@ -206,6 +206,20 @@ def test_state_table_shows_servos_and_faults() -> None:
     assert "+90.00" in table and "41" in table and "12.1" in table
     assert "elbow (servo 2): missing: no reply" in table
     assert "`armd clear`" in table
+
+
+def test_state_table_shows_a_missing_servos_nulls_as_dashes() -> None:
+    """A servo that did not answer leaves null in q, the tool position and its readings (the API table says so)."""
+    state = {
+        "state": "fault", "q": [0.1, None], "q_goal": [0.1, 0.2], "tool_position": None, "torque": True,
+        "faults": [{"joint": "elbow", "servo_id": 2, "reason": "missing", "message": "no reply"}],
+        "servos": [{"id": 2, "temperature": None, "voltage": None, "current": None, "hardware_error": None}],
+        "loop_hz": 99.5, "loop_jitter_ms": 0.3,
+    }  # fmt: skip
+    table = state_table(["shoulder", "elbow"], state)
+    assert "None" not in table and "nan" not in table
+    elbow = next(line for line in table.splitlines() if line.startswith("elbow"))
+    assert MISSING in elbow
 
 
 def test_state_table_shows_an_estop_as_the_arms_fault_released_by_torque_on() -> None:
