@@ -244,8 +244,6 @@ class ControlLoop:
         else:
             self._bus_state = state
             self._follow_limp(state)
-            if self._teaching and self._setpoint is not None:
-                self._setpoint = teach.follow_hand(self._setpoint, state.positions, self._teaching)
             watched = self._setpoint if self._torque and self._mode is not Mode.FAULT else None
             self._latch(self._monitor.check(state, watched, now))
         self._take_requests(now)
@@ -397,11 +395,13 @@ class ControlLoop:
         return np.array([joint.servos[0].id in self._limp for joint in self._arm.spec.joints], dtype=bool)
 
     def _follow_limp(self, state: BusState) -> None:
-        """Keep a limp joint's setpoint at its measured position: no following error, no jump when it comes back."""
-        if not self._limp or self._setpoint is None:
-            return
-        limp = self._limp_joints() & np.isfinite(state.positions)
-        self._setpoint = np.where(limp, state.positions, self._setpoint)
+        """Keep every limp joint's setpoint at its measured position (left limp by recovery, or taught by hand):
+        no following error, and no jump when torque comes back."""
+        limp = self._teaching
+        if self._limp:
+            limp = (*limp, *(int(i) for i in np.flatnonzero(self._limp_joints())))
+        if limp and self._setpoint is not None:
+            self._setpoint = teach.follow_hand(self._setpoint, state.positions, limp)
 
     def _hold(self, q: np.ndarray) -> None:
         """Hold at q with no trajectory."""
@@ -679,7 +679,7 @@ class ControlLoop:
         """Teach: torque on where needed (goal = present), then let ``joints`` go limp. Loop thread only.
 
         The controller brakes a running motion first. Each cycle then sets the limp joints'
-        setpoints to where the hand put them (``teach.follow_hand``), so ``end_teach`` finds
+        setpoints to where the hand put them (``_follow_limp``), so ``end_teach`` finds
         goal = measured and nothing jumps.
         """
         self._check(Command.TEACH)
