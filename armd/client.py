@@ -138,13 +138,18 @@ class ArmClient:
         allow_closest: bool = False,
         wait: bool = True,
         relative: str | None = None,
+        allow_uncomfortable: bool = False,
+        prefer: str | None = None,
     ) -> dict[str, Any]:
         """Move the tool to ``position`` [m] (optionally an orientation); the result per the contract.
 
         ``relative`` "base" or "tool": ``position`` is an offset from the tool's measured position, in that frame.
+        ``allow_uncomfortable``: move even to a solution outside the comfortable ranges; ``prefer``:
+        seed or known (the pose preferred among solutions; None: the config's ``ik.prefer``).
         """
         params: dict[str, Any] = {"position": position, "rpy": rpy, "rotation": rotation, "axis": axis}
         params.update(speed=speed, linear=linear, allow_closest=allow_closest, wait=wait, relative=relative)
+        params.update(allow_uncomfortable=allow_uncomfortable or None, prefer=prefer)
         return self.call("reach", _drop_none(params))
 
     def move_joints(self, q: Sequence[float], *, speed: float | None = None, wait: bool = True) -> dict[str, Any]:

@@ -58,6 +58,19 @@ class Limits:
 
 
 @dataclass(frozen=True)
+class Comfort:
+    """A joint's comfortable range [rad or m], inside its limits: where a person would keep it.
+
+    The solver prefers solutions with every joint inside it; one that needs a joint outside is
+    still a solution, reported uncomfortable (the service then moves only when asked to).
+    Invariant: limits.lower <= lower < upper <= limits.upper.
+    """
+
+    lower: float
+    upper: float
+
+
+@dataclass(frozen=True)
 class ServoSpec:
     """One servo on the bus and its calibration.
 
@@ -77,7 +90,8 @@ class ServoSpec:
 class JointSpec:
     """A moving joint: its frame relative to the previous one, its axis, limits and servos.
 
-    ``servos[0]`` is the primary servo; any others are shadows following it.
+    ``servos[0]`` is the primary servo; any others are shadows following it. ``comfort`` (None: the
+    whole range of the limits) is the range the IK prefers (see ``Comfort``).
     """
 
     name: str
@@ -86,6 +100,7 @@ class JointSpec:
     axis: tuple[float, float, float]
     limits: Limits
     servos: tuple[ServoSpec, ...] = ()
+    comfort: Comfort | None = None
 
 
 @dataclass(frozen=True)
@@ -109,6 +124,9 @@ class GripperSpec:
     current_limit: float | None = None
 
 
+PREFER_CHOICES = ("seed", "known")
+
+
 @dataclass(frozen=True)
 class IKSettings:
     """Solver settings: tolerances [m], [rad]; weights of the residual's rows; regularisation λ."""
@@ -122,6 +140,9 @@ class IKSettings:
     max_iterations: int = 100
     restarts: int = 50
     time_limit: float = 1.0
+    prefer: str = "seed"
+    """The pose preferred among solutions: ``seed`` (the start pose) or ``known`` (the known good pose
+    nearest the target)."""
 
 
 @dataclass(frozen=True)

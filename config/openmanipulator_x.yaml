@@ -18,6 +18,9 @@
 # - Gripper: open_manipulator_libs drives the fingers ±0.010 m with -0.015 m/rad, so open is
 #   -0.667 rad and closed +0.667 rad; the widths are the e-Manual's 20-75 mm stroke, mapped
 #   linearly between those angles (an approximation).
+# - Comfort ranges (armd's choice; the IK prefers them, the service moves outside them only when
+#   asked): joints 2-4 keep a tenth of their range (rounded to 0.05 rad) away from each hard stop,
+#   where the arm is folded against itself or stretched flat; joint1 keeps its whole range.
 
 name: openmanipulator_x
 base:
@@ -40,6 +43,7 @@ joints:
     origin: {xyz: [0.0, 0.0, 0.0595]}
     axis: [0, 1, 0]
     limits: {lower: -1.5, upper: 1.5, velocity: 3.0, acceleration: 8.0}
+    comfort: {lower: -1.2, upper: 1.2}
     servo: {id: 12, model: XM430-W350}
     collision:
       - {type: capsule, from: [0, 0, 0.02], to: [0.024, 0, 0.128], radius: 0.02}
@@ -48,6 +52,7 @@ joints:
     origin: {xyz: [0.024, 0.0, 0.128]}
     axis: [0, 1, 0]
     limits: {lower: -1.5, upper: 1.4, velocity: 3.0, acceleration: 8.0}
+    comfort: {lower: -1.2, upper: 1.1}
     servo: {id: 13, model: XM430-W350}
     collision:
       - {type: capsule, from: [0.02, 0, 0], to: [0.124, 0, 0], radius: 0.02}
@@ -56,6 +61,7 @@ joints:
     origin: {xyz: [0.124, 0.0, 0.0]}
     axis: [0, 1, 0]
     limits: {lower: -1.7, upper: 1.97, velocity: 3.0, acceleration: 8.0}
+    comfort: {lower: -1.35, upper: 1.6}
     servo: {id: 14, model: XM430-W350}
     collision:
       - {type: capsule, from: [0.02, 0, 0], to: [0.075, 0, 0], radius: 0.021}

@@ -30,6 +30,12 @@
 #   0.030..0.074 m gap; the horn angles for those ends (-0.378 and 1.268 rad) follow from the crank
 #   of horn_radius 0.014 m and arm_length 0.024 m in the control config. The angle-to-width map
 #   is linear between them, an approximation of that crank.
+# - Comfort ranges (armd's choice; the IK prefers them, the service moves outside them only when
+#   asked): the pitch joints keep about a tenth of their range (rounded to 5 deg) away from each
+#   hard stop, where the arm is folded against itself or stretched past the horizontal; the
+#   forearm roll stays within a quarter turn (beyond it the wrist is upside down, and the same
+#   point is reached with the forearm untwisted). The waist and the wrist rotate keep their
+#   whole range: any bearing and any gripper roll are natural.
 
 name: wx250s
 base:
@@ -52,6 +58,7 @@ joints:
     origin: {xyz: [0.0, 0.0, 0.03865]}
     axis: [0, 1, 0]
     limits: {lower: -108deg, upper: 114deg, velocity: 3.14159, acceleration: 6.28}
+    comfort: {lower: -85deg, upper: 90deg}
     servo: {id: 2, model: XM430-W350}
     shadows: [{id: 3, direction: -1}]
     collision:
@@ -61,6 +68,7 @@ joints:
     origin: {xyz: [0.04975, 0.0, 0.25]}
     axis: [0, 1, 0]
     limits: {lower: -123deg, upper: 92deg, velocity: 3.14159, acceleration: 6.28}
+    comfort: {lower: -100deg, upper: 70deg}
     servo: {id: 4, model: XM430-W350}
     shadows: [{id: 5, direction: -1}]
     collision:
@@ -70,6 +78,7 @@ joints:
     origin: {xyz: [0.175, 0.0, 0.0]}
     axis: [1, 0, 0]
     limits: {lower: -179.9deg, upper: 179.9deg, velocity: 3.14159, acceleration: 10.5}
+    comfort: {lower: -90deg, upper: 90deg}
     servo: {id: 6, model: XM430-W350}
     collision:
       - {type: capsule, from: [0, 0, 0], to: [0.05, 0, 0], radius: 0.025}
@@ -78,6 +87,7 @@ joints:
     origin: {xyz: [0.075, 0.0, 0.0]}
     axis: [0, 1, 0]
     limits: {lower: -100deg, upper: 123deg, velocity: 3.14159, acceleration: 10.5}
+    comfort: {lower: -80deg, upper: 100deg}
     servo: {id: 7, model: XM430-W350, direction: -1}
     collision:
       - {type: capsule, from: [0.02, 0, 0], to: [0.065, 0, 0], radius: 0.025}

@@ -52,6 +52,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         choices=("auto", "lm", "jt", "ccd", "scipy"),
         help="solver (default auto: the closed form for a full pose on an arm that has one, else lm)",
     )
+    add_choice_options(ik)
     add_config_option(ik)
     add_json_option(ik)
 
@@ -81,6 +82,24 @@ def add_orientation_options(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--rpy", nargs=3, type=finite_float, metavar=("R", "P", "Y"), help="tool orientation [rad]")
     group.add_argument("--axis", nargs=3, type=finite_float, metavar=("X", "Y", "Z"), help="approach direction")
     group.add_argument("--point-down", action="store_true", help="approach axis straight down, (0, 0, -1)")
+
+
+PREFER_CHOICES = ("seed", "known")  # armd.spec.PREFER_CHOICES, written out: the service verbs import no numpy
+
+
+def add_choice_options(parser: argparse.ArgumentParser) -> None:
+    """The options that choose among the solutions: --prefer."""
+    parser.add_argument(
+        "--prefer",
+        choices=PREFER_CHOICES,
+        help="the pose preferred among solutions: seed (the current pose) or known (the named pose whose "
+        "tool is nearest the target); default: the config's ik.prefer, else seed",
+    )
+
+
+def choice_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The IK options of ``add_choice_options`` that were given, as ``Arm.ik`` and the socket take them."""
+    return {} if args.prefer is None else {"prefer": args.prefer}
 
 
 def run_fk(args: argparse.Namespace) -> int:
@@ -150,7 +169,8 @@ def run_ik(args: argparse.Namespace) -> int:
     rotation = rpy_to_matrix(*args.rpy) if args.rpy else None
     axis = (0.0, 0.0, -1.0) if args.point_down else args.axis
     try:
-        result = arm.ik(target_of(args), rotation, axis=axis, seed=args.seed, method=args.method)
+        options = choice_options(args)
+        result = arm.ik(target_of(args), rotation, axis=axis, seed=args.seed, method=args.method, **options)
     except ValueError as exc:
         report_error(args, str(exc), INVALID_PARAMS)
         return EXIT_USAGE
@@ -163,6 +183,8 @@ def run_ik(args: argparse.Namespace) -> int:
                 "rotation_error": float(result.rotation_error),
                 "iterations": int(result.iterations),
                 "timed_out": bool(result.timed_out),
+                "comfortable": result.comfortable,
+                "uncomfortable": list(result.uncomfortable),
             }
         )
     else:
@@ -174,6 +196,9 @@ def run_ik(args: argparse.Namespace) -> int:
         )
         if result.timed_out:
             print(f"timed out: the solve was cut short by ik.time_limit ({arm.spec.ik.time_limit:g} s)")
+        if not result.comfortable:
+            joints = ", ".join(result.uncomfortable)
+            print(f"uncomfortable: {joints} outside the comfortable range (no comfortable solution found)")
     return EXIT_OK if result.success else EXIT_UNREACHABLE
 
 

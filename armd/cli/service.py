@@ -29,7 +29,14 @@ from armd.cli.common import (
     report_error,
     urdf_config_message,
 )
-from armd.cli.offline import add_orientation_options, add_position_arguments, joint_table, target_of
+from armd.cli.offline import (
+    add_choice_options,
+    add_orientation_options,
+    add_position_arguments,
+    choice_options,
+    joint_table,
+    target_of,
+)
 from armd.cli.render import MM_PER_M, Progress, clear_report, state_table
 from armd.client import ArmClient, RequestError, ServiceUnavailable
 from armd.errors import ArmdError, ConfigError, MotionError, UnreachableError
@@ -62,6 +69,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _add_motion_options(reach)
     reach.add_argument("--linear", action="store_true", help="move the tool along a straight line")
     reach.add_argument("--closest", action="store_true", help="if out of reach, go to the closest pose (exit 4)")
+    reach.add_argument(
+        "--allow-uncomfortable", action="store_true",
+        help="move even when the solution puts a joint outside its comfortable range (else: refused, exit 3)",
+    )  # fmt: skip
+    add_choice_options(reach)
     reach.add_argument("--relative", action="store_true", help="X Y Z is an offset from the tool's position [m]")
     reach.add_argument("--frame", choices=("base", "tool"), default="base",
                        help="the axes of a --relative offset: the base's (default) or the tool's")
@@ -150,7 +162,7 @@ def _guarded(args: argparse.Namespace, action: Callable[[ArmClient], int], *, st
     except UnreachableError as exc:
         distance = exc.data.get("closest_distance")
         message = str(exc)
-        if isinstance(distance, (int, float)):
+        if isinstance(distance, (int, float)) and "uncomfortable" not in exc.data:
             message = (
                 f"out of reach: the closest pose found is {distance * MM_PER_M:.1f} mm from the target; nothing moved"
             )
@@ -214,6 +226,7 @@ def _reach(args: argparse.Namespace, client: ArmClient) -> int:
         result = client.reach(
             target, rpy=args.rpy, axis=axis, speed=args.speed, linear=args.linear,
             allow_closest=args.closest, wait=wait, relative=relative,
+            allow_uncomfortable=args.allow_uncomfortable, **choice_options(args),
         )  # fmt: skip
     finally:
         if progress is not None:

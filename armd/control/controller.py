@@ -13,7 +13,7 @@ import contextlib
 import logging
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 from functools import partial
 from typing import Any
@@ -22,6 +22,7 @@ import numpy as np
 
 from armd.arm import Arm
 from armd.control.collision_guard import check_request
+from armd.control.comfort import uncomfortable_error
 from armd.control.loop import GRIPPER_TOLERANCE, Command, ControlLoop, Mode, Published, park_pose, refusal
 from armd.control.recovery import Recovery
 from armd.control.requests import (
@@ -346,22 +347,30 @@ class Controller:
         linear: bool = False,
         allow_closest: bool = False,
         epoch: int | None = None,
+        allow_uncomfortable: bool = False,
+        ik_options: Mapping[str, Any] | None = None,
     ) -> Motion:
         """Put the tool at a validated ``target`` (``armd.ik.target.make_target``); IK seeded by measured q.
 
-        Unreachable targets raise UnreachableError (nothing moves) unless ``allow_closest``.
-        ``linear`` follows the straight segment from the current tool position.
+        Unreachable targets raise UnreachableError (nothing moves) unless ``allow_closest``; so does a
+        solution with a joint outside its comfortable range unless ``allow_uncomfortable``.
+        ``linear`` follows the straight segment from the current tool position. ``ik_options``: per-call
+        IK choices (``prefer``), see ``armd.ik.solve``; the known good poses are the service's named poses.
         """
         epoch = self._epoch(epoch)
         scale = self._speed(speed)
         published = self._check(Command.MOVE)
         position, rotation, axis = target.position, target.rotation, target.axis
-        result = self._arm.ik(position, rotation, axis=axis, seed=self._measured_q(published))
+        known = [self._arm.model.rest, *self._poses.values()]
+        options = dict(ik_options or {})
+        result = self._arm.ik(position, rotation, axis=axis, seed=self._measured_q(published), known=known, **options)
         if not result.success and not allow_closest:
             raise UnreachableError(
                 f"reach: the target is out of reach (closest {result.position_error * 1000:.1f} mm); nothing moved",
                 {"closest_distance": float(result.position_error), "q": [float(x) for x in result.q]},
             )
+        if not result.comfortable and not allow_uncomfortable:
+            raise uncomfortable_error(self._arm, result)
         if linear:
             return self._reach_linear(position, rotation, axis, result, scale, epoch)
         goal = np.asarray(result.q, dtype=float)
@@ -376,6 +385,8 @@ class Controller:
         linear: bool = False,
         allow_closest: bool = False,
         epoch: int | None = None,
+        allow_uncomfortable: bool = False,
+        ik_options: Mapping[str, Any] | None = None,
     ) -> Motion:
         """Reach the measured tool position moved by ``offset.position`` [m] in ``frame``: base, or tool (its axes).
 
@@ -390,7 +401,10 @@ class Controller:
         pose = self._arm.fk(q)
         step = offset.position if frame == "base" else pose[:3, :3] @ offset.position
         target = replace(offset, position=pose[:3, 3] + step)
-        return self.reach(target, speed=speed, linear=linear, allow_closest=allow_closest, epoch=epoch)
+        return self.reach(
+            target, speed=speed, linear=linear, allow_closest=allow_closest, epoch=epoch,
+            allow_uncomfortable=allow_uncomfortable, ik_options=ik_options,
+        )  # fmt: skip
 
     def _reach_result(self, target: np.ndarray, goal: np.ndarray, ik: IKResult, measured: np.ndarray) -> ReachResult:
         """The contract's reach result: the solver's figures, then the pose measured from the servos."""

@@ -28,8 +28,10 @@ from armd.spec import (
     EXIT_POLICIES,
     FAULT_POLICIES,
     JOINT_TYPES,
+    PREFER_CHOICES,
     ArmSpec,
     BusSpec,
+    Comfort,
     ControllerSpec,
     GripperSpec,
     IKSettings,
@@ -57,7 +59,8 @@ TOP_KEYS = (
     "name", "base", "joints", "tool", "rest", "poses", "ik", "gripper", "bus", "controller", "service",
     "collision", "workspace",
 )
-JOINT_KEYS = ("name", "type", "origin", "axis", "limits", "servo", "shadows", "collision")
+JOINT_KEYS = ("name", "type", "origin", "axis", "limits", "comfort", "servo", "shadows", "collision")
+COMFORT_KEYS = ("lower", "upper")
 LIMIT_KEYS = ("lower", "upper", "velocity", "acceleration")
 SERVO_KEYS = ("id", "model", "offset", "direction")
 GRIPPER_KEYS = ("servo", "open", "closed", "current_limit", "collision")
@@ -267,6 +270,9 @@ class _ArmReader:
             axis = self._direction_vector(values["axis"], child(path, "axis"))
         if "limits" in values:
             joint.limits = self._limits(values["limits"], child(path, "limits"), joint.type)
+        comfort = None
+        if "comfort" in values:
+            comfort = self._comfort(values["comfort"], child(path, "comfort"), joint.type, joint.limits)
         servos = self._servos(values.get("servo"), values.get("shadows"), path)
         if (
             joint.name is not None
@@ -275,6 +281,7 @@ class _ArmReader:
             and axis is not None
             and joint.limits is not None
             and servos is not None
+            and (comfort is not None or "comfort" not in values)
         ):
             joint.spec = JointSpec(
                 name=joint.name,
@@ -283,8 +290,46 @@ class _ArmReader:
                 axis=axis,
                 limits=joint.limits,
                 servos=servos,
+                comfort=comfort,
             )
         return joint
+
+    def _comfort(
+        self, node: yaml.Node, path: str, joint_type: str | None, limits: Limits | None
+    ) -> Comfort | None:
+        """The comfortable range: ``{lower, upper}`` written like the limits, lower < upper, inside the limits."""
+        values = self.r.mapping(node, path, COMFORT_KEYS, required=COMFORT_KEYS)
+        if values is None:
+            return None
+        read = {
+            key: self.r.number(values[key], child(path, key), angle=joint_type != "prismatic")
+            for key in COMFORT_KEYS
+            if key in values
+        }
+        lower, upper = read.get("lower"), read.get("upper")
+        if lower is None or upper is None:
+            return None
+        if upper <= lower:
+            self.r.error(
+                values["upper"],
+                child(path, "upper"),
+                f"must be greater than lower (got {joint_value_text(upper, joint_type)} <= "
+                f"{joint_value_text(lower, joint_type)})",
+            )
+            return None
+        if limits is None:
+            return None  # the limits' own problem is recorded; comfort cannot be checked against them
+        inside = True
+        for key, value in (("lower", lower), ("upper", upper)):
+            if not limits.lower <= value <= limits.upper:
+                self.r.error(
+                    values[key],
+                    child(path, key),
+                    f"must lie within the joint limits (got {joint_value_text(value, joint_type)}, "
+                    f"limits {joint_range_text(limits.lower, limits.upper, joint_type)})",
+                )
+                inside = False
+        return Comfort(lower, upper) if inside else None
 
     def _limits(self, node: yaml.Node, path: str, joint_type: str | None) -> Limits | None:
         """Position (angles for revolute joints), speed and acceleration limits."""
@@ -466,8 +511,10 @@ class _ArmReader:
         settings: dict[str, Any] = {}  # int or float per field, checked above
         for key, value_node in values.items():
             path = child("ik", key)
-            value: float | None
-            if key in _INTEGER_IK:
+            value: float | str | None
+            if key == "prefer":
+                value = self.r.choice(value_node, path, PREFER_CHOICES)
+            elif key in _INTEGER_IK:
                 value = self._integer_at_least(value_node, path, _INTEGER_IK[key])
             else:
                 value = self.r.number(value_node, path, angle=key == "limit_margin")

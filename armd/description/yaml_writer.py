@@ -73,6 +73,9 @@ def _joint(joint: JointSpec, notes: Sequence[str]) -> list[str]:
         f"    axis: {_vector(joint.axis)}",
         f"    limits: {{{limit_text}}}",
     ]
+    if joint.comfort is not None:
+        lower, upper = exact_text(joint.comfort.lower), exact_text(joint.comfort.upper)
+        lines.append(f"    comfort: {{lower: {lower}, upper: {upper}}}")
     primary = [s for s in joint.servos if s.follows is None]
     shadows = [s for s in joint.servos if s.follows is not None]
     if not primary:

@@ -2,15 +2,16 @@
 
 Each iteration solves the Gauss–Newton model of f_k with its soft terms, plus a Levenberg damping:
 
-    (Jrᵀ Jr + (λ_k + μ_k) I + λ_k G D) dq = Jrᵀ r − λ_k (q − q_ref) − λ_k G v(q)
+    (Jrᵀ Jr + (λ_k + μ_k) I + λ_k G D + λ_k C E) dq = Jrᵀ r − λ_k (q − q_ref) − λ_k G v(q) − λ_k C d(q)
 
-with λ_k = λ ‖r‖² the soft terms' weight (``armd.ik.objective``), μ_k = ν_k ‖r‖² the damping
-and D marking the joints inside their margin band. Both fade with ‖r‖² (Sugihara's choice of a
-damping ∝ ‖r‖²): far from the target the step is short and safe, near it the method becomes
-Gauss–Newton and converges quadratically; neither leaves a bias at the solution. In the null
-space of Jr the step is −λ_k/(λ_k + μ_k) (q − q_ref), a pull toward the preferred pose that does
-not disturb the task. ν_k adapts: multiplied after a step that had to be shortened, divided
-after a full one, never below NU_MIN (which keeps that pull small enough not to slow the end).
+with λ_k = λ ‖r‖² the soft terms' weight (``armd.ik.objective``), μ_k = ν_k ‖r‖² the damping,
+D marking the joints inside their margin band and E those outside their comfortable range.
+Both weights fade with ‖r‖² (Sugihara's choice of a damping ∝ ‖r‖²): far from the target the
+step is short and safe, near it the method becomes Gauss–Newton and converges quadratically;
+neither leaves a bias at the solution. In the null space of Jr the step is
+−λ_k/(λ_k + μ_k) (q − q_ref), a pull toward the preferred pose that does not disturb the task.
+ν_k adapts: multiplied after a step that had to be shortened, divided after a full one, never
+below NU_MIN (which keeps that pull small enough not to slow the end).
 
 The step then goes through the shared line search (α = 1, halve until f_k decreases). A joint
 sitting on a limit with the step pushing it outward is held there and the step re-solved without
@@ -24,7 +25,7 @@ import time
 import numpy as np
 from scipy.linalg.lapack import dposv
 
-from armd.ik.objective import LIMIT_GAIN, Attempt, Objective, Progress, line_search
+from armd.ik.objective import COMFORT_GAIN, LIMIT_GAIN, Attempt, Objective, Progress, line_search
 from armd.ik.polish import polish as polish_newton
 
 NU_START = 0.1  # initial ν: μ_0 = 0.1 ‖r_0‖², a light damping (tuned on the bundled arms)
@@ -87,6 +88,10 @@ def solve_lm(
         if violation is not None:
             normal.flat[diagonal] += weight * LIMIT_GAIN * (violation != 0.0)
             gradient -= weight * LIMIT_GAIN * violation
+        discomfort = objective.discomfort(q)
+        if discomfort is not None:
+            normal.flat[diagonal] += weight * COMFORT_GAIN * (discomfort != 0.0)
+            gradient -= weight * COMFORT_GAIN * discomfort
         step = _solve_normal(normal, gradient)
         if evaluation.on_limit:
             held = objective.limits.held(q, step)

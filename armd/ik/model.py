@@ -35,6 +35,8 @@ class KinematicModel:
         self.lower = np.asarray(spec.lower, dtype=float)
         self.upper = np.asarray(spec.upper, dtype=float)
         self.rest = np.clip(np.array(spec.rest, dtype=float), self.lower, self.upper)
+        self.joint_names = spec.joint_names
+        self.comfort = comfort_limits(spec, self.chain.revolute)
         self.settings: IKSettings = make_settings(spec.ik, {})
         named = [np.array(pose, dtype=float) for pose in spec.poses.values() if len(pose) == spec.dof]
         self.named = [self.rest, *named]
@@ -92,6 +94,16 @@ class KinematicModel:
             yield pose
         for index in range(restarts - given):
             yield self.random_start(index)
+
+
+def comfort_limits(spec: ArmSpec, revolute: np.ndarray) -> JointLimits | None:
+    """The joints' comfortable ranges as limits (the full limits where a joint declares none),
+    or None when no joint declares one."""
+    if all(joint.comfort is None for joint in spec.joints):
+        return None
+    lower = np.array([j.limits.lower if j.comfort is None else j.comfort.lower for j in spec.joints], dtype=float)
+    upper = np.array([j.limits.upper if j.comfort is None else j.comfort.upper for j in spec.joints], dtype=float)
+    return JointLimits(lower, upper, revolute, 0.0)
 
 
 def reach_bound(spec: ArmSpec) -> tuple[np.ndarray, float]:

@@ -1,6 +1,6 @@
 """The one objective every IK method minimises, and its residual and Jacobian at a configuration.
 
-    f_k(q) = ½‖r(q)‖² + ½ λ_k ‖q − q_ref‖² + ½ λ_k G ‖v(q)‖²
+    f_k(q) = ½‖r(q)‖² + ½ λ_k ‖q − q_ref‖² + ½ λ_k G ‖v(q)‖² + ½ λ_k C ‖d(q)‖²
 
 * r(q) = W e(q) is the weighted task residual: e stacks the position error p_target − p(q) [m]
   and, when asked, the orientation error [rad] — the rotation vector log(R_target R(q)ᵀ) for a
@@ -15,9 +15,14 @@
   themselves are hard: every method projects its iterates into [lower, upper], so a returned q is
   always within limits. (A projection is the limit of an infinitely steep penalty beyond the
   limits; a finite one would let q out, a stiff one makes the problem ill-conditioned.)
-* λ_k = λ ‖r(q_k)‖² is the weight of both soft terms at iteration k, λ the settings'
+* d(q) is how far each joint lies outside its comfortable range (``comfort:`` in the config,
+  ``KinematicModel.comfort``), zero inside it and for arms that declare none; C = COMFORT_GAIN.
+  Like the others it is a soft term, weaker than the task: it steers the descent and the
+  closest-approach end-game toward comfortable poses but never stops a target from being met.
+  Among solutions, comfort is then chosen outright (``armd.ik.solve.comfortable``).
+* λ_k = λ ‖r(q)‖² is the weight of the soft terms at iteration k, λ the settings'
   ``regularization`` (default 1e-4: a radian from q_ref costs 1e-4 of the task cost). It fades
-  with the task error, so neither term can stop a reachable target from being met to
+  with the task error, so no soft term can stop a reachable target from being met to
   tolerance, not even one that needs a joint next to its limit: at a solution r = 0 and so
   λ_k = 0, f_k's minimum is the task's. While the target is far, or when it cannot be met, the
   terms still act, and with the restart rule in ``solve`` (a farther pose must gain a real
@@ -52,6 +57,7 @@ from armd.kinematics.chain import Chain
 from armd.spec import IKSettings
 
 LIMIT_GAIN = 100.0  # G: a joint at its limit (v = m) costs as much as being 10·m away from q_ref
+COMFORT_GAIN = 10.0  # C: a radian outside the comfortable range costs as much as 3.2 rad from q_ref
 LAMBDA_FLOOR = 1e-12  # keeps the normal equations definite when the error is exactly zero
 
 
@@ -86,8 +92,10 @@ class Objective:
         settings: IKSettings,
         limits: JointLimits,
         q_ref: np.ndarray,
+        comfort: JointLimits | None = None,
     ) -> None:
         self.kind = target.kind
+        self.comfort = comfort
         self.chain = chain
         self.target = target
         self.lower = limits.lower
@@ -114,7 +122,17 @@ class Objective:
     def position_only(self) -> Objective:
         """The same objective for the target's position alone (the primary task of ``armd.ik.priority``)."""
         target = Target(POSITION, self.target.position)
-        return Objective(self.chain, target, self.settings, self.limits, self.q_ref)
+        return Objective(self.chain, target, self.settings, self.limits, self.q_ref, self.comfort)
+
+    def within(self, limits: JointLimits) -> Objective:
+        """The same objective with ``limits`` as the hard limits (the comfortable range, say)."""
+        return Objective(self.chain, self.target, self.settings, limits, self.q_ref, self.comfort)
+
+    def discomfort(self, q: np.ndarray) -> np.ndarray | None:
+        """d(q): how far each joint lies outside its comfortable range (signed), or None without one."""
+        if self.comfort is None:
+            return None
+        return q - np.minimum(np.maximum(q, self.comfort.lower), self.comfort.upper)
 
     def evaluate(self, q: np.ndarray) -> Evaluation:
         """Residual, Jacobian and errors of the task at q (dof,), computed on scalars for speed."""
@@ -180,12 +198,15 @@ class Objective:
         return wr * kc, wr * (1.0 - kc), -wr * k, (ex / angle, ey / angle, ez / angle), self._target_axis_xyz
 
     def soft_cost(self, q: np.ndarray, weight: float) -> float:
-        """½ λ_k (‖q − q_ref‖² + G‖v(q)‖²) with λ_k = ``weight``."""
+        """½ λ_k (‖q − q_ref‖² + G‖v(q)‖² + C‖d(q)‖²) with λ_k = ``weight``."""
         offset = q - self.q_ref
         total = float(offset.dot(offset))
         violation = self.violation(q)
         if violation is not None:
             total += LIMIT_GAIN * float(violation.dot(violation))
+        discomfort = self.discomfort(q)
+        if discomfort is not None:
+            total += COMFORT_GAIN * float(discomfort.dot(discomfort))
         return 0.5 * weight * total
 
     def soft_weight(self, evaluation: Evaluation) -> float:

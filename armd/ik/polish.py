@@ -9,7 +9,7 @@ below any Levenberg damping. LM then crawls (and its stall test stops it millime
 leaves a roll wherever a restart put it). Newton with the whole Hessian converges both: the reach
 to its maximum and the free joints to q_ref.
 
-The minimised function is f(q) = ½‖r(q)‖² + ½ λ_p (‖q − q_ref‖² + G‖v(q)‖²) with λ_p the soft
+The minimised function is f(q) = ½‖r(q)‖² + ½ λ_p (‖q − q_ref‖² + G‖v(q)‖² + C‖d(q)‖²) with λ_p the soft
 weight λ‖r‖² at the start (``armd.ik.objective``), held fixed so that f is one function. Its
 gradient is exact (the chain's Jacobian); its Hessian is the forward difference of the gradient,
 dof extra evaluations per iteration. Curvatures are taken in absolute value and at least λ_p
@@ -24,7 +24,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from armd.ik.objective import LIMIT_GAIN, Attempt, Evaluation, Objective, line_search
+from armd.ik.objective import COMFORT_GAIN, LIMIT_GAIN, Attempt, Evaluation, Objective, line_search
 
 DIFFERENCE_STEP = 1e-7  # [rad or m] the forward difference of the gradient: round-off below 1e-8 relative
 SETTLED_STEP = 1e-9  # [rad or m] the polish ends when no joint moves more than this
@@ -37,6 +37,9 @@ def _gradient(objective: Objective, evaluation: Evaluation, weight: float) -> np
     violation = objective.violation(q)
     if violation is not None:
         gradient += weight * LIMIT_GAIN * violation
+    discomfort = objective.discomfort(q)
+    if discomfort is not None:
+        gradient += weight * COMFORT_GAIN * discomfort
     return gradient
 
 

@@ -23,6 +23,9 @@ class IKResult:
             ``method="auto"`` the closed form (``closed_form``) or the Gauss–Newton approach
             from the seed (``gauss_newton``), falling back to ``lm``.
         timed_out: the wall-clock cap cut the restarts short (a pathological case).
+        uncomfortable: the joints (by name) that ``q`` puts outside their comfortable range
+            (``comfort:`` in the config); empty when every joint is comfortable. The solver
+            returns such a q only when it found no comfortable one as good.
     """
 
     q: np.ndarray
@@ -33,6 +36,12 @@ class IKResult:
     restarts: int = 0
     method: str = "lm"
     timed_out: bool = False
+    uncomfortable: tuple[str, ...] = ()
+
+    @property
+    def comfortable(self) -> bool:
+        """Every joint of ``q`` lies within its comfortable range."""
+        return not self.uncomfortable
 
 
 @dataclass(frozen=True)

@@ -10,13 +10,20 @@ A target no attempt met gets an end-game (``finish``): the first attempt's pose 
 one converged in full (``armd.ik.polish``), with an orientation also the prioritised stage
 (``armd.ik.priority``), and one rule (``preferred``) picks the answer: position first, then
 orientation, then nearness to the seed.
+
+Two choices among solutions come last (``comfortable``, ``reference``): an answer that puts a
+joint outside its comfortable range is replaced by a comfortable one where there is one as good,
+and with ``prefer="known"`` the pose preferred among solutions is the known good pose nearest
+the target rather than the seed.
 """
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -25,6 +32,7 @@ from armd.ik.ccd import solve_ccd
 from armd.ik.closed_form import best_branch
 from armd.ik.jt import solve_jt
 from armd.ik.least_squares import import_least_squares, solve_scipy
+from armd.ik.limits import JointLimits
 from armd.ik.lm import solve_lm
 from armd.ik.model import KinematicModel
 from armd.ik.nearest import Inequality, approach, feasible, nearest
@@ -47,6 +55,9 @@ AUTO = "auto"  # the closed form where the arm and the target kind have one, els
 CLOSED_FORM = "closed_form"  # what IKResult.method says when the closed form answered,
 GAUSS_NEWTON = "gauss_newton"  # and when auto's approach from the seed did (``armd.ik.nearest.approach``)
 CLOSEST_IMPROVEMENT = 1e-3  # [m] a pose farther from q_ref must come this much nearer the target
+COMFORT_RESTARTS = 10  # restarts within the comfortable range when the first answer is uncomfortable
+COMFORT_SLACK = 1e-9  # [rad or m] how far outside its comfortable range a joint may be and still count as inside
+PREFER_SEED, PREFER_KNOWN = "seed", "known"
 
 
 def _distance(evaluation: Evaluation, q_ref: np.ndarray) -> float:
@@ -183,6 +194,7 @@ def solve(
     seed: Any = None,
     method: str = AUTO,
     constraints: Sequence[Inequality] = (),
+    known: Sequence[np.ndarray] | None = None,
     **options: Any,
 ) -> IKResult:
     """Joint angles putting the tool at ``position`` [m], optionally with ``rotation`` or ``axis``.
@@ -199,12 +211,17 @@ def solve(
             ``armd.ik.nearest.approach``; else ``lm``), ``lm``, ``jt``, ``ccd`` or ``scipy``.
         constraints: extra inequalities c(q) ≥ 0 (``armd.ik.nearest.Inequality``, e.g. a clearance)
             the nearest-solution stage keeps satisfied.
-        **options: any IKSettings field, overriding the model's settings for this call.
+        known: the known good poses (dof,) for ``prefer="known"``; default the model's (rest and
+            the config's named poses).
+        **options: any IKSettings field, overriding the model's settings for this call; among them
+            ``prefer``: ``seed`` (default) or ``known`` (q_ref is the known good pose whose tool lies
+            nearest the target, see ``reference``).
 
     Returns:
         IKResult; for a target it cannot meet the closest pose found, with ``success=False`` and the
         remaining errors: the position met if it can be, the orientation then as close as it
-        goes (the rule is ``preferred``'s).
+        goes (the rule is ``preferred``'s). ``uncomfortable`` names the joints outside their
+        comfortable range when no comfortable answer as good was found (``comfortable``).
 
     Raises:
         IKInputError (a ValueError): naming the argument that is malformed (shape, NaN/inf, not a rotation, both
@@ -215,7 +232,10 @@ def solve(
     target = make_target(position, rotation, axis)
     settings = make_settings(model.settings, options) if options else model.settings
     start = make_seed(seed, model.lower, model.upper, model.rest)
-    objective = Objective(model.chain, target, settings, model.limits(settings.limit_margin), q_ref=start)
+    if settings.prefer == PREFER_KNOWN:
+        start = reference(model, target.position, model.named if known is None else known)
+    limits = model.limits(settings.limit_margin)
+    objective = Objective(model.chain, target, settings, limits, q_ref=start, comfort=model.comfort)
     if method == AUTO and not model.out_of_reach(target.position):
         if model.closed_form is not None and target.kind == POSE:
             at_seed = objective.evaluate(start)  # a seed on the solution is its own nearest
@@ -223,11 +243,11 @@ def solve(
             if branch is None:
                 branch = best_branch(objective, model.closed_form, model.distance_weights, constraints)
             if branch is not None:
-                return _result(branch, iterations=0, restarts=0, method=CLOSED_FORM, timed_out=False)
+                return _answer(model, objective, constraints, branch, 0, 0, CLOSED_FORM, False)
         found, spent = approach(objective, np.sqrt(model.distance_weights))
         if found is not None and feasible(found.q, constraints):
             found = nearest(objective, found, model.distance_weights, constraints)
-            return _result(found, iterations=spent, restarts=0, method=GAUSS_NEWTON, timed_out=False)
+            return _answer(model, objective, constraints, found, spent, 0, GAUSS_NEWTON, False)
     if method == AUTO:
         method = "lm"  # no closed form, no direct approach, or out of reach: lm and its restarts decide
     local, iteration_factor = METHODS[method]
@@ -239,10 +259,91 @@ def solve(
     best = outcome.best
     if best.converged:
         best = nearest(objective, best, model.distance_weights, constraints)
-    return _result(best, outcome.iterations, outcome.attempts - 1, method, outcome.timed_out)
+    restarts_made = outcome.attempts - 1
+    return _answer(model, objective, constraints, best, outcome.iterations, restarts_made, method, outcome.timed_out)
 
 
-def _result(best: Evaluation, iterations: int, restarts: int, method: str, timed_out: bool) -> IKResult:
+def reference(model: KinematicModel, position: np.ndarray, known: Sequence[np.ndarray]) -> np.ndarray:
+    """The known good pose whose tool lies nearest ``position``: the reference of ``prefer="known"``.
+
+    A target near a known pose most likely wants that pose's family of solutions (elbow up or
+    down, the waist turned one way or the other), so the solve starts there and the nearest
+    solution is taken to it. Poses of another length are skipped; none left: the rest pose.
+    """
+    poses = [np.clip(np.asarray(pose, dtype=float), model.lower, model.upper) for pose in known]
+    poses = [pose for pose in poses if pose.shape == (model.dof,)] or [model.rest]
+    tools = model.chain.fk(np.array(poses))[:, :3, 3]
+    return poses[int(np.argmin(np.linalg.norm(tools - position, axis=1)))]
+
+
+def outside_comfort(comfort: JointLimits | None, q: np.ndarray) -> np.ndarray:
+    """Which joints of q lie outside their comfortable range (none when the arm declares none)."""
+    if comfort is None:
+        return np.zeros(q.size, dtype=bool)
+    return (q < comfort.lower - COMFORT_SLACK) | (q > comfort.upper + COMFORT_SLACK)
+
+
+def comfortable(
+    model: KinematicModel,
+    objective: Objective,
+    found: Evaluation,
+    constraints: Sequence[Inequality],
+    closed_form: bool = False,
+) -> tuple[Evaluation, int]:
+    """``found``, or a comfortable answer as good when ``found`` puts a joint outside its comfortable range.
+
+    The comfortable range is then taken as the hard limits. With ``closed_form`` (``found`` is a
+    branch of the closed form) the nearest branch within it answers, if one does; else lm from
+    ``found`` clipped into it, the seed clipped, then COMFORT_RESTARTS starts spread over it (the
+    closest-approach end-game when none meets the target). A solution found so is slid to the one
+    nearest q_ref within the range and replaces ``found``; for a target ``found`` does not meet
+    either, the comfortable closest pose replaces it unless ``found`` is nearer the target by more
+    than CLOSEST_IMPROVEMENT: no weird angles for a millimetre. Returns the answer and the iterations spent.
+    """
+    comfort = model.comfort
+    if comfort is None or not outside_comfort(comfort, found.q).any():
+        return found, 0
+    inside = objective.within(comfort)
+    if closed_form and model.closed_form is not None:
+        branch = best_branch(inside, model.closed_form, model.distance_weights, constraints)
+        if branch is not None:
+            return branch, 0
+    box = comfort.upper - comfort.lower
+    spread = (
+        comfort.lower + (model.random_start(index) - model.lower) / (model.upper - model.lower) * box
+        for index in range(COMFORT_RESTARTS)
+    )
+    clip = partial(np.clip, a_min=comfort.lower, a_max=comfort.upper)
+    starts = itertools.chain((clip(found.q), clip(objective.q_ref)), spread)
+    outcome = run_attempts(inside, starts, solve_lm, objective.settings.max_iterations)
+    candidate = outcome.best
+    if candidate.converged:
+        candidate = nearest(inside, candidate, model.distance_weights, constraints)
+    elif found.converged or candidate.position_error > found.position_error + CLOSEST_IMPROVEMENT:
+        return found, outcome.iterations
+    return (candidate if feasible(candidate.q, constraints) else found), outcome.iterations
+
+
+def _answer(
+    model: KinematicModel,
+    objective: Objective,
+    constraints: Sequence[Inequality],
+    found: Evaluation,
+    iterations: int,
+    restarts: int,
+    method: str,
+    timed_out: bool,
+) -> IKResult:
+    """The IKResult of the solve's answer, made comfortable where it can be (``comfortable``)."""
+    chosen, spent = comfortable(model, objective, found, constraints, closed_form=method == CLOSED_FORM)
+    outside = outside_comfort(model.comfort, chosen.q)
+    uncomfortable = tuple(name for name, out in zip(model.joint_names, outside.tolist(), strict=True) if out)
+    return _result(chosen, iterations + spent, restarts, method, timed_out, uncomfortable)
+
+
+def _result(
+    best: Evaluation, iterations: int, restarts: int, method: str, timed_out: bool, uncomfortable: tuple[str, ...] = ()
+) -> IKResult:
     """The IKResult of a chosen evaluation."""
     return IKResult(
         q=best.q.copy(),
@@ -253,4 +354,5 @@ def _result(best: Evaluation, iterations: int, restarts: int, method: str, timed
         restarts=restarts,
         method=method,
         timed_out=timed_out,
+        uncomfortable=uncomfortable,
     )

@@ -14,7 +14,7 @@ import numpy as np
 
 from armd.errors import ArmdError
 from armd.kinematics.transforms import rpy_to_matrix
-from armd.spec import IKSettings
+from armd.spec import PREFER_CHOICES, IKSettings
 
 POSITION, POSE, AXIS = "position", "pose", "axis"
 ROTATION_TOLERANCE = 1e-6  # how far from orthonormal a given 3×3 may be and still count as a rotation
@@ -136,4 +136,6 @@ def make_settings(base: IKSettings, options: dict[str, Any]) -> IKSettings:
         value = getattr(settings, name)
         if isinstance(value, bool) or not isinstance(value, int) or value < least:
             raise IKInputError(name, f"must be an integer ≥ {least}, got {value!r}")
+    if settings.prefer not in PREFER_CHOICES:
+        raise IKInputError("prefer", f"must be one of {', '.join(PREFER_CHOICES)}, got {settings.prefer!r}")
     return settings

@@ -36,7 +36,7 @@ import asyncio
 import contextvars
 import json
 import logging
-from collections.abc import Awaitable, Callable, Sequence
+from collections.abc import Awaitable, Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import partial
@@ -104,8 +104,11 @@ class ControllerAPI(Protocol):
         linear: bool = False,
         allow_closest: bool = False,
         epoch: int | None = None,
+        allow_uncomfortable: bool = False,
+        ik_options: Mapping[str, Any] | None = None,
     ) -> MotionHandle:
-        """Start a reach (IK in the caller's thread); UnreachableError unless allow_closest."""
+        """Start a reach (IK in the caller's thread, with ``ik_options`` such as prefer); UnreachableError
+        unless allow_closest, and for a solution outside the comfortable ranges unless allow_uncomfortable."""
 
     def reach_relative(
         self,
@@ -116,6 +119,8 @@ class ControllerAPI(Protocol):
         linear: bool = False,
         allow_closest: bool = False,
         epoch: int | None = None,
+        allow_uncomfortable: bool = False,
+        ik_options: Mapping[str, Any] | None = None,
     ) -> MotionHandle:
         """Start a reach to the tool's position plus ``offset.position`` in ``frame`` (base | tool)."""
 
@@ -288,6 +293,7 @@ class Methods:
         reach = self.controller.reach if p.relative is None else partial(self.controller.reach_relative, p.relative)
         start = partial(
             reach, p.target, speed=p.speed, linear=p.linear, allow_closest=p.allow_closest, epoch=call.epoch,
+            allow_uncomfortable=p.allow_uncomfortable, ik_options=p.ik_options,
         )  # fmt: skip
         return await self._motion(start, p.wait)
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -22,6 +22,7 @@ from armd.kinematics.transforms import is_rotation, rpy_to_matrix
 from armd.motion.playback import SPEED_RANGE as PLAY_SPEED_RANGE
 from armd.motion.recording import Recording, parse_recording
 from armd.rpc.jsonrpc import INVALID_PARAMS, RPCError
+from armd.spec import PREFER_CHOICES
 
 MAX_SUBSCRIBE_HZ = 100.0
 MIN_SUBSCRIBE_HZ = 0.1  # slower than one notification in 10 s is no subscription (and 1e-310 Hz is an infinite period)
@@ -67,6 +68,8 @@ class ReachParams:
     allow_closest: bool
     wait: bool
     relative: str | None = None  # "base" | "tool": position is an offset from the tool, in that frame
+    allow_uncomfortable: bool = False  # move even when the solution leaves a joint's comfortable range
+    ik_options: dict[str, Any] = field(default_factory=dict)  # per-call IK choices: prefer (seed | known)
 
 
 @dataclass(frozen=True)
@@ -246,8 +249,19 @@ def reach_params(params: Any) -> ReachParams:
     allow_closest = bool(p.boolean("allow_closest", False))
     wait = bool(p.boolean("wait", True))
     relative = p.string("relative", RELATIVE_FRAMES)
+    allow_uncomfortable = bool(p.boolean("allow_uncomfortable", False))
+    ik_options = ik_choice_params(p)
     p.finish()
-    return ReachParams(target, speed, linear, allow_closest, wait, relative)
+    return ReachParams(target, speed, linear, allow_closest, wait, relative, allow_uncomfortable, ik_options)
+
+
+def ik_choice_params(p: Params) -> dict[str, Any]:
+    """The IK choices a method with a target takes, as options for ``Arm.ik``: ``prefer`` (seed | known)."""
+    options: dict[str, Any] = {}
+    prefer = p.string("prefer", PREFER_CHOICES)
+    if prefer is not None:
+        options["prefer"] = prefer
+    return options
 
 
 def move_joints_params(params: Any, dof: int) -> MoveJointsParams:

@@ -100,10 +100,11 @@ def test_every_branch_meets_the_pose_and_the_numerical_solver_agrees():
         assert numerical.success
 
 
-def test_auto_answers_with_the_branch_nearest_the_seed():
+def test_auto_answers_with_the_comfortable_branch_nearest_the_seed():
     arm = wx250s()
     skeleton = arm.model.closed_form
     weights = arm.model.distance_weights
+    comfort = arm.model.comfort
     rng = np.random.default_rng(5)
     for q in rng.uniform(arm.lower, arm.upper, size=(30, arm.dof)):
         pose = arm.fk(q)
@@ -112,10 +113,12 @@ def test_auto_answers_with_the_branch_nearest_the_seed():
         assert result.success and result.method == "closed_form"
         assert np.all(result.q >= arm.lower) and np.all(result.q <= arm.upper)
         distance = (result.q - seed) @ (weights * (result.q - seed))
-        for branch in skeleton.branches(pose[:3, 3], pose[:3, :3], seed):
-            branch = np.array(branch)
-            if np.all(branch >= arm.lower) and np.all(branch <= arm.upper):
-                assert distance <= (branch - seed) @ (weights * (branch - seed)) + 1e-12
+        branches = [np.array(branch) for branch in skeleton.branches(pose[:3, 3], pose[:3, :3], seed)]
+        within = [b for b in branches if np.all(b >= arm.lower) and np.all(b <= arm.upper)]
+        comfortable = [b for b in within if np.all(b >= comfort.lower) and np.all(b <= comfort.upper)]
+        assert result.comfortable == bool(comfortable)
+        for branch in comfortable or within:
+            assert distance <= (branch - seed) @ (weights * (branch - seed)) + 1e-12
 
 
 def test_an_unreachable_pose_goes_to_the_numerical_solver():

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from armd import Arm, load_arm
 from armd.description.yaml_reader import bundled_configs
 from armd.ik import METHODS
-from tests.support.chains import planar_two_link, skewed_six
+from tests.support.chains import planar_two_link, skewed_six, without_comfort
 
 POSITION_TOLERANCE = 1e-4  # [m], the settings' default
 ROTATION_TOLERANCE = 1e-3  # [rad]
@@ -183,7 +183,7 @@ def test_unreachable_target_of_a_six_dof_arm_is_the_straight_reach_toward_it():
 
 @pytest.mark.parametrize("kind", ["position", "axis"])
 def test_redundant_arm_returns_the_solution_near_its_seed(kind):
-    arm = arm_named("wx250s")
+    arm = Arm(without_comfort(arm_named("wx250s").spec))
     rng = np.random.default_rng(11)
     for q in random_q(arm, rng, 4):
         target = target_of(arm, q, kind)
@@ -196,7 +196,7 @@ def test_redundant_arm_returns_the_solution_near_its_seed(kind):
 
 
 def test_solution_near_the_seed_is_kept_for_a_full_pose():
-    arm = arm_named("wx250s")
+    arm = Arm(without_comfort(arm_named("wx250s").spec))
     rng = np.random.default_rng(12)
     for q in random_q(arm, rng, 4):
         target = target_of(arm, q, "pose")

@@ -10,6 +10,7 @@ import pytest
 
 from armd import Arm, load_arm
 from armd.ik import IKInputError, solve
+from tests.support.chains import without_comfort
 from tests.support.slsqp import slsqp_nearest
 
 SLACK = 1e-3  # [rad] armd's weighted distance may exceed SLSQP's local optimum by this much
@@ -17,7 +18,7 @@ SLACK = 1e-3  # [rad] armd's weighted distance may exceed SLSQP's local optimum 
 
 @cache
 def wx250s() -> Arm:
-    return load_arm("wx250s")
+    return Arm(without_comfort(load_arm("wx250s").spec))
 
 
 def weighted_distance(arm: Arm, q: np.ndarray, q_ref: np.ndarray) -> float:

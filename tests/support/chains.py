@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
-from armd.spec import ArmSpec, JointSpec, Limits, Origin, ToolSpec
+from armd.spec import ArmSpec, Comfort, JointSpec, Limits, Origin, ToolSpec
 
 
 def revolute(name: str, xyz=(0.0, 0.0, 0.0), axis=(0.0, 0.0, 1.0), rpy=(0.0, 0.0, 0.0), limit=math.pi) -> JointSpec:
@@ -31,3 +32,18 @@ def skewed_six() -> ArmSpec:
         for i, axis in enumerate(axes)
     )
     return ArmSpec("skewed", joints, tool=ToolSpec(origin=Origin((0.05, 0.0, 0.02), (0.0, 0.3, 0.0))), rest=(0.0,) * 6)
+
+
+def without_comfort(spec: ArmSpec) -> ArmSpec:
+    """``spec`` with no comfortable ranges: for tests of the nearest-solution rule alone (comfort
+    outranks nearness by design, so a seed outside comfort would be answered farther away)."""
+    return dataclasses.replace(spec, joints=tuple(dataclasses.replace(joint, comfort=None) for joint in spec.joints))
+
+
+def with_comfort(spec: ArmSpec, **ranges: tuple[float, float]) -> ArmSpec:
+    """``spec`` with comfortable ranges (lower, upper) for the joints named."""
+    joints = tuple(
+        dataclasses.replace(joint, comfort=Comfort(*ranges[joint.name])) if joint.name in ranges else joint
+        for joint in spec.joints
+    )
+    return dataclasses.replace(spec, joints=joints)

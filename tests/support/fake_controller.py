@@ -8,7 +8,7 @@ loop thread: ``reach`` to a point with x > ``REACH_LIMIT`` is unreachable, a mot
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -122,6 +122,8 @@ class FakeController:
         linear: bool = False,
         allow_closest: bool = False,
         epoch: int | None = None,
+        allow_uncomfortable: bool = False,
+        ik_options: Mapping[str, Any] | None = None,
     ) -> FakeMotion:
         """Unreachable beyond REACH_LIMIT in x unless allow_closest, which then reports reached False."""
         position = [float(x) for x in target.position]
@@ -130,6 +132,8 @@ class FakeController:
         kwargs = dict(
             position=position, rotation=rotation, axis=axis, speed=speed, linear=linear, allow_closest=allow_closest
         )
+        if allow_uncomfortable or ik_options:
+            kwargs.update(allow_uncomfortable=allow_uncomfortable, ik_options=dict(ik_options or {}))
         if position[0] > REACH_LIMIT and not allow_closest:
             self.calls.append(("reach", kwargs))
             raise UnreachableError(
@@ -150,10 +154,15 @@ class FakeController:
         linear: bool = False,
         allow_closest: bool = False,
         epoch: int | None = None,
+        allow_uncomfortable: bool = False,
+        ik_options: Mapping[str, Any] | None = None,
     ) -> FakeMotion:
         """Records the frame, then reaches the offset as if from the origin."""
         self.calls.append(("reach_relative", {"frame": frame}))
-        return self.reach(offset, speed=speed, linear=linear, allow_closest=allow_closest, epoch=epoch)
+        return self.reach(
+            offset, speed=speed, linear=linear, allow_closest=allow_closest, epoch=epoch,
+            allow_uncomfortable=allow_uncomfortable, ik_options=ik_options,
+        )  # fmt: skip
 
     def move_joints(self, q: np.ndarray, *, speed: float | None = None, epoch: int | None = None) -> FakeMotion:
         """Refuses angles outside the limits naming q, like the controller."""

@@ -1,0 +1,50 @@
+"""A reach to a solution outside the comfortable ranges is refused (-32001, the joints named) unless allowed."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from armd import Arm, load_arm
+from armd.errors import UnreachableError
+from armd.ik.target import make_target
+from tests.support.chains import with_comfort
+from tests.support.stepped import stepped_controller
+
+PERIOD = 0.01  # [s] the default 100 Hz loop
+CYCLES = 2000  # control periods a short reach takes at most (at full speed it takes a few hundred)
+NARROW = (-math.radians(1.0), math.radians(1.0))  # a comfortable range only the home pose's line fits in
+ARM = Arm(with_comfort(load_arm("wx250s").spec, shoulder=NARROW, elbow=NARROW, wrist_angle=NARROW))
+TARGET = load_arm("wx250s").fk(np.radians([20.0, -10.0, 30.0, 0.0, 40.0, 0.0]))[:3, 3]
+
+
+def test_an_uncomfortable_solution_is_refused_naming_the_joints_and_nothing_moves() -> None:
+    controller, bus, clock = stepped_controller(ARM, ARM.rest)
+    with pytest.raises(UnreachableError) as caught:
+        controller.reach(make_target(TARGET))
+    error = caught.value
+    assert error.code == -32001
+    named = [entry["joint"] for entry in error.data["uncomfortable"]]
+    assert named and set(named) <= {"shoulder", "elbow", "wrist_angle"}
+    for name in named:
+        assert name in str(error) and "comfortable" in str(error)
+    assert "allow_uncomfortable" in str(error)
+    for _ in range(5):
+        clock.advance(PERIOD)
+        controller.step()
+    assert all(np.array_equal(written, ARM.rest) for written in bus.writes)
+
+
+def test_allow_uncomfortable_moves_there() -> None:
+    controller, bus, clock = stepped_controller(ARM, ARM.rest)
+    motion = controller.reach(make_target(TARGET), allow_uncomfortable=True, speed=1.0)
+    for _ in range(CYCLES):
+        if motion.done:
+            break
+        clock.advance(PERIOD)
+        controller.step()
+    result = motion.wait(0)
+    assert result.reached
+    assert np.linalg.norm(ARM.fk(bus.positions)[:3, 3] - TARGET) < 1e-3

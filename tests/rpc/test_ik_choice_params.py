@@ -1,0 +1,69 @@
+"""The IK choices on the socket: allow_uncomfortable and prefer, validated, handed to the controller."""
+
+from __future__ import annotations
+
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from armd.rpc.api import Methods
+from armd.rpc.jsonrpc import INVALID_PARAMS, RPCError
+from armd.rpc.params import reach_params
+from armd.rpc.server import ServerThread
+from tests.support.chains import planar_two_link
+from tests.support.fake_controller import FakeController
+from tests.support.line_client import LineClient
+
+POSITION = [0.3, 0.1, 0.0]
+
+
+def test_the_choices_default_to_refusing_discomfort_and_the_configs_preference() -> None:
+    p = reach_params({"position": POSITION})
+    assert p.allow_uncomfortable is False and p.ik_options == {}
+
+
+def test_the_choices_are_read() -> None:
+    p = reach_params({"position": POSITION, "allow_uncomfortable": True, "prefer": "known"})
+    assert p.allow_uncomfortable is True and p.ik_options == {"prefer": "known"}
+
+
+@pytest.mark.parametrize(
+    ("params", "param", "message"),
+    [
+        ({"allow_uncomfortable": "yes"}, "allow_uncomfortable", "must be true or false"),
+        ({"prefer": "nearest"}, "prefer", "must be one of seed, known"),
+        ({"prefer": 1}, "prefer", "must be a string"),
+    ],
+)
+def test_a_bad_choice_names_the_param(params: dict, param: str, message: str) -> None:
+    with pytest.raises(RPCError) as caught:
+        reach_params({"position": POSITION, **params})
+    assert caught.value.code == INVALID_PARAMS and caught.value.data == {"param": param}
+    assert message in caught.value.message
+
+
+@pytest.fixture
+def fake() -> FakeController:
+    return FakeController(planar_two_link())
+
+
+@pytest.fixture
+def client(fake: FakeController) -> Iterator[LineClient]:
+    with tempfile.TemporaryDirectory(prefix="armd-", dir="/tmp") as directory:
+        path = Path(directory) / "armd.sock"
+        methods = Methods(fake)
+        with ServerThread(methods, path):
+            line_client = LineClient(path)
+            yield line_client
+            line_client.close()
+        methods.close()
+
+
+def test_reach_hands_the_choices_to_the_controller(client: LineClient, fake: FakeController) -> None:
+    reply = client.call("reach", {"position": POSITION, "allow_uncomfortable": True, "prefer": "known"})
+    assert "result" in reply
+    name, kwargs = fake.calls[-1]
+    assert name == "reach"
+    assert kwargs["allow_uncomfortable"] is True and kwargs["ik_options"] == {"prefer": "known"}
