@@ -238,10 +238,7 @@ def solve(
     objective = Objective(model.chain, target, settings, limits, q_ref=start, comfort=model.comfort)
     if method == AUTO and not model.out_of_reach(target.position):
         if model.closed_form is not None and target.kind == POSE:
-            at_seed = objective.evaluate(start)  # a seed on the solution is its own nearest
-            branch = at_seed if at_seed.converged and feasible(start, constraints) else None
-            if branch is None:
-                branch = best_branch(objective, model.closed_form, model.distance_weights, constraints)
+            branch = closed_form_answer(model, objective, constraints)
             if branch is not None:
                 return _answer(model, objective, constraints, branch, 0, 0, CLOSED_FORM, False)
         found, spent = approach(objective, np.sqrt(model.distance_weights))
@@ -276,6 +273,24 @@ def reference(model: KinematicModel, position: np.ndarray, known: Sequence[np.nd
     return poses[int(np.argmin(np.linalg.norm(tools - position, axis=1)))]
 
 
+def closed_form_answer(
+    model: KinematicModel, objective: Objective, constraints: Sequence[Inequality]
+) -> Evaluation | None:
+    """The closed form's answer: the seed itself when it is on a comfortable solution (its own nearest),
+    else the nearest branch within the comfortable ranges, else the nearest within the limits; None
+    when no branch qualifies. All branches are enumerated, so a comfortable one is found if any exists."""
+    assert model.closed_form is not None  # the caller checks that the arm has one
+    at_seed = objective.evaluate(objective.q_ref)
+    if at_seed.converged and feasible(at_seed.q, constraints) and not outside_comfort(model.comfort, at_seed.q).any():
+        return at_seed
+    weights = model.distance_weights
+    if model.comfort is not None:
+        branch = best_branch(objective.within(model.comfort), model.closed_form, weights, constraints)
+        if branch is not None:
+            return branch
+    return best_branch(objective, model.closed_form, weights, constraints)
+
+
 def outside_comfort(comfort: JointLimits | None, q: np.ndarray) -> np.ndarray:
     """Which joints of q lie outside their comfortable range (none when the arm declares none)."""
     if comfort is None:
@@ -284,44 +299,45 @@ def outside_comfort(comfort: JointLimits | None, q: np.ndarray) -> np.ndarray:
 
 
 def comfortable(
-    model: KinematicModel,
-    objective: Objective,
-    found: Evaluation,
-    constraints: Sequence[Inequality],
-    closed_form: bool = False,
+    model: KinematicModel, objective: Objective, found: Evaluation, constraints: Sequence[Inequality]
 ) -> tuple[Evaluation, int]:
     """``found``, or a comfortable answer as good when ``found`` puts a joint outside its comfortable range.
 
-    The comfortable range is then taken as the hard limits. With ``closed_form`` (``found`` is a
-    branch of the closed form) the nearest branch within it answers, if one does; else lm from
-    ``found`` clipped into it, the seed clipped, then COMFORT_RESTARTS starts spread over it (the
-    closest-approach end-game when none meets the target). A solution found so is slid to the one
-    nearest q_ref within the range and replaces ``found``; for a target ``found`` does not meet
-    either, the comfortable closest pose replaces it unless ``found`` is nearer the target by more
-    than CLOSEST_IMPROVEMENT: no weird angles for a millimetre. Returns the answer and the iterations spent.
+    The comfortable range is then taken as the hard limits. For a solution ``found``: lm from
+    ``found`` clipped into the range, the seed clipped, then COMFORT_RESTARTS starts spread over
+    it; the first solution, slid to the one nearest q_ref within the range, replaces ``found``.
+    For a target ``found`` does not meet: the closest pose within the range (``run_attempts``'
+    end-game from ``found`` clipped), which replaces ``found`` unless ``found`` is nearer the
+    target by more than CLOSEST_IMPROVEMENT: no weird angles for a millimetre. Returns the answer
+    and the iterations spent.
     """
     comfort = model.comfort
     if comfort is None or not outside_comfort(comfort, found.q).any():
         return found, 0
     inside = objective.within(comfort)
-    if closed_form and model.closed_form is not None:
-        branch = best_branch(inside, model.closed_form, model.distance_weights, constraints)
-        if branch is not None:
-            return branch, 0
+    clip = partial(np.clip, a_min=comfort.lower, a_max=comfort.upper)
+    budget = objective.settings.max_iterations
+    if not found.converged:  # the closest pose within the range: one attempt and run_attempts' end-game
+        closest = run_attempts(inside, [clip(found.q)], solve_lm, budget)
+        better = closest.best.position_error <= found.position_error + CLOSEST_IMPROVEMENT
+        return (closest.best if better and feasible(closest.best.q, constraints) else found), closest.iterations
     box = comfort.upper - comfort.lower
     spread = (
         comfort.lower + (model.random_start(index) - model.lower) / (model.upper - model.lower) * box
         for index in range(COMFORT_RESTARTS)
     )
-    clip = partial(np.clip, a_min=comfort.lower, a_max=comfort.upper)
-    starts = itertools.chain((clip(found.q), clip(objective.q_ref)), spread)
-    outcome = run_attempts(inside, starts, solve_lm, objective.settings.max_iterations)
-    candidate = outcome.best
-    if candidate.converged:
-        candidate = nearest(inside, candidate, model.distance_weights, constraints)
-    elif found.converged or candidate.position_error > found.position_error + CLOSEST_IMPROVEMENT:
-        return found, outcome.iterations
-    return (candidate if feasible(candidate.q, constraints) else found), outcome.iterations
+    deadline = time.perf_counter() + objective.settings.time_limit
+    spent = 0
+    for start in itertools.chain((clip(found.q), clip(objective.q_ref)), spread):
+        attempt = solve_lm(inside, start, budget, deadline)
+        spent += attempt.iterations
+        if attempt.evaluation.converged:
+            candidate = nearest(inside, attempt.evaluation, model.distance_weights, constraints)
+            if feasible(candidate.q, constraints):
+                return candidate, spent
+        if attempt.timed_out:
+            break
+    return found, spent
 
 
 def _answer(
@@ -334,8 +350,9 @@ def _answer(
     method: str,
     timed_out: bool,
 ) -> IKResult:
-    """The IKResult of the solve's answer, made comfortable where it can be (``comfortable``)."""
-    chosen, spent = comfortable(model, objective, found, constraints, closed_form=method == CLOSED_FORM)
+    """The IKResult of the solve's answer, made comfortable where it can be (``comfortable``; the closed
+    form's answer already is, see ``closed_form_answer``)."""
+    chosen, spent = (found, 0) if method == CLOSED_FORM else comfortable(model, objective, found, constraints)
     outside = outside_comfort(model.comfort, chosen.q)
     uncomfortable = tuple(name for name, out in zip(model.joint_names, outside.tolist(), strict=True) if out)
     return _result(chosen, iterations + spent, restarts, method, timed_out, uncomfortable)
