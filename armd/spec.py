@@ -128,6 +128,20 @@ PREFER_CHOICES = ("seed", "known")
 
 
 @dataclass(frozen=True)
+class PlaneSpec:
+    """A plane the IK keeps joint origins in (see ``armd.ik.plane``).
+
+    ``normal`` None is ``plane: arm``: the vertical plane through the base axis and the target.
+    Otherwise a unit ``normal`` and a ``point`` [m] in the base frame. ``links``: the joints whose
+    origins must lie in it, by name; empty: the arm's elbow-to-wrist joints.
+    """
+
+    normal: tuple[float, float, float] | None = None
+    point: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    links: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
 class IKSettings:
     """Solver settings: tolerances [m], [rad]; weights of the residual's rows; regularisation λ."""
 
@@ -140,6 +154,8 @@ class IKSettings:
     max_iterations: int = 100
     restarts: int = 50
     time_limit: float = 1.0
+    plane: PlaneSpec | None = None
+    """A plane the elbow and wrist (or chosen joints) must lie in; None: no plane constraint."""
     prefer: str = "seed"
     """The pose preferred among solutions: ``seed`` (the start pose) or ``known`` (the known good pose
     nearest the target)."""

@@ -87,8 +87,36 @@ def add_orientation_options(parser: argparse.ArgumentParser) -> None:
 PREFER_CHOICES = ("seed", "known")  # armd.spec.PREFER_CHOICES, written out: the service verbs import no numpy
 
 
+PLANE_WORDS = ("arm", "none")
+
+
+class PlaneAction(argparse.Action):
+    """``--plane arm | none | NX NY NZ PX PY PZ``: a word, or a plane's normal and a point on it [m]."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        if len(values) == 1 and values[0] in PLANE_WORDS:
+            setattr(namespace, self.dest, values[0])
+            return
+        if len(values) != 6:
+            parser.error(f"{option_string}: give arm, none, or six numbers NX NY NZ PX PY PZ (got {' '.join(values)})")
+        try:
+            numbers = [finite_float(value) for value in values]
+        except argparse.ArgumentTypeError as error:
+            parser.error(f"{option_string}: {error}")
+        setattr(namespace, self.dest, {"normal": numbers[:3], "point": numbers[3:]})
+
+
 def add_choice_options(parser: argparse.ArgumentParser) -> None:
-    """The options that choose among the solutions: --prefer."""
+    """The options that choose among the solutions: --plane, --prefer."""
+    parser.add_argument(
+        "--plane",
+        nargs="+",
+        action=PlaneAction,
+        metavar="PLANE",
+        help="keep the elbow and wrist in a plane: arm (the vertical plane through the base axis and the "
+        "target), none, or NX NY NZ PX PY PZ (its normal and a point on it, base frame [m]); default: the "
+        "config's ik.plane",
+    )
     parser.add_argument(
         "--prefer",
         choices=PREFER_CHOICES,
@@ -99,7 +127,8 @@ def add_choice_options(parser: argparse.ArgumentParser) -> None:
 
 def choice_options(args: argparse.Namespace) -> dict[str, Any]:
     """The IK options of ``add_choice_options`` that were given, as ``Arm.ik`` and the socket take them."""
-    return {} if args.prefer is None else {"prefer": args.prefer}
+    given = {"prefer": args.prefer, "plane": args.plane}
+    return {name: value for name, value in given.items() if value is not None}
 
 
 def run_fk(args: argparse.Namespace) -> int:
@@ -185,6 +214,7 @@ def run_ik(args: argparse.Namespace) -> int:
                 "timed_out": bool(result.timed_out),
                 "comfortable": result.comfortable,
                 "uncomfortable": list(result.uncomfortable),
+                "plane_error": float(result.plane_error),
             }
         )
     else:
@@ -199,6 +229,8 @@ def run_ik(args: argparse.Namespace) -> int:
         if not result.comfortable:
             joints = ", ".join(result.uncomfortable)
             print(f"uncomfortable: {joints} outside the comfortable range (no comfortable solution found)")
+        if result.plane_error > arm.spec.ik.position_tolerance:
+            print(f"plane not met: a point is {result.plane_error * 1000:.3f} mm from it (the position comes first)")
     return EXIT_OK if result.success else EXIT_UNREACHABLE
 
 

@@ -39,7 +39,7 @@ from armd.control.teach import teach_joints
 from armd.errors import BusCommandError, BusError, InvalidParam, MotionError, MotionInterrupted, UnreachableError
 from armd.hal.interface import ServoBus
 from armd.ik.result import IKResult
-from armd.ik.target import Target
+from armd.ik.target import IKInputError, Target
 from armd.motion.line import plan_line
 from armd.motion.playback import plan_playback
 from armd.motion.profile import Trajectory, plan_joint_move, scaled_limits
@@ -355,7 +355,7 @@ class Controller:
         Unreachable targets raise UnreachableError (nothing moves) unless ``allow_closest``; so does a
         solution with a joint outside its comfortable range unless ``allow_uncomfortable``.
         ``linear`` follows the straight segment from the current tool position. ``ik_options``: per-call
-        IK choices (``prefer``), see ``armd.ik.solve``; the known good poses are the service's named poses.
+        IK choices (``prefer``, ``plane``), see ``armd.ik.solve``; the known good poses are the service's named poses.
         """
         epoch = self._epoch(epoch)
         scale = self._speed(speed)
@@ -363,7 +363,11 @@ class Controller:
         position, rotation, axis = target.position, target.rotation, target.axis
         known = [self._arm.model.rest, *self._poses.values()]
         options = dict(ik_options or {})
-        result = self._arm.ik(position, rotation, axis=axis, seed=self._measured_q(published), known=known, **options)
+        seed = self._measured_q(published)
+        try:
+            result = self._arm.ik(position, rotation, axis=axis, seed=seed, known=known, **options)
+        except IKInputError as error:  # an option the arm cannot take (a plane's link it does not have)
+            raise InvalidParam(error.argument, error.reason) from error
         if not result.success and not allow_closest:
             raise UnreachableError(
                 f"reach: the target is out of reach (closest {result.position_error * 1000:.1f} mm); nothing moved",

@@ -38,6 +38,7 @@ from armd.spec import (
     JointSpec,
     Limits,
     Origin,
+    PlaneSpec,
     ServiceSpec,
     ServoSpec,
     ToolSpec,
@@ -61,6 +62,7 @@ TOP_KEYS = (
 )
 JOINT_KEYS = ("name", "type", "origin", "axis", "limits", "comfort", "servo", "shadows", "collision")
 COMFORT_KEYS = ("lower", "upper")
+PLANE_KEYS = ("normal", "point", "links")
 LIMIT_KEYS = ("lower", "upper", "velocity", "acceleration")
 SERVO_KEYS = ("id", "model", "offset", "direction")
 GRIPPER_KEYS = ("servo", "open", "closed", "current_limit", "collision")
@@ -133,7 +135,7 @@ class _ArmReader:
         tool = self._tool(top.get("tool"))
         rest = self._pose(top["rest"], "rest", joints) if "rest" in top else None
         poses = self._poses(top.get("poses"), joints)
-        ik = self._ik(top.get("ik"))
+        ik = self._ik(top.get("ik"), joints)
         gripper = self._gripper(top.get("gripper"))
         bus = self._bus(top.get("bus"))
         service = self._service(top.get("service"))
@@ -502,7 +504,7 @@ class _ArmReader:
 
     # -- settings --------------------------------------------------------------------------
 
-    def _ik(self, node: yaml.Node | None) -> IKSettings:
+    def _ik(self, node: yaml.Node | None, joints: list[_Joint]) -> IKSettings:
         """Solver settings; every key optional, each with its own range."""
         if node is None:
             return IKSettings()
@@ -511,9 +513,11 @@ class _ArmReader:
         settings: dict[str, Any] = {}  # int or float per field, checked above
         for key, value_node in values.items():
             path = child("ik", key)
-            value: float | str | None
+            value: float | str | PlaneSpec | None
             if key == "prefer":
                 value = self.r.choice(value_node, path, PREFER_CHOICES)
+            elif key == "plane":
+                value = self._plane(value_node, path, joints)
             elif key in _INTEGER_IK:
                 value = self._integer_at_least(value_node, path, _INTEGER_IK[key])
             else:
@@ -527,6 +531,41 @@ class _ArmReader:
             if value is not None:
                 settings[key] = value
         return IKSettings(**settings)
+
+    def _plane(self, node: yaml.Node, path: str, joints: list[_Joint]) -> PlaneSpec | None:
+        """``arm`` (the vertical plane through the base axis and the target), or ``{normal, point[, links]}``
+        in the base frame [m], ``links`` naming the joints whose origins it constrains."""
+        if isinstance(node, yaml.ScalarNode):
+            return PlaneSpec() if self.r.choice(node, path, ("arm",)) is not None else None
+        values = self.r.mapping(node, path, PLANE_KEYS, required=("normal", "point"))
+        if values is None:
+            return None
+        normal = self._direction_vector(values["normal"], child(path, "normal")) if "normal" in values else None
+        point = self.r.vector(values["point"], child(path, "point")) if "point" in values else None
+        links: list[str] | None = []
+        if "links" in values:
+            links = self._joint_names(values["links"], child(path, "links"), joints)
+        if normal is None or point is None or links is None:
+            return None
+        return PlaneSpec(normal, point, tuple(links))
+
+    def _joint_names(self, node: yaml.Node, path: str, joints: list[_Joint]) -> list[str] | None:
+        """A non-empty list of the arm's joint names."""
+        items = self.r.sequence(node, path)
+        if items is None:
+            return None
+        if not items:
+            self.r.error(node, path, "must name at least one joint")
+            return None
+        known = [j.name for j in joints if j.name is not None]
+        names = []
+        for index, item in enumerate(items):
+            name = self.r.text(item, child(path, index))
+            if name is not None and name not in known:
+                self.r.error(item, child(path, index), f"unknown joint{suggestion(name, known)}")
+                name = None
+            names.append(name)
+        return None if None in names else [name for name in names if name is not None]
 
     def _gripper(self, node: yaml.Node | None) -> GripperSpec | None:
         """The gripper servo and its open/closed angles and widths."""

@@ -117,6 +117,7 @@ def _settled(objective: Objective, evaluation: Evaluation) -> bool:
     return (
         evaluation.position_error <= SETTLED * objective.position_tolerance
         and evaluation.rotation_error <= SETTLED * objective.rotation_tolerance
+        and evaluation.plane_error <= SETTLED * objective.position_tolerance
     )
 
 

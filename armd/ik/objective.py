@@ -7,7 +7,10 @@
   full rotation, or for an ``axis`` target the rotation vector that turns the tool's approach axis
   (in the world) onto the target direction (its length is the angle between them; the component
   about the approach axis itself is free). W is diag(position_weight, rotation_weight): 1 rad of
-  orientation weighs as much as ``rotation_weight`` metres.
+  orientation weighs as much as ``rotation_weight`` metres. With a plane constraint, the rows
+  −n·(p_i(q) − p0) [m] of ``armd.ik.plane`` (one per point kept in the plane, weighted like the
+  position, Jacobian rows nᵀ J_i) come last: a task term like the orientation, met to the
+  position tolerance.
 * q_ref is the seed (the caller's current pose) or the rest pose: among many solutions the solver
   prefers the nearest.
 * v(q) is how far each joint has entered the margin band [lower, lower + m] ∪ [upper − m, upper];
@@ -44,6 +47,7 @@ from collections.abc import Callable
 import numpy as np
 
 from armd.ik.limits import JointLimits
+from armd.ik.plane import PlaneTask
 from armd.ik.rotations import (
     AXIS_SERIES_SIN,
     JR_INV_LIMIT,
@@ -62,16 +66,22 @@ LAMBDA_FLOOR = 1e-12  # keeps the normal equations definite when the error is ex
 
 
 class Evaluation:
-    """The task at one configuration: residual r (k,), Jacobian Jr (k, dof), errors, ½‖r‖²."""
+    """The task at one configuration: residual r (k,), Jacobian Jr (k, dof), errors, ½‖r‖².
 
-    __slots__ = ("converged", "cost", "jacobian", "on_limit", "position_error", "q", "residual", "rotation_error")
+    ``plane_error`` [m] is the largest distance of a constrained point from the plane (0.0 without one).
+    """
 
-    def __init__(self, q, residual, jacobian, position_error, rotation_error, converged) -> None:
+    __slots__ = (
+        "converged", "cost", "jacobian", "on_limit", "plane_error", "position_error", "q", "residual", "rotation_error",
+    )  # fmt: skip
+
+    def __init__(self, q, residual, jacobian, position_error, rotation_error, converged, plane_error=0.0) -> None:
         self.q = q
         self.residual = residual
         self.jacobian = jacobian
         self.position_error = position_error
         self.rotation_error = rotation_error
+        self.plane_error = plane_error
         self.converged = converged
         self.cost = 0.5 * float(residual.dot(residual))
         self.on_limit = True  # whether a joint may sit on a limit; line_search clears it when none does
@@ -93,9 +103,11 @@ class Objective:
         limits: JointLimits,
         q_ref: np.ndarray,
         comfort: JointLimits | None = None,
+        plane: PlaneTask | None = None,
     ) -> None:
         self.kind = target.kind
         self.comfort = comfort
+        self.plane = plane
         self.chain = chain
         self.target = target
         self.lower = limits.lower
@@ -126,7 +138,7 @@ class Objective:
 
     def within(self, limits: JointLimits) -> Objective:
         """The same objective with ``limits`` as the hard limits (the comfortable range, say)."""
-        return Objective(self.chain, self.target, self.settings, limits, self.q_ref, self.comfort)
+        return Objective(self.chain, self.target, self.settings, limits, self.q_ref, self.comfort, self.plane)
 
     def discomfort(self, q: np.ndarray) -> np.ndarray | None:
         """d(q): how far each joint lies outside its comfortable range (signed), or None without one."""
@@ -135,7 +147,26 @@ class Objective:
         return q - np.minimum(np.maximum(q, self.comfort.lower), self.comfort.upper)
 
     def evaluate(self, q: np.ndarray) -> Evaluation:
-        """Residual, Jacobian and errors of the task at q (dof,), computed on scalars for speed."""
+        """Residual, Jacobian and errors of the task at q (dof,): the target's rows, then the plane's."""
+        evaluation = self._target_rows(q)
+        return evaluation if self.plane is None else self._with_plane(evaluation)
+
+    def _with_plane(self, evaluation: Evaluation) -> Evaluation:
+        """``evaluation`` with the plane's rows appended (``armd.ik.plane``), weighted like the position."""
+        assert self.plane is not None  # only called with a plane
+        distances, gradients = self.plane.rows(evaluation.q)
+        wp = self.position_weight
+        residual = np.concatenate((evaluation.residual, -wp * distances))
+        jacobian = np.vstack((evaluation.jacobian, wp * gradients))
+        plane_error = float(np.max(np.abs(distances))) if distances.size else 0.0
+        converged = evaluation.converged and plane_error <= self.position_tolerance
+        return Evaluation(
+            evaluation.q, residual, jacobian, evaluation.position_error, evaluation.rotation_error, converged,
+            plane_error,
+        )  # fmt: skip
+
+    def _target_rows(self, q: np.ndarray) -> Evaluation:
+        """Residual, Jacobian and errors of the target at q (dof,), computed on scalars for speed."""
         rotation, (px, py, pz), columns = self._unrolled.pose_and_columns(q)
         tx, ty, tz = self._target_xyz
         dx, dy, dz = tx - px, ty - py, tz - pz

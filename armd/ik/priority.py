@@ -44,12 +44,19 @@ class PriorityOrder:
         self.band = BAND * objective.position_tolerance
 
     def better(self, trial: Evaluation, now: Evaluation) -> bool:
-        """Whether ``trial`` improves on ``now``: nearer the target position, or as near and turned closer."""
+        """Whether ``trial`` improves on ``now``: nearer the target position, or as near and the rest of
+        the task (the orientation, a plane: the rows after the position's) nearer met."""
         if trial.position_error <= self.band and now.position_error <= self.band:
-            return trial.rotation_error < now.rotation_error
+            return _secondary(trial) < _secondary(now)
         if trial.position_error < now.position_error:
             return True
-        return trial.position_error <= now.position_error + POSITION_SLACK and trial.rotation_error < now.rotation_error
+        return trial.position_error <= now.position_error + POSITION_SLACK and _secondary(trial) < _secondary(now)
+
+
+def _secondary(evaluation: Evaluation) -> float:
+    """‖r_o‖²: what is left of the task beyond the position (the residual's rows after the first three)."""
+    rest = evaluation.residual[3:]
+    return float(rest.dot(rest))
 
 
 def _damped(jacobian: np.ndarray, residual: np.ndarray, damping: float) -> np.ndarray:
@@ -120,7 +127,7 @@ def _ordered_search(
 def prioritise(objective: Objective, q0: np.ndarray, max_iterations: int, deadline: float) -> Attempt:
     """Run the prioritised iteration from q0 (within limits) until it settles or the budget ends.
 
-    Only for targets with an orientation (a residual of six rows: position, then orientation).
+    Only for targets with an orientation or a plane (the residual's position rows, then the others).
     """
     order = PriorityOrder(objective)
     evaluation = objective.evaluate(q0)

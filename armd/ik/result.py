@@ -13,10 +13,13 @@ class IKResult:
 
     Attributes:
         q: joint values (dof,) [rad or m], always within the joint limits.
-        success: both errors of ``q`` are within the tolerances.
+        success: every error of ``q`` is within its tolerance (the plane's: the position tolerance).
         position_error: distance from the tool to the target position [m].
         rotation_error: remaining orientation angle [rad]: of the full rotation, or between the
             approach axis and the target axis; 0.0 when no orientation was asked.
+        plane_error: the largest distance of a point kept in the plane from it [m]; 0.0 when no
+            plane was asked. Unmet (over the position tolerance) like an unmet orientation: success
+            is False and q is the closest pose, the position met first.
         iterations: iterations of the local method, summed over all attempts.
         restarts: attempts after the first (named poses, then seeded random configurations).
         method: what answered: a local method (``lm``, ``jt``, ``ccd``, ``scipy``), or for
@@ -37,6 +40,7 @@ class IKResult:
     method: str = "lm"
     timed_out: bool = False
     uncomfortable: tuple[str, ...] = ()
+    plane_error: float = 0.0
 
     @property
     def comfortable(self) -> bool:

@@ -37,6 +37,7 @@ from armd.ik.lm import solve_lm
 from armd.ik.model import KinematicModel
 from armd.ik.nearest import Inequality, approach, feasible, nearest
 from armd.ik.objective import Attempt, Evaluation, Objective
+from armd.ik.plane import plane_task
 from armd.ik.priority import prioritise
 from armd.ik.result import IKResult
 from armd.ik.target import POSE, POSITION, IKInputError, make_seed, make_settings, make_target
@@ -75,7 +76,8 @@ def preferred(candidate: Evaluation, incumbent: Evaluation, objective: Objective
        position tolerance, or CLOSEST_IMPROVEMENT (1 mm) when it is the one farther from q_ref
        (no wild angles for a millimetre).
     2. Then orientation: the smaller remaining angle wins when smaller by more than the rotation
-       tolerance.
+       tolerance; then a plane constraint's: the smaller distance from the plane wins when smaller
+       by more than the position tolerance.
     3. Then the pose nearer q_ref (the seed).
 
     So an orientation the arm cannot take never costs position when the position alone is
@@ -95,6 +97,9 @@ def preferred(candidate: Evaluation, incumbent: Evaluation, objective: Objective
     turn = incumbent.rotation_error - candidate.rotation_error
     if abs(turn) > objective.rotation_tolerance:
         return turn > 0.0
+    toward_plane = incumbent.plane_error - candidate.plane_error
+    if abs(toward_plane) > tolerance:
+        return toward_plane > 0.0
     return nearer_ref
 
 
@@ -104,8 +109,8 @@ def finish(
     """The answer to a target no attempt met, from the first attempt's pose and the closest one.
 
     Attempts end early when they stall, so both are converged in full (the method's polish).
-    A target with an orientation then also gets the prioritised stage (``armd.ik.priority``:
-    the position met first, the orientation as close as it then goes) from the seed and from
+    A target with an orientation or a plane then also gets the prioritised stage (``armd.ik.priority``:
+    the position met first, the orientation and the plane as close as they then go) from the seed and from
     both polished poses. ``preferred`` picks among all of them, the polished first attempt being
     the incumbent. Returns the chosen evaluation, the iterations spent and whether the deadline cut in.
     """
@@ -118,7 +123,7 @@ def finish(
         timed_out |= attempt.timed_out
         polished.append(attempt.evaluation if attempt.evaluation.cost <= candidate.cost else candidate)
     candidates = list(polished)
-    if objective.kind != POSITION:
+    if objective.kind != POSITION or objective.plane is not None:
         # The position alone, converged from the polished first attempt: where an unreachable
         # position is closest, and the orientation can turn only in what that leaves free.
         closest = local(objective.position_only(), polished[0].q, max_iterations, deadline, polish=True)
@@ -215,7 +220,9 @@ def solve(
             the config's named poses).
         **options: any IKSettings field, overriding the model's settings for this call; among them
             ``prefer``: ``seed`` (default) or ``known`` (q_ref is the known good pose whose tool lies
-            nearest the target, see ``reference``).
+            nearest the target, see ``reference``), and ``plane``: ``"arm"`` (elbow and wrist in the
+            vertical plane through the base axis and the target), a plane ``{normal, point[, links]}``
+            or six numbers (normal, point) in the base frame, or ``"none"`` (see ``armd.ik.plane``).
 
     Returns:
         IKResult; for a target it cannot meet the closest pose found, with ``success=False`` and the
@@ -235,7 +242,10 @@ def solve(
     if settings.prefer == PREFER_KNOWN:
         start = reference(model, target.position, model.named if known is None else known)
     limits = model.limits(settings.limit_margin)
-    objective = Objective(model.chain, target, settings, limits, q_ref=start, comfort=model.comfort)
+    plane = None
+    if settings.plane is not None:
+        plane = plane_task(model.chain, settings.plane, model.joint_names, target.position)
+    objective = Objective(model.chain, target, settings, limits, q_ref=start, comfort=model.comfort, plane=plane)
     if method == AUTO and not model.out_of_reach(target.position):
         if model.closed_form is not None and target.kind == POSE:
             branch = closed_form_answer(model, objective, constraints)
@@ -367,6 +377,7 @@ def _result(
         success=bool(best.converged),
         position_error=float(best.position_error),
         rotation_error=float(best.rotation_error),
+        plane_error=float(best.plane_error),
         iterations=iterations,
         restarts=restarts,
         method=method,

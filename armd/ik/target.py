@@ -14,7 +14,7 @@ import numpy as np
 
 from armd.errors import ArmdError
 from armd.kinematics.transforms import rpy_to_matrix
-from armd.spec import PREFER_CHOICES, IKSettings
+from armd.spec import PREFER_CHOICES, IKSettings, PlaneSpec
 
 POSITION, POSE, AXIS = "position", "pose", "axis"
 ROTATION_TOLERANCE = 1e-6  # how far from orthonormal a given 3×3 may be and still count as a rotation
@@ -138,4 +138,46 @@ def make_settings(base: IKSettings, options: dict[str, Any]) -> IKSettings:
             raise IKInputError(name, f"must be an integer ≥ {least}, got {value!r}")
     if settings.prefer not in PREFER_CHOICES:
         raise IKInputError("prefer", f"must be one of {', '.join(PREFER_CHOICES)}, got {settings.prefer!r}")
+    if "plane" in options:
+        settings = dataclasses.replace(settings, plane=make_plane(settings.plane))
     return settings
+
+
+PLANE_ARM, PLANE_NONE = "arm", "none"
+MIN_NORMAL = 1e-9  # a plane normal shorter than this has no direction
+
+
+def make_plane(value: Any) -> PlaneSpec | None:
+    """A validated plane: ``"arm"``, ``"none"`` or None (no plane), a PlaneSpec, a mapping
+    ``{normal, point[, links]}``, or six numbers NX NY NZ PX PY PZ (the normal, then a point) [m]."""
+    if value is None or value == PLANE_NONE:
+        return None
+    if value == PLANE_ARM:
+        return PlaneSpec()
+    if isinstance(value, PlaneSpec):
+        if value.normal is None:
+            return value
+        value = {"normal": value.normal, "point": value.point, "links": value.links}
+    if isinstance(value, dict):
+        unknown = sorted(set(value) - {"normal", "point", "links"})
+        if unknown or "normal" not in value or "point" not in value:
+            raise IKInputError("plane", f"expected {{normal, point[, links]}}, got keys {sorted(value)}")
+        normal, point, links = value["normal"], value["point"], value.get("links", ())
+    elif isinstance(value, str):
+        raise IKInputError("plane", f"expected {PLANE_ARM}, {PLANE_NONE} or {{normal, point}}, got {value!r}")
+    else:
+        numbers = finite_vector(value, 6, "plane")
+        normal, point, links = numbers[:3], numbers[3:], ()
+    direction = finite_vector(normal, 3, "plane.normal")
+    length = float(np.linalg.norm(direction))
+    if length < MIN_NORMAL:
+        raise IKInputError("plane.normal", "must not be the zero vector")
+    origin = finite_vector(point, 3, "plane.point")
+    if isinstance(links, str) or not all(isinstance(name, str) for name in links):
+        raise IKInputError("plane.links", f"expected a list of joint names, got {links!r}")
+    unit = direction / length
+    return PlaneSpec(
+        (float(unit[0]), float(unit[1]), float(unit[2])),
+        (float(origin[0]), float(origin[1]), float(origin[2])),
+        tuple(links),
+    )

@@ -94,8 +94,37 @@ class UnrolledChain:
                 jacobians[row, joint] = entry
         return rotations.transpose(2, 0, 1), positions.T, jacobians.transpose(2, 0, 1)
 
+    def axes_and_origins(self, q: np.ndarray) -> list[tuple[float, float, float, float, float, float]]:
+        """Per joint of q (dof,), its world axis and origin: (ax, ay, az, ox, oy, oz); a prismatic
+        joint's origin after its own slide, as ``Chain.pose`` gives it."""
+        _, _, joints = self._joints(q.tolist(), math.sin, math.cos)
+        return [(zx, zy, zz, *origin) for zx, zy, zz, origin, _ in joints]
+
     def _walk(self, values, sin, cos):
         """The layered walk on floats or on arrays (the arithmetic is the same): see pose_and_columns."""
+        (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz), joints = self._joints(values, sin, cos)
+        tx, ty, tz = self._tool_position
+        px, py, pz = (
+            px + r00 * tx + r01 * ty + r02 * tz,
+            py + r10 * tx + r11 * ty + r12 * tz,
+            pz + r20 * tx + r21 * ty + r22 * tz,
+        )
+        columns = []
+        for zx, zy, zz, origin, slide in joints:
+            if slide:
+                zero = 0.0 * zx
+                columns.append((zx, zy, zz, zero, zero, zero))
+                continue
+            lx, ly, lz = px - origin[0], py - origin[1], pz - origin[2]
+            columns.append((zy * lz - zz * ly, zz * lx - zx * lz, zx * ly - zy * lx, zx, zy, zz))
+        rotation = (r00, r01, r02, r10, r11, r12, r20, r21, r22)
+        if self._tool_rotation is not None:
+            rotation = _product(rotation, self._tool_rotation)
+        return rotation, (px, py, pz), columns
+
+    def _joints(self, values, sin, cos):
+        """The walk up to the last joint's frame: its rotation (nine entries) and position, and per
+        joint (axis x, y, z, origin, whether it slides)."""
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._base_rotation
         px, py, pz = self._base_position
         joints = []
@@ -117,7 +146,7 @@ class UnrolledChain:
                     r20 * ax + r21 * ay + r22 * az,
                 )
                 px, py, pz = px + zx * value, py + zy * value, pz + zz * value
-                joints.append((zx, zy, zz, None))
+                joints.append((zx, zy, zz, (px, py, pz), True))
                 continue
             s, c = sign * sin(value), cos(value)
             if kind == "x":  # R·Rx: columns 1 and 2 turn
@@ -151,25 +180,8 @@ class UnrolledChain:
                 r00, r01, r02, r10, r11, r12, r20, r21, r22 = _product(
                     (r00, r01, r02, r10, r11, r12, r20, r21, r22), motion
                 )
-            joints.append((zx, zy, zz, (px, py, pz)))
-        tx, ty, tz = self._tool_position
-        px, py, pz = (
-            px + r00 * tx + r01 * ty + r02 * tz,
-            py + r10 * tx + r11 * ty + r12 * tz,
-            pz + r20 * tx + r21 * ty + r22 * tz,
-        )
-        columns = []
-        for zx, zy, zz, origin in joints:
-            if origin is None:
-                zero = 0.0 * zx
-                columns.append((zx, zy, zz, zero, zero, zero))
-                continue
-            lx, ly, lz = px - origin[0], py - origin[1], pz - origin[2]
-            columns.append((zy * lz - zz * ly, zz * lx - zx * lz, zx * ly - zy * lx, zx, zy, zz))
-        rotation = (r00, r01, r02, r10, r11, r12, r20, r21, r22)
-        if self._tool_rotation is not None:
-            rotation = _product(rotation, self._tool_rotation)
-        return rotation, (px, py, pz), columns
+            joints.append((zx, zy, zz, (px, py, pz), False))
+        return (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz), joints
 
     def pose_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Tool rotation (3, 3), position (3,) and geometric Jacobian (6, dof), linear rows first."""

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from armd.errors import ConfigError, suggestion
-from armd.ik.target import AXIS, POSE, POSITION, Target
+from armd.ik.target import AXIS, POSE, POSITION, IKInputError, Target, make_plane
 from armd.kinematics.transforms import is_rotation, rpy_to_matrix
 from armd.motion.playback import SPEED_RANGE as PLAY_SPEED_RANGE
 from armd.motion.recording import Recording, parse_recording
@@ -69,7 +69,7 @@ class ReachParams:
     wait: bool
     relative: str | None = None  # "base" | "tool": position is an offset from the tool, in that frame
     allow_uncomfortable: bool = False  # move even when the solution leaves a joint's comfortable range
-    ik_options: dict[str, Any] = field(default_factory=dict)  # per-call IK choices: prefer (seed | known)
+    ik_options: dict[str, Any] = field(default_factory=dict)  # per-call IK choices: prefer, plane
 
 
 @dataclass(frozen=True)
@@ -113,6 +113,10 @@ class Params:
     def has(self, name: str) -> bool:
         """Whether the param was given (null counts as not given)."""
         return self._params.get(name) is not None
+
+    def raw(self, name: str) -> Any:
+        """The param's value as sent (None when absent), for a param of several shapes that its reader checks."""
+        return self._take(name)
 
     def _take(self, name: str) -> Any:
         """The raw value of a param, marking it as read."""
@@ -256,11 +260,20 @@ def reach_params(params: Any) -> ReachParams:
 
 
 def ik_choice_params(p: Params) -> dict[str, Any]:
-    """The IK choices a method with a target takes, as options for ``Arm.ik``: ``prefer`` (seed | known)."""
+    """The IK choices a method with a target takes, as options for ``Arm.ik``: ``prefer`` (seed | known)
+    and ``plane`` ("arm", "none", or {normal, point[, links]} in the base frame)."""
     options: dict[str, Any] = {}
     prefer = p.string("prefer", PREFER_CHOICES)
     if prefer is not None:
         options["prefer"] = prefer
+    plane = p.raw("plane")
+    if plane is not None:
+        if isinstance(plane, list):  # six numbers are the CLI's spelling; the socket names the parts
+            raise invalid("plane", 'must be "arm", "none" or an object {normal, point[, links]}')
+        try:
+            options["plane"] = make_plane(plane)
+        except IKInputError as error:
+            raise invalid("plane", str(error)) from error
     return options
 
 

@@ -12,6 +12,7 @@ from armd.rpc.api import Methods
 from armd.rpc.jsonrpc import INVALID_PARAMS, RPCError
 from armd.rpc.params import reach_params
 from armd.rpc.server import ServerThread
+from armd.spec import PlaneSpec
 from tests.support.chains import planar_two_link
 from tests.support.fake_controller import FakeController
 from tests.support.line_client import LineClient
@@ -67,3 +68,20 @@ def test_reach_hands_the_choices_to_the_controller(client: LineClient, fake: Fak
     name, kwargs = fake.calls[-1]
     assert name == "reach"
     assert kwargs["allow_uncomfortable"] is True and kwargs["ik_options"] == {"prefer": "known"}
+
+
+def test_a_plane_is_read_into_the_ik_options() -> None:
+    assert reach_params({"position": POSITION, "plane": "arm"}).ik_options == {"plane": PlaneSpec()}
+    given = {"normal": [0, 2, 0], "point": [0, 0, 0.1], "links": ["elbow"]}
+    expected = PlaneSpec((0.0, 1.0, 0.0), (0.0, 0.0, 0.1), ("elbow",))
+    assert reach_params({"position": POSITION, "plane": given}).ik_options == {"plane": expected}
+
+
+@pytest.mark.parametrize(
+    "plane",
+    ["sideways", [0, 0, 1, 0, 0, 0], {"normal": [0, 0, 0], "point": [0, 0, 0]}, {"normal": [0, 0, 1]}, 3],
+)
+def test_a_bad_plane_names_the_param(plane) -> None:
+    with pytest.raises(RPCError) as caught:
+        reach_params({"position": POSITION, "plane": plane})
+    assert caught.value.code == INVALID_PARAMS and caught.value.data == {"param": "plane"}

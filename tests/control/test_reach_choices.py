@@ -1,4 +1,5 @@
-"""A reach to a solution outside the comfortable ranges is refused (-32001, the joints named) unless allowed."""
+"""Reach with IK choices: a solution outside the comfortable ranges is refused (-32001, the joints named)
+unless allowed; a plane is handed to the solver, one the arm cannot take is an invalid param."""
 
 from __future__ import annotations
 
@@ -8,8 +9,9 @@ import numpy as np
 import pytest
 
 from armd import Arm, load_arm
-from armd.errors import UnreachableError
+from armd.errors import InvalidParam, UnreachableError
 from armd.ik.target import make_target
+from armd.spec import PlaneSpec
 from tests.support.chains import with_comfort
 from tests.support.stepped import stepped_controller
 
@@ -48,3 +50,28 @@ def test_allow_uncomfortable_moves_there() -> None:
     result = motion.wait(0)
     assert result.reached
     assert np.linalg.norm(ARM.fk(bus.positions)[:3, 3] - TARGET) < 1e-3
+
+
+def test_a_plane_naming_a_link_the_arm_lacks_is_an_invalid_param() -> None:
+    controller, bus, _clock = stepped_controller(ARM, ARM.rest)
+    plane = PlaneSpec((0.0, 1.0, 0.0), (0.0, 0.0, 0.0), ("knee",))
+    with pytest.raises(InvalidParam) as caught:
+        controller.reach(make_target(TARGET), ik_options={"plane": plane})
+    assert caught.value.param == "plane" and "knee" in str(caught.value)
+    assert all(np.array_equal(written, ARM.rest) for written in bus.writes)
+
+
+def test_plane_arm_reaches_with_the_wrist_in_the_arm_s_plane() -> None:
+    arm = load_arm("wx250s")
+    twisted = np.radians([0.0, 0.0, 30.0, 80.0, 40.0, 0.0])
+    controller, bus, clock = stepped_controller(arm, twisted)
+    target = np.array([0.0, 0.3, 0.1])
+    motion = controller.reach(make_target(target), ik_options={"plane": PlaneSpec()}, speed=1.0)
+    for _ in range(CYCLES):
+        if motion.done:
+            break
+        clock.advance(PERIOD)
+        controller.step()
+    assert motion.wait(0).reached
+    wrist = arm.joint_frames(bus.positions)[5, :3, 3]  # wrist_angle's origin
+    assert abs(wrist[0]) < 1e-3  # the plane through the base axis and a target on the y axis: x = 0

@@ -1,4 +1,5 @@
-"""Comfortable ranges in the YAML: read like the limits, checked against them, kept by the writer."""
+"""The IK choices in the YAML: comfortable ranges (read like the limits, checked against them, kept by the
+writer), ik.plane and ik.prefer."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import pytest
 from armd.description.yaml_reader import bundled_configs, load_spec, resolve_config
 from armd.description.yaml_writer import spec_to_yaml
 from armd.errors import ConfigError
+from armd.spec import PlaneSpec
 from tests.support.configs import VALID, write
 
 J2_LIMITS = "    limits: {lower: -1.5, upper: 1.5, velocity: 2.0, acceleration: 5.0}\n"
@@ -70,3 +72,34 @@ def test_the_writer_keeps_comfort(tmp_path: Path) -> None:
     spec = load_spec(write(tmp_path, with_comfort("{lower: -0.5, upper: 1.25}")))
     again = load_spec(write(tmp_path, spec_to_yaml(spec), "again.yaml"))
     assert again.joints[1].comfort == spec.joints[1].comfort
+
+
+@pytest.mark.parametrize(
+    ("written", "plane"),
+    [
+        ("arm", PlaneSpec()),
+        ("{normal: [0, 2, 0], point: [0, 0, 0.1], links: [j2]}", PlaneSpec((0.0, 1.0, 0.0), (0.0, 0.0, 0.1), ("j2",))),
+        ("{normal: [1, 0, 0], point: [0.1, 0, 0]}", PlaneSpec((1.0, 0.0, 0.0), (0.1, 0.0, 0.0), ())),
+    ],
+)
+def test_ik_plane_and_prefer_are_read(tmp_path: Path, written: str, plane: PlaneSpec) -> None:
+    text = VALID.replace("rest:", f"ik: {{plane: {written}, prefer: known}}\nrest:")
+    spec = load_spec(write(tmp_path, text))
+    assert spec.ik.plane == plane and spec.ik.prefer == "known"
+
+
+@pytest.mark.parametrize(
+    ("written", "message"),
+    [
+        ("{plane: sideways}", "ik.plane: unknown value 'sideways' (expected one of: arm)"),
+        ("{plane: {normal: [0, 0, 0], point: [0, 0, 0]}}", "ik.plane.normal: must not be zero"),
+        ("{plane: {normal: [0, 1, 0]}}", "ik.plane.point: missing"),
+        ("{plane: {normal: [0, 1, 0], point: [0, 0, 0], links: [knee]}}", "ik.plane.links[0]: unknown joint"),
+        ("{prefer: nearest}", "ik.prefer: unknown value 'nearest' (expected one of: known, seed)"),
+    ],
+)
+def test_a_bad_ik_choice_is_named_at_its_line(tmp_path: Path, written: str, message: str) -> None:
+    text = VALID.replace("rest:", f"ik: {written}\nrest:")
+    line = text.splitlines().index(f"ik: {written}") + 1
+    found = problems(tmp_path, text)
+    assert any(f":{line}:" in problem and message in problem for problem in found), found
