@@ -140,16 +140,18 @@ class ArmClient:
         relative: str | None = None,
         allow_uncomfortable: bool = False,
         prefer: str | None = None,
+        plane: str | dict[str, Any] | None = None,
     ) -> dict[str, Any]:
         """Move the tool to ``position`` [m] (optionally an orientation); the result per the contract.
 
         ``relative`` "base" or "tool": ``position`` is an offset from the tool's measured position, in that frame.
         ``allow_uncomfortable``: move even to a solution outside the comfortable ranges; ``prefer``:
-        seed or known (the pose preferred among solutions; None: the config's ``ik.prefer``).
+        seed or known (the pose preferred among solutions; None: the config's ``ik.prefer``);
+        ``plane``: "arm", "none" or {normal, point[, links]} (None: the config's ``ik.plane``).
         """
         params: dict[str, Any] = {"position": position, "rpy": rpy, "rotation": rotation, "axis": axis}
         params.update(speed=speed, linear=linear, allow_closest=allow_closest, wait=wait, relative=relative)
-        params.update(allow_uncomfortable=allow_uncomfortable or None, prefer=prefer)
+        params.update(allow_uncomfortable=allow_uncomfortable or None, prefer=prefer, plane=plane)
         return self.call("reach", _drop_none(params))
 
     def move_joints(self, q: Sequence[float], *, speed: float | None = None, wait: bool = True) -> dict[str, Any]:

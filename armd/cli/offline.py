@@ -41,7 +41,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     ik = add_verb(
         subparsers, "ik", run_ik, summary="joint angles that reach a point",
-        description="Solve the IK for a target; nothing moves.",
+        description="Solve the IK for a target; nothing moves. Among the solutions it prefers joints within "
+        "their comfortable ranges (comfort: in the config) and says when only an uncomfortable one exists.",
     )
     add_position_arguments(ik)
     add_orientation_options(ik)
