@@ -296,6 +296,18 @@ class _ArmReader:
             )
         return joint
 
+    def _ordered(self, node: yaml.Node, path: str, lower: float, upper: float, joint_type: str | None) -> bool:
+        """Whether lower < upper; else the problem is recorded at ``upper`` (its ``node``) under ``path``."""
+        if upper > lower:
+            return True
+        self.r.error(
+            node,
+            child(path, "upper"),
+            f"must be greater than lower (got {joint_value_text(upper, joint_type)} <= "
+            f"{joint_value_text(lower, joint_type)})",
+        )
+        return False
+
     def _comfort(
         self, node: yaml.Node, path: str, joint_type: str | None, limits: Limits | None
     ) -> Comfort | None:
@@ -309,15 +321,7 @@ class _ArmReader:
             if key in values
         }
         lower, upper = read.get("lower"), read.get("upper")
-        if lower is None or upper is None:
-            return None
-        if upper <= lower:
-            self.r.error(
-                values["upper"],
-                child(path, "upper"),
-                f"must be greater than lower (got {joint_value_text(upper, joint_type)} <= "
-                f"{joint_value_text(lower, joint_type)})",
-            )
+        if lower is None or upper is None or not self._ordered(values["upper"], path, lower, upper, joint_type):
             return None
         if limits is None:
             return None  # the limits' own problem is recorded; comfort cannot be checked against them
@@ -351,13 +355,8 @@ class _ArmReader:
                 self._must_be_positive(values[key], child(path, key), value)
                 read[key] = None
         lower, upper = read.get("lower"), read.get("upper")
-        if lower is not None and upper is not None and upper <= lower:
-            self.r.error(
-                values["upper"],
-                child(path, "upper"),
-                f"must be greater than lower (got {joint_value_text(upper, joint_type)} <= "
-                f"{joint_value_text(lower, joint_type)})",
-            )
+        ordered = lower is None or upper is None or self._ordered(values["upper"], path, lower, upper, joint_type)
+        if not ordered:
             return None
         complete = {key: value for key, value in read.items() if value is not None}
         if len(complete) < len(LIMIT_KEYS):

@@ -1,12 +1,8 @@
-"""The IK choices on the command line: --plane, --prefer (ik and reach), --allow-uncomfortable (reach)."""
+"""The IK choices of `armd ik`: --plane, --prefer, and the comfortable ranges in its report."""
 
 from __future__ import annotations
 
 import json
-import tempfile
-from collections.abc import Iterator
-from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
@@ -14,13 +10,7 @@ import pytest
 from armd import load_arm
 from armd.cli.main import main
 from armd.cli.offline import PREFER_CHOICES
-from armd.errors import UnreachableError
-from armd.rpc.api import Methods
-from armd.rpc.server import ServerThread
 from armd.spec import PREFER_CHOICES as SPEC_PREFER_CHOICES
-from armd.spec import PlaneSpec
-from tests.support.chains import planar_two_link
-from tests.support.fake_controller import FakeController
 
 
 def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
@@ -66,42 +56,3 @@ def test_ik_json_names_the_uncomfortable_joints(capsys: pytest.CaptureFixture[st
     expected = load_arm("wx250s").ik([0.0, 0.0, 0.1])
     assert code == 0 and result["success"]
     assert result["comfortable"] is False and result["uncomfortable"] == list(expected.uncomfortable) != []
-
-
-@pytest.fixture
-def fake() -> FakeController:
-    return FakeController(planar_two_link())
-
-
-@pytest.fixture
-def socket_path(fake: FakeController) -> Iterator[str]:
-    with tempfile.TemporaryDirectory(prefix="armd-", dir="/tmp") as directory:
-        path = Path(directory) / "armd.sock"
-        methods = Methods(fake)
-        with ServerThread(methods, path):
-            yield str(path)
-        methods.close()
-
-
-def test_reach_sends_the_choices(capsys: pytest.CaptureFixture[str], socket_path: str, fake: FakeController) -> None:
-    code, _, _ = run(
-        capsys, "reach", "0.3", "0.1", "0", "--allow-uncomfortable", "--plane", "0", "2", "0", "0", "0", "0",
-        "--prefer", "known", "--socket", socket_path,
-    )  # fmt: skip
-    assert code == 0
-    _, kwargs = fake.calls[-1]
-    assert kwargs["allow_uncomfortable"] is True
-    assert kwargs["ik_options"] == {"prefer": "known", "plane": PlaneSpec((0.0, 1.0, 0.0), (0.0, 0.0, 0.0))}
-
-
-def test_an_uncomfortable_refusal_keeps_its_reason(
-    capsys: pytest.CaptureFixture[str], socket_path: str, fake: FakeController, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    def refuse(*_args: Any, **_kwargs: Any) -> None:
-        data = {"uncomfortable": [{"joint": "elbow", "value": 2.5, "comfort": [-1.0, 1.0]}], "closest_distance": 0.0}
-        raise UnreachableError("reach: the target needs elbow at 2.5 rad, outside the comfortable range", data)
-
-    monkeypatch.setattr(fake, "reach", refuse)
-    code, _, err = run(capsys, "reach", "0.3", "0.1", "0", "--socket", socket_path)
-    assert code == 3
-    assert "elbow at 2.5 rad, outside the comfortable range" in err and "out of reach" not in err

@@ -8,9 +8,9 @@ import os
 import signal
 import subprocess
 import sys
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -18,10 +18,9 @@ from armd.cli.main import main
 from armd.cli.render import MISSING, Progress, clear_report, state_table
 from armd.client import ArmClient, InvalidParams, MethodNotFound, ServiceUnavailable
 from armd.errors import FaultLatchedError, MotionInterrupted, UnreachableError
-from armd.rpc.api import Methods
-from armd.rpc.server import ServerThread
+from armd.spec import PlaneSpec
 from tests.support.chains import planar_two_link
-from tests.support.fake_controller import FakeController
+from tests.support.fake_controller import FakeController, serving
 from tests.support.service_process import wait_for
 
 REPO = Path(__file__).resolve().parents[2]
@@ -35,12 +34,8 @@ def fake() -> FakeController:
 
 @pytest.fixture
 def socket_path(fake: FakeController) -> Iterator[str]:
-    with tempfile.TemporaryDirectory(prefix="armd-", dir="/tmp") as directory:
-        path = Path(directory) / "armd.sock"
-        methods = Methods(fake)
-        with ServerThread(methods, path):
-            yield str(path)
-        methods.close()
+    with serving(fake) as path:
+        yield str(path)
 
 
 def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
@@ -307,3 +302,27 @@ def test_ctrl_c_during_reach_sends_stop_and_exits_130(socket_path: str, fake: Fa
     _, err = process.communicate(timeout=PROCESS_TIMEOUT_S)
     assert process.returncode == 130, err
     assert ("stop", {"estop": False}) in fake.calls and "sent stop" in err
+
+
+def test_reach_sends_the_choices(capsys: pytest.CaptureFixture[str], socket_path: str, fake: FakeController) -> None:
+    code, _, _ = run(
+        capsys, "reach", "0.3", "0.1", "0", "--allow-uncomfortable", "--plane", "0", "2", "0", "0", "0", "0",
+        "--prefer", "known", "--socket", socket_path,
+    )  # fmt: skip
+    assert code == 0
+    _, kwargs = fake.calls[-1]
+    assert kwargs["allow_uncomfortable"] is True
+    assert kwargs["ik_options"] == {"prefer": "known", "plane": PlaneSpec((0.0, 1.0, 0.0), (0.0, 0.0, 0.0))}
+
+
+def test_an_uncomfortable_refusal_keeps_its_reason(
+    capsys: pytest.CaptureFixture[str], socket_path: str, fake: FakeController, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def refuse(*_args: Any, **_kwargs: Any) -> None:
+        data = {"uncomfortable": [{"joint": "elbow", "value": 2.5, "comfort": [-1.0, 1.0]}], "closest_distance": 0.0}
+        raise UnreachableError("reach: the target needs elbow at 2.5 rad, outside the comfortable range", data)
+
+    monkeypatch.setattr(fake, "reach", refuse)
+    code, _, err = run(capsys, "reach", "0.3", "0.1", "0", "--socket", socket_path)
+    assert code == 3
+    assert "elbow at 2.5 rad, outside the comfortable range" in err and "out of reach" not in err

@@ -2,19 +2,15 @@
 
 from __future__ import annotations
 
-import tempfile
 from collections.abc import Iterator
-from pathlib import Path
 
 import pytest
 
-from armd.rpc.api import Methods
 from armd.rpc.jsonrpc import INVALID_PARAMS, RPCError
 from armd.rpc.params import reach_params
-from armd.rpc.server import ServerThread
 from armd.spec import PlaneSpec
 from tests.support.chains import planar_two_link
-from tests.support.fake_controller import FakeController
+from tests.support.fake_controller import FakeController, serving
 from tests.support.line_client import LineClient
 
 POSITION = [0.3, 0.1, 0.0]
@@ -52,14 +48,10 @@ def fake() -> FakeController:
 
 @pytest.fixture
 def client(fake: FakeController) -> Iterator[LineClient]:
-    with tempfile.TemporaryDirectory(prefix="armd-", dir="/tmp") as directory:
-        path = Path(directory) / "armd.sock"
-        methods = Methods(fake)
-        with ServerThread(methods, path):
-            line_client = LineClient(path)
-            yield line_client
-            line_client.close()
-        methods.close()
+    with serving(fake) as path:
+        line_client = LineClient(path)
+        yield line_client
+        line_client.close()
 
 
 def test_reach_hands_the_choices_to_the_controller(client: LineClient, fake: FakeController) -> None:

@@ -7,8 +7,11 @@ loop thread: ``reach`` to a point with x > ``REACH_LIMIT`` is unreachable, a mot
 
 from __future__ import annotations
 
+import contextlib
+import tempfile
 import threading
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -20,6 +23,8 @@ from armd.control.results import ArmState, GripperResult, JointResult, MotionRes
 from armd.errors import FaultLatchedError, InvalidParam, MotionInterrupted, UnreachableError
 from armd.ik.target import Target
 from armd.motion.recording import Recording
+from armd.rpc.api import Methods
+from armd.rpc.server import ServerThread
 from armd.spec import ArmSpec
 
 REACH_LIMIT = 0.5
@@ -266,3 +271,14 @@ class FakeController:
     def add_tick_listener(self, callback: Callable[[], None]) -> None:
         """Records the call (the fake has no loop)."""
         self.calls.append(("add_tick_listener", {}))
+
+
+@contextlib.contextmanager
+def serving(fake: FakeController) -> Iterator[Path]:
+    """The socket API over ``fake`` on a fresh socket in a private directory: yields the socket's path."""
+    with tempfile.TemporaryDirectory(prefix="armd-", dir="/tmp") as directory:
+        path = Path(directory) / "armd.sock"
+        methods = Methods(fake)
+        with ServerThread(methods, path):
+            yield path
+        methods.close()
