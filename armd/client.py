@@ -194,11 +194,13 @@ class ArmClient:
 
     def servo(
         self, q: Sequence[float] | None = None, *, position: Sequence[float] | None = None,
-        rpy: Sequence[float] | None = None,
+        rpy: Sequence[float] | None = None, allow_uncomfortable: bool = False,
     ) -> dict[str, Any]:
         """One streamed setpoint: joint angles q [rad], or a tool ``position`` [m] (and ``rpy``); keep them coming
-        (no setpoint for 100 ms: the arm brakes and holds). ``{"q": goal}``."""
-        return self.call("servo", _drop_none({"q": q, "position": position, "rpy": rpy}))
+        (no setpoint for 100 ms: the arm brakes and holds). ``{"q": goal}``. ``allow_uncomfortable``: a
+        position whose solution leaves the comfortable ranges is taken (else refused, -32001)."""
+        params = {"q": q, "position": position, "rpy": rpy, "allow_uncomfortable": allow_uncomfortable or None}
+        return self.call("servo", _drop_none(params))
 
     def poses(self) -> dict[str, Any]:
         """The named poses the service knows: ``{"poses": {name: q}}``."""

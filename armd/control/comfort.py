@@ -8,7 +8,7 @@ from armd.ik.result import IKResult
 from armd.spec import joint_range_text, joint_value_text
 
 
-def uncomfortable_error(arm: Arm, result: IKResult) -> UnreachableError:
+def uncomfortable_error(arm: Arm, result: IKResult, method: str = "reach") -> UnreachableError:
     """-32001 for a solution that puts joints outside their comfortable range (``comfort:`` in the
     config): the message names each joint, its angle and its range; ``data`` has them too
     (``uncomfortable``: joint, value, comfort [lower, upper]), with ``q`` and ``closest_distance``."""
@@ -26,7 +26,7 @@ def uncomfortable_error(arm: Arm, result: IKResult) -> UnreachableError:
             f"(comfortable {joint_range_text(comfort.lower, comfort.upper, joint.type)})"
         )
     message = (
-        f"reach: the target needs {', '.join(texts)}, outside the comfortable range that the config "
+        f"{method}: the target needs {', '.join(texts)}, outside the comfortable range that the config "
         "declares; nothing moved (allow_uncomfortable: true, or armd reach --allow-uncomfortable, moves there)"
     )
     data = {

@@ -440,7 +440,12 @@ class Controller:
         return self._submit(PathRequest(motion, trajectory, version), epoch)
 
     def servo(
-        self, q: np.ndarray | None = None, target: Target | None = None, *, epoch: int | None = None
+        self,
+        q: np.ndarray | None = None,
+        target: Target | None = None,
+        *,
+        epoch: int | None = None,
+        allow_uncomfortable: bool = False,
     ) -> np.ndarray:
         """A streamed setpoint: joint angles ``q`` or a Cartesian ``target`` (IK seeded by the current goal).
 
@@ -460,6 +465,8 @@ class Controller:
                     f"servo: the setpoint is out of reach (closest {result.position_error * 1000:.1f} mm); ignored",
                     {"closest_distance": float(result.position_error), "q": [float(x) for x in result.q]},
                 )
+            if not result.comfortable and not allow_uncomfortable:
+                raise uncomfortable_error(self._arm, result, "servo")
             q = np.asarray(result.q, dtype=float)
         if q is None:
             raise InvalidParam("q", "give joint angles q or a Cartesian position")

@@ -153,9 +153,15 @@ class ControllerAPI(Protocol):
         """Start playing a recording; InvalidParam("recording") for a sample outside the limits."""
 
     def servo(
-        self, q: np.ndarray | None = None, target: Target | None = None, *, epoch: int | None = None
+        self,
+        q: np.ndarray | None = None,
+        target: Target | None = None,
+        *,
+        epoch: int | None = None,
+        allow_uncomfortable: bool = False,
     ) -> np.ndarray:
-        """Queue a streamed setpoint (checked against limits and the maximum step); the joint goal."""
+        """Queue a streamed setpoint (checked against limits and the maximum step); the joint goal. A
+        target's solution outside the comfortable ranges is refused unless ``allow_uncomfortable``."""
 
     def poses(self) -> dict[str, np.ndarray]:
         """The named poses the service knows."""
@@ -355,7 +361,8 @@ class Methods:
     async def _servo(self, call: Call) -> dict[str, Any]:
         """`servo`: one streamed setpoint (not logged: clients send up to the loop rate); answers once queued."""
         p = P.servo_params(call.params, self.controller.arm.dof)
-        goal = await self._plan(self.controller.servo, p.q, p.target, epoch=call.epoch)
+        servo = partial(self.controller.servo, allow_uncomfortable=p.allow_uncomfortable)
+        goal = await self._plan(servo, p.q, p.target, epoch=call.epoch)
         return {"q": to_json.numbers(goal)}
 
     async def _poses(self, call: Call) -> dict[str, Any]:

@@ -413,10 +413,11 @@ class ServoParams:
 
     q: np.ndarray | None
     target: Target | None
+    allow_uncomfortable: bool = False  # a target's solution may leave the comfortable ranges
 
 
 def servo_params(params: Any, dof: int) -> ServoParams:
-    """``servo``: ``q`` (dof angles), or ``position`` [x, y, z] with an optional ``rpy``."""
+    """``servo``: ``q`` (dof angles), or ``position`` [x, y, z] with an optional ``rpy`` and ``allow_uncomfortable``."""
     p = Params("servo", params)
     if p.has("q") == p.has("position"):
         raise invalid("q", "give exactly one of q (joint angles) and position (a tool point)")
@@ -425,12 +426,13 @@ def servo_params(params: Any, dof: int) -> ServoParams:
     rpy = p.vector("rpy", 3)
     if rpy is not None and position is None:
         raise invalid("rpy", "goes with position, not with q")
+    allow_uncomfortable = bool(p.boolean("allow_uncomfortable", False))
     p.finish()
     if position is None:
         return ServoParams(np.array(q), None)
     if rpy is None:
-        return ServoParams(None, Target(POSITION, np.array(position)))
-    return ServoParams(None, Target(POSE, np.array(position), rotation=rpy_to_matrix(*rpy)))
+        return ServoParams(None, Target(POSITION, np.array(position)), allow_uncomfortable)
+    return ServoParams(None, Target(POSE, np.array(position), rotation=rpy_to_matrix(*rpy)), allow_uncomfortable)
 
 
 def no_params(method: str, params: Any) -> None:

@@ -75,3 +75,13 @@ def test_plane_arm_reaches_with_the_wrist_in_the_arm_s_plane() -> None:
     assert motion.wait(0).reached
     wrist = arm.joint_frames(bus.positions)[5, :3, 3]  # wrist_angle's origin
     assert abs(wrist[0]) < 1e-3  # the plane through the base axis and a target on the y axis: x = 0
+
+
+def test_a_streamed_setpoint_outside_comfort_is_refused_unless_allowed() -> None:
+    controller, _bus, _clock = stepped_controller(ARM, ARM.rest)
+    near = ARM.fk(ARM.rest + np.radians([2.0, 0.0, 0.0, 0.0, 0.0, 0.0]))[:3, 3]  # one small step from rest
+    with pytest.raises(UnreachableError) as caught:
+        controller.servo(target=make_target(near))
+    assert str(caught.value).startswith("servo: ") and caught.value.data["uncomfortable"]
+    goal = controller.servo(target=make_target(near), allow_uncomfortable=True)
+    assert np.linalg.norm(ARM.fk(goal)[:3, 3] - near) <= 1e-4

@@ -7,7 +7,7 @@ from collections.abc import Iterator
 import pytest
 
 from armd.rpc.jsonrpc import INVALID_PARAMS, RPCError
-from armd.rpc.params import reach_params
+from armd.rpc.params import reach_params, servo_params
 from armd.spec import PlaneSpec
 from tests.support.chains import planar_two_link
 from tests.support.fake_controller import FakeController, serving
@@ -77,3 +77,17 @@ def test_a_bad_plane_names_the_param(plane) -> None:
     with pytest.raises(RPCError) as caught:
         reach_params({"position": POSITION, "plane": plane})
     assert caught.value.code == INVALID_PARAMS and caught.value.data == {"param": "plane"}
+
+
+def test_servo_reads_allow_uncomfortable() -> None:
+    assert servo_params({"position": POSITION, "allow_uncomfortable": True}, 2).allow_uncomfortable is True
+    assert servo_params({"position": POSITION}, 2).allow_uncomfortable is False
+    with pytest.raises(RPCError) as caught:
+        servo_params({"position": POSITION, "allow_uncomfortable": 1}, 2)
+    assert caught.value.data == {"param": "allow_uncomfortable"}
+
+
+def test_servo_hands_allow_uncomfortable_to_the_controller(client: LineClient, fake: FakeController) -> None:
+    assert "result" in client.call("servo", {"position": POSITION, "allow_uncomfortable": True})
+    name, kwargs = fake.calls[-1]
+    assert name == "servo" and kwargs["allow_uncomfortable"] is True

@@ -229,10 +229,18 @@ class FakeController:
         return self._start("play", {"samples": len(recording.t), "speed": speed, "loops": loops}, result, epoch)
 
     def servo(
-        self, q: np.ndarray | None = None, target: Target | None = None, *, epoch: int | None = None
+        self,
+        q: np.ndarray | None = None,
+        target: Target | None = None,
+        *,
+        epoch: int | None = None,
+        allow_uncomfortable: bool = False,
     ) -> np.ndarray:
         """Records the call; the goal is q (or zeros for a Cartesian setpoint)."""
-        self.calls.append(("servo", {"q": q, "target": target}))
+        call: dict[str, Any] = {"q": q, "target": target}
+        if allow_uncomfortable:
+            call["allow_uncomfortable"] = True
+        self.calls.append(("servo", call))
         return np.zeros(self._arm.dof) if q is None else q
 
     def poses(self) -> dict[str, np.ndarray]:
