@@ -244,6 +244,9 @@ def _reach(args: argparse.Namespace, client: ArmClient) -> int:
             print(f"tool at  x {x:+.4f}  y {y:+.4f}  z {z:+.4f} m; error {result['measured_error'] * MM_PER_M:.2f} mm")
         if not result.get("reached", True):
             print(f"target out of reach: moved to the closest pose, {result['position_error'] * MM_PER_M:.1f} mm off")
+        if not result.get("comfortable", True):
+            joints = ", ".join(result.get("uncomfortable", []))
+            print(f"uncomfortable (allowed): {joints} outside the comfortable range")
     return EXIT_OK if result.get("reached", True) else EXIT_CLOSEST
 
 

@@ -415,8 +415,9 @@ class Controller:
         position = self._tool_position(measured)
         error = None if position is None else float(np.linalg.norm(position - target))
         return ReachResult(
-            goal, bool(ik.success), float(ik.position_error), float(ik.rotation_error), position, error
-        )
+            goal, bool(ik.success), float(ik.position_error), float(ik.rotation_error), position, error,
+            ik.comfortable, list(ik.uncomfortable), float(ik.plane_error),
+        )  # fmt: skip
 
     def _reach_linear(
         self,

@@ -6,7 +6,7 @@ a scalar. The socket layer (``armd.rpc.api``) turns these into the contract's JS
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -27,7 +27,11 @@ class JointResult:
 
 @dataclass(frozen=True)
 class ReachResult:
-    """A finished ``reach``: the solver's figures, then the pose measured from the servos."""
+    """A finished ``reach``: the solver's figures, then the pose measured from the servos.
+
+    ``comfortable`` False (only with allow_uncomfortable) lists in ``uncomfortable`` the joints outside
+    their comfortable range; ``plane_error`` [m] is the solver's, 0.0 without a plane.
+    """
 
     q: np.ndarray
     reached: bool
@@ -35,6 +39,9 @@ class ReachResult:
     rotation_error: float
     measured_position: np.ndarray | None
     measured_error: float | None
+    comfortable: bool = True
+    uncomfortable: list[str] = field(default_factory=list)
+    plane_error: float = 0.0
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,7 @@ import pytest
 from armd import Arm, load_arm
 from armd.errors import InvalidParam, UnreachableError
 from armd.ik.target import make_target
+from armd.rpc import to_json
 from armd.spec import PlaneSpec
 from tests.support.chains import with_comfort
 from tests.support.stepped import stepped_controller
@@ -48,8 +49,11 @@ def test_allow_uncomfortable_moves_there() -> None:
         clock.advance(PERIOD)
         controller.step()
     result = motion.wait(0)
-    assert result.reached
+    assert result.reached and not result.comfortable and result.uncomfortable
+    assert set(result.uncomfortable) <= {"shoulder", "elbow", "wrist_angle"}
     assert np.linalg.norm(ARM.fk(bus.positions)[:3, 3] - TARGET) < 1e-3
+    shaped = to_json.motion_result(result)
+    assert shaped["comfortable"] is False and shaped["uncomfortable"] == result.uncomfortable
 
 
 def test_a_plane_naming_a_link_the_arm_lacks_is_an_invalid_param() -> None:
