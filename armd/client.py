@@ -212,6 +212,16 @@ class ArmClient:
     def teach_stop(self) -> dict[str, Any]:
         """Leave teach: torque back on where the hand left each joint: ``{"held": [...]}``."""
         return self.call("teach_stop")
+    def obstacles(self) -> dict[str, Any]:
+        """The run-time obstacles (``obstacles``: what ``set_obstacles`` replaces), their ``version``, and the
+        config's own keep-out shapes (``keep_out``), each as the config writes a shape."""
+        return self.call("obstacles")
+
+    def set_obstacles(self, obstacles: Sequence[dict[str, Any]]) -> dict[str, Any]:
+        """Replace the run-time obstacles by ``obstacles``, shapes in the base frame as the config's
+        ``workspace.keep_out`` writes them (``[]`` clears them); the ``obstacles`` result."""
+        return self.call("set_obstacles", {"obstacles": list(obstacles)})
+
     def park(self, *, speed: float | None = None, wait: bool = True) -> dict[str, Any]:
         """Move to the park pose (the config's sleep pose, else rest), then turn torque off."""
         return self.call("park", _drop_none({"speed": speed, "wait": wait}))

@@ -32,6 +32,7 @@ VERBS: dict[str, str] = {
     "serve": "armd.cli.service",
     "teach": "armd.cli.teach",
     "pose": "armd.cli.poses",
+    "obstacles": "armd.cli.obstacles",
     "jog": "armd.cli.jog",
     "record": "armd.cli.record",
     "play": "armd.cli.record",

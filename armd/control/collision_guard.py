@@ -12,18 +12,27 @@ from __future__ import annotations
 import numpy as np
 
 from armd.arm import Arm
+from armd.collision.model import CollisionModel
 from armd.control.loop import Published
 from armd.control.requests import GripperRequest, MoveRequest, PathRequest
 from armd.motion.collision_check import check_trajectory
 from armd.motion.profile import plan_joint_move
 
 
-def check_request(arm: Arm, request: MoveRequest | PathRequest | GripperRequest, published: Published | None) -> None:
-    """Raise CollisionError when the motion a request asks for would collide (the gripper is not checked)."""
+def check_request(
+    arm: Arm,
+    request: MoveRequest | PathRequest | GripperRequest,
+    published: Published | None,
+    model: CollisionModel | None = None,
+) -> None:
+    """Raise CollisionError when the motion a request asks for would collide (the gripper is not checked).
+
+    ``model``: what to check against (default: the config's obstacles; the controller adds the run-time ones).
+    """
     if isinstance(request, GripperRequest):
         return
     if isinstance(request, PathRequest):
-        check_trajectory(arm, request.trajectory, request.motion.kind)
+        check_trajectory(arm, request.trajectory, request.motion.kind, model)
         return
     start = None if published is None else published.setpoint
     if start is None and published is not None and published.bus_state is not None:
@@ -31,4 +40,4 @@ def check_request(arm: Arm, request: MoveRequest | PathRequest | GripperRequest,
     if start is None or not np.all(np.isfinite(start)):
         return  # not known where the arm is: the loop refuses to move it anyway
     trajectory = plan_joint_move(start, request.goal, request.velocity, request.acceleration)
-    check_trajectory(arm, trajectory, request.motion.kind)
+    check_trajectory(arm, trajectory, request.motion.kind, model)

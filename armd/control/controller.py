@@ -23,8 +23,10 @@ import numpy as np
 from armd.arm import Arm
 from armd.control.collision_guard import check_request
 from armd.control.loop import GRIPPER_TOLERANCE, Command, ControlLoop, Mode, Published, park_pose, refusal
+from armd.control.obstacle_watch import ObstacleSet, obstacle_set
 from armd.control.recovery import Recovery
 from armd.control.requests import (
+    REQUESTER,
     CallRequest,
     GripperRequest,
     HoldRequest,
@@ -48,6 +50,7 @@ from armd.spec import (
     EXIT_POLICIES,
     FAULT_POLICIES,
     ControllerSpec,
+    ObstacleSpec,
     check_pose_name,
     joint_range_text,
     joint_value_text,
@@ -90,6 +93,8 @@ class Controller:
         self._poses_lock = threading.Lock()
         self._poses = {name: np.array(q, dtype=float) for name, q in arm.spec.poses.items()}  # replaced, never mutated
         self._state_cache: tuple[Published, ArmState] | None = None  # a flood of state calls costs one FK a cycle
+        self._obstacles_lock = threading.Lock()
+        self._obstacles = obstacle_set(arm, (), 0)  # the run-time obstacles; replaced whole by set_obstacles
 
     @property
     def arm(self) -> Arm:
@@ -229,8 +234,11 @@ class Controller:
             self._loop.requests.put(request)
 
     def _submit(self, request: MoveRequest | PathRequest | GripperRequest, epoch: int) -> Motion:
-        """Check the motion for collisions, queue it (see ``_queue``) and return its motion."""
-        check_request(self._arm, request, self._loop.published)
+        """Check the motion for collisions (run-time obstacles too), queue it (see ``_queue``), return its motion."""
+        obstacles = self._obstacles
+        check_request(self._arm, request, self._loop.published, obstacles.full)
+        if not isinstance(request, GripperRequest):
+            request.obstacles = obstacles.version  # a later set_obstacles: the loop watches this motion
         self._queue(request, epoch)
         return request.motion
 
@@ -337,6 +345,24 @@ class Controller:
                 known = ", ".join(sorted(self._poses)) or "none"
                 raise InvalidParam("name", f"unknown pose {name!r} (poses: {known})")
             self._poses = {key: value for key, value in self._poses.items() if key != name}
+
+    def obstacles(self) -> ObstacleSet:
+        """The run-time obstacles (and their version); the config's own are in ``arm.spec.workspace.keep_out``."""
+        return self._obstacles
+
+    def set_obstacles(self, obstacles: tuple[ObstacleSpec, ...]) -> ObstacleSet:
+        """Replace the run-time obstacles (validated: ``armd.rpc.params.set_obstacles_params``); logged with who asked.
+
+        Every motion queued from now on is checked against them; the loop watches the motions
+        checked before, each period, and brakes one that would come too close (``armd.control.obstacle_watch``).
+        """
+        with self._obstacles_lock:
+            changed = obstacle_set(self._arm, tuple(obstacles), self._obstacles.version + 1)
+            self._loop.obstacle_watch = changed.watch
+            self._obstacles = changed
+        names = ", ".join(f"{o.name} ({o.shape.kind})" for o in changed.obstacles) or "none"
+        log.info("run-time obstacles set by %s (version %d): %s", REQUESTER.get(), changed.version, names)
+        return changed
 
     def reach(
         self,
@@ -639,6 +665,7 @@ class Controller:
             teaching=tuple(self._arm.joint_names[i] for i in published.teaching),
             time=None if bus_state is None else bus_state.timestamp,
             limp=published.limp,
+            obstacles_version=self._obstacles.version,
         )
 
     def _loop_timing(self) -> tuple[float | None, float | None]:

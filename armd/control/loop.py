@@ -26,8 +26,10 @@ import numpy as np
 from armd.arm import Arm
 from armd.control import teach
 from armd.control.faults import Fault, FaultMonitor, estop_fault, latched_error, only_estop
+from armd.control.obstacle_watch import Hit, ObstacleWatch
 from armd.control.recovery import Limp, Recovery, recover
 from armd.control.requests import (
+    UNCHECKED,
     CallRequest,
     GripperRequest,
     HoldRequest,
@@ -37,7 +39,7 @@ from armd.control.requests import (
     StopRequest,
     interrupted,
 )
-from armd.errors import BusCommandError, BusError, MotionError, TorqueOffError
+from armd.errors import BusCommandError, BusError, CollisionError, MotionError, TorqueOffError
 from armd.hal.interface import BusState, ServoBus
 from armd.motion.profile import Trajectory, full_acceleration, plan_joint_move, plan_stop, scaled_limits
 from armd.spec import ControllerSpec, joint_range_text, joint_value_text
@@ -176,6 +178,8 @@ class ControlLoop:
         self._q_goal: np.ndarray | None = None
         self._trajectory: Trajectory | None = None
         self._trajectory_elapsed = 0.0  # how far along the active trajectory the setpoint is [s]
+        self._checked_against: int | None = None  # the obstacles version the trajectory was checked at (None: a brake)
+        self.obstacle_watch: ObstacleWatch | None = None  # the run-time obstacles, handed over by the controller
         self._setpoint_time = 0.0  # when the current setpoint was sampled [s, loop clock]
         self._motion: Motion | None = None
         self._waiting: HoldRequest | None = None  # a linear reach waiting for the brake to end
@@ -347,7 +351,7 @@ class ControlLoop:
         else:
             trajectory = request.trajectory
         self._interrupt_motion("preempted")
-        self._set_trajectory(trajectory)
+        self._set_trajectory(trajectory, request.obstacles)
         self._motion = motion
         self._q_goal = trajectory.goal.copy()
         self._parking = isinstance(request, MoveRequest) and request.park
@@ -411,8 +415,13 @@ class ControlLoop:
         self._settle_start = None
         self._version += 1
 
-    def _set_trajectory(self, trajectory: Trajectory) -> None:
-        """Follow ``trajectory``, which starts at the current setpoint (so it joins in without a jump)."""
+    def _set_trajectory(self, trajectory: Trajectory, checked: int | None = None) -> None:
+        """Follow ``trajectory``, which starts at the current setpoint (so it joins in without a jump).
+
+        ``checked``: the version of the run-time obstacles it was checked against (``_watch_obstacles``);
+        None for a brake, which is what meeting an obstacle would do anyway.
+        """
+        self._checked_against = checked
         self._trajectory = trajectory
         self._trajectory_elapsed = 0.0
         self._settle_start = None
@@ -463,11 +472,42 @@ class ControlLoop:
         if self._trajectory is not None:
             self._trajectory_elapsed += min(now - self._setpoint_time, self._period * LATE_CYCLE_STEPS)
             self._setpoint, self._velocity = self._trajectory.sample(self._trajectory_elapsed)
+            self._watch_obstacles()
             if self._trajectory_elapsed >= self._trajectory.duration:
                 self._settle(now)
         self._setpoint_time = now
         if self._gripper_motion is not None:
             self._watch_gripper(now)
+
+    def _watch_obstacles(self) -> None:
+        """Brake before a run-time obstacle set since the trajectory was checked (``armd.control.obstacle_watch``)."""
+        watch, checked = self.obstacle_watch, self._checked_against
+        if watch is None or checked is None or checked == watch.version or self._trajectory is None:
+            return
+        assert self._setpoint is not None  # a trajectory is followed from a setpoint
+        ahead = self._trajectory_elapsed + self._period
+        hit = watch.hit(self._setpoint, self._trajectory, ahead, self._full_acceleration)
+        if hit is not None:
+            self._obstacle_stop(hit)
+
+    def _obstacle_stop(self, hit: Hit) -> None:
+        """Stop as ``stop`` does; the motion's waiter gets -32004 with the pair, the time along it and the poses."""
+        kind = self._motion.kind if self._motion is not None else "parking" if self._parking else "motion"
+        depth = -hit.clearance * 1000.0
+        message = (
+            f"{kind}: stopped: a run-time obstacle is in the way: {hit.pair[0]} with {hit.pair[1]} "
+            f"({depth:.1f} mm inside the margin) ahead at t = {self._trajectory_elapsed:.2f} s"
+        )
+        data = {
+            "pair": list(hit.pair), "time": self._trajectory_elapsed, "q": [float(x) for x in hit.q],
+            "clearance": hit.clearance, "stopped_at": [float(x) for x in np.asarray(self._setpoint)],
+        }  # fmt: skip
+        log.warning("%s; braking", message)
+        if self._motion is not None:
+            motion, self._motion = self._motion, None
+            motion.fail(CollisionError(message, data))
+        self._cause = f"run-time obstacle {hit.pair[1]}"
+        self._stop(StopRequest(reason="stop"))
 
     def _settle(self, now: float) -> None:
         """At the end of a trajectory: complete its motion once the servos are close or the settle time is up."""
@@ -502,7 +542,7 @@ class ControlLoop:
             return
         velocity, acceleration = scaled_limits(self._arm, self.settings.speed)
         trajectory = plan_joint_move(self._setpoint, pose, velocity, acceleration)
-        self._set_trajectory(trajectory)
+        self._set_trajectory(trajectory, UNCHECKED)
         self._q_goal = trajectory.goal.copy()
         self._parking = True
 

@@ -25,6 +25,8 @@ if TYPE_CHECKING:
     from armd.motion.profile import Trajectory
 
 
+UNCHECKED = -1  # the obstacles version of a motion no run-time obstacle set was checked against
+
 REQUESTER: ContextVar[str] = ContextVar("armd_requester", default="the service")
 """Who the requests made in this context come from, for the log ("uid 1000 pid 4242")."""
 
@@ -110,6 +112,7 @@ class MoveRequest:
     acceleration: np.ndarray
     hold_after: float | None = None  # a streamed setpoint: brake and hold if no request follows within this [s]
     park: bool = False  # once arrived, torque off (the arm rests in this pose)
+    obstacles: int = UNCHECKED  # the version of the run-time obstacles it was checked against
     by: str = field(default_factory=_requester)
 
 
@@ -120,6 +123,7 @@ class PathRequest:
     motion: Motion
     trajectory: Trajectory
     version: int
+    obstacles: int = UNCHECKED  # the version of the run-time obstacles it was checked against
     by: str = field(default_factory=_requester)
 
 

@@ -80,6 +80,7 @@ class ArmState:
     teaching: tuple[str, ...] = ()  # the joints limp for teaching by hand
     time: float | None = None  # when the servos were read [s, monotonic clock]; None before the first read
     limp: tuple[Limp, ...] = ()  # servos without torque while the rest of the arm holds
+    obstacles_version: int = 0  # how many times the run-time obstacles were set: a client refetches them on a change
 
     @property
     def moving(self) -> bool:

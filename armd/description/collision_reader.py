@@ -185,21 +185,27 @@ def _workspace(r: NodeReader, node: yaml.Node | None) -> WorkspaceSpec:
     values = r.mapping(node, "workspace", ("z_min", "bounds", "keep_out")) or {}
     z_min = r.number(values["z_min"], "workspace.z_min") if "z_min" in values else None
     bounds = _bounds(r, values["bounds"]) if "bounds" in values else None
+    obstacles = read_keep_out(r, values["keep_out"], "workspace.keep_out", "keep_out") if "keep_out" in values else ()
+    return WorkspaceSpec(z_min=z_min, bounds=bounds, keep_out=obstacles)
+
+
+def read_keep_out(r: NodeReader, node: yaml.Node, path: str, unnamed: str) -> tuple[ObstacleSpec, ...]:
+    """A list of keep-out shapes in the base frame, each with an optional unique ``name`` (default
+    ``<unnamed>[index]``): the config's ``workspace.keep_out`` and the run-time obstacles alike."""
     obstacles: list[ObstacleSpec] = []
-    if "keep_out" in values:
-        seen: set[str] = set()
-        for index, item in enumerate(r.sequence(values["keep_out"], "workspace.keep_out") or []):
-            path = child("workspace.keep_out", index)
-            shape = _shape(r, item, path, extra=("name",))
-            name_node = _value(item, "name")
-            name = r.text(name_node, child(path, "name")) if name_node is not None else f"keep_out[{index}]"
-            if name is not None and name in seen:
-                r.error(name_node, child(path, "name"), f"duplicate obstacle name {name!r}")
-                name = None
-            if shape is not None and name is not None:
-                seen.add(name)
-                obstacles.append(ObstacleSpec(name=name, shape=shape))
-    return WorkspaceSpec(z_min=z_min, bounds=bounds, keep_out=tuple(obstacles))
+    seen: set[str] = set()
+    for index, item in enumerate(r.sequence(node, path) or []):
+        where = child(path, index)
+        shape = _shape(r, item, where, extra=("name",))
+        name_node = _value(item, "name")
+        name = r.text(name_node, child(where, "name")) if name_node is not None else f"{unnamed}[{index}]"
+        if name is not None and name in seen:
+            r.error(name_node, child(where, "name"), f"duplicate obstacle name {name!r}")
+            name = None
+        if shape is not None and name is not None:
+            seen.add(name)
+            obstacles.append(ObstacleSpec(name=name, shape=shape))
+    return tuple(obstacles)
 
 
 def _bounds(r: NodeReader, node: yaml.Node) -> tuple[tuple[float, float, float], tuple[float, float, float]] | None:

@@ -84,9 +84,12 @@ def _cleared(model: CollisionModel, arm: Arm, coarse: np.ndarray, q: np.ndarray)
     return np.all(lowest >= allowance, axis=1)
 
 
-def check_trajectory(arm: Arm, trajectory: Trajectory, kind: str) -> None:
-    """Raise CollisionError if the trajectory comes closer than the margin anywhere (see the module doc)."""
-    model = collision_model(arm)
+def check_trajectory(arm: Arm, trajectory: Trajectory, kind: str, model: CollisionModel | None = None) -> None:
+    """Raise CollisionError if the trajectory comes closer than the margin anywhere (see the module doc).
+
+    ``model``: the arm's collision model to check with (default: with the config's obstacles).
+    """
+    model = collision_model(arm) if model is None else model
     if not model.pairs:
         return
     coarse = sample_times(model, arm, trajectory.duration, RESOLUTION * COARSE)

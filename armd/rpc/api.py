@@ -23,9 +23,11 @@ contract's JSON (``armd.rpc.to_json``). One action, in its three places:
     torque          torque                armd torque on|off
     clear_faults    clear_faults          armd clear
     config          config                (the joint names of the tables)
+    obstacles       obstacles             armd obstacles (armd.cli.obstacles)
+    set_obstacles   set_obstacles         armd obstacles set|add|clear
 
 Planning calls (reach, move_joints, home, park, gripper, play, servo, torque, clear_faults, teach,
-teach_stop) run on a small thread pool, so IK never blocks the event loop; ``stop``, ``state`` and
+teach_stop, set_obstacles) run on a small thread pool, so IK never blocks the event loop; ``stop``, ``state`` and
 ``config`` are quick and run inline, so a ``stop`` is never queued behind planning. A pending
 ``wait`` holds no thread: the motion's done callback settles an asyncio future.
 """
@@ -45,6 +47,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from armd.arm import Arm
+from armd.control.obstacle_watch import ObstacleSet, taken_names
 from armd.control.recovery import Recovery
 from armd.control.requests import REQUESTER
 from armd.control.results import ArmState, MotionResult
@@ -54,6 +57,7 @@ from armd.motion.recording import Recording
 from armd.rpc import params as P
 from armd.rpc import to_json
 from armd.rpc.jsonrpc import INTERNAL_ERROR, INVALID_PARAMS, METHOD_NOT_FOUND, RPCError
+from armd.spec import ObstacleSpec
 
 log = logging.getLogger(__name__)
 
@@ -61,7 +65,7 @@ PLANNER_THREADS = 4
 LOGGED_PARAMS_CHARS = 200
 LOGGED_METHODS = frozenset({
     "reach", "move_joints", "home", "park", "gripper", "play", "stop", "torque", "clear_faults", "teach",
-    "teach_stop", "set_pose", "delete_pose",
+    "teach_stop", "set_pose", "delete_pose", "set_obstacles",
 })  # fmt: skip
 
 
@@ -167,6 +171,12 @@ class ControllerAPI(Protocol):
     def end_teach(self) -> tuple[str, ...]:
         """Leave teach, goal = measured before torque returns; the joints that were limp."""
 
+    def obstacles(self) -> ObstacleSet:
+        """The run-time obstacles and their version."""
+
+    def set_obstacles(self, obstacles: tuple[ObstacleSpec, ...]) -> ObstacleSet:
+        """Replace the run-time obstacles: new motions are checked against them, running ones watched."""
+
     def state(self) -> ArmState:
         """The latest published state."""
 
@@ -191,6 +201,7 @@ class Methods:
         self._planner = ThreadPoolExecutor(PLANNER_THREADS, thread_name_prefix="armd-plan")
         self._config = to_json.arm_description(controller.arm)
         self._has_gripper = controller.arm.spec.gripper is not None
+        self._taken_names = taken_names(controller.arm)  # what a run-time obstacle may not be called
         # The socket API's index: method name -> its handler below (same name, with a leading underscore).
         self._table: dict[str, Handler] = {
             "reach": self._reach,
@@ -210,6 +221,8 @@ class Methods:
             "delete_pose": self._delete_pose,
             "teach": self._teach,
             "teach_stop": self._teach_stop,
+            "obstacles": self._obstacles,
+            "set_obstacles": self._set_obstacles,
         }
         if self._has_gripper:
             self._table["gripper"] = self._gripper
@@ -384,6 +397,20 @@ class Methods:
         P.no_params("teach_stop", call.params)
         held = await self._plan(self.controller.end_teach)
         return {"held": list(held)}
+
+    async def _obstacles(self, call: Call) -> dict[str, Any]:
+        """`obstacles`: the run-time set (what `set_obstacles` replaces), its version, the config's keep-out shapes."""
+        P.no_params("obstacles", call.params)
+        return self._obstacle_list(self.controller.obstacles())
+
+    def _obstacle_list(self, current: ObstacleSet) -> dict[str, Any]:
+        """The `obstacles` result of one set."""
+        return to_json.obstacles(current.version, current.obstacles, self.controller.arm.spec.workspace.keep_out)
+
+    async def _set_obstacles(self, call: Call) -> dict[str, Any]:
+        """`set_obstacles`: replace the run-time set (validated at the wire by the config's own shape reader)."""
+        obstacles = P.set_obstacles_params(call.params, self._taken_names)
+        return self._obstacle_list(await self._plan(self.controller.set_obstacles, obstacles))
 
     async def _subscribe(self, call: Call) -> dict[str, Any]:
         """`subscribe`: state notifications on this connection at rate_hz."""

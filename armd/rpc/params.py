@@ -10,18 +10,22 @@ judge (a joint outside its limits, a pose name, a gripper width) the controller 
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from armd.description.runtime_obstacles import ObstacleProblem, read_obstacles
 from armd.errors import ConfigError, suggestion
 from armd.ik.target import AXIS, POSE, POSITION, Target
 from armd.kinematics.transforms import is_rotation, rpy_to_matrix
 from armd.motion.playback import SPEED_RANGE as PLAY_SPEED_RANGE
 from armd.motion.recording import Recording, parse_recording
+from armd.rpc import to_json
 from armd.rpc.jsonrpc import INVALID_PARAMS, RPCError
+from armd.spec import ObstacleSpec
 
 MAX_SUBSCRIBE_HZ = 100.0
 MIN_SUBSCRIBE_HZ = 0.1  # slower than one notification in 10 s is no subscription (and 1e-310 Hz is an infinite period)
@@ -32,6 +36,10 @@ MAX_COORDINATE_M = 100.0  # no arm reaches farther; larger coordinates only brea
 GRIPPER_ACTIONS = ("open", "close")
 MAX_PLAY_LOOPS = 1000
 RELATIVE_FRAMES = ("base", "tool")
+MAX_OBSTACLES = 64  # run-time obstacles at once: a desk's objects, not a point cloud
+MAX_OBSTACLE_NAME_CHARS = 64
+OBSTACLE_POINTS = ("center", "from", "to")  # a run-time shape's coordinates [m], each within ±MAX_COORDINATE_M
+OBSTACLE_LENGTHS = ("size", "radius")  # and its lengths [m], at most MAX_COORDINATE_M
 
 
 def clip(text: str, limit: int) -> str:
@@ -115,6 +123,10 @@ class Params:
         """The raw value of a param, marking it as read."""
         self._read.add(name)
         return self._params.get(name)
+
+    def raw(self, name: str) -> Any:
+        """A param as given (None when absent), for a value its own reader checks."""
+        return self._take(name)
 
     def number(self, name: str, *, required: bool = False) -> float | None:
         """A finite number (not a boolean)."""
@@ -426,3 +438,47 @@ def park_params(params: Any) -> ParkParams:
     wait = bool(p.boolean("wait", True))
     p.finish()
     return ParkParams(speed, wait)
+
+
+def set_obstacles_params(params: Any, reserved: frozenset[str]) -> tuple[ObstacleSpec, ...]:
+    """``set_obstacles``: ``obstacles``, a list of at most MAX_OBSTACLES shapes in the config's ``workspace.keep_out``
+    schema (read by the config's own reader), coordinates and lengths within MAX_COORDINATE_M, names unique
+    and none of ``reserved`` (the arm's bodies, the config's obstacles, floor, bounds)."""
+    p = Params("set_obstacles", params)
+    value = p.raw("obstacles")
+    p.finish()
+    if value is None:
+        raise invalid("obstacles", "is required (a list of shapes; [] clears the run-time obstacles)")
+    if not isinstance(value, list):
+        raise invalid("obstacles", f"must be a list of shapes, got {shown(value)}")
+    if len(value) > MAX_OBSTACLES:
+        raise invalid("obstacles", f"at most {MAX_OBSTACLES} shapes, got {len(value)}")
+    try:
+        obstacles = read_obstacles(value, "obstacles")
+    except ObstacleProblem as problem:
+        raise _obstacle_error(problem.path, problem.message) from None
+    for index, obstacle in enumerate(obstacles):
+        where = f"obstacles[{index}]"
+        if len(obstacle.name) > MAX_OBSTACLE_NAME_CHARS:
+            raise _obstacle_error(f"{where}.name", f"must be at most {MAX_OBSTACLE_NAME_CHARS} characters")
+        if obstacle.name in reserved:
+            raise _obstacle_error(
+                f"{where}.name", f"{clip(obstacle.name, SHOWN_CHARS)!r} already names a body of the arm or an obstacle "
+                "of its config; choose another",
+            )  # fmt: skip
+        fields = to_json.obstacle(obstacle)
+        for key in (*OBSTACLE_POINTS, *OBSTACLE_LENGTHS):
+            for axis, number in enumerate(np.atleast_1d(fields.get(key, []))):
+                if abs(number) > MAX_COORDINATE_M:
+                    field = f"{where}.{key}" + (f"[{axis}]" if isinstance(fields[key], list) else "")
+                    raise _obstacle_error(field, f"must be within ±{MAX_COORDINATE_M:g} m, got {number:g}")
+    return obstacles
+
+
+def _obstacle_error(path: str, message: str) -> ParamError:
+    """-32602 naming a run-time obstacle's field (``obstacles[3].radius``); ``data.index`` is the entry's index."""
+    error = invalid(path, message)
+    entry = re.match(r"obstacles\[(\d+)\]", path)
+    if entry is not None:
+        error.data["index"] = int(entry.group(1))
+    return error

@@ -16,6 +16,7 @@ from armd.arm import Arm
 from armd.control.recovery import Recovery
 from armd.control.results import ArmState, MotionResult
 from armd.hal.interface import ServoReading
+from armd.spec import BoxSpec, CapsuleSpec, ObstacleSpec
 
 
 def number(value: float | None) -> float | None:
@@ -72,6 +73,7 @@ def state(snapshot: ArmState, *, gripper: bool) -> dict[str, Any]:
         "teaching": list(snapshot.teaching),
         "time": number(snapshot.time),
         "limp": [s.as_dict() for s in snapshot.limp],
+        "obstacles_version": snapshot.obstacles_version,
     }
     if gripper:
         shaped["gripper_width"] = number(snapshot.gripper_width)
@@ -98,3 +100,25 @@ def arm_description(arm: Arm) -> dict[str, Any]:
     description["dof"] = arm.dof
     description["joint_names"] = list(arm.joint_names)
     return description
+
+
+def obstacle(entry: ObstacleSpec) -> dict[str, Any]:
+    """A keep-out shape as the config writes it (and ``set_obstacles`` takes it): name, type and its fields [m]."""
+    shape = entry.shape
+    fields: dict[str, Any] = {"name": entry.name, "type": shape.kind}
+    if isinstance(shape, BoxSpec):
+        fields.update(center=list(shape.origin.xyz), size=list(shape.size), rpy=list(shape.origin.rpy))
+    elif isinstance(shape, CapsuleSpec):
+        fields.update({"from": list(shape.start), "to": list(shape.end), "radius": shape.radius})
+    else:
+        fields.update(center=list(shape.center), radius=shape.radius)
+    return fields
+
+
+def obstacles(version: int, run_time: tuple[ObstacleSpec, ...], keep_out: tuple[ObstacleSpec, ...]) -> dict[str, Any]:
+    """The ``obstacles`` result: the run-time set (what ``set_obstacles`` replaces), its version, the config's own."""
+    return {
+        "obstacles": [obstacle(o) for o in run_time],
+        "version": version,
+        "keep_out": [obstacle(o) for o in keep_out],
+    }

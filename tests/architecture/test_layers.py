@@ -28,7 +28,9 @@ ALLOWED: dict[str, set[str]] = {
     "hal": {"errors", "spec", "dynamixel"},
     "sim": {"errors", "spec", "dynamixel", "kinematics"},  # the load model uses the arm's FK
     "control": {"errors", "spec", "kinematics", "collision", "ik", "arm", "motion", "hal", "dynamixel"},
-    "rpc": {"errors", "spec", "kinematics", "collision", "ik", "arm", "motion", "control", "hal"},
+    "rpc": {  # params read run-time obstacles with the config's own shape reader (description)
+        "errors", "spec", "description", "kinematics", "collision", "ik", "arm", "motion", "control", "hal",
+    },
     "client": {"errors", "rpc"},
     "service": {"errors", "spec", "description", "arm", "control", "hal", "sim", "rpc", "dynamixel"},
     "cli": {

@@ -77,7 +77,7 @@ def test_the_collision_guard_sees_it_before_it_is_queued(kind: str, monkeypatch:
     controller, bus, clock = started()
     seen: list[MoveRequest | PathRequest] = []
 
-    def colliding(arm, request, published) -> None:
+    def colliding(arm, request, published, model=None) -> None:
         seen.append(request)
         raise CollisionError("would collide", {})
 

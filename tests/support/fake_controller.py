@@ -16,11 +16,12 @@ import numpy as np
 from armd.arm import Arm
 from armd.control.faults import Fault
 from armd.control.loop import Mode
+from armd.control.obstacle_watch import ObstacleSet, obstacle_set
 from armd.control.results import ArmState, GripperResult, JointResult, MotionResult, PlayResult, ReachResult
 from armd.errors import FaultLatchedError, InvalidParam, MotionInterrupted, UnreachableError
 from armd.ik.target import Target
 from armd.motion.recording import Recording
-from armd.spec import ArmSpec
+from armd.spec import ArmSpec, ObstacleSpec
 
 REACH_LIMIT = 0.5
 GATE_TIMEOUT = 30.0  # how long a gated motion call waits for the test to open the gate [s]
@@ -85,6 +86,7 @@ class FakeController:
         self.plan_gate: threading.Event | None = None  # when set by a test, motion calls wait for it (slow planning)
         self.planning = threading.Event()  # set when a motion call starts (before the gate)
         self._lock = threading.Lock()
+        self._obstacles = obstacle_set(self._arm, (), 0)
 
     @property
     def arm(self) -> Arm:
@@ -233,6 +235,16 @@ class FakeController:
     def delete_pose(self, name: str) -> None:
         """Records the call."""
         self.calls.append(("delete_pose", {"name": name}))
+
+    def obstacles(self) -> ObstacleSet:
+        """The run-time obstacles last set (none at first)."""
+        return self._obstacles
+
+    def set_obstacles(self, obstacles: tuple[ObstacleSpec, ...]) -> ObstacleSet:
+        """Records the call and keeps the set."""
+        self.calls.append(("set_obstacles", {"obstacles": obstacles}))
+        self._obstacles = obstacle_set(self._arm, obstacles, self._obstacles.version + 1)
+        return self._obstacles
 
     def teach(self, joints: Sequence[str] | None = None) -> tuple[str, ...]:
         """Records the call; the named joints (default all but the first) are "limp"."""
