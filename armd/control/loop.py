@@ -485,7 +485,7 @@ class ControlLoop:
         if watch is None or checked is None or checked == watch.version or self._trajectory is None:
             return
         assert self._setpoint is not None  # a trajectory is followed from a setpoint
-        ahead = self._trajectory_elapsed + self._period
+        ahead = self._trajectory_elapsed + self._period * LATE_CYCLE_STEPS  # the farthest the next cycle may advance
         hit = watch.hit(self._setpoint, self._trajectory, ahead, self._full_acceleration)
         if hit is not None:
             self._obstacle_stop(hit)

@@ -13,7 +13,8 @@ costs one batched FK of the look-ahead poses; only poses near one get exact dist
 Look-ahead: a stop is a normal decelerating stop (``plan_stop``: every joint brakes at once, keeping
 their velocity ratios, so the arm stops along a straight joint-space segment). To stop *before*
 contact, each period checks where the arm would go if it only started braking next period: the
-path from the setpoint to the next period's setpoint, then that setpoint's braking segment, sampled
+path from the setpoint to the next period's setpoint (as far as a late cycle may advance it), then
+that setpoint's braking segment, sampled
 so that no shape point moves more than ``RESOLUTION`` between samples (at most ``MAX_SAMPLES``).
 When that path comes closer than the margin, the loop brakes now, from this period's setpoint,
 whose braking path the previous period found free. A motion that starts inside a new obstacle's
