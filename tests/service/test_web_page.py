@@ -1,8 +1,8 @@
 """End to end in a real browser: `armd serve --sim --http` and the page in headless Chromium.
 
-The page must draw the pose the daemon's FK computes, move the arm from its reach form, stop a
-running move with STOP, latch an emergency stop on a long press, and show a servo's fault in the
-fault panel and clear it from there.
+The page must draw the pose the daemon's FK computes and the run-time obstacles, move the arm
+from its reach form, stop a running move with STOP, latch an emergency stop on a long press, and
+show a servo's fault in the fault panel and clear it from there.
 """
 
 from __future__ import annotations
@@ -41,6 +41,7 @@ MAX_MEASURED_ERROR_M = 0.002
 SLOW = 0.15  # a speed fraction that makes a long move last long enough to interrupt
 WAIT_MS = START_TIMEOUT_S * 1000
 SCREENSHOT_ENV = "ARMD_SCREENSHOT"  # where to keep the screenshot (the README's), besides the test's own
+CRATE = {"name": "crate", "type": "box", "center": [0.2, -0.25, 0.05], "size": [0.08, 0.08, 0.1], "rpy": [0, 0, 0.4]}
 
 
 @pytest.fixture(scope="module")
@@ -101,7 +102,7 @@ def wait_in_page(page: Any, expression: str) -> None:
     wait_for(lambda: page.evaluate(expression), what=expression)
 
 
-def test_the_page_draws_the_pose_of_the_daemons_fk(page: Any, service: Service, tmp_path: Path) -> None:
+def test_the_page_draws_the_pose_of_the_daemons_fk(page: Any, service: Service) -> None:
     arm = load_arm(CONFIG)
     q, tool, _ = drawn(page)
     assert np.allclose(tool, arm.fk(q)[:3, 3], atol=FK_TOLERANCE, rtol=0)
@@ -109,9 +110,24 @@ def test_the_page_draws_the_pose_of_the_daemons_fk(page: Any, service: Service, 
     assert shapes > 0 and page.evaluate("armd.view.draw(), armd.view.shapesDrawn") == shapes
     subscriptions = [json.loads(frame) for frame in page.sent_frames if '"subscribe"' in frame]
     assert subscriptions and subscriptions[0]["params"]["rate_hz"] >= 30
-    for path in filter(None, [tmp_path / "page.png", os.environ.get(SCREENSHOT_ENV)]):
-        page.screenshot(path=str(path))
-        assert Path(path).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_obstacles_set_over_the_socket_appear_in_the_scene(page: Any, service: Service, tmp_path: Path) -> None:
+    """Also takes the README's screenshot (with ARMD_SCREENSHOT=docs/web-page.png), a box on the table in it."""
+    config_shapes = page.evaluate("armd.view.shapesDrawn")
+    with service.client() as client:
+        listed = client.set_obstacles([CRATE])
+    try:
+        wait_in_page(page, "armd.view.obstaclesDrawn.includes('crate')")
+        assert page.evaluate("armd.view.obstacles") == listed["obstacles"]  # as the service lists it
+        assert page.evaluate("armd.view.draw(), armd.view.shapesDrawn") == config_shapes  # drawn apart from those
+        for path in filter(None, [tmp_path / "page.png", os.environ.get(SCREENSHOT_ENV)]):
+            page.screenshot(path=str(path))
+            assert Path(path).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    finally:
+        with service.client() as client:
+            client.set_obstacles([])
+    wait_in_page(page, "armd.view.obstaclesDrawn.length === 0")  # a change is picked up from the state stream
 
 
 def test_a_state_with_an_unread_joint_keeps_the_last_drawn_pose(page: Any) -> None:

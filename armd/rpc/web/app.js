@@ -122,8 +122,24 @@ async function start() {
     app.view = new View($("view"), app.config);
     buildControls(app.config);
   }
+  await fetchObstacles();
   await app.rpc.call("subscribe", { rate_hz: STATE_RATE_HZ });
   app.ready = true;
+}
+
+// The run-time obstacles: fetched on load, and again whenever a state's obstacles_version says they changed.
+async function fetchObstacles() {
+  if (app.fetchingObstacles) return;
+  app.fetchingObstacles = true;
+  try {
+    const listed = await app.rpc.call("obstacles");
+    app.obstaclesVersion = listed.version;
+    app.view.set({ obstacles: listed.obstacles });
+  } catch (error) {
+    say(`obstacles: ${error.message}`, true);
+  } finally {
+    app.fetchingObstacles = false;
+  }
 }
 
 function onNotify(method, params) {
@@ -131,6 +147,7 @@ function onNotify(method, params) {
   app.state = params;
   app.states += 1;
   showState(params);
+  if (params.obstacles_version !== app.obstaclesVersion) fetchObstacles();
 }
 
 function showState(state) {

@@ -126,7 +126,15 @@ function place(frame, point) {
 }
 
 const COLOURS = { x: "#d33", y: "#2a2", z: "#36d", arm: "#4a5866", joint: "#f2a93b", preview: "rgba(240,140,30,0.45)",
-  shape: "rgba(60,130,200,0.25)", obstacle: "rgba(200,40,40,0.35)" };
+  shape: "rgba(60,130,200,0.25)", obstacle: "rgba(200,40,40,0.35)", runTime: "rgba(230,120,0,0.85)" };
+
+// A shape as the socket writes it (the config's keep-out schema: type, center, size, rpy, from, to, radius)
+// in the form the config method gives (kind, origin, start, end), which drawShape draws.
+export function shapeOf(entry) {
+  if (entry.type === "box") return { kind: "box", size: entry.size, origin: { xyz: entry.center || [0, 0, 0], rpy: entry.rpy || [0, 0, 0] } };
+  if (entry.type === "sphere") return { kind: "sphere", center: entry.center, radius: entry.radius };
+  return { kind: "capsule", start: entry.from, end: entry.to, radius: entry.radius };
+}
 
 export class View {
   constructor(canvas, config) {
@@ -138,6 +146,8 @@ export class View {
     this.previewQ = null; // slider pose, drawn as a ghost
     this.goal = null; // tool position of the goal pose
     this.target = null; // the last IK target sent from this page
+    this.obstacles = []; // the run-time obstacles (the `obstacles` method's), drawn in their own colour
+    this.obstaclesDrawn = []; // their names, as last drawn (for the tests)
     this.drawnQ = null;
     this.drawnTool = null;
     this.frames = 0;
@@ -229,6 +239,10 @@ export class View {
     this.shapesDrawn = 0;
     const workspace = this.config.workspace || { keep_out: [] };
     workspace.keep_out.forEach((obstacle) => this.drawShape(at, line, dotAt, IDENTITY, obstacle.shape, COLOURS.obstacle, focal));
+    const drawnBefore = this.shapesDrawn; // the run-time obstacles are counted apart from the config's shapes
+    this.obstacles.forEach((entry) => this.drawShape(at, line, dotAt, IDENTITY, shapeOf(entry), COLOURS.runTime, focal, 2.5));
+    this.shapesDrawn = drawnBefore;
+    this.obstaclesDrawn = this.obstacles.map((entry) => entry.name);
     if (this.q) {
       const frames = this.drawArm(at, line, dotAt, this.q, COLOURS.arm, COLOURS.joint, focal);
       const bodies = bodyFrames(this.config, frames);
@@ -246,7 +260,7 @@ export class View {
   }
 
   // One collision shape (capsule, sphere, box) given in a body's frame.
-  drawShape(at, line, dotAt, frame, shape, colour, focal) {
+  drawShape(at, line, dotAt, frame, shape, colour, focal, edgeWidth = 1.5) {
     this.shapesDrawn += 1;
     if (shape.kind === "capsule") {
       const a = place(frame, shape.start), b = place(frame, shape.end);
@@ -261,7 +275,7 @@ export class View {
       const centre = place(frame, shape.origin.xyz);
       const corner = (i) => add(centre, matVec(turn, shape.size.map((edge, k) => ((i >> k) & 1 ? 0.5 : -0.5) * edge)));
       for (let i = 0; i < 8; i++) {
-        for (let k = 0; k < 3; k++) if (!((i >> k) & 1)) line(corner(i), corner(i | (1 << k)), colour, 1.5);
+        for (let k = 0; k < 3; k++) if (!((i >> k) & 1)) line(corner(i), corner(i | (1 << k)), colour, edgeWidth);
       }
     }
   }
