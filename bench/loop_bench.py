@@ -5,7 +5,10 @@ with the loop for the GIL; the servos are configured (``configure()``) as the se
 
 Prints a table: for each requested rate, the achieved rate and the period jitter (|period − nominal|,
 p50/p99/max); the highest rate sustained (achieved ≥ 98 % of nominal); and the time from a ``stop``
-request to the first decelerating setpoint. Run: ``python bench/loop_bench.py``.
+request to the first decelerating setpoint; and what watching a run-time obstacle adds to a period
+(``ObstacleWatch.hit``, the look-ahead check of ``armd.control.obstacle_watch``), for an obstacle
+far from the arm (the broad phase alone) and one beside its path (exact distances).
+Run: ``python bench/loop_bench.py``.
 """
 
 from __future__ import annotations
@@ -26,14 +29,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from armd import load_arm
 from armd.arm import Arm
 from armd.control.controller import Controller
+from armd.control.obstacle_watch import ObstacleWatch
 from armd.hal.dynamixel import DynamixelBus
+from armd.motion.profile import full_acceleration, plan_joint_move, scaled_limits
 from armd.sim.process import start_sim_bus
-from armd.spec import ControllerSpec
+from armd.spec import ControllerSpec, ObstacleSpec, SphereSpec
 
 RATES = (100, 200, 300, 400, 500, 700, 1000)
 SUSTAINED = 0.98  # achieved / nominal at or above which a rate counts as sustained
 MEASURE_S = 3.0  # seconds measured per rate
 STOP_TRIALS = 15
+WATCH_PERIODS = 300  # look-ahead checks timed per case (the periods of a 3 s move at 100 Hz)
 SWING = np.array([1.0, 0.3, -0.3, 1.0, -0.6, 1.0])  # a move that keeps every joint busy [rad]
 
 
@@ -130,6 +136,25 @@ def first_deceleration(samples: list[tuple[float, np.ndarray]], asked: float) ->
     return float("nan")
 
 
+def watch_costs(arm: Arm, rate: float) -> dict[str, np.ndarray]:
+    """CPU time [µs] of each period's look-ahead check along the swing, per case: obstacle far, beside the path."""
+    velocity, acceleration = scaled_limits(arm, 1.0)
+    swing = plan_joint_move(arm.rest, arm.rest + SWING, velocity, acceleration)
+    beside = arm.fk(arm.rest + 0.5 * SWING)[:3, 3] + np.array([0.0, 0.0, 0.08])
+    cases = {"far (broad phase)": np.array([-1.0, -1.0, 0.1]), "beside the path (exact)": beside}
+    costs = {}
+    for name, centre in cases.items():
+        watch = ObstacleWatch(arm, (ObstacleSpec("ball", SphereSpec(center=tuple(centre), radius=0.03)),), 1)
+        times = []
+        for t in np.linspace(0.0, swing.duration, WATCH_PERIODS):
+            setpoint = swing.sample(t)[0]
+            start = time.process_time()
+            watch.hit(setpoint, swing, t + 2.0 / rate, full_acceleration(arm))
+            times.append(time.process_time() - start)
+        costs[name] = np.array(times) * 1e6
+    return costs
+
+
 def main() -> None:
     """Measure and print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -152,6 +177,9 @@ def main() -> None:
     latencies = np.array(stop_latencies(arm, 100.0)) * 1000.0
     print(f"stop → first decelerating setpoint at 100 Hz, {STOP_TRIALS} trials: "
           f"p50 {np.nanpercentile(latencies, 50):.1f} ms, max {np.nanmax(latencies):.1f} ms (period 10 ms)")
+    print(f"run-time obstacle watch, CPU time added to a period ({WATCH_PERIODS} periods along the swing):")
+    for name, cost in watch_costs(arm, 100.0).items():
+        print(f"  {name:24} p50 {np.percentile(cost, 50):8.0f} µs  p99 {np.percentile(cost, 99):8.0f} µs")
 
 
 if __name__ == "__main__":

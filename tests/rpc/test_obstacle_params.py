@@ -1,4 +1,4 @@
-"""``set_obstacles`` params: the config's keep-out schema, read by the config's own reader, bounded, each error placed."""
+"""``set_obstacles`` params: the config's keep-out schema, read by the config's own reader, bounded, errors placed."""
 
 from __future__ import annotations
 
