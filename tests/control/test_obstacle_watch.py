@@ -11,22 +11,19 @@ from armd.control.controller import Controller
 from armd.control.obstacle_watch import ObstacleWatch
 from armd.errors import CollisionError
 from armd.motion.profile import full_acceleration
-from armd.spec import BoxSpec, ControllerSpec, ObstacleSpec, Origin, SphereSpec
+from armd.spec import BoxSpec, ObstacleSpec, Origin, SphereSpec
 from tests.support.fake_bus import FakeBus, FakeClock
+from tests.support.stepped import stepped_controller
 
 ARM = load_arm("wx250s")
 REST = np.array(ARM.rest)
-PERIOD = 1.0 / ControllerSpec().rate_hz
+PERIOD = 1.0 / ARM.spec.controller.rate_hz
 SWING = np.array([1.0, 0, 0, 0, 0, 0])  # the waist turns the tool through a quarter circle
 MAX_CYCLES = 2000  # far more periods than any motion here lasts
 
 
 def make() -> tuple[Controller, FakeBus, FakeClock]:
-    clock = FakeClock()
-    bus = FakeBus(ARM.spec, ARM.rest, torque=True)
-    controller = Controller(ARM, bus, ControllerSpec(), clock=clock)
-    controller.start(thread=False)
-    return controller, bus, clock
+    return stepped_controller(ARM, REST)
 
 
 def cycle(controller: Controller, clock: FakeClock, count: int = 1) -> None:
