@@ -58,8 +58,17 @@ def configured_bus(arm: Arm) -> Iterator[DynamixelBus]:
         yield bus
 
 
-def measure_rate(arm: Arm, rate: float) -> dict:
-    """Run the loop thread at ``rate`` while the arm swings; the periods between cycle ends."""
+def beside_the_swing(arm: Arm) -> ObstacleSpec:
+    """A ball 12 cm above the tool's path halfway through the swing: near enough for exact checks, never hit."""
+    centre = arm.fk(arm.rest + 0.5 * SWING)[:3, 3] + np.array([0.0, 0.0, 0.12])
+    return ObstacleSpec("ball", SphereSpec(center=tuple(centre), radius=0.03))
+
+
+def measure_rate(arm: Arm, rate: float, watched: bool = False) -> dict:
+    """Run the loop thread at ``rate`` while the arm swings; the periods between cycle ends.
+
+    ``watched``: a run-time obstacle is set once the swing has started, so the loop watches it every period.
+    """
     with configured_bus(arm) as bus:
         controller = Controller(arm, bus, ControllerSpec(rate_hz=rate))
         stamps: list[float] = []
@@ -76,6 +85,8 @@ def measure_rate(arm: Arm, rate: float) -> dict:
         controller.start()
         try:
             controller.move_joints(arm.rest + SWING, speed=0.5)
+            if watched:
+                controller.set_obstacles((beside_the_swing(arm),))
             time.sleep(MEASURE_S)
         finally:
             controller.close("hold")
@@ -140,11 +151,11 @@ def watch_costs(arm: Arm, rate: float) -> dict[str, np.ndarray]:
     """CPU time [µs] of each period's look-ahead check along the swing, per case: obstacle far, beside the path."""
     velocity, acceleration = scaled_limits(arm, 1.0)
     swing = plan_joint_move(arm.rest, arm.rest + SWING, velocity, acceleration)
-    beside = arm.fk(arm.rest + 0.5 * SWING)[:3, 3] + np.array([0.0, 0.0, 0.08])
-    cases = {"far (broad phase)": np.array([-1.0, -1.0, 0.1]), "beside the path (exact)": beside}
+    far = ObstacleSpec("ball", SphereSpec(center=(-1.0, -1.0, 0.1), radius=0.03))
+    cases = {"far (broad phase)": far, "beside the path": beside_the_swing(arm)}
     costs = {}
-    for name, centre in cases.items():
-        watch = ObstacleWatch(arm, (ObstacleSpec("ball", SphereSpec(center=tuple(centre), radius=0.03)),), 1)
+    for name, obstacle in cases.items():
+        watch = ObstacleWatch(arm, (obstacle,), 1)
         times = []
         for t in np.linspace(0.0, swing.duration, WATCH_PERIODS):
             setpoint = swing.sample(t)[0]
@@ -174,6 +185,9 @@ def main() -> None:
         print(f"{rate:8.0f} {row['achieved']:9.1f} {row['p50']:14.3f} {row['p99']:7.3f} {row['max']:7.3f}"
               f" {row['cycle']:13.3f} {row['cycle99']:7.3f}{'' if ok else '   (not sustained)'}")
     print(f"highest rate sustained: {sustained} Hz")
+    row = measure_rate(arm, 100.0, watched=True)
+    print(f"100 Hz with a run-time obstacle beside the swing (watched every period): cycle p50 {row['cycle']:.3f} ms,"
+          f" p99 {row['cycle99']:.3f} ms; jitter p99 {row['p99']:.3f} ms")
     latencies = np.array(stop_latencies(arm, 100.0)) * 1000.0
     print(f"stop → first decelerating setpoint at 100 Hz, {STOP_TRIALS} trials: "
           f"p50 {np.nanpercentile(latencies, 50):.1f} ms, max {np.nanmax(latencies):.1f} ms (period 10 ms)")
