@@ -7,8 +7,8 @@ running, or queued, when the set changed was checked against an older set, so th
 each period (``ObstacleWatch.hit``) against the run-time obstacles alone, and only the moving bodies
 (links and tool): the self-collision pairs, the floor and the config's obstacles were checked
 already, and leaving them out keeps the per-period cost small. A broad phase first compares each
-body's bounding sphere (about its frame) with each obstacle's: far from every obstacle, a period
-costs one batched FK of the look-ahead poses; only poses near one get exact distances.
+moving shape's bounding sphere with each obstacle's: away from every obstacle, a period costs one
+batched FK of the look-ahead poses; only poses near one get exact distances.
 
 Look-ahead: a stop is a normal decelerating stop (``plan_stop``: every joint brakes at once, keeping
 their velocity ratios, so the arm stops along a straight joint-space segment). To stop *before*
@@ -29,7 +29,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from armd.arm import Arm
-from armd.collision.model import BOUNDS, FLOOR, CollisionModel, shape_extent
+from armd.collision.model import BOUNDS, FLOOR, CollisionModel
 from armd.motion.collision_check import RESOLUTION, collision_model
 from armd.motion.profile import Trajectory, plan_stop
 from armd.spec import BoxSpec, CapsuleSpec, ObstacleSpec, Shape
@@ -60,18 +60,24 @@ class ObstacleWatch:
         self.model = CollisionModel(replace(spec, collision=alone), obstacles)
         self._travel = self.model.travel_bounds()  # R_j: a shape point moves at most Σ R_j |Δq_j| [m]
         moving = (*spec.joint_names, spec.tool.name)  # body k rides on chain frame k + 1
-        extents = [max((shape_extent(s) for s in spec.collision.shapes.get(name, ())), default=-1.0) for name in moving]
-        self._bodies = np.flatnonzero(np.array(extents) >= 0.0)
-        self._body_reach = np.array(extents)[self._bodies]
+        shapes = [
+            (k + 1, bounding_sphere(shape))
+            for k, name in enumerate(moving)
+            for shape in spec.collision.shapes.get(name, ())
+        ]
+        self._frames = np.array([frame for frame, _ in shapes], dtype=int)
+        self._local = np.array([centre for _, (centre, _) in shapes]).reshape(-1, 3)
+        self._radii = np.array([radius for _, (_, radius) in shapes])
         spheres = [bounding_sphere(o.shape) for o in obstacles]
         self._centres = np.array([c for c, _ in spheres]).reshape(-1, 3)
         self._reach = np.array([r for _, r in spheres]) + self.model.margin
 
     def _near(self, poses: np.ndarray) -> np.ndarray:
-        """Which poses (M,) bring a moving body's bounding sphere within the margin of an obstacle's (a broad phase)."""
-        origins = self.model.chain.joint_frames(poses)[:, self._bodies + 1][..., :3, 3]
-        apart = np.linalg.norm(origins[:, :, None, :] - self._centres[None, None], axis=-1)
-        return np.any(apart <= self._body_reach[None, :, None] + self._reach[None, None, :], axis=(1, 2))
+        """Which poses (M,) bring a moving shape's bounding sphere within the margin of an obstacle's (broad phase)."""
+        frames = self.model.chain.joint_frames(poses)[:, self._frames]
+        centres = np.einsum("msij,sj->msi", frames[..., :3, :3], self._local) + frames[..., :3, 3]
+        apart = np.linalg.norm(centres[:, :, None, :] - self._centres[None, None], axis=-1)
+        return np.any(apart <= self._radii[None, :, None] + self._reach[None, None, :], axis=(1, 2))
 
     def hit(
         self, setpoint: np.ndarray, trajectory: Trajectory, ahead: float, acceleration: np.ndarray
