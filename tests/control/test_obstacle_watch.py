@@ -151,3 +151,15 @@ def test_the_watch_checks_only_the_moving_bodies_against_the_run_time_obstacles(
     assert {b for _, b in watch.model.pairs} == {"crate"}
     assert {a for a, _ in watch.model.pairs} <= set(configured.body_names) - {ARM.spec.base}
     assert watch.version == 3
+
+
+def test_the_broad_phase_never_passes_over_a_pose_within_the_margin() -> None:
+    rng = np.random.default_rng(12)
+    poses = rng.uniform(ARM.lower, ARM.upper, size=(400, ARM.dof))
+    for centre in rng.uniform([-0.4, -0.4, 0.0], [0.4, 0.4, 0.5], size=(6, 3)):
+        ball = ObstacleSpec("ball", SphereSpec(center=tuple(centre), radius=0.05))
+        box = ObstacleSpec("box", BoxSpec(size=(0.1, 0.05, 0.2), origin=Origin(xyz=tuple(centre), rpy=(0.3, 0, 1))))
+        watch = ObstacleWatch(ARM, (ball, box), 1)
+        inside = watch.model.clearance(poses).value < 0.0
+        assert inside.any() and not inside.all()  # the case is a real test of both answers
+        assert np.all(watch._near(poses)[inside])
