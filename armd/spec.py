@@ -74,10 +74,22 @@ class ServoSpec:
 
 
 @dataclass(frozen=True)
+class Inertial:
+    """The mass [kg] of the link a joint moves and its centre of mass [m] in the joint's frame (URDF ``<inertial>``).
+
+    Invariant: mass > 0.
+    """
+
+    mass: float
+    com: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
 class JointSpec:
     """A moving joint: its frame relative to the previous one, its axis, limits and servos.
 
-    ``servos[0]`` is the primary servo; any others are shadows following it.
+    ``servos[0]`` is the primary servo; any others are shadows following it. ``inertial`` is the
+    mass of the link the joint moves, where the description gives it (the simulator's load model).
     """
 
     name: str
@@ -86,6 +98,7 @@ class JointSpec:
     axis: tuple[float, float, float]
     limits: Limits
     servos: tuple[ServoSpec, ...] = ()
+    inertial: Inertial | None = None
 
 
 @dataclass(frozen=True)

@@ -58,8 +58,11 @@ class RegisterBlock:
 
         Gaps inside the block are written as zero, as they read.
         """
-        saturated = [min(max(v, low), high) for v, (low, high) in zip(values, self._bounds, strict=True)]
-        self._struct.pack_into(memory, self.start, *saturated)
+        try:  # values nearly always fit: saturate only when one does not
+            self._struct.pack_into(memory, self.start, *values)
+        except struct.error:
+            saturated = [min(max(v, low), high) for v, (low, high) in zip(values, self._bounds, strict=True)]
+            self._struct.pack_into(memory, self.start, *saturated)
 
 
 def _bounds(size: int, signed: bool) -> tuple[int, int]:

@@ -25,9 +25,10 @@ Rules followed:
 
 from __future__ import annotations
 
+import math
 import random
 import threading
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -46,7 +47,7 @@ from armd.dynamixel.protocol import (
 from armd.sim.clock import SimClock
 from armd.sim.codec import CorruptPacket, Frame, InstructionPacket
 from armd.sim.injection import ALL, FaultCommand, ServoFaults, apply_fault, hardware_error_bits
-from armd.sim.servo import SimServo
+from armd.sim.servo import MAX_SUBSTEP_S, SimServo
 
 if TYPE_CHECKING:
     from armd.sim.load import ArmLoad
@@ -59,6 +60,8 @@ READ_INSTRUCTIONS = frozenset({
 ADDRESS_AND_LENGTH = 4
 BULK_ENTRY = 5
 FAST_READ_GAPS = ("truncate", "omit")
+FRESH_S = MAX_SUBSTEP_S
+"""How old the physics may be when a frame is executed [s of simulated time]: one integration step."""
 
 
 @dataclass(frozen=True)
@@ -99,8 +102,11 @@ class SimBus:
         self.load: ArmLoad | None = None
         """The arm's load model, when the bus was built from an arm description."""
         self._listening_now: list[SimServo] = []
+        self._by_id: dict[int, SimServo] = {}
+        self._reached: dict[int, list[SimServo]] = {}
         self._now = 0.0
-        self._handlers: dict[int, Callable[[InstructionPacket], list[Reply]]] = {
+        self._updated_at = -math.inf
+        self._handlers: dict[int, Callable[[InstructionPacket], Iterable[Reply]]] = {
             Instruction.PING: self._ping,
             Instruction.READ: self._read,
             Instruction.WRITE: self._write,
@@ -134,6 +140,14 @@ class SimBus:
                 self.load.apply(now)
             for servo in self.servos:
                 servo.advance(now)
+            self._updated_at = now
+
+    def catch_up(self) -> None:
+        """``update``, then the Present registers of every servo: the work a frame may skip, done after its replies."""
+        with self.lock:
+            self.update()
+            for servo in self.servos:
+                servo.refresh()
 
     def advance(self, seconds: float) -> None:
         """Step a stepped clock by ``seconds`` and integrate the servos to the new time."""
@@ -158,19 +172,31 @@ class SimBus:
 
     def handle(self, frame: Frame) -> list[Reply]:
         """Execute one frame from the host; return the replies in bus order."""
+        return list(self.replies_to(frame))
+
+    def replies_to(self, frame: Frame) -> Iterator[Reply]:
+        """Execute one frame from the host, yielding each reply as soon as it is built (bus order).
+
+        The servos answer from their physics as of the last ``update`` when that is at most
+        ``FRESH_S`` old, else the physics is brought up to date first: a frame is executed at the
+        time of the last physics tick, as a servo's firmware samples and applies on its control
+        period. The serving thread calls ``update`` once the replies are out, where it costs the
+        host nothing. The frame must be consumed whole (the bus stays locked until then).
+        """
         with self.lock:
-            self.update()
             now = self.clock.now()
+            if now - self._updated_at > FRESH_S:
+                self.update()
             self._now = now
             self._listening_now = self._find_listening(now)
+            self._index_listening()
             if isinstance(frame, CorruptPacket):
-                return self._corrupt(frame)
+                yield from self._corrupt(frame)
+                return
             for servo in self._addressed(frame.dxl_id):
                 servo.note_instruction(now)
             handler = self._handlers.get(frame.instruction)
-            if handler is None:
-                return self._unknown(frame)
-            return handler(frame)
+            yield from (self._unknown(frame) if handler is None else handler(frame))
 
     # ----- routing ---------------------------------------------------------------------------
 
@@ -191,23 +217,30 @@ class SimBus:
             if s.available(now) and s.baud_rate == self.options.baudrate
         ]
 
+    def _index_listening(self) -> None:
+        """Index the listening servos by ID and Secondary ID: who an ID reaches is settled when the frame arrives."""
+        self._by_id = {}
+        self._reached = {}
+        for servo in self._listening_now:
+            dxl_id, secondary = servo.id, servo.secondary_id
+            self._by_id.setdefault(dxl_id, servo)
+            self._reached.setdefault(dxl_id, []).append(servo)
+            if secondary != dxl_id:
+                self._reached.setdefault(secondary, []).append(servo)
+
     def _addressed(self, dxl_id: int) -> list[SimServo]:
         """Servos an instruction to ``dxl_id`` reaches: all on broadcast, else primary and shadows."""
-        listening = self._listening()
         if dxl_id == BROADCAST_ID:
-            return listening
-        return [s for s in listening if s.id == dxl_id or s.secondary_id == dxl_id]
+            return self._listening()
+        return self._reached.get(dxl_id, [])
 
     def _primary(self, dxl_id: int) -> SimServo | None:
         """The listening servo whose ID is ``dxl_id`` (the one that replies), if any."""
-        for servo in self._listening():
-            if servo.id == dxl_id:
-                return servo
-        return None
+        return self._by_id.get(dxl_id)
 
     def _shadows(self, dxl_id: int) -> list[SimServo]:
         """Listening servos that follow ``dxl_id`` through their Secondary ID."""
-        return [s for s in self._listening() if s.secondary_id == dxl_id and s.id != dxl_id]
+        return [s for s in self._addressed(dxl_id) if s.id != dxl_id]
 
     def _status(self, servo: SimServo, instruction: int, error: int,
                 params: bytes = b"") -> list[Reply]:
@@ -362,7 +395,7 @@ class SimBus:
             return self._unicast(packet, lambda s: (ErrorNumber.DATA_RANGE, b""))
         return self._unicast(packet, lambda s: (s.clear_multi_turn(), b""))
 
-    def _sync_read(self, packet: InstructionPacket) -> list[Reply]:
+    def _sync_read(self, packet: InstructionPacket) -> Iterable[Reply]:
         """Sync Read / Fast Sync Read: the same address range from each listed ID, in order."""
         if packet.dxl_id != BROADCAST_ID or len(packet.params) <= ADDRESS_AND_LENGTH:
             return []
@@ -370,7 +403,7 @@ class SimBus:
         requests = [(dxl_id, address, length) for dxl_id in packet.params[ADDRESS_AND_LENGTH:]]
         return self._group_read(packet.instruction, requests)
 
-    def _bulk_read(self, packet: InstructionPacket) -> list[Reply]:
+    def _bulk_read(self, packet: InstructionPacket) -> Iterable[Reply]:
         """Bulk Read / Fast Bulk Read: each listed ID its own address range, in order."""
         params = packet.params
         if packet.dxl_id != BROADCAST_ID or not params or len(params) % BULK_ENTRY:
@@ -421,18 +454,17 @@ class SimBus:
             for servo in self._addressed(dxl_id):
                 servo.write(address, data, through_secondary=servo.id != dxl_id)
 
-    def _group_read(self, instruction: int, requests: Sequence[tuple[int, int, int]]) -> list[Reply]:
-        """Replies to a sync or bulk read; fast variants are chained into one packet."""
+    def _group_read(self, instruction: int, requests: Sequence[tuple[int, int, int]]) -> Iterator[Reply]:
+        """Replies to a sync or bulk read, each as soon as built; fast variants are chained into one packet."""
         fast = instruction in (Instruction.FAST_SYNC_READ, Instruction.FAST_BULK_READ)
-        if not fast:
-            replies: list[Reply] = []
-            for dxl_id, address, length in requests:
-                servo = self._primary(dxl_id)
-                if servo is not None:
-                    error, data = servo.read(address, length)
-                    replies += self._status(servo, instruction, error, data)
-            return replies
-        return self._fast_read(instruction, requests)
+        if fast:
+            yield from self._fast_read(instruction, requests)
+            return
+        for dxl_id, address, length in requests:
+            servo = self._primary(dxl_id)
+            if servo is not None:
+                error, data = servo.read(address, length)
+                yield from self._status(servo, instruction, error, data)
 
     def _fast_read(self, instruction: int, requests: Sequence[tuple[int, int, int]]) -> list[Reply]:
         """One combined fast-read packet; slots of absent or silent servos per ``fast_read_gap``."""

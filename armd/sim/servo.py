@@ -105,6 +105,11 @@ POSITION_MODES = (
     OperatingMode.EXTENDED_POSITION,
     OperatingMode.CURRENT_BASED_POSITION,
 )
+MOTION_MODES = frozenset(int(mode) for mode in (*POSITION_MODES, OperatingMode.VELOCITY))
+"""The modes in which the shaft follows a trajectory (as plain ints: compared on every step)."""
+REVERSE_BIT, TIME_BASED_BIT, TORQUE_ON_BY_GOAL_BIT = (
+    int(DriveMode.REVERSE), int(DriveMode.TIME_BASED_PROFILE), int(DriveMode.TORQUE_ON_BY_GOAL_UPDATE))
+"""Drive Mode's bits as plain ints (an IntFlag operation costs a Python call)."""
 GOAL_REGISTERS = ("Goal Position", "Goal Velocity", "Goal Current", "Goal PWM")
 GOAL_LIMITS = {"Goal Velocity": "Velocity Limit", "Goal Current": "Current Limit",
                "Goal PWM": "PWM Limit"}
@@ -136,6 +141,8 @@ class SimServo:
         self.table = table_for(model)
         self.memory = bytearray(self.table.size)
         self._layout = {r.name: (r.address, r.end, r.signed) for r in self.table}
+        self._address = {r.name: r.address for r in self.table}
+        """Register name → address, for the one-byte registers read on every packet."""
         self._dirty = False
         self.goal_limit_policy = goal_limit_policy
         self.boot_time = boot_time
@@ -148,6 +155,8 @@ class SimServo:
             first += bank.count
         self._indirect_numbering = tuple(numbering)
         """(number of the bank's first Indirect Address, bank) per bank."""
+        self._indirect_spans = tuple((bank.data, bank.data + bank.count) for bank in self.facts.indirect_banks)
+        """[first, end) of each bank's Indirect Data bytes."""
         self._present = RegisterBlock(self.table, *block_span(self.table, PRESENT_FIRST, PRESENT_LAST), (
             "Realtime Tick", "Moving", "Moving Status", "Present PWM", effort, "Present Velocity",
             "Present Position", "Velocity Trajectory", "Position Trajectory", "Present Input Voltage",
@@ -208,42 +217,42 @@ class SimServo:
     @property
     def id(self) -> int:
         """The servo's ID register."""
-        return self.memory[self.table["ID"].address]
+        return self.memory[self._address["ID"]]
 
     @property
     def secondary_id(self) -> int:
         """The Secondary (Shadow) ID register (255 or above 252 means off)."""
-        return self.memory[self.table["Secondary ID"].address]
+        return self.memory[self._address["Secondary ID"]]
 
     @property
     def baud_rate(self) -> int | None:
         """The baud rate [bit/s] the Baud Rate register selects."""
-        return BAUD_RATES.get(self.memory[self.table["Baud Rate"].address])
+        return BAUD_RATES.get(self.memory[self._address["Baud Rate"]])
 
     @property
     def status_return_level(self) -> int:
         """Status Return Level: 0 ping only, 1 ping and reads, 2 everything."""
-        return self.memory[self.table["Status Return Level"].address]
+        return self.memory[self._address["Status Return Level"]]
 
     @property
     def return_delay(self) -> float:
         """Return Delay Time in seconds."""
-        return self.memory[self.table["Return Delay Time"].address] * RETURN_DELAY_UNIT_S
+        return self.memory[self._address["Return Delay Time"]] * RETURN_DELAY_UNIT_S
 
     @property
     def torque_on(self) -> bool:
         """Whether Torque Enable is 1."""
-        return self.memory[self.table["Torque Enable"].address] == 1
+        return self.memory[self._address["Torque Enable"]] == 1
 
     @property
     def hardware_error(self) -> int:
         """Hardware Error Status bits."""
-        return self.memory[self.table["Hardware Error Status"].address]
+        return self.memory[self._address["Hardware Error Status"]]
 
     @property
     def mode(self) -> int:
         """Operating Mode."""
-        return self.memory[self.table["Operating Mode"].address]
+        return self.memory[self._address["Operating Mode"]]
 
     def status_error(self, number: int) -> int:
         """A status packet's ERR byte: ``number`` plus the alert bit if a hardware error is set."""
@@ -280,7 +289,7 @@ class SimServo:
 
     def _touches_indirect_data(self, address: int, end: int) -> bool:
         """Whether [address, end) covers any Indirect Data byte."""
-        return any(bank.data < end and address < bank.data + bank.count for bank in self.facts.indirect_banks)
+        return any(first < end and address < last for first, last in self._indirect_spans)
 
     def _mapped_address(self, address: int) -> int:
         """The byte an access to ``address`` reaches: an Indirect Data byte's mapped address, else itself."""
@@ -353,10 +362,10 @@ class SimServo:
     def _within_goal_limit(self, reg: Register, value: int,
                            items: list[tuple[Register, int]]) -> int | None:
         """``value`` if within its configured limit, clamped under the clamp policy, else None."""
-        pending = {r.name: v for r, v in items}
+        pending = {r.name: v for r, v in items} if len(items) > 1 else {}
 
         def current(name: str) -> int:
-            return pending.get(name, self._get(name))
+            return pending[name] if name in pending else self._get(name)
 
         if reg.name == "Goal Position":
             if current("Operating Mode") != OperatingMode.POSITION:
@@ -381,7 +390,7 @@ class SimServo:
         if name == "Homing Offset":
             self._remap_to_current(old, self._reverse)
         elif name == "Drive Mode":
-            self._remap_to_current(self._get("Homing Offset"), bool(old & DriveMode.REVERSE))
+            self._remap_to_current(self._get("Homing Offset"), bool(old & REVERSE_BIT))
         elif name == "Torque Enable" and value != old:
             self._torque_changed(bool(value))
         elif name == "Operating Mode" and value != old:
@@ -389,10 +398,13 @@ class SimServo:
         elif name == "Goal Position":
             self._new_position_goal(value)
         if name in GOAL_REGISTERS and not self.torque_on and not self.latched and (
-            self._get("Drive Mode") & DriveMode.TORQUE_ON_BY_GOAL_UPDATE
+            self._get("Drive Mode") & TORQUE_ON_BY_GOAL_BIT
         ):
             self._store(self.table["Torque Enable"], 1)
             self._torque_changed(True)
+        elif name in GOAL_REGISTERS:
+            self._refresh_motion_flags()
+            return
         elif name == "Bus Watchdog" and value == 0:
             self.watchdog_tripped = False
         self._dirty = True
@@ -509,7 +521,7 @@ class SimServo:
 
     def _idle(self) -> bool:
         """Whether nothing but holding and cooling can happen: limp, or settled under a load it can hold."""
-        if not self.torque_on or self.mode not in (*POSITION_MODES, OperatingMode.VELOCITY):
+        if not self.torque_on or self.mode not in MOTION_MODES:
             return True
         if self._overloaded():
             return False
@@ -538,8 +550,7 @@ class SimServo:
             self._step_velocity_profile(dt)
         else:
             self._hold_here()
-        if self.torque_on and not self.faults.stall and not self._overloaded() and self.mode in (
-                *POSITION_MODES, OperatingMode.VELOCITY):
+        if self.torque_on and not self.faults.stall and not self._overloaded() and self.mode in MOTION_MODES:
             error = self._traj_position - self.position
             if abs(error) > SETTLED_TICKS or self._traj_velocity:
                 self.position += error * (1.0 - math.exp(-dt / TRACKING_TAU_S))
@@ -699,7 +710,7 @@ class SimServo:
     @property
     def _reverse(self) -> bool:
         """Whether Drive Mode's reverse bit is set."""
-        return bool(self._get("Drive Mode") & DriveMode.REVERSE)
+        return bool(self._get("Drive Mode") & REVERSE_BIT)
 
     def _remap_to_current(self, old_offset: int, old_reverse: bool) -> None:
         """Recompute Present Position after Homing Offset or the reverse bit changed.
@@ -770,21 +781,19 @@ class SimServo:
             finite = math.isfinite(self._time_based_limits[1])
             self._profile_type = PROFILE_TRAPEZOIDAL if finite else PROFILE_RECTANGULAR
             return
-        vmax, amax = self._profile_limits()
         pv, pa = self._get("Profile Velocity"), self._get("Profile Acceleration")
         if not pv:
             self._profile_type = PROFILE_STEP
         elif not pa:
             self._profile_type = PROFILE_RECTANGULAR
-        elif distance < vmax**2 / amax:
-            self._profile_type = PROFILE_TRIANGULAR
         else:
-            self._profile_type = PROFILE_TRAPEZOIDAL
+            vmax, amax = self._profile_limits()
+            self._profile_type = PROFILE_TRIANGULAR if distance < vmax**2 / amax else PROFILE_TRAPEZOIDAL
 
     @property
     def _time_based(self) -> bool:
         """Whether Drive Mode selects the time-based profile."""
-        return bool(self._get("Drive Mode") & DriveMode.TIME_BASED_PROFILE)
+        return bool(self._get("Drive Mode") & TIME_BASED_BIT)
 
     def _time_based_limits_for(self, distance: float) -> tuple[float, float]:
         """Max speed and acceleration that cover ``distance`` ticks in the time-based profile's time."""
@@ -797,15 +806,15 @@ class SimServo:
         vmax = distance / (total - accel_time)
         return vmax, vmax / accel_time
 
-    def _refresh_registers(self) -> None:
-        """Write the model's state into the Present/Trajectory/status registers (the Present block)."""
-        self._dirty = False
-        limit = self._current_limit()
-        if self.has_current_register:
-            current_units = round(self.current / self._amps_per_unit)
-        else:
-            current_units = round(self.current / limit * LOAD_FULL_SCALE)
-        velocity_units = round(self.velocity / TICKS_PER_S_PER_VELOCITY_UNIT)
+    def refresh(self) -> None:
+        """Bring the Present registers up to date with the model, if they lag it (before a read)."""
+        if self._dirty:
+            self._refresh_registers()
+
+    def _motion_flags(self, velocity_units: int) -> tuple[int, int]:
+        """Moving and Moving Status from the profile's state (both 0 with torque off)."""
+        if not self.torque_on:
+            return 0, 0
         profiling = self._traj_position != self._target or self._traj_velocity != 0.0
         moving = profiling or abs(velocity_units) > self._get("Moving Threshold")
         status = self._profile_type << MOVING_STATUS_PROFILE_SHIFT
@@ -815,11 +824,30 @@ class SimServo:
             status |= MOVING_STATUS_IN_POSITION
         if abs(self._traj_position - self.position) > FOLLOWING_ERROR_TICKS:
             status |= MOVING_STATUS_FOLLOWING_ERROR
-        torque = self.torque_on
+        return int(moving), status
+
+    def _refresh_motion_flags(self) -> None:
+        """Rewrite Moving and Moving Status alone: what a new goal changes in the Present block before physics."""
+        if self._dirty:  # the whole block is rewritten before the next read anyway
+            return
+        velocity_units = round(self.velocity / TICKS_PER_S_PER_VELOCITY_UNIT)
+        self.memory[self._address["Moving"]], self.memory[self._address["Moving Status"]] = (
+            self._motion_flags(velocity_units))
+
+    def _refresh_registers(self) -> None:
+        """Write the model's state into the Present/Trajectory/status registers (the Present block)."""
+        self._dirty = False
+        limit = self._current_limit()
+        if self.has_current_register:
+            current_units = round(self.current / self._amps_per_unit)
+        else:
+            current_units = round(self.current / limit * LOAD_FULL_SCALE)
+        velocity_units = round(self.velocity / TICKS_PER_S_PER_VELOCITY_UNIT)
+        moving, status = self._motion_flags(velocity_units)
         self._present.pack_into(self.memory, (
             round(self.time / MS) % REALTIME_TICK_WRAP,
-            int(moving and torque),
-            status if torque else 0,
+            moving,
+            status,
             round(self.current / limit * PWM_FULL_SCALE),
             current_units,
             velocity_units,

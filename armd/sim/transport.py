@@ -131,6 +131,7 @@ class PtyBus:
         realtime = not self.bus.clock.stepped
         next_tick = time.monotonic() + IDLE_TICK_S
         poll_until = -math.inf
+        owed = False  # frames were served from the last physics tick's state
         while not self._stopping.is_set():
             now = time.monotonic()
             timeout = next_tick - now if realtime else IDLE_TICK_S * 20
@@ -152,22 +153,30 @@ class PtyBus:
                 frames = reader.feed(os.read(self._master, READ_CHUNK), now)
             else:
                 frames = reader.expire(now)
+            written = False
             for frame in frames:
                 start = max(now, wire_free) if self.wire_timing else now
                 at = start + frame.wire_size * self.byte_time if self.wire_timing else now
-                for reply in self.bus.handle(frame):
+                for reply in self.bus.replies_to(frame):
                     if self.wire_timing:
                         at += reply.delay + len(reply.data) * self.byte_time
+                    elif not (outbox or reply.late):  # out at once: the host parses it while the next is built
+                        os.write(self._master, reply.data)
+                        written = True
+                        continue
                     heapq.heappush(outbox, (at + reply.late, sequence, reply.data))
                     sequence += 1
                 wire_free = at
-            if frames:  # handling them brought the physics up to date
+                owed = True
+            if frames:
                 next_tick = now + IDLE_TICK_S
-            if realtime and now >= next_tick and not outbox:  # never hold back a reply for physics
-                self.bus.update()
-                next_tick = now + IDLE_TICK_S
-            if self._emit_due(outbox) and self.poll_after_reply:
+            written = self._emit_due(outbox) or written
+            if written and self.poll_after_reply:
                 poll_until = time.monotonic() + POLL_AFTER_REPLY_S
+            if not outbox and ((owed and written) or (realtime and now >= next_tick)):
+                self.bus.catch_up()  # the physics the frames skipped, now that the host has its replies
+                owed = False
+                next_tick = now + IDLE_TICK_S
 
     def _follow_host_baud(self) -> None:
         """Run the bus at the baud rate the host set on the pty, so servos at another rate hear noise."""

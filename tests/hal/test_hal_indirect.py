@@ -23,17 +23,17 @@ TICK = 2 * math.pi / 4096
 def counting(sim: SimBus) -> Iterator[list[int]]:
     """Record the instruction of every frame the simulated bus handles inside the block."""
     seen: list[int] = []
-    handle = sim.handle
+    replies_to = sim.replies_to
 
-    def recording(frame: Frame) -> list[Reply]:
+    def recording(frame: Frame) -> Iterator[Reply]:
         seen.append(getattr(frame, "instruction", -1))
-        return handle(frame)
+        return replies_to(frame)
 
-    sim.handle = recording  # type: ignore[method-assign]
+    sim.replies_to = recording  # type: ignore[method-assign]
     try:
         yield seen
     finally:
-        sim.handle = handle  # type: ignore[method-assign]
+        sim.replies_to = replies_to  # type: ignore[method-assign]
 
 
 def settle(arm: SimArm) -> None:

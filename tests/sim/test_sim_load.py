@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -9,9 +10,11 @@ import pytest
 
 from armd.dynamixel.control_table import HardwareError
 from armd.dynamixel.models import model_facts
-from armd.sim.load import GRAVITY, LINK_KG_PER_M, ArmLoad
+from armd.kinematics.chain import Chain
+from armd.sim.load import GRAVITY, LINK_KG_PER_M, ArmLoad, link_masses
 from armd.sim.power_up import build_servos
-from armd.spec import ArmSpec, BusSpec, JointSpec, Limits, Origin, ServoSpec, ToolSpec
+from armd.spec import ArmSpec, BusSpec, Inertial, JointSpec, Limits, Origin, ServoSpec, ToolSpec
+from tests.support.chains import skewed_six
 from tests.support.sim_arm import sim_arm
 from tests.support.sim_rig import widowx_like_spec
 
@@ -37,6 +40,28 @@ def test_gravity_torque_is_the_link_weight_times_its_lever() -> None:
     assert waist == pytest.approx(0.0, abs=1e-12)
     assert shoulder == pytest.approx(weight * REACH_M / 2)  # pulls the tool down: + about y
     assert load.joint_torques(np.array([0.0, math.pi / 2]))[1] == pytest.approx(0.0, abs=1e-12)  # pointing down
+
+
+def test_gravity_torques_match_the_sum_over_every_mass_with_the_chains_own_frames() -> None:
+    spec = skewed_six()
+    joints = list(spec.joints)
+    joints[2] = dataclasses.replace(joints[2], inertial=Inertial(0.4, (0.03, -0.02, 0.05)))
+    joints[4] = dataclasses.replace(joints[4], inertial=Inertial(0.1, (0.0, 0.01, 0.0)))
+    spec = dataclasses.replace(spec, joints=tuple(joints), base_origin=Origin((0.1, 0.0, 0.0), (0.2, -0.1, 0.3)))
+    masses, moments = link_masses(spec)
+    load = ArmLoad(spec, [])
+    chain = Chain(spec)
+    rng = np.random.default_rng(7)
+    for q in rng.uniform(-2.0, 2.0, size=(5, spec.dof)):
+        frames = chain.joint_frames(q[None, :])[0, 1 : spec.dof + 1]
+        coms = [frame[:3, 3] + frame[:3, :3] @ (moment / mass)
+                for frame, mass, moment in zip(frames, masses, moments, strict=True)]
+        expected = []
+        for i, frame in enumerate(frames):
+            axis = frame[:3, :3] @ np.asarray(spec.joints[i].axis, dtype=float)
+            total = sum(np.cross(coms[k] - frame[:3, 3], masses[k] * GRAVITY) for k in range(i, spec.dof))
+            expected.append(axis @ total)
+        assert load.joint_torques(q) == pytest.approx(expected, abs=1e-12)
 
 
 def test_present_current_shows_the_holding_current_through_the_hal() -> None:
