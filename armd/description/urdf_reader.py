@@ -10,7 +10,9 @@ What is taken from the URDF, walking the joints from ``base`` down to ``tip``:
   joint into the tool frame, whose name is the tip link's (so ``tip`` may be any link below the
   last moving joint, a TCP frame for example);
 - mimic joints (gripper fingers) and other moving joints branching off the chain are left out and
-  reported in ``UrdfImport.notes``; a mimic, floating or planar joint *on* the chain is refused.
+  reported in ``UrdfImport.notes``; a mimic, floating or planar joint *on* the chain is refused;
+- each moving joint's ``inertial`` is the mass and centre of mass of its child link and the links
+  fixed below it (``armd.description.urdf_inertial``), for the simulator's load model.
 
 Every problem is reported as ``file:line:column: where: what is wrong``, all of them at once, in
 one ``ConfigError``. The file is read with ``armd.description.safe_xml`` (expat with DTDs refused: no entity
@@ -19,6 +21,7 @@ expansion, no external entities; see there why not ElementTree or defusedxml).
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import logging
 import math
@@ -31,6 +34,7 @@ import numpy as np
 
 from armd.description.safe_xml import Element, XmlError, parse_file
 from armd.description.urdf_collision import link_shapes
+from armd.description.urdf_inertial import body_inertials
 from armd.errors import ConfigError
 from armd.kinematics.transforms import matrix_to_rpy, transform
 from armd.spec import ArmSpec, CollisionSpec, JointSpec, Limits, Origin, ToolSpec
@@ -343,9 +347,11 @@ class _Importer:
             (j.name, j.type, self.reader.origin(j.element, f"joint '{j.name}'") or Origin(), j.child) for j in path
         ]
         shapes, shape_notes = link_shapes(links, chain, base, self.reader.origin, compose)
+        inertials = body_inertials(links, chain, self.reader)
+        self._raise_problems()
         arm = ArmSpec(
             name=self.root.attrib.get("name") or Path(self.source).stem,
-            joints=tuple(specs),
+            joints=tuple(dataclasses.replace(j, inertial=inertials.get(j.name)) for j in specs),
             base=base,
             tool=ToolSpec(name=tip, origin=tool_origin, approach=approach_of(tool_origin)),
             rest=rest,

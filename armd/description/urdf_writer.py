@@ -6,7 +6,8 @@ it again with ``base=spec.base, tip=spec.tool.name`` gives the same FK. A mounti
 (``base_origin``) becomes a fixed joint after the base. The visuals are plain cylinders: one along
 each segment from a frame to the next, and a short, thicker one along each joint's axis. Collision
 shapes become <collision> elements of their link: spheres and boxes as they are, a capsule (which
-URDF lacks) as its cylinder and the two end spheres, whose union it is.
+URDF lacks) as its cylinder and the two end spheres, whose union it is. A joint's ``inertial``
+becomes the <inertial> of the link after it (a point mass: zero inertia tensor).
 What URDF cannot say (acceleration limits, servos) is written as XML comments beside the joint.
 """
 
@@ -19,7 +20,7 @@ import numpy as np
 
 from armd.description.exact_text import exact_text
 from armd.kinematics.transforms import matrix_to_rpy
-from armd.spec import ArmSpec, BoxSpec, CapsuleSpec, JointSpec, Origin, Shape
+from armd.spec import ArmSpec, BoxSpec, CapsuleSpec, Inertial, JointSpec, Origin, Shape
 
 SEGMENT_RADIUS = 0.012  # m: the cylinders between frames, thin enough for a desktop arm
 JOINT_RADIUS = 0.018  # m: the cylinder marking a joint's axis
@@ -56,7 +57,7 @@ def spec_to_urdf(spec: ArmSpec) -> str:
         child = names.after[index]
         following = spec.joints[index + 1].origin.xyz if index + 1 < spec.dof else spec.tool.origin.xyz
         lines += _moving_joint(joint, parent, child)
-        lines += _link(child, following, joint.axis, shapes=_shapes(spec, joint.name))
+        lines += _link(child, following, joint.axis, shapes=_shapes(spec, joint.name), inertial=joint.inertial)
         parent = child
     lines += _fixed_joint(f"{spec.tool.name}_joint", parent, spec.tool.name, spec.tool.origin)
     lines += [*_link(spec.tool.name, (0.0, 0.0, 0.0), shapes=_shapes(spec, spec.tool.name)), "</robot>", ""]
@@ -126,19 +127,34 @@ def _link(
     towards: tuple[float, float, float],
     axis: tuple[float, float, float] | None = None,
     shapes: tuple[Shape, ...] = (),
+    inertial: Inertial | None = None,
 ) -> list[str]:
-    """A link whose visuals are a cylinder to the next frame at ``towards`` and one along a joint ``axis``."""
-    visuals = []
+    """A link whose visuals are a cylinder to the next frame at ``towards`` and one along a joint ``axis``.
+
+    ``inertial`` becomes its <inertial>: a point mass, so the inertia tensor is written as zero.
+    """
+    elements = [] if inertial is None else _inertial(inertial)
     if axis is not None:
-        visuals.append(_cylinder(np.zeros(3), np.asarray(axis, dtype=float), JOINT_LENGTH, JOINT_RADIUS, "armd_joint"))
+        elements.append(_cylinder(np.zeros(3), np.asarray(axis, dtype=float), JOINT_LENGTH, JOINT_RADIUS, "armd_joint"))
     offset = np.asarray(towards, dtype=float)
     length = float(np.linalg.norm(offset))
     if length > MIN_SEGMENT:
-        visuals.append(_cylinder(offset / 2.0, offset, length, SEGMENT_RADIUS, "armd_segment"))
-    visuals += [element for shape in shapes for element in _collision(shape)]
-    if not visuals:
+        elements.append(_cylinder(offset / 2.0, offset, length, SEGMENT_RADIUS, "armd_segment"))
+    elements += [element for shape in shapes for element in _collision(shape)]
+    if not elements:
         return [f"{INDENT}<link name={quoteattr(name)}/>"]
-    return [f"{INDENT}<link name={quoteattr(name)}>", *visuals, f"{INDENT}</link>"]
+    return [f"{INDENT}<link name={quoteattr(name)}>", *elements, f"{INDENT}</link>"]
+
+
+def _inertial(inertial: Inertial) -> list[str]:
+    """The <inertial> element of a point mass at the centre of mass."""
+    return [
+        f"{INDENT * 2}<inertial>",
+        f'{INDENT * 3}<origin xyz="{_vector(inertial.com)}" rpy="0 0 0"/>',
+        f'{INDENT * 3}<mass value="{exact_text(inertial.mass)}"/>',
+        f'{INDENT * 3}<inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>',
+        f"{INDENT * 2}</inertial>",
+    ]
 
 
 def _along(centre: np.ndarray, direction: np.ndarray) -> str:

@@ -33,6 +33,7 @@ from armd.spec import (
     ControllerSpec,
     GripperSpec,
     IKSettings,
+    Inertial,
     JointSpec,
     Limits,
     Origin,
@@ -57,7 +58,8 @@ TOP_KEYS = (
     "name", "base", "joints", "tool", "rest", "poses", "ik", "gripper", "bus", "controller", "service",
     "collision", "workspace",
 )
-JOINT_KEYS = ("name", "type", "origin", "axis", "limits", "servo", "shadows", "collision")
+JOINT_KEYS = ("name", "type", "origin", "axis", "limits", "servo", "shadows", "collision", "inertial")
+INERTIAL_KEYS = ("mass", "com")
 LIMIT_KEYS = ("lower", "upper", "velocity", "acceleration")
 SERVO_KEYS = ("id", "model", "offset", "direction")
 GRIPPER_KEYS = ("servo", "open", "closed", "current_limit", "collision")
@@ -268,6 +270,7 @@ class _ArmReader:
         if "limits" in values:
             joint.limits = self._limits(values["limits"], child(path, "limits"), joint.type)
         servos = self._servos(values.get("servo"), values.get("shadows"), path)
+        inertial = self._inertial(values["inertial"], child(path, "inertial")) if "inertial" in values else None
         if (
             joint.name is not None
             and joint.type is not None
@@ -283,8 +286,21 @@ class _ArmReader:
                 axis=axis,
                 limits=joint.limits,
                 servos=servos,
+                inertial=inertial,
             )
         return joint
+
+    def _inertial(self, node: yaml.Node, path: str) -> Inertial | None:
+        """``{mass, com}``: the mass [kg] of the link the joint moves, its centre of mass [m] in the joint's frame."""
+        values = self.r.mapping(node, path, INERTIAL_KEYS, required=("mass",))
+        if values is None or "mass" not in values:
+            return None
+        mass = self.r.number(values["mass"], child(path, "mass"))
+        com = self.r.vector(values["com"], child(path, "com")) if "com" in values else (0.0, 0.0, 0.0)
+        if mass is not None and mass <= 0:
+            self._must_be_positive(values["mass"], child(path, "mass"), mass)
+            return None
+        return None if mass is None or com is None else Inertial(mass, com)
 
     def _limits(self, node: yaml.Node, path: str, joint_type: str | None) -> Limits | None:
         """Position (angles for revolute joints), speed and acceleration limits."""

@@ -73,6 +73,8 @@ def _joint(joint: JointSpec, notes: Sequence[str]) -> list[str]:
         f"    axis: {_vector(joint.axis)}",
         f"    limits: {{{limit_text}}}",
     ]
+    if joint.inertial is not None:
+        lines.append(f"    inertial: {{mass: {exact_text(joint.inertial.mass)}, com: {_vector(joint.inertial.com)}}}")
     primary = [s for s in joint.servos if s.follows is None]
     shadows = [s for s in joint.servos if s.follows is not None]
     if not primary:

@@ -77,6 +77,27 @@ def test_present_current_shows_the_holding_current_through_the_hal() -> None:
         assert state.servos[0].current == pytest.approx(0.0, abs=2 * facts.amps_per_current_unit)
 
 
+def shoulder_current(spec: ArmSpec) -> float:
+    """The shoulder servo's Present Current [A] read through the HAL, torque on, after 0.1 s at rest."""
+    with sim_arm(spec, load=True) as arm:
+        arm.bus.configure()
+        arm.bus.torque(True)
+        arm.advance(0.1)
+        current = arm.bus.read_state().servos[1].current
+        assert current is not None
+        return current
+
+
+def test_a_heavier_link_raises_its_joint_s_current_by_its_gravity_torque() -> None:
+    spec = shoulder_arm()
+    light, heavy = (dataclasses.replace(spec, joints=(spec.joints[0], dataclasses.replace(
+        spec.joints[1], inertial=Inertial(mass, (0.1, 0.0, 0.0))))) for mass in (0.2, 0.5))
+    facts = model_facts("XM430-W350")
+    extra_torque = 0.3 * -GRAVITY[2] * 0.1  # 0.3 kg more, 0.1 m out along the horizontal link
+    rise = shoulder_current(light) - shoulder_current(heavy)  # the load pulls the shaft the - way
+    assert rise == pytest.approx(extra_torque / facts.torque_per_amp, abs=2 * facts.amps_per_current_unit)
+
+
 def test_a_load_beyond_the_current_limit_stalls_then_shuts_down_by_overload() -> None:
     spec = shoulder_arm("XL330-M288", reach=1.0)  # 0.25 kg at 0.5 m: twice what an XL330 holds
     servos = build_servos(spec)
