@@ -15,8 +15,8 @@ from __future__ import annotations
 
 from array import array
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
 from enum import IntEnum
+from typing import NamedTuple
 
 HEADER = b"\xff\xff\xfd"
 RESERVED = 0x00
@@ -184,9 +184,8 @@ def build_status(dxl_id: int, error: int, params: bytes = b"") -> bytes:
     return _frame(dxl_id, stuff(bytes([STATUS, error]) + bytes(params)))
 
 
-@dataclass(frozen=True)
-class FastSlot:
-    """One servo's part of a Fast Sync/Bulk Read reply."""
+class FastSlot(NamedTuple):
+    """One servo's part of a Fast Sync/Bulk Read reply (a tuple: made for every servo of every fast read)."""
 
     error: int
     dxl_id: int

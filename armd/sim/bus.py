@@ -30,7 +30,7 @@ import random
 import threading
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 from armd.dynamixel.protocol import (
     BROADCAST_ID,
@@ -64,9 +64,8 @@ FRESH_S = MAX_SUBSTEP_S
 """How old the physics may be when a frame is executed [s of simulated time]: one integration step."""
 
 
-@dataclass(frozen=True)
-class Reply:
-    """Bytes one servo (or a fast-read chain) puts on the bus, after ``delay`` s of silence."""
+class Reply(NamedTuple):
+    """Bytes one servo (or a fast-read chain) puts on the bus, after ``delay`` s of silence (a tuple: one per reply)."""
 
     data: bytes
     delay: float
