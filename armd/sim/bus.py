@@ -1,7 +1,14 @@
 """The simulated bus: routes instruction packets to servos and builds their status packets.
 
-This layer has no I/O; ``armd.sim.pty`` feeds it frames and writes out the replies it returns,
-in order, each after its servo's Return Delay Time (and wire time, when emulated).
+This layer has no I/O; ``armd.sim.transport`` feeds it frames and writes out the replies it
+yields (``replies_to``), in order, each after its servo's Return Delay Time (and wire time, when
+emulated), then calls ``catch_up`` for the physics.
+
+Timing: a frame is executed at the last physics tick when that is at most ``FRESH_S`` (1 ms, one
+integration step) old, else the physics is brought up to date first. So Present values may lag
+the frame by up to 1 ms, and a goal it writes acts from that tick, as a servo's firmware samples
+and applies on its control period; a goal written is visible at once in Goal Position, Moving and
+Moving Status. With a stepped clock nothing lags: the clock only moves through ``advance``.
 
 Rules followed:
 - Unicast to ID n: the servo whose ID is n executes and replies as its Status Return Level

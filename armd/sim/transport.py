@@ -4,8 +4,11 @@ The SDK opens the pty's slave path like any serial port. The thread reads the ma
 frames instruction packets, lets the ``SimBus`` execute them and writes the replies back. With
 ``wire_timing`` on, each reply is held back until the moment its last byte would arrive on a
 real half-duplex bus at the bus's baud rate (10 bits per byte): instruction bytes, Return Delay
-Time, then the reply bytes, one packet after another. Without it, replies go out at once.
-Wire timing and the inter-byte timeout use real time, whatever the simulation clock does.
+Time, then the reply bytes, one packet after another. Without it, each reply goes out as soon as
+it is built, so the host parses the first status packet of a sync read while the next is made.
+Either way the servos' physics is brought up to date after the replies are out (``SimBus.catch_up``):
+a frame is served from the last physics tick (``armd.sim.bus.FRESH_S``), where the host loses no
+time to it. Wire timing and the inter-byte timeout use real time, whatever the simulation clock does.
 """
 
 from __future__ import annotations
