@@ -662,7 +662,7 @@ class SimServo:
 
     def _update_overload(self, dt: float) -> None:
         """Latch Overload after sustained current near the limit."""
-        if abs(self.current) >= OVERLOAD_FRACTION * self._current_limit() > 0.0:
+        if self.current and abs(self.current) >= OVERLOAD_FRACTION * self._current_limit() > 0.0:
             self._overload_time += dt
             if self._overload_time >= OVERLOAD_TIME_S:
                 self._overload_time = 0.0
@@ -695,8 +695,10 @@ class SimServo:
 
     def _check_watchdog(self, now: float) -> None:
         """Trip the Bus Watchdog when the host has been silent too long with torque on."""
+        if not self.torque_on or self.watchdog_tripped:
+            return
         period = self._get("Bus Watchdog")
-        if period <= 0 or not self.torque_on or self.watchdog_tripped:
+        if period <= 0:
             return
         if now - self.last_instruction_at > period * BUS_WATCHDOG_UNIT_S:
             self.watchdog_tripped = True
