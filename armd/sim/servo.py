@@ -155,8 +155,10 @@ class SimServo:
             first += bank.count
         self._indirect_numbering = tuple(numbering)
         """(number of the bank's first Indirect Address, bank) per bank."""
-        self._indirect_spans = tuple((bank.data, bank.data + bank.count) for bank in self.facts.indirect_banks)
-        """[first, end) of each bank's Indirect Data bytes."""
+        self._indirect_data = bytearray(self.table.size)
+        """1 at each Indirect Data byte's address, else 0 (searched in C on every access)."""
+        for bank in self.facts.indirect_banks:
+            self._indirect_data[bank.data : bank.data + bank.count] = b"\x01" * bank.count
         self._present = RegisterBlock(self.table, *block_span(self.table, PRESENT_FIRST, PRESENT_LAST), (
             "Realtime Tick", "Moving", "Moving Status", "Present PWM", effort, "Present Velocity",
             "Present Position", "Velocity Trajectory", "Position Trajectory", "Present Input Voltage",
@@ -289,7 +291,7 @@ class SimServo:
 
     def _touches_indirect_data(self, address: int, end: int) -> bool:
         """Whether [address, end) covers any Indirect Data byte."""
-        return any(first < end and address < last for first, last in self._indirect_spans)
+        return self._indirect_data.find(1, address, end) >= 0
 
     def _mapped_address(self, address: int) -> int:
         """The byte an access to ``address`` reaches: an Indirect Data byte's mapped address, else itself."""
