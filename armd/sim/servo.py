@@ -364,23 +364,27 @@ class SimServo:
     def _within_goal_limit(self, reg: Register, value: int,
                            items: list[tuple[Register, int]]) -> int | None:
         """``value`` if within its configured limit, clamped under the clamp policy, else None."""
-        pending = {r.name: v for r, v in items} if len(items) > 1 else {}
-
-        def current(name: str) -> int:
-            return pending[name] if name in pending else self._get(name)
-
-        if reg.name == "Goal Position":
-            if current("Operating Mode") != OperatingMode.POSITION:
+        name = reg.name
+        if name == "Goal Position":
+            if self._written_or_stored("Operating Mode", items) != OperatingMode.POSITION:
                 return value
-            low, high = current("Min Position Limit"), current("Max Position Limit")
-        elif reg.name in GOAL_LIMITS:
-            high = current(GOAL_LIMITS[reg.name])
+            low = self._written_or_stored("Min Position Limit", items)
+            high = self._written_or_stored("Max Position Limit", items)
+        elif name in GOAL_LIMITS:
+            high = self._written_or_stored(GOAL_LIMITS[name], items)
             low = -high
         else:
             return value
         if low <= value <= high:
             return value
         return min(max(value, low), high) if self.goal_limit_policy == "clamp" else None
+
+    def _written_or_stored(self, name: str, items: list[tuple[Register, int]]) -> int:
+        """Register ``name``'s value in the write ``items`` being checked, else as stored."""
+        for reg, value in items:
+            if reg.name == name:
+                return value
+        return self._get(name)
 
     def _apply(self, reg: Register, value: int) -> None:
         """Store a checked host write and run its side effects."""
