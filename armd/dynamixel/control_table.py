@@ -2,7 +2,7 @@
 
 Register names are the ROBOTIS e-Manual's ("Goal Position", "Present Current"); addresses, sizes,
 access, EEPROM/RAM area, value ranges and signedness come from the e-Manual tables of
-XM430-W350, XL430-W250 and XL330-M288; what differs between models (defaults, ranges, the
+XM430-W350, XL430-W250, XL330-M288 and XL330-M077; what differs between models (defaults, ranges, the
 Indirect banks) comes from ``armd.dynamixel.models``. Both the HAL and the simulated servos read
 these tables, so a fact is written here once.
 

@@ -76,6 +76,8 @@ class ServoModel:
 
 X430_INDIRECT = (IndirectBank(168, 224, 28), IndirectBank(578, 634, 28))
 """Indirect Address 1-28 (data 224-251) and 29-56 (data 634-661) of the X430 models."""
+X330_INDIRECT = (IndirectBank(168, 208, 20),)
+"""Indirect Address 1-20 (data 208-227) of the XL330 models."""
 
 MODELS: Mapping[str, ServoModel] = MappingProxyType({
     m.name: m
@@ -118,7 +120,21 @@ MODELS: Mapping[str, ServoModel] = MappingProxyType({
             }),
             voltage_limit_range=(31, 70), velocity_limit_max=2047, current_limit_max=1750,
             baud_max=6, operating_modes=(0, 1, 3, 4, 5, 16),
-            indirect_banks=(IndirectBank(168, 208, 20),), has_pwm_slope=True,
+            indirect_banks=X330_INDIRECT, has_pwm_slope=True,
+        ),
+        ServoModel(  # the XL330-M288's body and table with a 77.5:1 gear: easy to turn by hand (leader arms)
+            name="XL330-M077", model_number=1190, firmware=52, fast_sync_read_firmware=46,
+            rated_voltage_v=(3.7, 6.0), nominal_supply_v=5.0,
+            stall_torque_nm=0.215, stall_current_a=1.47, mass_kg=0.018, amps_per_current_unit=1.0e-3,
+            register_defaults=MappingProxyType({
+                "Temperature Limit": 70, "Max Voltage Limit": 70, "Min Voltage Limit": 35,
+                "Current Limit": 1750, "Velocity Limit": 1620, "Shutdown": 0x35,
+                "Velocity I Gain": 400, "Velocity P Gain": 40, "Position D Gain": 0,
+                "Position I Gain": 400, "Position P Gain": 400,
+            }),
+            voltage_limit_range=(31, 70), velocity_limit_max=2047, current_limit_max=1750,
+            baud_max=6, operating_modes=(0, 1, 3, 4, 5, 16),
+            indirect_banks=X330_INDIRECT, has_pwm_slope=True,
         ),
     )
 })

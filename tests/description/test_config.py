@@ -47,7 +47,7 @@ def problems_of(path: Path) -> list[str]:
 
 
 def test_bundled_names() -> None:
-    assert bundled_configs() == ["openmanipulator_x", "wx250s"]
+    assert bundled_configs() == ["koch_follower", "koch_leader", "openmanipulator_x", "wx250s"]
 
 
 @pytest.mark.parametrize("name", bundled_configs())
@@ -430,10 +430,12 @@ def test_environment_comes_before_system_config(
 def test_unknown_name_lists_the_bundled_names(
     monkeypatch: pytest.MonkeyPatch, no_site_config: None
 ) -> None:
-    with pytest.raises(ConfigError, match="bundled: openmanipulator_x, wx250s"):
+    with pytest.raises(ConfigError, match="bundled: koch_follower, koch_leader, openmanipulator_x, wx250s"):
         resolve_config("widowx")
     monkeypatch.setenv(configfiles.ENV_VARIABLE, "widowx")
-    with pytest.raises(ConfigError, match=r"\$ARMD_CONFIG .*bundled: openmanipulator_x, wx250s"):
+    with pytest.raises(
+        ConfigError, match=r"\$ARMD_CONFIG .*bundled: koch_follower, koch_leader, openmanipulator_x, wx250s"
+    ):
         resolve_config(None)
 
 

@@ -72,6 +72,20 @@ def test_broadcast_ping_lists_every_servo() -> None:
             1: 1020, 2: 1020, 3: 1020, 4: 1020, 5: 1200, 6: 1020}
 
 
+def test_xl330_m077_answers_with_its_model_number_and_its_own_table() -> None:
+    """A leader arm's XL330-M077 (e-Manual: model 1190, Velocity Limit 1620, Velocity P Gain 40, Indirect
+    Data 1 at 208, PWM Slope at 62) as the SDK sees it; an XM430 has no register at 62."""
+    servos = six_servos()
+    servos[1] = six_servos("XL330-M077")[1]
+    with rig(servos) as r:
+        assert r.ph.ping(r.port, 2) == (1190, COMM_SUCCESS, 0)
+        assert r.ph.read4ByteTxRx(r.port, 2, 44) == (1620, COMM_SUCCESS, 0)  # Velocity Limit
+        assert r.ph.read2ByteTxRx(r.port, 2, 78) == (40, COMM_SUCCESS, 0)  # Velocity P Gain
+        assert r.ph.read1ByteTxRx(r.port, 2, 62) == (140, COMM_SUCCESS, 0)  # PWM Slope
+        assert r.ph.read2ByteTxRx(r.port, 2, 168) == (208, COMM_SUCCESS, 0)  # Indirect Address 1 -> Data 1
+        assert r.ph.read1ByteTxRx(r.port, 1, 62)[2] == ErrorNumber.ACCESS
+
+
 def test_read_and_write_1_2_4_byte_registers() -> None:
     with rig() as r:
         assert r.ph.write1ByteTxRx(r.port, 2, XM["LED"].address, 1) == (COMM_SUCCESS, 0)

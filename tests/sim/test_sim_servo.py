@@ -36,7 +36,7 @@ def run(servo: SimServo, seconds: float, step: float = 0.05) -> list[int]:
 
 def test_tables_have_model_numbers_and_model_specific_items() -> None:
     assert {t.model: t.model_number for t in TABLES.values()} == {
-        "XM430-W350": 1020, "XL430-W250": 1060, "XL330-M288": 1200}
+        "XM430-W350": 1020, "XL430-W250": 1060, "XL330-M288": 1200, "XL330-M077": 1190}
     assert "Goal Current" not in table_for("XL430-W250")
     assert table_for("XL430-W250")["Present Load"].address == 126
     assert table_for("XL330-M288")["Shutdown"].default == 0x35
