@@ -212,6 +212,20 @@ class ArmClient:
     def teach_stop(self) -> dict[str, Any]:
         """Leave teach: torque back on where the hand left each joint: ``{"held": [...]}``."""
         return self.call("teach_stop")
+    def follow(self, leader_port: str, leader_config: str, *, leader_name: str | None = None) -> dict[str, Any]:
+        """Follow a leader arm: its serial port and the text of its YAML description (``leader_name`` names it in
+        errors). Returns the status once the move to the leader's pose has started."""
+        params = {"action": "start", "leader_port": leader_port, "leader_config": leader_config}
+        return self.call("follow", _drop_none({**params, "leader_name": leader_name}))
+
+    def follow_stop(self) -> dict[str, Any]:
+        """End following (the arm brakes and holds): the status, with why it ended."""
+        return self.call("follow", {"action": "stop"})
+
+    def follow_status(self) -> dict[str, Any]:
+        """Whether the service follows a leader, with counts, and why it ended if it did."""
+        return self.call("follow", {"action": "status"})
+
     def park(self, *, speed: float | None = None, wait: bool = True) -> dict[str, Any]:
         """Move to the park pose (the config's sleep pose, else rest), then turn torque off."""
         return self.call("park", _drop_none({"speed": speed, "wait": wait}))

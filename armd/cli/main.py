@@ -31,6 +31,7 @@ VERBS: dict[str, str] = {
     "gripper": "armd.cli.service",
     "serve": "armd.cli.service",
     "teach": "armd.cli.teach",
+    "follow": "armd.cli.follow",
     "pose": "armd.cli.poses",
     "jog": "armd.cli.jog",
     "record": "armd.cli.record",

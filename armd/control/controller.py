@@ -61,6 +61,7 @@ HOLD_WAIT = 10.0  # how long a linear move waits for a preempted motion to brake
 REST_POSE = "rest"  # the name `home` takes for the config's rest pose, beside the named poses
 SERVO_HOLD_AFTER = 0.1  # a streamed setpoint not followed by another within this: the arm brakes and holds [s]
 SERVO_STEP_TIME = 0.1  # a streamed setpoint lies at most this long at full speed from the current goal [s]
+CLAMP_INSIDE = 1.0 - 1e-9  # a clamped step stops this fraction of the maximum: rounding never puts it over
 
 
 class Controller:
@@ -139,6 +140,10 @@ class Controller:
     def add_tick_listener(self, callback: Callable[[], None]) -> None:
         """Call ``callback()`` from the loop thread after every cycle (watchdog pings); it must be quick."""
         self._loop.listeners.append(callback)
+
+    def remove_tick_listener(self, callback: Callable[[], None]) -> None:
+        """No longer call ``callback`` after each cycle (it was added by ``add_tick_listener``)."""
+        self._loop.listeners.remove(callback)
 
     def _run(self) -> None:
         """The loop thread: one ``step()`` per period on an absolute schedule, resynchronised after overruns.
@@ -422,13 +427,20 @@ class Controller:
         return self._submit(PathRequest(motion, trajectory, version), epoch)
 
     def servo(
-        self, q: np.ndarray | None = None, target: Target | None = None, *, epoch: int | None = None
+        self,
+        q: np.ndarray | None = None,
+        target: Target | None = None,
+        *,
+        epoch: int | None = None,
+        clamp: bool = False,
     ) -> np.ndarray:
         """A streamed setpoint: joint angles ``q`` or a Cartesian ``target`` (IK seeded by the current goal).
 
         Each is checked against the limits and a maximum step from the current goal (each joint's
         velocity limit times SERVO_STEP_TIME), then joined at full speed from wherever the arm is;
-        with no setpoint for SERVO_HOLD_AFTER the arm brakes and holds. Returns the joint goal [rad].
+        with no setpoint for SERVO_HOLD_AFTER the arm brakes and holds. ``clamp`` brings a setpoint
+        outside the limits or the step to the nearest one inside instead of refusing it (a leader arm
+        that goes further than this one). Returns the joint goal [rad].
         """
         epoch = self._epoch(epoch)
         published = self._check(Command.MOVE)
@@ -445,8 +457,12 @@ class Controller:
             q = np.asarray(result.q, dtype=float)
         if q is None:
             raise InvalidParam("q", "give joint angles q or a Cartesian position")
-        goal = self._check_goal(q)
         velocity, acceleration = scaled_limits(self._arm, 1.0)
+        if clamp:
+            q = np.clip(q, self._lower, self._upper)
+            most = velocity * SERVO_STEP_TIME * CLAMP_INSIDE
+            q = reference + np.clip(q - reference, -most, most)
+        goal = self._check_goal(q)
         steps = np.abs(goal - reference)
         too_far = np.flatnonzero(steps > velocity * SERVO_STEP_TIME)
         if too_far.size:

@@ -84,6 +84,14 @@ def compose_file(path: Path, problems: Problems) -> yaml.Node | None:
     except UnicodeDecodeError as error:
         problems.add(None, "", f"not UTF-8 text: {error.reason} at byte {error.start}")
         return None
+    return compose_text(text, problems)
+
+
+def compose_text(text: str, problems: Problems) -> yaml.Node | None:
+    """The node tree of a one-document YAML text (a file's, or one sent over the socket), or None."""
+    if len(text.encode("utf-8")) > MAX_CONFIG_BYTES:
+        problems.add(None, "", f"the text is larger than {MAX_CONFIG_BYTES} bytes; is it an arm description?")
+        return None
     try:
         too_deep = _first_mark_deeper_than(text, MAX_NESTING)
         if too_deep is not None:

@@ -22,7 +22,7 @@ from armd.description.locate import (
     bundled_dir,
     resolve_config,
 )
-from armd.description.yaml_nodes import NodeReader, Problems, child, compose_file, suggestion
+from armd.description.yaml_nodes import NodeReader, Problems, child, compose_file, compose_text, suggestion
 from armd.dynamixel.models import MODEL_NUMBERS
 from armd.spec import (
     EXIT_POLICIES,
@@ -77,9 +77,18 @@ _INTEGER_IK = {"max_iterations": 1, "restarts": 0}  # name → smallest allowed 
 
 def load_spec(path: str | Path) -> ArmSpec:
     """Read and validate one YAML arm description; ConfigError lists every problem found."""
-    source = str(path)
+    problems = Problems(str(path))
+    return _validated(compose_file(Path(path), problems), problems, str(path))
+
+
+def load_spec_text(text: str, source: str) -> ArmSpec:
+    """Read and validate the text of a YAML arm description (``source`` names it in the problems listed)."""
     problems = Problems(source)
-    root = compose_file(Path(path), problems)
+    return _validated(compose_text(text, problems), problems, source)
+
+
+def _validated(root: yaml.Node | None, problems: Problems, source: str) -> ArmSpec:
+    """The ArmSpec of a composed document; ConfigError listing every problem (the composer's too)."""
     spec = None if root is None else _ArmReader(NodeReader(problems), source).read(root)
     problems.raise_if_any()
     assert spec is not None  # no problems means every section was read

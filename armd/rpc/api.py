@@ -17,6 +17,7 @@ contract's JSON (``armd.rpc.to_json``). One action, in its three places:
     delete_pose     delete_pose           armd pose delete
     teach           teach                 armd teach (armd.cli.teach)
     teach_stop      teach_stop            armd teach --stop
+    follow          follow, follow_stop   armd follow (armd.cli.follow); only when the service can open a leader
     stop            stop                  armd stop (and Ctrl-C during a motion verb)
     state           state                 armd state; armd record
     subscribe       subscribe, states     armd state --watch; the progress bar of armd reach
@@ -25,8 +26,8 @@ contract's JSON (``armd.rpc.to_json``). One action, in its three places:
     config          config                (the joint names of the tables)
 
 Planning calls (reach, move_joints, home, park, gripper, play, servo, torque, clear_faults, teach,
-teach_stop) run on a small thread pool, so IK never blocks the event loop; ``stop``, ``state`` and
-``config`` are quick and run inline, so a ``stop`` is never queued behind planning. A pending
+teach_stop, follow start and stop) run on a small thread pool, so IK never blocks the event loop;
+``stop``, ``state`` and ``config`` are quick and run inline, so a ``stop`` is never queued behind planning. A pending
 ``wait`` holds no thread: the motion's done callback settles an asyncio future.
 """
 
@@ -36,6 +37,7 @@ import asyncio
 import contextvars
 import json
 import logging
+import threading
 from collections.abc import Awaitable, Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -45,15 +47,18 @@ from typing import Any, Protocol
 import numpy as np
 
 from armd.arm import Arm
+from armd.control.follow import Follower, FollowStatus, pair_joints
 from armd.control.recovery import Recovery
 from armd.control.requests import REQUESTER
 from armd.control.results import ArmState, MotionResult
-from armd.errors import InvalidParam, MotionError
+from armd.errors import BusCommandError, BusError, ConfigError, InvalidParam, MotionError
+from armd.hal.interface import ServoBus
 from armd.ik.target import Target
 from armd.motion.recording import Recording
 from armd.rpc import params as P
 from armd.rpc import to_json
 from armd.rpc.jsonrpc import INTERNAL_ERROR, INVALID_PARAMS, METHOD_NOT_FOUND, RPCError
+from armd.spec import ArmSpec
 
 log = logging.getLogger(__name__)
 
@@ -61,7 +66,7 @@ PLANNER_THREADS = 4
 LOGGED_PARAMS_CHARS = 200
 LOGGED_METHODS = frozenset({
     "reach", "move_joints", "home", "park", "gripper", "play", "stop", "torque", "clear_faults", "teach",
-    "teach_stop", "set_pose", "delete_pose",
+    "teach_stop", "set_pose", "delete_pose", "follow",
 })  # fmt: skip
 
 
@@ -148,9 +153,10 @@ class ControllerAPI(Protocol):
         """Start playing a recording; InvalidParam("recording") for a sample outside the limits."""
 
     def servo(
-        self, q: np.ndarray | None = None, target: Target | None = None, *, epoch: int | None = None
+        self, q: np.ndarray | None = None, target: Target | None = None, *, epoch: int | None = None,
+        clamp: bool = False,
     ) -> np.ndarray:
-        """Queue a streamed setpoint (checked against limits and the maximum step); the joint goal."""
+        """Queue a streamed setpoint (checked against limits and the maximum step, or clamped to them); the goal."""
 
     def poses(self) -> dict[str, np.ndarray]:
         """The named poses the service knows."""
@@ -170,6 +176,22 @@ class ControllerAPI(Protocol):
     def state(self) -> ArmState:
         """The latest published state."""
 
+    def add_tick_listener(self, callback: Callable[[], None]) -> None:
+        """Call ``callback()`` from the loop thread after every cycle."""
+
+    def remove_tick_listener(self, callback: Callable[[], None]) -> None:
+        """No longer call ``callback`` after each cycle."""
+
+
+class LeaderSource(Protocol):
+    """How the service reads a leader arm's description and opens its bus (``armd.service.leader``)."""
+
+    def load(self, text: str, source: str) -> ArmSpec:
+        """The description from its YAML text (``source`` names it); ConfigError listing the problems."""
+
+    def open(self, spec: ArmSpec, port: str) -> ServoBus:
+        """The leader's bus on ``port``, opened; BusError otherwise."""
+
 
 @dataclass(frozen=True)
 class Call:
@@ -186,8 +208,11 @@ Handler = Callable[[Call], Awaitable[dict[str, Any]]]
 class Methods:
     """Binds each socket method to the controller; ``call`` returns the result or raises RPCError."""
 
-    def __init__(self, controller: ControllerAPI) -> None:
+    def __init__(self, controller: ControllerAPI, leaders: LeaderSource | None = None) -> None:
         self.controller = controller
+        self._leaders = leaders
+        self._follower: Follower | None = None
+        self._follow_lock = threading.Lock()  # one follow start or stop at a time
         self._planner = ThreadPoolExecutor(PLANNER_THREADS, thread_name_prefix="armd-plan")
         self._config = to_json.arm_description(controller.arm)
         self._has_gripper = controller.arm.spec.gripper is not None
@@ -213,6 +238,8 @@ class Methods:
         }
         if self._has_gripper:
             self._table["gripper"] = self._gripper
+        if leaders is not None:
+            self._table["follow"] = self._follow
 
     @property
     def names(self) -> list[str]:
@@ -257,7 +284,9 @@ class Methods:
             REQUESTER.reset(asked_by)
 
     def close(self) -> None:
-        """Release the planner threads (a planning call in progress finishes first)."""
+        """End following (closing the leader's bus), then release the planner threads (a call in progress finishes)."""
+        if self._follower is not None:
+            self._follower.end("the service is closing")
         self._planner.shutdown(wait=True)
 
     async def _plan(self, function: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
@@ -384,6 +413,51 @@ class Methods:
         P.no_params("teach_stop", call.params)
         held = await self._plan(self.controller.end_teach)
         return {"held": list(held)}
+
+    async def _follow(self, call: Call) -> dict[str, Any]:
+        """`follow`: start following a leader arm (its port and config text), stop, or the status."""
+        p = P.follow_params(call.params)
+        if p.action == "start":
+            status = await self._plan(self._start_following, p, call.epoch)
+        elif p.action == "stop":
+            status = await self._plan(self._stop_following)
+        else:
+            status = self._follower.status() if self._follower is not None else FollowStatus(False)
+        return to_json.follow_status(status)
+
+    def _start_following(self, p: P.FollowParams, epoch: int) -> FollowStatus:
+        """Open the leader's bus and start following it; refused while already following."""
+        assert self._leaders is not None and p.leader_port is not None and p.leader_config is not None
+        with self._follow_lock:
+            current = self._follower.status() if self._follower is not None else None
+            if current is not None and current.following:
+                raise InvalidParam("action", f"already following the leader on {current.leader_port}; "
+                                   "send follow stop first")  # fmt: skip
+            try:
+                spec = self._leaders.load(p.leader_config, p.leader_name)
+            except ConfigError as error:
+                raise InvalidParam("leader_config", "; ".join(error.problems)) from None
+            pair_joints(spec, self.controller.arm.spec)
+            try:
+                bus = self._leaders.open(spec, p.leader_port)
+            except BusError as error:
+                message = f"follow: the leader's bus on {p.leader_port}: {error}"
+                raise BusCommandError(message, {"bus": str(error)}) from None
+            try:
+                follower = Follower(self.controller, bus, spec, p.leader_port, epoch=epoch)
+                follower.start()
+            except BaseException:
+                bus.close()
+                raise
+            self._follower = follower
+            return follower.status()
+
+    def _stop_following(self) -> FollowStatus:
+        """End following (the arm brakes and holds); the status says how it ended."""
+        with self._follow_lock:
+            if self._follower is None:
+                return FollowStatus(False)
+            return self._follower.end("follow stop")
 
     async def _subscribe(self, call: Call) -> dict[str, Any]:
         """`subscribe`: state notifications on this connection at rate_hz."""

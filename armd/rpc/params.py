@@ -380,6 +380,39 @@ def play_params(params: Any, joint_names: Sequence[str], revolute: Sequence[bool
     return PlayParams(recording, 1.0 if speed is None else speed, 1 if loops is None else int(loops), wait)
 
 
+FOLLOW_ACTIONS = ("start", "stop", "status")
+
+
+@dataclass(frozen=True)
+class FollowParams:
+    """``follow``: start (a leader's port and config text, named for messages), stop, or status."""
+
+    action: str
+    leader_port: str | None = None
+    leader_config: str | None = None
+    leader_name: str = "leader_config"
+
+
+def follow_params(params: Any) -> FollowParams:
+    """``follow``: ``action`` (start | stop | status, default start); start takes ``leader_port``,
+    ``leader_config`` (the text of the leader arm's YAML description) and an optional ``leader_name``."""
+    p = Params("follow", params)
+    action = p.string("action", FOLLOW_ACTIONS) or "start"
+    port = p.string("leader_port", limit=4096)
+    text = p.string("leader_config", limit=None)
+    name = p.string("leader_name")
+    p.finish()
+    if action != "start":
+        if port is not None or text is not None or name is not None:
+            raise invalid("action", f"follow {action} takes no leader_port, leader_config or leader_name")
+        return FollowParams(action)
+    if not port:
+        raise invalid("leader_port", "is required: the leader arm's serial port (e.g. /dev/ttyACM1)")
+    if text is None:
+        raise invalid("leader_config", "is required: the text of the leader arm's YAML description")
+    return FollowParams(action, port, text, name or "leader_config")
+
+
 @dataclass(frozen=True)
 class ServoParams:
     """``servo``: exactly one of joint angles ``q`` [rad] and a Cartesian ``target``."""

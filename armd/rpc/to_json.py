@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from armd.arm import Arm
+from armd.control.follow import FollowStatus
 from armd.control.recovery import Recovery
 from armd.control.results import ArmState, MotionResult
 from armd.hal.interface import ServoReading
@@ -98,3 +99,17 @@ def arm_description(arm: Arm) -> dict[str, Any]:
     description["dof"] = arm.dof
     description["joint_names"] = list(arm.joint_names)
     return description
+
+
+def follow_status(status: FollowStatus) -> dict[str, Any]:
+    """The ``follow`` result: whether it follows, the leader's port, the joints, counts, and why it ended."""
+    return {
+        "following": status.following,
+        "leader_port": status.leader_port,
+        "joints": list(status.joints),
+        "setpoints": status.setpoints,
+        "clamped": status.clamped,
+        "refused": status.refused,
+        "ended": status.ended,
+        "stopped": status.stopped,
+    }

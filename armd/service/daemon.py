@@ -30,6 +30,7 @@ from armd.rpc.server import Server, ServerThread, SocketClaim, SocketInUseError
 from armd.rpc.socket_paths import SocketPathError, service_socket
 from armd.rpc.websocket import WebAddressError, WebPlan, WebServer, plan_web
 from armd.service.exit_codes import EXIT_FAILURE, EXIT_OK, EXIT_USAGE
+from armd.service.leader import LeaderBuses
 from armd.service.systemd import Notifier, WatchdogPinger, watchdog_interval
 
 if TYPE_CHECKING:  # imported when the service starts (SciPy comes with it)
@@ -137,7 +138,7 @@ async def _run(arm: Arm, controller: Controller, claim: SocketClaim, notifier: N
     stop = asyncio.Event()
     for signum in (signal.SIGTERM, signal.SIGINT):
         loop.add_signal_handler(signum, stop.set)
-    methods = Methods(controller)
+    methods = Methods(controller, LeaderBuses())
     server = Server(methods, claim.path)
     policy = arm.spec.service.exit_policy
     web_server = WebServer(server, web) if web is not None else None
@@ -174,7 +175,7 @@ def local_sim_service(config: str | None, *, sim_fast: bool = False) -> Iterator
     with (tempfile.TemporaryDirectory(prefix="armd-sim-") as directory,
           open_bus(arm, sim=True, port=None, sim_fast=sim_fast) as bus):
         controller = start_controller(arm, bus)
-        methods = Methods(controller)
+        methods = Methods(controller, LeaderBuses())
         path = Path(directory) / "armd.sock"
         try:
             with ServerThread(methods, path):

@@ -215,10 +215,11 @@ class FakeController:
         return self._start("play", {"samples": len(recording.t), "speed": speed, "loops": loops}, result, epoch)
 
     def servo(
-        self, q: np.ndarray | None = None, target: Target | None = None, *, epoch: int | None = None
+        self, q: np.ndarray | None = None, target: Target | None = None, *, epoch: int | None = None,
+        clamp: bool = False,
     ) -> np.ndarray:
         """Records the call; the goal is q (or zeros for a Cartesian setpoint)."""
-        self.calls.append(("servo", {"q": q, "target": target}))
+        self.calls.append(("servo", {"q": q, "target": target, "clamp": clamp}))
         return np.zeros(self._arm.dof) if q is None else q
 
     def poses(self) -> dict[str, np.ndarray]:
@@ -257,3 +258,7 @@ class FakeController:
     def add_tick_listener(self, callback: Callable[[], None]) -> None:
         """Records the call (the fake has no loop)."""
         self.calls.append(("add_tick_listener", {}))
+
+    def remove_tick_listener(self, callback: Callable[[], None]) -> None:
+        """Records the call."""
+        self.calls.append(("remove_tick_listener", {}))
