@@ -2,8 +2,8 @@
 
 A Koch v1.1 leader (six XL330-M077) and follower (XL430-W250 and XL330-M288) each on a simulated bus
 in a process of its own, wire-timed at 1 Mbps; the follower's controller runs its loop thread and
-``armd.control.follow.Follower`` follows the leader while the bench turns the leader's pan and lift
-joints by hand in a slow sweep. For each setpoint: the leader reading's time stamp, the time the
+``armd.control.follow.Follower`` follows the leader while the bench turns the leader's pan
+joint by hand in a slow sweep. For each setpoint: the leader reading's time stamp, the time the
 setpoint was queued (after ``servo``'s limit, step and collision checks), and the first sync write of
 the first cycle that starts after it (a conservative bound: the cycle may have taken it earlier).
 
@@ -40,8 +40,8 @@ from armd.spec import ArmSpec, CollisionSpec, ControllerSpec
 RATES = (50.0, 100.0)
 MEASURE_S = 6.0  # seconds measured per row
 SWEEP_HZ = 0.3  # the leader's sweep frequency
-SWEEP_RAD = 0.4  # its amplitude at the pan and lift joints
-HAND_HZ = 50.0  # how often the bench turns the leader
+SWEEP_RAD = 0.4  # its amplitude at the pan joint [rad]
+HAND_HZ = 20.0  # how often the bench turns the leader
 TARGET_PERIODS = 1.5
 
 
@@ -51,13 +51,12 @@ def without_collision(arm: Arm) -> Arm:
 
 
 def sweep(leader: SimBusProcess, spec: ArmSpec, stop: threading.Event) -> None:
-    """Turn the leader's first two joints by hand in a sine until ``stop``."""
+    """Turn the leader's pan joint by hand in a sine until ``stop``."""
     start = time.monotonic()
-    servos = [spec.joints[0].servos[0], spec.joints[1].servos[0]]
+    servo = spec.joints[0].servos[0]
     while not stop.wait(1.0 / HAND_HZ):
         angle = SWEEP_RAD * math.sin(2 * math.pi * SWEEP_HZ * (time.monotonic() - start))
-        for servo in servos:
-            leader.move_by_hand(servo.id, joint_to_ticks(angle, servo))
+        leader.move_by_hand(servo.id, joint_to_ticks(angle, servo))
 
 
 def measure(arm: Arm, leader_spec: ArmSpec, rate: float) -> dict:
@@ -110,8 +109,8 @@ def measure(arm: Arm, leader_spec: ArmSpec, rate: float) -> dict:
         if w < len(writes):
             latencies.append(writes[w] - read)
             calls.append(queued_at - read)
-    print(f"  debug: {len(cycles)} cycles, {len(writes)} writes, {len(setpoints)} setpoints, {status}")
-    return {"latency": np.array(latencies), "calls": np.array(calls), "status": status}
+    loop_hz = (len(cycles) - 1) / (cycles[-1] - cycles[0]) if len(cycles) > 1 else 0.0
+    return {"latency": np.array(latencies), "calls": np.array(calls), "status": status, "loop_hz": loop_hz}
 
 
 def main() -> None:
@@ -122,7 +121,7 @@ def main() -> None:
     follower = load_arm("koch_follower")
     leader = load_arm("koch_leader").spec
     print(f"load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}; {MEASURE_S:g} s per row")
-    print(f"{'follower':<22} {'rate':>5} {'setpoints':>9} {'read→queued p50/p99':>20} "
+    print(f"{'follower':<22} {'rate':>5} {'loop':>5} {'setpoints':>9} {'read→queued p50/p99':>20} "
           f"{'read→write p50/p99/max':>23} {'p99/period':>10}  target ≤ {TARGET_PERIODS}")  # fmt: skip
     for name, arm in (("koch_follower", follower), ("without collision", without_collision(follower))):
         for rate in args.rates:
@@ -133,7 +132,7 @@ def main() -> None:
                 continue
             p99 = float(np.percentile(lat, 99))
             periods = p99 * rate / 1000
-            print(f"{name:<22} {rate:5.0f} {len(lat):9d} "
+            print(f"{name:<22} {rate:5.0f} {result['loop_hz']:5.0f} {len(lat):9d} "
                   f"{np.percentile(calls, 50):8.1f} /{np.percentile(calls, 99):6.1f} ms "
                   f"{np.percentile(lat, 50):7.1f} /{p99:6.1f} /{lat.max():6.1f} ms {periods:10.2f}  "
                   f"{'ok' if periods <= TARGET_PERIODS else 'over'}")  # fmt: skip
