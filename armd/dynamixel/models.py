@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 
 
@@ -79,6 +79,35 @@ X430_INDIRECT = (IndirectBank(168, 224, 28), IndirectBank(578, 634, 28))
 X330_INDIRECT = (IndirectBank(168, 208, 20),)
 """Indirect Address 1-20 (data 208-227) of the XL330 models."""
 
+XL330_M288 = ServoModel(
+    name="XL330-M288", model_number=1200, firmware=52, fast_sync_read_firmware=46,
+    rated_voltage_v=(3.7, 6.0), nominal_supply_v=5.0,
+    stall_torque_nm=0.52, stall_current_a=1.47, mass_kg=0.018, amps_per_current_unit=1.0e-3,
+    register_defaults=MappingProxyType({
+        "Temperature Limit": 70, "Max Voltage Limit": 70, "Min Voltage Limit": 35,
+        "Current Limit": 1750, "Velocity Limit": 445, "Shutdown": 0x35,
+        "Velocity I Gain": 1600, "Velocity P Gain": 180, "Position D Gain": 0,
+        "Position I Gain": 0, "Position P Gain": 400,
+    }),
+    voltage_limit_range=(31, 70), velocity_limit_max=2047, current_limit_max=1750,
+    baud_max=6, operating_modes=(0, 1, 3, 4, 5, 16),
+    indirect_banks=X330_INDIRECT, has_pwm_slope=True,
+)
+"""The XL330-M288 (the Koch arms' follower wrists and grippers)."""
+
+
+def _xl330_m077() -> ServoModel:
+    """The XL330-M288's body and table with a 77.5:1 gear, easy to turn by hand (leader arms): its own
+    stall torque, Velocity Limit and gains (e-Manual, XL330-M077)."""
+    return replace(
+        XL330_M288, name="XL330-M077", model_number=1190, stall_torque_nm=0.215,
+        register_defaults=MappingProxyType({
+            **XL330_M288.register_defaults,
+            "Velocity Limit": 1620, "Velocity I Gain": 400, "Velocity P Gain": 40, "Position I Gain": 400,
+        }),
+    )
+
+
 MODELS: Mapping[str, ServoModel] = MappingProxyType({
     m.name: m
     for m in (
@@ -108,34 +137,8 @@ MODELS: Mapping[str, ServoModel] = MappingProxyType({
             voltage_limit_range=(60, 140), velocity_limit_max=1023, current_limit_max=None,
             baud_max=7, operating_modes=(1, 3, 4, 16), indirect_banks=X430_INDIRECT,
         ),
-        ServoModel(
-            name="XL330-M288", model_number=1200, firmware=52, fast_sync_read_firmware=46,
-            rated_voltage_v=(3.7, 6.0), nominal_supply_v=5.0,
-            stall_torque_nm=0.52, stall_current_a=1.47, mass_kg=0.018, amps_per_current_unit=1.0e-3,
-            register_defaults=MappingProxyType({
-                "Temperature Limit": 70, "Max Voltage Limit": 70, "Min Voltage Limit": 35,
-                "Current Limit": 1750, "Velocity Limit": 445, "Shutdown": 0x35,
-                "Velocity I Gain": 1600, "Velocity P Gain": 180, "Position D Gain": 0,
-                "Position I Gain": 0, "Position P Gain": 400,
-            }),
-            voltage_limit_range=(31, 70), velocity_limit_max=2047, current_limit_max=1750,
-            baud_max=6, operating_modes=(0, 1, 3, 4, 5, 16),
-            indirect_banks=X330_INDIRECT, has_pwm_slope=True,
-        ),
-        ServoModel(  # the XL330-M288's body and table with a 77.5:1 gear: easy to turn by hand (leader arms)
-            name="XL330-M077", model_number=1190, firmware=52, fast_sync_read_firmware=46,
-            rated_voltage_v=(3.7, 6.0), nominal_supply_v=5.0,
-            stall_torque_nm=0.215, stall_current_a=1.47, mass_kg=0.018, amps_per_current_unit=1.0e-3,
-            register_defaults=MappingProxyType({
-                "Temperature Limit": 70, "Max Voltage Limit": 70, "Min Voltage Limit": 35,
-                "Current Limit": 1750, "Velocity Limit": 1620, "Shutdown": 0x35,
-                "Velocity I Gain": 400, "Velocity P Gain": 40, "Position D Gain": 0,
-                "Position I Gain": 400, "Position P Gain": 400,
-            }),
-            voltage_limit_range=(31, 70), velocity_limit_max=2047, current_limit_max=1750,
-            baud_max=6, operating_modes=(0, 1, 3, 4, 5, 16),
-            indirect_banks=X330_INDIRECT, has_pwm_slope=True,
-        ),
+        XL330_M288,
+        _xl330_m077(),
     )
 })
 """Every model armd supports, by the name printed on the servo."""
