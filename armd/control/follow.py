@@ -7,8 +7,8 @@ and streams ``servo`` setpoints, for three reasons:
   arm would move on. Here every setpoint carries the stop count at the start of following, so the
   first stop refuses all later ones (under the lock that orders stops and motions) and ends following.
 - Latency. The leader is read right after a control cycle and its setpoint is queued for the next
-  one, with no socket, JSON or planner thread in between: about one period from a leader reading to
-  the follower's sync write (``bench/follow_bench.py``).
+  one, with no socket, JSON or planner thread in between: a reading waits only for ``servo``'s
+  checks and the next cycle (``bench/follow_bench.py`` measures it).
 - The second port. The daemon opens the leader's bus for as long as it follows, only reads it (torque
   off), and closes it when following ends; the arm's own bus stays the control loop's alone.
 

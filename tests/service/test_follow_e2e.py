@@ -78,7 +78,7 @@ def test_the_follower_follows_the_leader_clamped_to_its_limits_and_a_stop_ends_i
     service: Service, leader: SimBusProcess
 ) -> None:
     spec = load_spec(LEADER)
-    pose = {"shoulder_pan": 1.7, "shoulder_lift": 0.3, "elbow_flex": -0.4, "wrist_flex": 0.2, "wrist_roll": -0.6}
+    pose = {"shoulder_pan": 0.3, "shoulder_lift": 0.2, "elbow_flex": -0.2, "wrist_flex": 0.1, "wrist_roll": -0.3}
     turn(leader, spec, **pose, gripper=0.4)  # the trigger half pulled
     seen: list[float] = []
     with service.client() as client:
@@ -147,3 +147,20 @@ def test_armd_follow_runs_until_armd_stop(service: Service, leader: SimBusProces
     assert process.returncode == 0, err
     status = json.loads(out)
     assert status["stopped"] and not status["following"] and status["leader_port"] == leader.device
+
+
+def test_armd_follow_sim_serves_its_own_leader_until_follow_stop(service: Service) -> None:
+    process = subprocess.Popen(
+        [sys.executable, "-m", "armd", "follow", "--sim", "--leader-config", "koch_leader", "--json",
+         "--socket", service.socket],
+        cwd=REPO, env=environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    with service.client() as client:
+        wait_for(lambda: process.poll() is not None or client.follow_status()["setpoints"] > 0, what="following")
+    stopped = service.cli("follow", "--stop", "--json")
+    assert stopped.returncode == 0, stopped.stderr
+    assert json.loads(stopped.stdout)["ended"] == "follow stop"
+    out, err = process.communicate(timeout=START_TIMEOUT_S)
+    assert process.returncode == 0, err
+    assert json.loads(out)["stopped"]
+    service.clear_left_faults()
