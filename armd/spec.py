@@ -87,11 +87,23 @@ class ServoSpec:
 
 
 @dataclass(frozen=True)
+class Inertial:
+    """The mass [kg] of the link a joint moves and its centre of mass [m] in the joint's frame (URDF ``<inertial>``).
+
+    Invariant: mass > 0.
+    """
+
+    mass: float
+    com: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
 class JointSpec:
     """A moving joint: its frame relative to the previous one, its axis, limits and servos.
 
-    ``servos[0]`` is the primary servo; any others are shadows following it. ``comfort`` (None: the
-    whole range of the limits) is the range the IK prefers (see ``Comfort``).
+    ``servos[0]`` is the primary servo; any others are shadows following it. ``inertial`` is the
+    mass of the link the joint moves, where the description gives it (the simulator's load model).
+    ``comfort`` (None: the whole range of the limits) is the range the IK prefers (see ``Comfort``).
     """
 
     name: str
@@ -100,6 +112,7 @@ class JointSpec:
     axis: tuple[float, float, float]
     limits: Limits
     servos: tuple[ServoSpec, ...] = ()
+    inertial: Inertial | None = None
     comfort: Comfort | None = None
 
 

@@ -24,8 +24,10 @@ from armd.arm import Arm
 from armd.control.collision_guard import check_request
 from armd.control.comfort import uncomfortable_error
 from armd.control.loop import GRIPPER_TOLERANCE, Command, ControlLoop, Mode, Published, park_pose, refusal
+from armd.control.obstacle_watch import ObstacleSet, obstacle_set
 from armd.control.recovery import Recovery
 from armd.control.requests import (
+    REQUESTER,
     CallRequest,
     GripperRequest,
     HoldRequest,
@@ -49,6 +51,7 @@ from armd.spec import (
     EXIT_POLICIES,
     FAULT_POLICIES,
     ControllerSpec,
+    ObstacleSpec,
     check_pose_name,
     joint_range_text,
     joint_value_text,
@@ -62,6 +65,7 @@ HOLD_WAIT = 10.0  # how long a linear move waits for a preempted motion to brake
 REST_POSE = "rest"  # the name `home` takes for the config's rest pose, beside the named poses
 SERVO_HOLD_AFTER = 0.1  # a streamed setpoint not followed by another within this: the arm brakes and holds [s]
 SERVO_STEP_TIME = 0.1  # a streamed setpoint lies at most this long at full speed from the current goal [s]
+CLAMP_INSIDE = 1.0 - 1e-9  # a clamped step stops this fraction of the maximum: rounding never puts it over
 
 
 class Controller:
@@ -91,6 +95,8 @@ class Controller:
         self._poses_lock = threading.Lock()
         self._poses = {name: np.array(q, dtype=float) for name, q in arm.spec.poses.items()}  # replaced, never mutated
         self._state_cache: tuple[Published, ArmState] | None = None  # a flood of state calls costs one FK a cycle
+        self._obstacles_lock = threading.Lock()
+        self._obstacles = obstacle_set(arm, (), 0)  # the run-time obstacles; replaced whole by set_obstacles
 
     @property
     def arm(self) -> Arm:
@@ -140,6 +146,10 @@ class Controller:
     def add_tick_listener(self, callback: Callable[[], None]) -> None:
         """Call ``callback()`` from the loop thread after every cycle (watchdog pings); it must be quick."""
         self._loop.listeners.append(callback)
+
+    def remove_tick_listener(self, callback: Callable[[], None]) -> None:
+        """No longer call ``callback`` after each cycle (it was added by ``add_tick_listener``)."""
+        self._loop.listeners.remove(callback)
 
     def _run(self) -> None:
         """The loop thread: one ``step()`` per period on an absolute schedule, resynchronised after overruns.
@@ -230,8 +240,11 @@ class Controller:
             self._loop.requests.put(request)
 
     def _submit(self, request: MoveRequest | PathRequest | GripperRequest, epoch: int) -> Motion:
-        """Check the motion for collisions, queue it (see ``_queue``) and return its motion."""
-        check_request(self._arm, request, self._loop.published)
+        """Check the motion for collisions (run-time obstacles too), queue it (see ``_queue``), return its motion."""
+        obstacles = self._obstacles
+        check_request(self._arm, request, self._loop.published, obstacles.full)
+        if not isinstance(request, GripperRequest):
+            request.obstacles = obstacles.version  # a later set_obstacles: the loop watches this motion
         self._queue(request, epoch)
         return request.motion
 
@@ -338,6 +351,24 @@ class Controller:
                 known = ", ".join(sorted(self._poses)) or "none"
                 raise InvalidParam("name", f"unknown pose {name!r} (poses: {known})")
             self._poses = {key: value for key, value in self._poses.items() if key != name}
+
+    def obstacles(self) -> ObstacleSet:
+        """The run-time obstacles (and their version); the config's own are in ``arm.spec.workspace.keep_out``."""
+        return self._obstacles
+
+    def set_obstacles(self, obstacles: tuple[ObstacleSpec, ...]) -> ObstacleSet:
+        """Replace the run-time obstacles (validated: ``armd.rpc.params.set_obstacles_params``); logged with who asked.
+
+        Every motion queued from now on is checked against them; the loop watches the motions
+        checked before, each period, and brakes one that would come too close (``armd.control.obstacle_watch``).
+        """
+        with self._obstacles_lock:
+            changed = obstacle_set(self._arm, tuple(obstacles), self._obstacles.version + 1)
+            self._loop.obstacle_watch = changed.watch
+            self._obstacles = changed
+        names = ", ".join(f"{o.name} ({o.shape.kind})" for o in changed.obstacles) or "none"
+        log.info("run-time obstacles set by %s (version %d): %s", REQUESTER.get(), changed.version, names)
+        return changed
 
     def reach(
         self,
@@ -446,13 +477,16 @@ class Controller:
         target: Target | None = None,
         *,
         epoch: int | None = None,
+        clamp: bool = False,
         allow_uncomfortable: bool = False,
     ) -> np.ndarray:
         """A streamed setpoint: joint angles ``q`` or a Cartesian ``target`` (IK seeded by the current goal).
 
         Each is checked against the limits and a maximum step from the current goal (each joint's
         velocity limit times SERVO_STEP_TIME), then joined at full speed from wherever the arm is;
-        with no setpoint for SERVO_HOLD_AFTER the arm brakes and holds. Returns the joint goal [rad].
+        with no setpoint for SERVO_HOLD_AFTER the arm brakes and holds. ``clamp`` brings a setpoint
+        outside the limits or the step to the nearest one inside instead of refusing it (a leader arm
+        that goes further than this one). Returns the joint goal [rad].
         """
         epoch = self._epoch(epoch)
         published = self._check(Command.MOVE)
@@ -471,8 +505,12 @@ class Controller:
             q = np.asarray(result.q, dtype=float)
         if q is None:
             raise InvalidParam("q", "give joint angles q or a Cartesian position")
-        goal = self._check_goal(q)
         velocity, acceleration = scaled_limits(self._arm, 1.0)
+        if clamp:
+            q = np.clip(q, self._lower, self._upper)
+            most = velocity * SERVO_STEP_TIME * CLAMP_INSIDE
+            q = reference + np.clip(q - reference, -most, most)
+        goal = self._check_goal(q)
         steps = np.abs(goal - reference)
         too_far = np.flatnonzero(steps > velocity * SERVO_STEP_TIME)
         if too_far.size:
@@ -665,6 +703,7 @@ class Controller:
             teaching=tuple(self._arm.joint_names[i] for i in published.teaching),
             time=None if bus_state is None else bus_state.timestamp,
             limp=published.limp,
+            obstacles_version=self._obstacles.version,
         )
 
     def _loop_timing(self) -> tuple[float | None, float | None]:

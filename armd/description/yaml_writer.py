@@ -76,6 +76,8 @@ def _joint(joint: JointSpec, notes: Sequence[str]) -> list[str]:
     if joint.comfort is not None:
         lower, upper = exact_text(joint.comfort.lower), exact_text(joint.comfort.upper)
         lines.append(f"    comfort: {{lower: {lower}, upper: {upper}}}")
+    if joint.inertial is not None:
+        lines.append(f"    inertial: {{mass: {exact_text(joint.inertial.mass)}, com: {_vector(joint.inertial.com)}}}")
     primary = [s for s in joint.servos if s.follows is None]
     shadows = [s for s in joint.servos if s.follows is not None]
     if not primary:
