@@ -25,6 +25,9 @@
 #   - the speeds: about half the no-load speed (XL430-W250 at 12 V: 61 rpm = 6.4 rad/s; XL330-M288 at
 #     5 V: 103 rpm = 10.8 rad/s, ROBOTIS e-Manual), so 3 rad/s at the XL430 joints and 4 rad/s at the
 #     XL330 ones; full speed in 0.3 s.
+# - Comfort ranges (armd's choice; the IK prefers them, the service moves outside them only when
+#   asked): the pitch joints keep about a tenth of their range (rounded to 5 deg) away from each
+#   limit; the pan and the wrist roll keep their whole range.
 
 name: koch_follower
 base:
@@ -47,6 +50,7 @@ joints:
     origin: {xyz: [0.0, 0.0, 0.0173]}
     axis: [0, 1, 0]
     limits: {lower: -90deg, upper: 90deg, velocity: 3.0, acceleration: 10.0}
+    comfort: {lower: -70deg, upper: 70deg}
     servo: {id: 2, model: XL430-W250, offset: 0deg, direction: 1}
     collision:
       - {type: capsule, from: [0, 0, 0.025], to: [0.0148, 0, 0.085], radius: 0.016}
@@ -55,6 +59,7 @@ joints:
     origin: {xyz: [0.0148, 0.0, 0.1083]}
     axis: [0, 1, 0]
     limits: {lower: -90deg, upper: 60deg, velocity: 4.0, acceleration: 13.0}
+    comfort: {lower: -75deg, upper: 45deg}
     servo: {id: 3, model: XL330-M288, offset: 0deg, direction: 1}
     collision:
       - {type: capsule, from: [0.02, 0, 0], to: [0.075, 0, 0.002], radius: 0.013}
@@ -63,6 +68,7 @@ joints:
     origin: {xyz: [0.0905, 0.0, 0.0027]}
     axis: [0, 1, 0]
     limits: {lower: -100deg, upper: 100deg, velocity: 4.0, acceleration: 13.0}
+    comfort: {lower: -80deg, upper: 80deg}
     servo: {id: 4, model: XL330-M288, offset: 0deg, direction: 1}
     collision:
       - {type: capsule, from: [0, 0, -0.015], to: [0, 0, -0.03], radius: 0.013}

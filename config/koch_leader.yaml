@@ -13,6 +13,8 @@
 #   only matter to `armd fk` on the leader and to the simulated leader's load; following uses angles.
 # - Joint limits: REVIEW (armd's estimate). The hand may take the leader anywhere its printed parts
 #   allow; these are wider than the follower's, whose own limits clamp what it is asked.
+# - Comfort ranges: the follower's (see koch_follower.yaml), for an IK solved on the leader's model;
+#   following itself carries angles over and never consults them.
 # - Trigger: REVIEW (armd's estimate): 0 rad at rest (jaws open on the follower), 0.8 rad pulled
 #   (closed). LeRobot holds the trigger open with a little current; armd leaves it limp.
 # - Offsets and directions: 0 and 1 until `armd calibrate` finds them on your arm.
@@ -38,6 +40,7 @@ joints:
     origin: {xyz: [0.0, 0.0, 0.0173]}
     axis: [0, 1, 0]
     limits: {lower: -100deg, upper: 100deg, velocity: 4.0, acceleration: 13.0}
+    comfort: {lower: -70deg, upper: 70deg}
     servo: {id: 2, model: XL330-M077, offset: 0deg, direction: 1}
     collision:
       - {type: capsule, from: [0, 0, 0.025], to: [0.0148, 0, 0.085], radius: 0.016}
@@ -46,6 +49,7 @@ joints:
     origin: {xyz: [0.0148, 0.0, 0.1083]}
     axis: [0, 1, 0]
     limits: {lower: -100deg, upper: 70deg, velocity: 4.0, acceleration: 13.0}
+    comfort: {lower: -75deg, upper: 45deg}
     servo: {id: 3, model: XL330-M077, offset: 0deg, direction: 1}
     collision:
       - {type: capsule, from: [0.02, 0, 0], to: [0.075, 0, 0.002], radius: 0.013}
@@ -54,6 +58,7 @@ joints:
     origin: {xyz: [0.0905, 0.0, 0.0027]}
     axis: [0, 1, 0]
     limits: {lower: -110deg, upper: 110deg, velocity: 4.0, acceleration: 13.0}
+    comfort: {lower: -80deg, upper: 80deg}
     servo: {id: 4, model: XL330-M077, offset: 0deg, direction: 1}
     collision:
       - {type: capsule, from: [0, 0, -0.015], to: [0, 0, -0.03], radius: 0.013}
