@@ -39,6 +39,7 @@ VERBS: dict[str, str] = {
     "sim-bus": "armd.cli.sim_bus",
     "scan": "armd.cli.servos",
     "setup-servo": "armd.cli.servos",
+    "calibrate": "armd.cli.calibrate",
     "find-port": "armd.cli.ports",
     "urdf2yaml": "armd.cli.urdf",
     "yaml2urdf": "armd.cli.urdf",

@@ -2,8 +2,9 @@
 
 Output on stdout: the device path as the first line (flushed at once), then one line per
 stdin command, ``ok COMMAND`` or ``error: MESSAGE``. Stdin commands, one per line:
-``fault ID KIND [VALUE]`` (or ``KIND=VALUE``), ``clear ID``, ``clear all``. SIGINT and SIGTERM
-stop the bus and return 0; the end of stdin does not.
+``fault ID KIND [VALUE]`` (or ``KIND=VALUE``), ``clear ID``, ``clear all``, and ``move ID ANGLE``
+(turn the limp joint of servo ID by hand to ANGLE, rad or ``deg``, as this config calibrates it).
+SIGINT and SIGTERM stop the bus and return 0; the end of stdin does not.
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ from typing import TextIO
 
 from armd.cli.common import EXIT_OK, EXIT_USAGE, add_config_option, load_config
 from armd.sim.bus import SimBus
-from armd.sim.injection import KINDS, ClearCommand, FaultCommand, parse_command, parse_fault_option
+from armd.sim.hand import move_by_hand
+from armd.sim.injection import KINDS, ClearCommand, FaultCommand, MoveCommand, parse_command, parse_fault_option
 from armd.sim.process import make_bus, raise_priority
 from armd.sim.transport import PtyBus
 from armd.spec import ArmSpec
@@ -32,7 +34,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="the simulated servo bus alone",
         description="Serve a config's simulated servos on a pty: prints the device path first, then serves "
         "until SIGINT/SIGTERM. Fault commands on stdin, one per line: 'fault 3 unplugged', "
-        "'fault 2 drop 0.05', 'clear 3', 'clear all'.",
+        "'fault 2 drop 0.05', 'clear 3', 'clear all'; 'move 2 30deg' turns the limp joint of servo 2 "
+        "by hand to 30 deg of this config.",
     )
     add_config_option(parser)
     add_sim_bus_arguments(parser)
@@ -88,7 +91,7 @@ def sim_bus_main(spec: ArmSpec, faults: Iterable[FaultCommand], realtime_wire: b
         with PtyBus(bus, wire_timing=realtime_wire, poll_after_reply=True) as pty:
             stdout.write(pty.device + "\n")
             stdout.flush()
-            reader = threading.Thread(target=_obey_commands, args=(bus, stdin, stdout),
+            reader = threading.Thread(target=_obey_commands, args=(bus, spec, stdin, stdout),
                                       name="armd-sim-bus-stdin", daemon=True)
             reader.start()
             while not stop.wait(STOP_POLL_S):
@@ -99,8 +102,8 @@ def sim_bus_main(spec: ArmSpec, faults: Iterable[FaultCommand], realtime_wire: b
             signal.signal(sig, handler)
 
 
-def _obey_commands(bus: SimBus, stdin: TextIO, stdout: TextIO) -> None:
-    """Apply stdin fault commands until end of input, acknowledging each on stdout."""
+def _obey_commands(bus: SimBus, spec: ArmSpec, stdin: TextIO, stdout: TextIO) -> None:
+    """Apply stdin commands until end of input, acknowledging each on stdout."""
     for line in stdin:
         if not line.strip():
             continue
@@ -108,10 +111,12 @@ def _obey_commands(bus: SimBus, stdin: TextIO, stdout: TextIO) -> None:
             command = parse_command(line)
             if isinstance(command, ClearCommand):
                 bus.clear_faults(command.target)
+            elif isinstance(command, MoveCommand):
+                move_by_hand(bus, spec, command)
             else:
                 bus.inject(command)
             answer = f"ok {' '.join(line.split())}"
-        except (KeyError, ValueError) as exc:
+        except (KeyError, ValueError, RuntimeError) as exc:
             answer = f"error: {exc.args[0] if exc.args else exc}"
         stdout.write(answer + "\n")
         stdout.flush()

@@ -26,7 +26,8 @@ def pose_flow(joint_names: Sequence[str], q: Sequence[float], revolute: Sequence
     for name, value, is_revolute in zip(joint_names, q, revolute, strict=True):
         if not math.isfinite(value):
             raise ValueError(f"joint {name}: no measured position to save")
-        text = _decimal(math.degrees(value), DEGREE_DECIMALS) if is_revolute else _decimal(value, METRE_DECIMALS)
+        text = (decimal_text(math.degrees(value), DEGREE_DECIMALS) if is_revolute
+                else decimal_text(value, METRE_DECIMALS))
         items.append(f"{name}: {text}deg" if is_revolute else f"{name}: {text}")
     return "{" + ", ".join(items) + "}"
 
@@ -38,18 +39,18 @@ def with_pose(text: str, source: str, name: str, flow: str) -> str:
         separator = "" if text.endswith("\n") or not text else "\n"
         return f"{text}{separator}\nposes:\n  {name}: {flow}\n"
     if not isinstance(poses, yaml.MappingNode):
-        return _splice(text, poses, "{" + f"{name}: {flow}" + "}", leading_space=_after_colon(text, poses))
+        return splice(text, poses, "{" + f"{name}: {flow}" + "}", leading_space=_after_colon(text, poses))
     entries = poses.value
     for key, value in entries:
         if key.value == name:
-            return _splice(text, value, flow)
+            return splice(text, value, flow)
     if poses.flow_style or not entries:
         items = [_entry_text(text, key, value) for key, value in entries] + [f"{name}: {flow}"]
-        return _splice(text, poses, "{" + ", ".join(items) + "}")
+        return splice(text, poses, "{" + ", ".join(items) + "}")
     last_key, last_value = entries[-1]
-    line_end = _line_end(text, last_value.end_mark.index)
+    end = line_end(text, last_value.end_mark.index)
     indent = " " * last_key.start_mark.column
-    return f"{text[:line_end]}\n{indent}{name}: {flow}{text[line_end:]}"
+    return f"{text[:end]}\n{indent}{name}: {flow}{text[end:]}"
 
 
 def without_pose(text: str, source: str, name: str) -> str:
@@ -61,10 +62,10 @@ def without_pose(text: str, source: str, name: str) -> str:
         raise ValueError(f"no pose {name!r} in {source} (poses: {', '.join(names) or 'none'})")
     kept = [(key, value) for key, value in entries if key.value != name]
     if poses.flow_style or not kept:
-        return _splice(text, poses, "{" + ", ".join(_entry_text(text, k, v) for k, v in kept) + "}")
+        return splice(text, poses, "{" + ", ".join(_entry_text(text, k, v) for k, v in kept) + "}")
     key, value = entries[names.index(name)]
     start = text.rfind("\n", 0, key.start_mark.index) + 1
-    end = _line_end(text, value.end_mark.index)
+    end = line_end(text, value.end_mark.index)
     return text[:start] + text[end + 1 :]
 
 
@@ -76,7 +77,7 @@ def unified_diff(old: str, new: str, source: str) -> str:
     return "".join(lines)
 
 
-def _decimal(value: float, decimals: int) -> str:
+def decimal_text(value: float, decimals: int) -> str:
     """``value`` rounded to ``decimals`` places, without trailing zeros, an exponent or ``-0``."""
     text = f"{round(value, decimals) + 0.0:.{decimals}f}".rstrip("0").rstrip(".")
     return "0" if text in ("", "-0") else text
@@ -96,7 +97,7 @@ def _poses_node(text: str, source: str) -> yaml.Node | None:
     return None
 
 
-def _splice(text: str, node: yaml.Node, replacement: str, *, leading_space: bool = False) -> str:
+def splice(text: str, node: yaml.Node, replacement: str, *, leading_space: bool = False) -> str:
     """``text`` with ``node``'s own characters replaced."""
     start, end = node.start_mark.index, node.end_mark.index
     return text[:start] + (" " if leading_space else "") + replacement + text[end:]
@@ -112,7 +113,7 @@ def _entry_text(text: str, key: yaml.Node, value: yaml.Node) -> str:
     return text[key.start_mark.index : value.end_mark.index]
 
 
-def _line_end(text: str, index: int) -> int:
+def line_end(text: str, index: int) -> int:
     """The index of the newline ending the line that holds ``index`` (the text's length on the last line)."""
     end = text.find("\n", index)
     return len(text) if end < 0 else end

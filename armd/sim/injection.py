@@ -11,10 +11,14 @@ Kinds (``ID:KIND[=VALUE]`` on the command line, ``fault ID KIND [VALUE]`` on std
 - ``voltage=V``: the supply sags (or rises) to V volts.
 
 ID may be ``all`` to break every servo on the bus at once.
+
+Besides faults, ``move ID ANGLE`` turns a limp joint by hand (``armd.sim.hand``): the joint that
+servo ID drives goes to joint angle ANGLE (rad, or with a ``deg`` suffix) of the simulator's config.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from armd.dynamixel.control_table import HardwareError
@@ -122,18 +126,49 @@ class ClearCommand:
     target: int | str
 
 
-def parse_command(line: str) -> FaultCommand | ClearCommand:
-    """Parse a stdin command: ``fault ID KIND [VALUE]``, ``fault ID KIND=VALUE`` or ``clear ID|all``."""
+@dataclass(frozen=True)
+class MoveCommand:
+    """Turn the limp joint that servo ``target`` drives to joint angle ``angle`` [rad], by hand."""
+
+    target: int
+    angle: float
+
+
+COMMANDS = "'fault ID KIND [VALUE]', 'clear ID|all' or 'move ID ANGLE'"
+
+
+def parse_angle(text: str) -> float:
+    """An angle in rad, or in degrees with a ``deg`` suffix; ValueError naming the text otherwise."""
+    stripped = text.strip().lower()
+    scale = 1.0
+    if stripped.endswith("deg"):
+        stripped, scale = stripped[:-3], math.pi / 180.0
+    try:
+        value = float(stripped) * scale
+    except ValueError:
+        raise ValueError(f"angle must be a number (rad, or with a deg suffix), got {text!r}") from None
+    if not math.isfinite(value):
+        raise ValueError(f"angle must be finite, got {text!r}")
+    return value
+
+
+def parse_command(line: str) -> FaultCommand | ClearCommand | MoveCommand:
+    """Parse a stdin command: ``fault ID KIND [VALUE]`` (or ``KIND=VALUE``), ``clear ID|all`` or ``move ID ANGLE``."""
     words = line.split()
     if not words:
-        raise ValueError("empty command; expected 'fault ID KIND [VALUE]' or 'clear ID|all'")
+        raise ValueError(f"empty command; expected {COMMANDS}")
     verb, args = words[0].lower(), words[1:]
     if verb == "clear" and len(args) == 1:
         return ClearCommand(parse_target(args[0]))
+    if verb == "move" and len(args) == 2:
+        target = parse_target(args[0])
+        if not isinstance(target, int):
+            raise ValueError(f"{line.strip()!r}: move one servo's joint at a time, not {ALL}")
+        return MoveCommand(target, parse_angle(args[1]))
     if verb == "fault" and len(args) in (2, 3):
         kind, eq, value_text = args[1].partition("=")
         if eq and len(args) == 3:
             raise ValueError(f"{line.strip()!r}: give the value once, as KIND=VALUE or KIND VALUE")
         value = value_text if eq else (args[2] if len(args) == 3 else None)
         return make_fault(parse_target(args[0]), kind, value)
-    raise ValueError(f"{line.strip()!r}: expected 'fault ID KIND [VALUE]' or 'clear ID|all'")
+    raise ValueError(f"{line.strip()!r}: expected {COMMANDS}")

@@ -487,6 +487,17 @@ class SimServo:
         self._hold_here()
         self._refresh_registers()
 
+    def turn_shaft_by_hand(self, ticks: float) -> None:
+        """Turn a limp servo's shaft to ``ticks`` (its own unreversed frame, before Homing Offset), as a hand
+        would; Present Position follows without wrapping (a limp servo counts turns, so it may read past
+        4095 or below 0)."""
+        if self.torque_on:
+            raise RuntimeError(f"servo {self.id}: cannot move it by hand while torque is on")
+        sign = -1.0 if self._reverse else 1.0
+        self.position = sign * float(ticks) + self._get("Homing Offset")
+        self._hold_here()
+        self._refresh_registers()
+
     # ----- physics -------------------------------------------------------------------------------
 
     def advance(self, now: float) -> None:
