@@ -1,8 +1,9 @@
 """``armd record`` and ``armd play``: measured joint positions to a file, and a file played back through the service.
 
 ``record`` subscribes to the state and writes one row per servo reading (format 1 of
-``armd.motion.recording``, CSV); ``play`` sends the file's text to the ``play`` method, which checks
-it, approaches the first sample with a joint move and follows the recording within the joint limits.
+``armd.motion.recording``, CSV; the gripper angle as the last column on an arm with one); ``play``
+sends the file's text to the ``play`` method, which checks it, approaches the first sample with a
+joint move and follows the recording within the joint limits, the gripper following its column.
 """
 
 from __future__ import annotations
@@ -29,8 +30,8 @@ DEFAULT_RATE_HZ = 50.0
 MAX_RATE_HZ = 100.0  # the fastest the service sends state notifications
 MAX_REQUEST_BYTES = 1 << 20  # the service reads at most one MiB per request line
 PROGRESS_HZ = 10.0
-RECORD_SUMMARY = "record the measured joint positions to a CSV file until Ctrl-C or --duration"
-PLAY_SUMMARY = "play a recording: a joint move to its first sample, then the recording within the limits"
+RECORD_SUMMARY = "record the measured joint positions (and gripper) to a CSV file until Ctrl-C or --duration"
+PLAY_SUMMARY = "play a recording: a joint move to its first sample, then the recording (and gripper) within the limits"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -71,7 +72,8 @@ def run_record(args: argparse.Namespace) -> int:
             report_error(args, f"cannot write {path}: {error}", INVALID_PARAMS)
             return EXIT_USAGE
         with stream:
-            samples, length = _record(args, client, stream, config["joint_names"], revolute)
+            samples, length = _record(args, client, stream, config["joint_names"], revolute,
+                                      gripper=config.get("gripper") is not None)
         if args.json:
             print_json({"file": str(path), "samples": samples, "duration": length})
         else:
@@ -82,25 +84,29 @@ def run_record(args: argparse.Namespace) -> int:
 
 
 def _record(
-    args: argparse.Namespace, client: ArmClient, stream: TextIO, names: list[str], revolute: list[bool]
+    args: argparse.Namespace, client: ArmClient, stream: TextIO, names: list[str], revolute: list[bool],
+    *, gripper: bool,
 ) -> tuple[int, float]:
-    """Write the states as they come (a reading once, a reading with an unknown joint never); (samples, seconds)."""
+    """Write the states as they come (a reading once, a reading with an unknown joint or gripper never);
+    (samples, seconds). ``gripper``: the arm has one, recorded as the last column."""
     from armd.motion.recording import RecordingWriter
 
-    writer = RecordingWriter(stream, names, revolute, gripper=False)
+    writer = RecordingWriter(stream, names, revolute, gripper=gripper)
     live = sys.stderr.isatty() and not args.json
     start: float | None = None
     last = -float("inf")
     client.subscribe(args.rate)
     try:
         for state in client.states():
-            reading, q = state.get("time"), state.get("q")
+            reading, q, angle = state.get("time"), state.get("q"), state.get("gripper_angle")
             if reading is None or reading <= last or not q or any(value is None for value in q):
+                continue
+            if gripper and angle is None:
                 continue
             start = reading if start is None else start
             if args.duration is not None and reading - start > args.duration:
                 break
-            writer.write(reading - start, q)
+            writer.write(reading - start, q, angle if gripper else None)
             last = reading
             if live:
                 sys.stderr.write(f"\rrecording: {writer.samples} samples, {reading - start:6.1f} s  (Ctrl-C ends it)")

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from armd.arm import Arm
+from armd.control.bearing import prefer_bearing
 from armd.control.collision_guard import check_request
 from armd.control.loop import GRIPPER_TOLERANCE, Command, ControlLoop, Mode, Published, park_pose, refusal
 from armd.control.recovery import Recovery
@@ -350,13 +351,23 @@ class Controller:
         """Put the tool at a validated ``target`` (``armd.ik.target.make_target``); IK seeded by measured q.
 
         Unreachable targets raise UnreachableError (nothing moves) unless ``allow_closest``.
-        ``linear`` follows the straight segment from the current tool position.
+        ``linear`` follows the straight segment from the current tool position. A position-only,
+        joint-space reach points the tool along the target's bearing when that is no farther
+        (``armd.control.bearing``).
         """
+        return self._reach(target, speed, linear, allow_closest, epoch, bearing_yaw=True)
+
+    def _reach(self, target: Target, speed: float | None, linear: bool, allow_closest: bool, epoch: int | None,
+               *, bearing_yaw: bool) -> Motion:
+        """``reach``; ``bearing_yaw=False`` leaves a position-only answer's heading free (relative moves)."""
         epoch = self._epoch(epoch)
         scale = self._speed(speed)
         published = self._check(Command.MOVE)
         position, rotation, axis = target.position, target.rotation, target.axis
-        result = self._arm.ik(position, rotation, axis=axis, seed=self._measured_q(published))
+        start = self._measured_q(published)
+        result = self._arm.ik(position, rotation, axis=axis, seed=start)
+        if rotation is None and axis is None and not linear and bearing_yaw:
+            result = prefer_bearing(self._arm, position, result, start)
         if not result.success and not allow_closest:
             raise UnreachableError(
                 f"reach: the target is out of reach (closest {result.position_error * 1000:.1f} mm); nothing moved",
@@ -390,7 +401,7 @@ class Controller:
         pose = self._arm.fk(q)
         step = offset.position if frame == "base" else pose[:3, :3] @ offset.position
         target = replace(offset, position=pose[:3, 3] + step)
-        return self.reach(target, speed=speed, linear=linear, allow_closest=allow_closest, epoch=epoch)
+        return self._reach(target, speed, linear, allow_closest, epoch, bearing_yaw=False)
 
     def _reach_result(self, target: np.ndarray, goal: np.ndarray, ik: IKResult, measured: np.ndarray) -> ReachResult:
         """The contract's reach result: the solver's figures, then the pose measured from the servos."""
@@ -479,7 +490,7 @@ class Controller:
         epoch = self._epoch(epoch)
         if loops < 1:
             raise InvalidParam("loop", f"must be at least 1, got {loops}")
-        self._check_recording(recording)
+        recording = self._check_recording(recording)
         self._check(Command.MOVE)
         velocity, acceleration = scaled_limits(self._arm, 1.0)
         playback = plan_playback(recording, velocity, acceleration, speed)
@@ -493,8 +504,10 @@ class Controller:
         finish = partial(self._play_result, last.copy(), trajectory.duration, playback.slowed, loops)
         return self._submit(PathRequest(Motion("play", finish), trajectory, version), epoch)
 
-    def _check_recording(self, recording: Recording) -> None:
-        """InvalidParam("recording") unless its joints are the arm's and every sample lies within the limits."""
+    def _check_recording(self, recording: Recording) -> Recording:
+        """The recording to play: InvalidParam("recording") unless its joints are the arm's and every sample lies
+        within the limits (the gripper's within its open..closed span); a gripper column is dropped on an arm
+        without a gripper."""
         if tuple(recording.joint_names) != tuple(self._arm.joint_names):
             raise InvalidParam("recording", f"its joints are {', '.join(recording.joint_names)}, not this arm's")
         low = np.any(recording.q < self._lower, axis=1)
@@ -508,6 +521,20 @@ class Controller:
                 f"sample {sample + 1} (t {recording.t[sample]:g} s): joint {self._arm.joint_names[joint]} "
                 f"{recording.q[sample, joint]:g} is outside [{self._lower[joint]:g}, {self._upper[joint]:g}]",
             )
+        gripper = self._arm.spec.gripper
+        if recording.gripper is None or gripper is None:
+            return replace(recording, gripper=None)
+        low, high = sorted((gripper.open_angle, gripper.closed_angle))
+        angles = recording.gripper
+        outside = np.flatnonzero((angles < low - GRIPPER_TOLERANCE) | (angles > high + GRIPPER_TOLERANCE))
+        if outside.size:
+            sample = int(outside[0])
+            raise InvalidParam(
+                "recording",
+                f"sample {sample + 1} (t {recording.t[sample]:g} s): gripper {angles[sample]:g} is "
+                f"outside its open..closed span [{low:g}, {high:g}]",
+            )
+        return recording
 
     def _play_result(
         self, goal: np.ndarray, duration: float, slowed: float, loops: int, measured: np.ndarray
@@ -639,6 +666,7 @@ class Controller:
             teaching=tuple(self._arm.joint_names[i] for i in published.teaching),
             time=None if bus_state is None else bus_state.timestamp,
             limp=published.limp,
+            gripper_angle=gripper,
         )
 
     def _loop_timing(self) -> tuple[float | None, float | None]:

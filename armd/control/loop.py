@@ -50,6 +50,7 @@ GRIPPER_TOLERANCE = 0.005  # the gripper has arrived within this of its goal (ab
 GRIPPER_STALL_TIME = 0.3  # a gripper that has not moved for this long is holding something [s]
 GRIPPER_STALL_MOTION = 0.005  # ... where "not moved" means less than this [rad]
 GRIPPER_TIMEOUT = 5.0  # a gripper move ends after this at the latest [s]
+GRIPPER_FOLLOW_STEP = 0.003  # a playback's gripper goal is sent again once it has changed by this (2 ticks) [rad]
 LOOP_CAUSE = "the control loop"  # the cause logged for what the loop does by itself
 
 
@@ -463,6 +464,7 @@ class ControlLoop:
         if self._trajectory is not None:
             self._trajectory_elapsed += min(now - self._setpoint_time, self._period * LATE_CYCLE_STEPS)
             self._setpoint, self._velocity = self._trajectory.sample(self._trajectory_elapsed)
+            self._follow_gripper()
             if self._trajectory_elapsed >= self._trajectory.duration:
                 self._settle(now)
         self._setpoint_time = now
@@ -628,6 +630,16 @@ class ControlLoop:
         self._gripper_motion = request.motion
         self._gripper_start = now
         self._gripper_watch = (now, math.nan)
+
+    def _follow_gripper(self) -> None:
+        """Send the gripper the angle the trajectory asks at this point (a playback's gripper column), once it
+        has changed by ``GRIPPER_FOLLOW_STEP``; a gripper motion asked meanwhile takes precedence."""
+        goal = getattr(self._trajectory, "gripper_goal", None)
+        if goal is None or self._gripper_motion is not None or not self._torque:
+            return
+        angle = goal(self._trajectory_elapsed)
+        if angle is not None and (self._gripper_goal is None or abs(angle - self._gripper_goal) >= GRIPPER_FOLLOW_STEP):
+            self._gripper_goal = self._bus.write_gripper(angle)
 
     def _watch_gripper(self, now: float) -> None:
         """Complete the gripper motion when it arrives, stalls (holding an object) or times out."""

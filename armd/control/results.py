@@ -80,6 +80,7 @@ class ArmState:
     teaching: tuple[str, ...] = ()  # the joints limp for teaching by hand
     time: float | None = None  # when the servos were read [s, monotonic clock]; None before the first read
     limp: tuple[Limp, ...] = ()  # servos without torque while the rest of the arm holds
+    gripper_angle: float | None = None  # [rad] the gripper servo's angle; None: no gripper, or it did not answer
 
     @property
     def moving(self) -> bool:

@@ -11,6 +11,10 @@ k = max(1/speed, max|q̇|/v_max, sqrt(max|q̈|/a_max)) over every joint and reco
 bounds are exact: on an interval the curve is a cubic, so |q̈| (linear) peaks at an end and |q̇|
 (quadratic) at an end or its vertex. k above 1/speed means the recording was faster than the
 limits allow; ``slowed`` says so, and by how much.
+
+Gripper: a recording's gripper column is joined by the same kind of curve on the same time
+scale; ``gripper_goal(t)`` is what the loop sends the gripper servo as the joints follow theirs
+(the gripper servo's own profile and limits bound its speed; it is not part of the stretch).
 """
 
 from __future__ import annotations
@@ -39,13 +43,24 @@ class PlaybackTrajectory:
     duration: float
     goal: np.ndarray
     slowed: float  # how much slower than asked the limits made it (1.0: not at all)
+    gripper: PchipInterpolator | None = None  # the recorded gripper angle, on the same time scale
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Setpoint and velocity at t [s] after the start of playback."""
         if t >= self.duration:
             return self.goal.copy(), np.zeros_like(self.goal)
-        recorded = self.start_time + max(t, 0.0) / self.stretch
-        return self.curve(recorded), self.curve(recorded, 1) / self.stretch
+        return self.curve(self._recorded(t)), self.curve(self._recorded(t), 1) / self.stretch
+
+    def gripper_goal(self, t: float) -> float | None:
+        """The gripper angle [rad] at t [s] after the start of playback (its last one from ``duration`` on);
+        None when the recording has no gripper column."""
+        if self.gripper is None:
+            return None
+        return float(self.gripper(self._recorded(min(t, self.duration))))
+
+    def _recorded(self, t: float) -> float:
+        """The recording's own time at t [s] of playback."""
+        return self.start_time + max(t, 0.0) / self.stretch
 
 
 def plan_playback(
@@ -68,7 +83,11 @@ def plan_playback(
         by_acceleration = math.sqrt(float(np.max(peak_acceleration / acceleration)))
         stretch = max(stretch, by_velocity, by_acceleration)
     duration = float(t[-1] - t[0]) * stretch
-    return PlaybackTrajectory(curve, float(t[0]), stretch, duration, q[-1].copy(), stretch * speed)
+    gripper = None
+    if recording.gripper is not None:
+        g = recording.gripper
+        gripper = PchipInterpolator(times, np.concatenate([g[:1], g, g[-1:]]))
+    return PlaybackTrajectory(curve, float(t[0]), stretch, duration, q[-1].copy(), stretch * speed, gripper)
 
 
 def _peaks(curve: PchipInterpolator) -> tuple[np.ndarray, np.ndarray]:

@@ -10,8 +10,11 @@ header row naming each column with its unit, then one row per sample::
     0.02,0.0001,-0.3489,0.5236,0.5
 
 Time starts anywhere and strictly increases; every value is a finite number. The gripper column
-is present only for arms with a gripper. CSV rather than JSON lines: the data is a table of
-numbers, and tables are what the tools people plot with read first.
+is present only for arms with a gripper. Versioning: a change that a format-1 reader would misread
+(a column renamed, reordered or given another unit) bumps the number; the gripper column is part
+of format 1 from the start (optional, last), so recordings with and without it are both format 1,
+and an older recording without it still plays, its gripper left where it is. CSV rather than JSON
+lines: the data is a table of numbers, and tables are what the tools people plot with read first.
 """
 
 from __future__ import annotations

@@ -41,3 +41,14 @@ class TrajectorySequence:
             return self.goal.copy(), np.zeros_like(self.goal)
         index = max(bisect.bisect_right(self._starts, t) - 1, 0)
         return self.parts[index].sample(t - self._starts[index])
+
+    def gripper_goal(self, t: float) -> float | None:
+        """The gripper angle at t: the running part's, or for a part that asks none (a joint move) the angle
+        the next part that asks one starts with; None if no part asks for the gripper."""
+        index = max(bisect.bisect_right(self._starts, t) - 1, 0)
+        for number, part in enumerate(self.parts[index:], start=index):
+            goal = getattr(part, "gripper_goal", None)
+            angle = None if goal is None else goal(t - self._starts[number] if number == index else 0.0)
+            if angle is not None:
+                return float(angle)
+        return None

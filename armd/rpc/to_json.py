@@ -57,7 +57,8 @@ def servo(reading: ServoReading) -> dict[str, Any]:
 
 
 def state(snapshot: ArmState, *, gripper: bool) -> dict[str, Any]:
-    """The ``state`` result (and the ``state`` notification's params); ``gripper_width`` only on an arm with one."""
+    """The ``state`` result (and the ``state`` notification's params); ``gripper_width`` and ``gripper_angle``
+    only on an arm with one."""
     shaped: dict[str, Any] = {
         "state": snapshot.mode.value,
         "q": numbers(snapshot.q),
@@ -75,6 +76,7 @@ def state(snapshot: ArmState, *, gripper: bool) -> dict[str, Any]:
     }
     if gripper:
         shaped["gripper_width"] = number(snapshot.gripper_width)
+        shaped["gripper_angle"] = number(snapshot.gripper_angle)
     return shaped
 
 

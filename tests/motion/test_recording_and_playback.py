@@ -108,3 +108,29 @@ def test_playback_speed_outside_its_range_is_refused(speed: float) -> None:
     t = np.linspace(0.0, 1.0, 3)
     with pytest.raises(ValueError, match="speed: must be within"):
         plan_playback(Recording(NAMES, t, np.zeros((3, 2)), None), VELOCITY, ACCELERATION, speed=speed)
+
+
+def test_the_gripper_column_plays_through_every_sample_on_the_joints_time_scale() -> None:
+    t = np.linspace(0.0, 1.0, 11)
+    q = np.column_stack([8.0 * t, 0.0 * t])  # too fast for j1: the playback is stretched
+    gripper = 0.5 - 0.8 * t
+    trajectory = plan_playback(Recording(NAMES, t, q, gripper), VELOCITY, ACCELERATION)
+    assert trajectory.stretch > 1.0
+    for time, expected in zip(t, gripper, strict=True):
+        assert trajectory.gripper_goal(float(time) * trajectory.stretch) == pytest.approx(expected, abs=1e-12)
+    assert trajectory.gripper_goal(99.0) == pytest.approx(gripper[-1])
+    assert plan_playback(Recording(NAMES, t, q, None), VELOCITY, ACCELERATION).gripper_goal(0.5) is None
+
+
+def test_a_sequence_asks_the_gripper_for_the_running_playback_or_the_next_ones_start() -> None:
+    from armd.motion.profile import plan_joint_move
+    from armd.motion.sequence import TrajectorySequence
+
+    t = np.linspace(0.0, 1.0, 11)
+    q = np.column_stack([0.1 * t, 0.0 * t])
+    playback = plan_playback(Recording(NAMES, t, q, 0.2 + 0.1 * t), VELOCITY, ACCELERATION)
+    approach = plan_joint_move(np.array([0.5, 0.1]), q[0], VELOCITY, ACCELERATION)
+    sequence = TrajectorySequence([approach, playback])
+    assert sequence.gripper_goal(0.0) == pytest.approx(0.2)  # on the way to the first sample
+    assert sequence.gripper_goal(approach.duration + playback.duration) == pytest.approx(0.3)
+    assert TrajectorySequence([approach]).gripper_goal(0.0) is None

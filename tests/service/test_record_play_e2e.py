@@ -117,3 +117,47 @@ def test_bad_recordings_and_speeds_are_refused_naming_what(service: Service, tmp
     write_recording(good, np.array([0.0, 1.0]), np.array([ARM.rest, ARM.rest]))
     fast = service.cli("play", str(good), "--speed", "50")
     assert fast.returncode == 2 and "speed: must be within" in fast.stderr
+
+
+def test_record_writes_the_gripper_as_its_last_column(service: Service, tmp_path: Path) -> None:
+    gripper = ARM.spec.gripper
+    assert gripper is not None
+    assert service.cli("gripper", "open").returncode == 0
+    path = tmp_path / "grip.csv"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "armd", "record", str(path), "--rate", "50", "--socket", service.socket],
+        cwd=REPO, env=environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    wait_for(lambda: process.poll() is not None or (path.exists() and path.read_text().count("\n") > 5),
+             what="the first samples")  # fmt: skip
+    assert service.cli("gripper", "close").returncode == 0
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=START_TIMEOUT_S)
+    assert process.returncode == 0, err
+    assert path.read_text().splitlines()[1].endswith(",gripper [rad]")
+    take = read_recording(path, ARM.joint_names, REVOLUTE)
+    assert take.gripper is not None
+    assert take.gripper[0] == pytest.approx(gripper.open_angle, abs=0.01)
+    assert take.gripper[-1] == pytest.approx(gripper.closed_angle, abs=0.05)
+
+
+def test_play_moves_the_gripper_as_recorded(service: Service, tmp_path: Path) -> None:
+    gripper = ARM.spec.gripper
+    assert gripper is not None
+    assert service.cli("gripper", "open").returncode == 0
+    t = np.linspace(0.0, 2.0, 41)
+    q = np.tile(np.array(ARM.rest), (len(t), 1))
+    middle = (gripper.open_angle + gripper.closed_angle) / 2
+    angle = np.where(t < 1.0, gripper.open_angle + (middle - gripper.open_angle) * t, middle)
+    path = tmp_path / "grip.csv"
+    with path.open("w") as stream:
+        writer = RecordingWriter(stream, ARM.joint_names, REVOLUTE, gripper=True)
+        for time, row, g in zip(t, q, angle, strict=True):
+            writer.write(float(time), row.tolist(), float(g))
+    played = service.cli("play", str(path))
+    assert played.returncode == 0, played.stderr
+    with service.client() as client:
+        assert client.state()["gripper_angle"] == pytest.approx(middle, abs=0.02)
+    path.write_text(path.read_text().replace(f",{float(angle[-1])!r}\n", ",3.0\n"))
+    refused = service.cli("play", str(path))
+    assert refused.returncode == 2 and "gripper 3 is outside its open..closed span" in refused.stderr
