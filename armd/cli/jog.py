@@ -1,4 +1,9 @@
-"""``armd jog``: keys move the tool along x/y/z or one joint, with step sizes changed by keys; the pose is shown.
+"""``armd jog``: keys move the tool along x/y/z, rotate it, or move one joint; steps and speed change by keys.
+
+Rotations: ``a``/``b``/``c`` turn the tool about x/y/z (roll, pitch, yaw; the A/B/C rotary axes
+of machine tools), capitals the other way, about the base's axes through the tool point, or about
+the tool's own axes after ``t``; the tool point stays where it is. The line under the keys shows
+the pose (position and roll/pitch/yaw), the joints, the steps, the speed and the axes.
 
 On a terminal the keys act at once (the terminal is put in cbreak mode and restored), each motion
 blending into the one before; from a pipe or a file (a script, a test) every character is a key
@@ -20,21 +25,28 @@ from armd.cli.service import _guarded
 from armd.client import ArmClient
 from armd.errors import MotionError
 
-SUMMARY = "move the tool or one joint with keys (x/X y/Y z/Z, 1-9 then +/-, [ ] step, t frame, space stop, q quit)"
+SUMMARY = ("move or rotate the tool, or one joint, with keys (x/X y/Y z/Z, a/A b/B c/C, 1-9 then +/-, ] [ steps, "
+           "> < speed, t frame, space stop, q quit)")
 TOOL_KEYS = {"x": (0, 1.0), "X": (0, -1.0), "y": (1, 1.0), "Y": (1, -1.0), "z": (2, 1.0), "Z": (2, -1.0)}
-HELP = ("keys: x/X y/Y z/Z move the tool +/-; 1-9 choose a joint, +/- move it; ] [ double/halve the steps; "
+ROTATION_KEYS = {"a": (0, 1.0), "A": (0, -1.0), "b": (1, 1.0), "B": (1, -1.0), "c": (2, 1.0), "C": (2, -1.0)}
+HELP = ("keys: x/X y/Y z/Z move the tool +/-; a/A b/B c/C rotate it about x/y/z (roll/pitch/yaw) +/-; "
+        "1-9 choose a joint, +/- move it; ] [ double/halve the steps; > < double/halve the speed; "
         "t base/tool axes; space stops; q quits")
+MIN_SPEED = 1.0 / 32.0
+"""The slowest speed ``<`` goes down to (a fraction of the configured limits)."""
 
 
 class Jog:
     """The jog state: step sizes, the chosen joint and the frame; one method per key."""
 
-    def __init__(self, client: ArmClient, step: float, joint_step: float, speed: float | None, wait: bool) -> None:
+    def __init__(self, client: ArmClient, steps: tuple[float, float, float], speed: float | None, wait: bool) -> None:
         config = client.config()
         self.client = client
         self.names: list[str] = config["joint_names"]
         self.limits = [(j["limits"]["lower"], j["limits"]["upper"]) for j in config["joints"]]
-        self.step, self.joint_step, self.speed, self.wait = step, joint_step, speed, wait
+        self.step, self.joint_step, self.rotation_step = steps
+        self.speed: float = speed if speed is not None else config["controller"]["speed"]
+        self.wait = wait
         self.joint = 0
         self.frame = "base"
         self.message = ""
@@ -50,6 +62,8 @@ class Jog:
                 offset = [0.0, 0.0, 0.0]
                 offset[axis] = sign * self.step
                 self.client.reach(offset, relative=self.frame, speed=self.speed, wait=self.wait)
+            elif key in ROTATION_KEYS:
+                self._rotate(*ROTATION_KEYS[key])
             elif key.isdigit() and 1 <= int(key) <= len(self.names):
                 self.joint = int(key) - 1
             elif key in "+-":
@@ -57,6 +71,9 @@ class Jog:
             elif key in "[]":
                 scale = 2.0 if key == "]" else 0.5
                 self.step, self.joint_step = self.step * scale, self.joint_step * scale
+                self.rotation_step *= scale
+            elif key in "<>":
+                self.speed = min(max(self.speed * (2.0 if key == ">" else 0.5), MIN_SPEED), 1.0)
             elif key == "t":
                 self.frame = "tool" if self.frame == "base" else "base"
             elif key == " ":
@@ -64,6 +81,17 @@ class Jog:
         except MotionError as error:  # an unreachable point, a fault: say so and keep jogging
             self.message = str(error)
         return True
+
+    def _rotate(self, axis: int, sign: float) -> None:
+        """Turn the tool by one rotation step about ``axis`` of the base (through the tool point) or of the tool."""
+        rpy = self.client.state().get("tool_rpy")
+        if not rpy or any(value is None for value in rpy):
+            self.message = "no measured tool orientation to turn from"
+            return
+        now = rpy_matrix(*rpy)
+        turn = about(axis, sign * self.rotation_step)
+        rotation = product(turn, now) if self.frame == "base" else product(now, turn)
+        self.client.reach([0.0, 0.0, 0.0], rotation=rotation, relative="base", speed=self.speed, wait=self.wait)
 
     def _move_joint(self, sign: float) -> None:
         """The chosen joint by one joint step, kept inside its limits."""
@@ -73,13 +101,16 @@ class Jog:
         self.client.move_joints(q, speed=self.speed, wait=self.wait)
 
     def status(self) -> str:
-        """One line: the tool position, the joints (deg), the steps, the frame and the chosen joint."""
+        """One line: the tool pose, the joints (deg), the steps, the speed, the frame and the chosen joint."""
         state = self.client.state()
         tool = state.get("tool_position") or [math.nan] * 3
+        rpy = [math.degrees(a) if a is not None else math.nan for a in state.get("tool_rpy") or [None] * 3]
         joints = " ".join(f"{'*' if i == self.joint else ''}{n} {math.degrees(a or 0.0):+.1f}"
                           for i, (n, a) in enumerate(zip(self.names, state.get("q") or [], strict=False)))
-        line = (f"tool x {tool[0]:+.3f} y {tool[1]:+.3f} z {tool[2]:+.3f} m | {joints} | "
-                f"step {self.step * 1000:.1f} mm {math.degrees(self.joint_step):.1f} deg | {self.frame} axes")
+        line = (f"tool x {tool[0]:+.3f} y {tool[1]:+.3f} z {tool[2]:+.3f} m "
+                f"rpy {rpy[0]:+.1f} {rpy[1]:+.1f} {rpy[2]:+.1f} deg | {joints} | "
+                f"step {self.step * 1000:.1f} mm {math.degrees(self.joint_step):.1f} deg "
+                f"turn {math.degrees(self.rotation_step):.1f} deg | speed {self.speed:.2f} | {self.frame} axes")
         return f"{line} | {self.message}" if self.message else line
 
 
@@ -89,7 +120,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     jog.add_argument("--step", type=finite_float, default=0.01, metavar="M", help="tool step [m] (default 0.01)")
     jog.add_argument("--joint-step", type=finite_float, default=math.radians(5.0), metavar="RAD",
                      help="joint step [rad, or with a deg suffix] (default 5deg)")
-    jog.add_argument("--speed", type=finite_float, metavar="S", help="fraction of the configured limits, (0, 1]")
+    jog.add_argument("--turn-step", type=finite_float, default=math.radians(5.0), metavar="RAD",
+                     help="tool rotation step [rad, or with a deg suffix] (default 5deg)")
+    jog.add_argument("--speed", type=finite_float, metavar="S",
+                     help="fraction of the configured limits, (0, 1] (default: the config's; > < change it)")
 
 
 def run_jog(args: argparse.Namespace) -> int:
@@ -98,10 +132,11 @@ def run_jog(args: argparse.Namespace) -> int:
     def jog(client: ArmClient) -> int:
         """The key loop."""
         interactive = sys.stdin.isatty()
-        state = Jog(client, args.step, args.joint_step, args.speed, wait=not interactive)
+        state = Jog(client, (args.step, args.joint_step, args.turn_step), args.speed, wait=not interactive)
         out = sys.stderr if interactive else sys.stdout
-        out.write(HELP + "\n")
-        with _keys(sys.stdin) as keys:
+        with _keys(sys.stdin) as keys:  # keys first, help after: a key typed once the help shows is never lost
+            out.write(HELP + "\n")
+            out.flush()
             for key in keys:
                 if key == "\n":
                     continue
@@ -126,7 +161,29 @@ def _keys(stream: TextIO) -> Iterator[Iterator[str]]:
 
     saved = termios.tcgetattr(stream.fileno())
     try:
-        tty.setcbreak(stream.fileno())
+        tty.setcbreak(stream.fileno(), termios.TCSANOW)  # not the default TCSAFLUSH, which drops keys typed early
         yield iter(lambda: stream.read(1), "")
     finally:
         termios.tcsetattr(stream.fileno(), termios.TCSADRAIN, saved)
+
+
+Matrix = list[list[float]]
+
+
+def rpy_matrix(roll: float, pitch: float, yaw: float) -> Matrix:
+    """R = Rz(yaw) · Ry(pitch) · Rx(roll), as URDF writes orientations (pure Python: jog loads no NumPy)."""
+    return product(about(2, yaw), product(about(1, pitch), about(0, roll)))
+
+
+def about(axis: int, angle: float) -> Matrix:
+    """The rotation by ``angle`` [rad] about base axis ``axis`` (0 x, 1 y, 2 z)."""
+    c, s = math.cos(angle), math.sin(angle)
+    i, j = (axis + 1) % 3, (axis + 2) % 3
+    rotation = [[1.0 if r == k else 0.0 for k in range(3)] for r in range(3)]
+    rotation[i][i], rotation[i][j], rotation[j][i], rotation[j][j] = c, -s, s, c
+    return rotation
+
+
+def product(a: Matrix, b: Matrix) -> Matrix:
+    """The matrix product a · b of two 3×3 matrices."""
+    return [[sum(a[r][k] * b[k][c] for k in range(3)) for c in range(3)] for r in range(3)]

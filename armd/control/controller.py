@@ -40,6 +40,7 @@ from armd.errors import BusCommandError, BusError, InvalidParam, MotionError, Mo
 from armd.hal.interface import ServoBus
 from armd.ik.result import IKResult
 from armd.ik.target import Target
+from armd.kinematics.transforms import matrix_to_rpy
 from armd.motion.line import plan_line
 from armd.motion.playback import plan_playback
 from armd.motion.profile import Trajectory, plan_joint_move, scaled_limits
@@ -292,9 +293,14 @@ class Controller:
 
     def _tool_position(self, q: np.ndarray) -> np.ndarray | None:
         """FK of q (tool position), or None when a joint is unknown."""
-        if not np.all(np.isfinite(q)):
-            return None
-        return np.asarray(self._arm.fk(q)[:3, 3], dtype=float)
+        return self._tool_pose(q)[0]
+
+    def _tool_pose(self, q: np.ndarray | None) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """FK of q: the tool's position and roll, pitch, yaw; (None, None) when a joint is unknown."""
+        if q is None or not np.all(np.isfinite(q)):
+            return None, None
+        pose = self._arm.fk(q)
+        return np.asarray(pose[:3, 3], dtype=float), np.array(matrix_to_rpy(pose[:3, :3]))
 
     def home(self, pose: str | None = None, *, speed: float | None = None, epoch: int | None = None) -> Motion:
         """Move to a named pose, or the rest pose when ``pose`` is None or ``"rest"``."""
@@ -652,11 +658,12 @@ class Controller:
         q = None if bus_state is None else bus_state.positions
         gripper = None if bus_state is None or self._arm.spec.gripper is None else bus_state.gripper
         loop_hz, jitter = self._loop_timing()
+        tool_position, tool_rpy = self._tool_pose(q)
         return ArmState(
             mode=published.mode,
             q=q,
             q_goal=published.q_goal,
-            tool_position=None if q is None else self._tool_position(q),
+            tool_position=tool_position,
             torque=published.torque,
             faults=published.faults,
             servos=() if bus_state is None else bus_state.servos,
@@ -667,6 +674,7 @@ class Controller:
             time=None if bus_state is None else bus_state.timestamp,
             limp=published.limp,
             gripper_angle=gripper,
+            tool_rpy=tool_rpy,
         )
 
     def _loop_timing(self) -> tuple[float | None, float | None]:

@@ -81,6 +81,7 @@ class ArmState:
     time: float | None = None  # when the servos were read [s, monotonic clock]; None before the first read
     limp: tuple[Limp, ...] = ()  # servos without torque while the rest of the arm holds
     gripper_angle: float | None = None  # [rad] the gripper servo's angle; None: no gripper, or it did not answer
+    tool_rpy: np.ndarray | None = None  # the tool's orientation as roll, pitch, yaw [rad] (URDF's fixed axes)
 
     @property
     def moving(self) -> bool:

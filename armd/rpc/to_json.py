@@ -64,6 +64,7 @@ def state(snapshot: ArmState, *, gripper: bool) -> dict[str, Any]:
         "q": numbers(snapshot.q),
         "q_goal": numbers(snapshot.q_goal),
         "tool_position": numbers(snapshot.tool_position),
+        "tool_rpy": numbers(snapshot.tool_rpy),
         "moving": snapshot.moving,
         "torque": snapshot.torque,
         "faults": [f.as_dict() for f in snapshot.faults],  # the same records a -32002 error carries
