@@ -25,6 +25,7 @@ from armd.description.yaml_reader import load_spec
 from armd.dynamixel.control_table import DriveMode, table_for
 from armd.hal.sdk import SdkLink
 from armd.spec import ArmSpec
+from tests.support.service_process import SimBus, sim_bus
 
 LINE_TIMEOUT_S = 60.0  # one prompt or acknowledgement; each takes well under a second
 TICK = 2 * math.pi / 4096
@@ -81,27 +82,6 @@ class Lines:
         return self.queue.get(timeout=LINE_TIMEOUT_S)
 
 
-class SimBus:
-    """``armd sim-bus`` in a subprocess: its device, and commands acknowledged one by one."""
-
-    def __init__(self, config: Path) -> None:
-        self.process = subprocess.Popen([sys.executable, "-m", "armd", "sim-bus", "--config", str(config)],
-                                        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-        self.lines = Lines(self.process.stdout)
-        self.device = self.lines.next().strip()
-
-    def command(self, line: str) -> None:
-        assert self.process.stdin is not None
-        self.process.stdin.write(line + "\n")
-        self.process.stdin.flush()
-        answer = self.lines.next()
-        assert answer.startswith("ok "), answer
-
-    def stop(self) -> None:
-        self.process.terminate()
-        self.process.wait(LINE_TIMEOUT_S)
-
-
 @pytest.fixture
 def truth(tmp_path: Path) -> ArmSpec:
     return load_spec(true_config(tmp_path))
@@ -109,11 +89,13 @@ def truth(tmp_path: Path) -> ArmSpec:
 
 @pytest.fixture
 def sim(tmp_path: Path) -> Iterator[SimBus]:
-    bus = SimBus(true_config(tmp_path))
-    try:
+    with sim_bus(true_config(tmp_path)) as bus:
         yield bus
-    finally:
-        bus.stop()
+
+
+def hand(sim: SimBus, line: str) -> None:
+    """A ``move`` command to the simulated bus, acknowledged."""
+    assert sim.command(line) == f"ok {line}"
 
 
 def preset_other_tools_calibration(device: str) -> None:
@@ -137,10 +119,10 @@ def calibrate(sim: SimBus, spec: ArmSpec, config: Path, sweep: dict[str, tuple[f
     primary = {joint.name: joint.servos[0].id for joint in spec.joints}
     rest = dict(zip(spec.joint_names, spec.rest, strict=True))
     actions: dict[str, Callable[[str], None]] = {
-        "reference": lambda _joint: [sim.command(f"move {primary[j]} {q}") for j, q in rest.items()] and None,
-        "direction": lambda joint: sim.command(f"move {primary[joint]} {rest[joint] + math.radians(20)}"),
-        "end-1": lambda joint: sim.command(f"move {primary[joint]} {sweep[joint][0]}deg"),
-        "end-2": lambda joint: sim.command(f"move {primary[joint]} {sweep[joint][1]}deg"),
+        "reference": lambda _joint: [hand(sim, f"move {primary[j]} {q}") for j, q in rest.items()] and None,
+        "direction": lambda joint: hand(sim, f"move {primary[joint]} {rest[joint] + math.radians(20)}"),
+        "end-1": lambda joint: hand(sim, f"move {primary[joint]} {sweep[joint][0]}deg"),
+        "end-2": lambda joint: hand(sim, f"move {primary[joint]} {sweep[joint][1]}deg"),
     }
     process = subprocess.Popen([sys.executable, "-m", "armd", "calibrate", "--config", str(config),
                                 "--port", sim.device], stdin=subprocess.PIPE, stdout=subprocess.PIPE,

@@ -1,4 +1,4 @@
-"""`armd jog` on a real pseudo-terminal against `armd serve --sim`: rotation keys turn the tool, the screen shows the pose."""
+"""`armd jog` on a pseudo-terminal against `armd serve --sim`: rotation keys turn the tool; the pose is shown."""
 
 from __future__ import annotations
 

@@ -41,15 +41,21 @@ def write_recording(path: Path, t: np.ndarray, q: np.ndarray) -> None:
             writer.write(float(time), row.tolist())
 
 
-def test_record_until_ctrl_c_writes_the_measured_motion(service: Service, tmp_path: Path) -> None:
-    assert service.cli("home", "--speed", "1").returncode == 0
-    path = tmp_path / "take.csv"
+def start_recording(service: Service, path: Path, rate: str) -> subprocess.Popen[str]:
+    """`armd record PATH --rate RATE` in the background, once its first samples are in the file."""
     process = subprocess.Popen(
-        [sys.executable, "-m", "armd", "record", str(path), "--rate", "20", "--socket", service.socket],
+        [sys.executable, "-m", "armd", "record", str(path), "--rate", rate, "--socket", service.socket],
         cwd=REPO, env=environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     wait_for(lambda: process.poll() is not None or (path.exists() and path.read_text().count("\n") > 5),
              what="the first samples")  # fmt: skip
+    return process
+
+
+def test_record_until_ctrl_c_writes_the_measured_motion(service: Service, tmp_path: Path) -> None:
+    assert service.cli("home", "--speed", "1").returncode == 0
+    path = tmp_path / "take.csv"
+    process = start_recording(service, path, "20")
     moved = service.cli("joints", *map(str, POSE), "--speed", "1")
     assert moved.returncode == 0, service.log()[-2000:]
     process.send_signal(signal.SIGINT)
@@ -124,12 +130,7 @@ def test_record_writes_the_gripper_as_its_last_column(service: Service, tmp_path
     assert gripper is not None
     assert service.cli("gripper", "open").returncode == 0
     path = tmp_path / "grip.csv"
-    process = subprocess.Popen(
-        [sys.executable, "-m", "armd", "record", str(path), "--rate", "50", "--socket", service.socket],
-        cwd=REPO, env=environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    wait_for(lambda: process.poll() is not None or (path.exists() and path.read_text().count("\n") > 5),
-             what="the first samples")  # fmt: skip
+    process = start_recording(service, path, "50")
     assert service.cli("gripper", "close").returncode == 0
     process.send_signal(signal.SIGINT)
     _, err = process.communicate(timeout=START_TIMEOUT_S)
