@@ -22,7 +22,7 @@ import argparse
 import math
 import sys
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 from armd.cli.common import (
     EXIT_FAILURE,
@@ -37,6 +37,11 @@ from armd.cli.common import (
     print_json,
     report_error,
 )
+
+if TYPE_CHECKING:
+    from armd.hal.calibration import JointCalibration
+    from armd.hal.calibration_link import CalibrationLink
+    from armd.spec import ArmSpec
 
 SUMMARY = "calibrate the servos' offsets, directions and the joint limits by moving the limp arm by hand"
 ATTEMPTS = 3
@@ -94,7 +99,7 @@ def run_calibrate(args: argparse.Namespace) -> int:
         return session.run()
 
 
-def _reference_pose(args: argparse.Namespace, spec: Any) -> tuple[str, tuple[float, ...]] | None:
+def _reference_pose(args: argparse.Namespace, spec: ArmSpec) -> tuple[str, tuple[float, ...]] | None:
     """(name, q) of the reference pose; None after reporting an unknown name."""
     name = args.pose or ("rest" if spec.rest else "zero")
     if name == "zero":
@@ -111,7 +116,7 @@ def _reference_pose(args: argparse.Namespace, spec: Any) -> tuple[str, tuple[flo
 class Session:
     """One calibration: the questions, the readings and the result."""
 
-    def __init__(self, args: argparse.Namespace, spec: Any, path: Path, reference: tuple[str, tuple[float, ...]],
+    def __init__(self, args: argparse.Namespace, spec: ArmSpec, path: Path, reference: tuple[str, tuple[float, ...]],
                  answers: TextIO, out: TextIO) -> None:
         self.args, self.spec, self.path = args, spec, path
         self.pose_name, self.q_ref = reference
@@ -163,18 +168,27 @@ class Session:
             self.ask("torque-off", "Torque goes off on every joint servo now: hold the arm, it will fall. "
                      "Press Enter when you hold it.")
             link.release()
-            for found in link.clear_servo_calibration():
-                reverse = ", Drive Mode reverse bit" if found.reversed else ""
-                self.say(f"servo {found.id}: cleared what another tool left in it (Homing Offset "
-                         f"{found.homing_offset}{reverse}); the config now holds its calibration")
-            reference = self._reference(link)
-            results = [self._joint(link, index, reference) for index in range(self.spec.dof)]
-        for result in results:
-            for note in result.notes:
-                self.say(f"{result.joint.name}: {note}")
-        return self._write(calibrated_spec(self.spec, results), results)
+            found = link.clear_servo_calibration()
+            for servo in found:
+                reverse = ", Drive Mode reverse bit" if servo.reversed else ""
+                self.say(f"servo {servo.id}: cleared what another tool left in it (Homing Offset "
+                         f"{servo.homing_offset}{reverse}); the config now holds its calibration")
+            written = False
+            try:
+                reference = self._reference(link)
+                results = [self._joint(link, index, reference) for index in range(self.spec.dof)]
+                for result in results:
+                    for note in result.notes:
+                        self.say(f"{result.joint.name}: {note}")
+                written = self._write(calibrated_spec(self.spec, results), results)
+            finally:
+                if found and not written:  # the old config was calibrated with them: leave the servos as found
+                    link.restore(found)
+                    self.say("put back the Homing Offset and Drive Mode found in servo(s) "
+                             + ", ".join(str(servo.id) for servo in found))
+        return EXIT_OK
 
-    def _reference(self, link: Any) -> dict[int, int]:
+    def _reference(self, link: CalibrationLink) -> dict[int, int]:
         """Show the reference pose, wait for the arm to be in it, and read every servo."""
         from armd.cli.pose_drawing import described, side_view
 
@@ -186,27 +200,35 @@ class Session:
         self.ask("reference", f"Put the arm in the {self.pose_name} pose as exactly as you can, then press Enter.")
         return link.read_ticks()
 
-    def _joint(self, link: Any, index: int, reference: dict[int, int]) -> Any:
+    def _joint(self, link: CalibrationLink, index: int, reference: dict[int, int]) -> JointCalibration:
         """One joint's direction move and sweep (or 'keep' for its configured limits), then its calibration."""
         from armd.cli.pose_drawing import positive_words
         from armd.hal.calibration import calibrate_joint
 
         joint = self.spec.joints[index]
         words = positive_words(self.spec, self.q_ref, index)
-        move = self._moved(link, index, f"direction {joint.name}",
-                           f"Move {joint.name} (joint {index + 1}) by hand in its positive direction, about 20 deg: "
-                           f"{words}. Then press Enter.")
+        move = self._must_move(link, index, f"direction {joint.name}",
+                               f"Move {joint.name} (joint {index + 1}) by hand in its positive direction, "
+                               f"about 20 deg: {words}. Then press Enter.")
         first = self._moved(link, index, f"end-1 {joint.name}",
                             f"Move {joint.name} slowly to one end of its travel and hold it there, then press Enter "
                             "(or answer 'keep' to keep its configured limits, for a joint with no end stop).",
                             may_keep=True)
         if first is None:
             return calibrate_joint(joint, self.q_ref[index], reference, move, None, self.args.margin)
-        second = self._moved(link, index, f"end-2 {joint.name}",
-                             f"Move {joint.name} slowly to the other end of its travel, then press Enter.")
+        second = self._must_move(link, index, f"end-2 {joint.name}",
+                                 f"Move {joint.name} slowly to the other end of its travel, then press Enter.")
         return calibrate_joint(joint, self.q_ref[index], reference, move, (first[1], second[1]), self.args.margin)
 
-    def _moved(self, link: Any, index: int, step: str, question: str, *, may_keep: bool = False) -> Any:
+    def _must_move(self, link: CalibrationLink, index: int, step: str,
+                   question: str) -> tuple[dict[int, int], dict[int, int]]:
+        """``_moved`` where 'keep' is no answer."""
+        readings = self._moved(link, index, step, question)
+        assert readings is not None, "only may_keep gives None"
+        return readings
+
+    def _moved(self, link: CalibrationLink, index: int, step: str, question: str, *,
+               may_keep: bool = False) -> tuple[dict[int, int], dict[int, int]] | None:
         """(before, after) readings around a move of joint ``index``, asked again if another joint moved or none
         did; None for the answer 'keep' where ``may_keep``."""
         from armd.hal.calibration import moved_servo
@@ -225,8 +247,8 @@ class Session:
                      else f"{moved[0]} moved ({moved[1]} ticks), not {joint}; try again")
         raise Aborted(f"[{step}]: {joint} was not seen moving after {ATTEMPTS} tries")
 
-    def _write(self, new_spec: Any, results: list[Any]) -> int:
-        """Show the diff; write it on a 'y'; print or return the result."""
+    def _write(self, new_spec: ArmSpec, results: list[JointCalibration]) -> bool:
+        """Show the diff; write it on a 'y'; print the result with --json; whether it was written."""
         from armd.cli.poses import _write_checked
         from armd.description.calibration_edit import with_calibration
         from armd.description.pose_edit import unified_diff
@@ -245,10 +267,10 @@ class Session:
         if self.args.json:
             print_json({"file": str(self.path), "written": written, "diff": diff, "reference_pose": self.pose_name,
                         "joints": [_joint_json(result) for result in results]})
-        return EXIT_OK
+        return written
 
 
-def _joint_json(result: Any) -> dict[str, Any]:
+def _joint_json(result: JointCalibration) -> dict[str, Any]:
     """A joint's calibration for --json: limits [rad] and each servo's id, offset [rad] and direction."""
     joint = result.joint
     return {"name": joint.name, "lower": joint.limits.lower, "upper": joint.limits.upper,

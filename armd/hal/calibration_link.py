@@ -15,8 +15,12 @@ from dataclasses import dataclass
 from armd.dynamixel.control_table import MODEL_NAMES, DriveMode, table_for
 from armd.errors import BusError
 from armd.hal.bus_errors import BusFault
-from armd.hal.sdk import SdkLink
+from armd.hal.sdk import SdkLink, Timing
 from armd.spec import ServoSpec
+
+PATIENT = Timing(margin_s=0.05, retries=5)
+"""Calibration waits for a person, not a control period: a reply may take 50 ms more, and a miss is retried 5 times
+(a busy host must not end a calibration half-way)."""
 
 
 @dataclass(frozen=True)
@@ -32,7 +36,7 @@ class CalibrationLink:
     """The joint servos of an arm on an open port, for calibration (a context manager closing the port)."""
 
     def __init__(self, port: str, baudrate: int, servos: Sequence[ServoSpec]) -> None:
-        self.link = SdkLink(port, baudrate)
+        self.link = SdkLink(port, baudrate, PATIENT)
         self.servos = tuple(servos)
         self.tables = {servo.id: table_for(servo.model) for servo in self.servos}
         self.link.open()
@@ -76,6 +80,13 @@ class CalibrationLink:
             if offset or reversed_:
                 found.append(ServoCalibrationFound(servo.id, offset, reversed_))
         return found
+
+    def restore(self, found: Sequence[ServoCalibrationFound]) -> None:
+        """Put back the Homing Offset and reverse bit ``clear_servo_calibration`` found (nothing calibrated)."""
+        for servo in found:
+            self._write(servo.id, "Homing Offset", servo.homing_offset)
+            drive = self._read(servo.id, "Drive Mode")
+            self._write(servo.id, "Drive Mode", drive | DriveMode.REVERSE if servo.reversed else drive)
 
     def read_ticks(self) -> dict[int, int]:
         """Every joint servo's Present Position [ticks], as it reads (a limp servo counts turns)."""

@@ -167,8 +167,21 @@ def test_calibrate_finds_offsets_directions_and_limits_of_the_simulated_arm(
         assert found.limits.velocity == true.limits.velocity
 
 
-def test_calibrate_refuses_limits_that_leave_the_rest_pose_outside(
+def servo_calibration(device: str) -> tuple[int, int]:
+    """Servo 4's Homing Offset and servo 8's Drive Mode, as another tool would read them."""
+    link = SdkLink(device, 1_000_000)
+    link.open()
+    try:
+        offset, drive = table_for("XM430-W350")["Homing Offset"], table_for("XL430-W250")["Drive Mode"]
+        return (offset.decode(link.read(4, offset.address, offset.size, "reading Homing Offset").data),
+                drive.decode(link.read(REVERSED_PRESET, drive.address, drive.size, "reading Drive Mode").data))
+    finally:
+        link.close()
+
+
+def test_calibrate_refuses_limits_that_leave_the_rest_pose_outside_and_leaves_the_servos_as_found(
         sim: SimBus, truth: ArmSpec, tmp_path: Path) -> None:
+    preset_other_tools_calibration(sim.device)
     config = config_to_calibrate(tmp_path)
     before = config.read_text(encoding="utf-8")
     narrow = {**SWEEP_DEG, "shoulder": (-10.0, 100.0)}  # the rest pose has the shoulder at -20 deg
@@ -178,3 +191,5 @@ def test_calibrate_refuses_limits_that_leave_the_rest_pose_outside(
     limits = r"-(8\.00|7\.9\d)\.\.(98\.00|97\.9\d)"
     assert re.search(rf"pose 'rest' puts shoulder at -20\.00 deg, outside the new limits {limits} deg", output), output
     assert config.read_text(encoding="utf-8") == before
+    assert "put back the Homing Offset and Drive Mode found in servo(s) 2, 3, 4, 5, 8" in output
+    assert servo_calibration(sim.device) == (HOMING_PRESETS[4], int(DriveMode.REVERSE))
