@@ -82,6 +82,7 @@ class ArmState:
     limp: tuple[Limp, ...] = ()  # servos without torque while the rest of the arm holds
     gripper_angle: float | None = None  # [rad] the gripper servo's angle; None: no gripper, or it did not answer
     tool_rpy: np.ndarray | None = None  # the tool's orientation as roll, pitch, yaw [rad] (URDF's fixed axes)
+    obstacles_version: int = 0  # how many times the run-time obstacles were set: a client refetches them on a change
 
     @property
     def moving(self) -> bool:
