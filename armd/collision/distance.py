@@ -4,9 +4,9 @@ Every shape is a *core* swept by a ball: a capsule is a segment and a radius, a 
 zero length and a radius, a box a box and radius 0. The signed distance of two swept cores is the
 cores' signed distance minus both radii, exact on both sides of contact, so only the cores meet here:
 
-- segment–segment: the smallest of the four endpoint-to-segment distances and, when both
-  parameters of the two lines' common perpendicular lie inside the segments, that perpendicular.
-  Parallel and zero-length segments need no special case: the minimum is then at an endpoint.
+- segment–segment: the points p1 + s d1 and p2 + t d2 closest on the unit square of (s, t)
+  (``segment_parameters``: the free minimum of the convex quadratic, then clamped coordinate
+  steps). Parallel and zero-length segments need no special case beyond a zero parameter.
   Crossing cores have distance 0 (an arbitrarily small shift separates two segments).
 - segment–box and box–box, separated: the closest points of two convex polytopes lie on a vertex
   of one facing the other or on two edges, so the distance is the least of the vertex-to-box
@@ -18,7 +18,9 @@ cores' signed distance minus both radii, exact on both sides of contact, so only
 
 Each function returns a ``Contact``: the signed distance of the cores, a witness point on each
 core and the unit normal pointing from the second core to the first (the direction in which moving
-the first increases the distance), from which the distance Jacobian follows.
+the first increases the distance), from which the distance Jacobian follows. The collision model's
+hot path needs the distance alone, for many pairs at once: ``segment_distances`` computes that on
+arrays with the coordinates first (3, ...), so that every operation runs over the whole batch.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ import numpy as np
 PARALLEL = 1e-12  # relative size of the line–line determinant below which two segments are parallel
 TINY_AXIS = 1e-12  # a separating axis shorter than this (a cross product of parallel edges) is skipped
 TOUCHING = 1e-12  # [m] cores closer than this touch: their distance is flat (0), so is its gradient
+SHORTEST = 1e-300  # a squared length below this is zero: a guard for the divisions (its parameter is 0)
 
 
 class Contact(NamedTuple):
@@ -58,12 +61,64 @@ def _separated(point_a: np.ndarray, point_b: np.ndarray) -> Contact:
     return Contact(np.linalg.norm(gap, axis=-1), point_a, point_b, _unit(gap, TOUCHING))
 
 
-def closest_on_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The point of segment a–b closest to p (a zero-length segment is its point)."""
-    d = b - a
-    length2 = _dot(d, d)
-    t = np.divide(_dot(p - a, d), length2, out=np.zeros_like(length2), where=length2 > 0.0)
-    return a + np.clip(t, 0.0, 1.0)[..., None] * d
+def segment_parameters(a, b, c, e, f):
+    """The parameters (s, t) ∈ [0, 1]² of the closest points p1 + s d1, p2 + t d2 of two segments.
+
+    With r = p1 − p2 and a = d1·d1, b = d1·d2, c = d1·r, e = d2·d2, f = d2·r (arrays of any shape)
+    the squared distance |r + s d1 − t d2|² is a convex quadratic on the unit square. Its free
+    minimum has s = (b f − c e) / (a e − b²) (s = 0 for parallel segments: there every s of the
+    overlap is as good); clamped into [0, 1], then t = (b s + f) / e, the best t for that s, clamped,
+    then s = (b t − c) / a, the best s for that t, clamped, is the minimum on the square (Ericson's
+    order of clamps, Real-Time Collision Detection §5.1.9). A zero-length segment keeps parameter 0.
+    """
+    return _clamped_parameters(*SegmentSet.of(a, e), b, c, f)
+
+
+def _clamped_parameters(ae, parallel, e, inverse_a, inverse_e, b, c, f):
+    """``segment_parameters`` with the terms of a and e alone given (``SegmentSet``)."""
+    denominator = ae - b * b
+    s = _unit_interval((b * f - c * e) * (denominator > parallel) / np.maximum(denominator, SHORTEST))
+    t = _unit_interval((b * s + f) * inverse_e)
+    return _unit_interval((b * t - c) * inverse_a), t
+
+
+def _unit_interval(x: np.ndarray) -> np.ndarray:
+    """x clamped into [0, 1] (two ufuncs: np.clip costs several times more on small arrays)."""
+    return np.minimum(np.maximum(x, 0.0), 1.0)
+
+
+class SegmentSet(NamedTuple):
+    """The constant terms of segment pairs whose lengths are fixed (rigid links): see ``segment_distances``."""
+
+    ae: np.ndarray
+    parallel: np.ndarray
+    e: np.ndarray
+    inverse_a: np.ndarray
+    inverse_e: np.ndarray
+
+    @classmethod
+    def of(cls, a: np.ndarray, e: np.ndarray) -> SegmentSet:
+        """From the squared lengths a = d1·d1 and e = d2·d2 of the pairs' segments (1/0 taken as 0: parameter 0)."""
+        inverse_a = np.divide(1.0, a, out=np.zeros_like(a, dtype=float), where=a > SHORTEST)
+        inverse_e = np.divide(1.0, e, out=np.zeros_like(e, dtype=float), where=e > SHORTEST)
+        return cls(a * e, PARALLEL * a * e, e, inverse_a, inverse_e)
+
+
+def segment_distances(
+    p1: np.ndarray, d1: np.ndarray, p2: np.ndarray, d2: np.ndarray, lengths: SegmentSet
+) -> np.ndarray:
+    """Distances (...) between segments p1 + s d1 and p2 + t d2, coordinates first: each point (3, ...).
+
+    ``lengths`` holds the terms of a = d1·d1 and e = d2·d2 (broadcasting to (...)): a rigid body's
+    segment keeps its length. The distance is |r + s d1 − t d2| with (s, t) from
+    ``segment_parameters``, the difference vector formed explicitly (not from the dot products,
+    whose cancellation would cost precision near contact).
+    """
+    r = p1 - p2
+    b = np.einsum("i...,i...->...", d1, d2)
+    s, t = _clamped_parameters(*lengths, b, np.einsum("i...,i...->...", d1, r), np.einsum("i...,i...->...", d2, r))
+    gap = r + s * d1 - t * d2
+    return np.sqrt(np.einsum("i...,i...->...", gap, gap))
 
 
 def _pick(candidates_a: np.ndarray, candidates_b: np.ndarray) -> Contact:
@@ -79,19 +134,8 @@ def segment_segment(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarr
     """Distance between segments p1–q1 and p2–q2 (either may have zero length)."""
     p1, q1, p2, q2 = np.broadcast_arrays(p1, q1, p2, q2)
     d1, d2, r = q1 - p1, q2 - p2, p1 - p2
-    a, e, b = _dot(d1, d1), _dot(d2, d2), _dot(d1, d2)
-    c, f = _dot(d1, r), _dot(d2, r)
-    denominator = a * e - b * b
-    crossing = denominator > PARALLEL * a * e
-    safe = np.where(crossing, denominator, 1.0)
-    s = (b * f - c * e) / safe
-    t = (a * f - b * c) / safe
-    interior = crossing & (s >= 0.0) & (s <= 1.0) & (t >= 0.0) & (t <= 1.0)
-    on_1 = p1 + s[..., None] * d1
-    on_2 = np.where(interior[..., None], p2 + t[..., None] * d2, on_1 + 1e100)  # absent: far beyond any other candidate
-    candidates_a = np.stack([p1, q1, closest_on_segment(p2, p1, q1), closest_on_segment(q2, p1, q1), on_1], axis=-2)
-    candidates_b = np.stack([closest_on_segment(p1, p2, q2), closest_on_segment(q1, p2, q2), p2, q2, on_2], axis=-2)
-    return _pick(candidates_a, candidates_b)
+    s, t = segment_parameters(_dot(d1, d1), _dot(d1, d2), _dot(d1, r), _dot(d2, d2), _dot(d2, r))
+    return _separated(p1 + s[..., None] * d1, p2 + t[..., None] * d2)
 
 
 class Box(NamedTuple):
@@ -145,6 +189,33 @@ def point_box(p: np.ndarray, box: Box) -> Contact:
     normal = np.where(is_inside[..., None], face_normal, _unit(local - clamped))
     world_normal = np.einsum("...ij,...j->...i", box.rotation, normal)
     return Contact(np.where(is_inside, inside, outside), p, box.to_world(witness), world_normal)
+
+
+def segment_box_distances(x0: np.ndarray, v: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """Euclidean distances (...) of segments x0 + t v, t ∈ [0, 1], to boxes |x_m| ≤ h_m, in each box's frame.
+
+    Coordinates first: x0 and v (3, ...), ``half`` (3, ...) broadcasting. Zero where a segment meets
+    its box (the signed depth is then ``segment_box``'s). The squared distance to a box,
+    f(t) = Σ_m (x_m − clamp(x_m, −h_m, h_m))², is convex and C¹ along the segment, and its half
+    derivative g(t) = Σ_m (x_m − clamp(x_m)) v_m is piecewise linear and non-decreasing, with kinks
+    where a coordinate crosses a face plane, t = (±h_m − x0_m) / v_m. So the minimiser is t = 0 if
+    g(0) ≥ 0, t = 1 if g(1) < 0, else the zero of the linear piece between the two sorted kinks
+    (or ends) where g changes sign: exact up to round-off, with no iteration.
+    """
+    inverse = np.divide(1.0, v, out=np.zeros_like(v), where=v != 0.0)  # a coordinate that does not move: no kink
+    kinks = np.concatenate([(half - x0) * inverse, (-half - x0) * inverse, np.zeros_like(x0[:2])])
+    kinks[-1] = 1.0
+    times = np.sort(_unit_interval(kinks), axis=0)  # (8, ...): 0, the kinks inside, 1
+    along = x0[:, None] + v[:, None] * times[None]
+    excess = along - np.minimum(np.maximum(along, -half[:, None]), half[:, None])
+    slope = np.einsum("mk...,m...->k...", excess, v)
+    low, high = slope[:-1], slope[1:]
+    crossing = (low < 0.0) & (high >= 0.0)
+    step = (times[1:] - times[:-1]) * low / (high - low + ~crossing)
+    t = ((times[:-1] - step) * crossing).sum(axis=0) + (slope[-1] < 0.0)
+    closest = x0 + t * v
+    gap = closest - np.minimum(np.maximum(closest, -half), half)
+    return np.sqrt(np.einsum("m...,m...->...", gap, gap))
 
 
 def _penetration(axes: np.ndarray, offset: np.ndarray, extent_a: np.ndarray, extent_b: np.ndarray) -> tuple:

@@ -78,6 +78,25 @@ class UnrolledChain:
         """
         return self._walk(q.tolist(), math.sin, math.cos)
 
+    def frames(self, q: np.ndarray) -> np.ndarray:
+        """World frames [R | p] of the base, each joint (after its motion) and the tool for a batch q (N, dof).
+
+        Shape (dof + 2, 3, 4, N): the batch runs last, so each matrix entry is one contiguous row
+        over the configurations (what the collision kernels consume). One configuration (N = 1,
+        the collision check's hot path) walks on floats, a batch on arrays (N,).
+        """
+        count = q.shape[0]
+        recorded: list[tuple] = []
+        if count == 1:
+            self._walk(q[0].tolist(), math.sin, math.cos, recorded)
+            return np.array(recorded).reshape(len(recorded), 3, 4, 1)
+        self._walk(list(q.T), np.sin, np.cos, recorded)
+        frames = np.empty((len(recorded), 12, count))
+        for index, frame in enumerate(recorded):
+            for entry, value in enumerate(frame):
+                frames[index, entry] = value  # an entry may still be a constant float
+        return frames.reshape(len(recorded), 3, 4, count)
+
     def pose_and_jacobian_batch(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Tool rotations (N, 3, 3), positions (N, 3) and Jacobians (N, 6, dof) of a batch q (N, dof)."""
         count = q.shape[0]
@@ -94,10 +113,15 @@ class UnrolledChain:
                 jacobians[row, joint] = entry
         return rotations.transpose(2, 0, 1), positions.T, jacobians.transpose(2, 0, 1)
 
-    def _walk(self, values, sin, cos):
-        """The layered walk on floats or on arrays (the arithmetic is the same): see pose_and_columns."""
+    def _walk(self, values, sin, cos, frames=None):
+        """The layered walk on floats or on arrays (the arithmetic is the same): see pose_and_columns.
+
+        ``frames``: if given, each frame's [R | p] is appended to it as 12 entries, row by row (see ``frames``).
+        """
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._base_rotation
         px, py, pz = self._base_position
+        if frames is not None:
+            frames.append((r00, r01, r02, px, r10, r11, r12, py, r20, r21, r22, pz))
         joints = []
         for (kind, constant, offset, axis, sign), value in zip(self._steps, values, strict=True):
             ox, oy, oz = offset
@@ -118,6 +142,8 @@ class UnrolledChain:
                 )
                 px, py, pz = px + zx * value, py + zy * value, pz + zz * value
                 joints.append((zx, zy, zz, None))
+                if frames is not None:
+                    frames.append((r00, r01, r02, px, r10, r11, r12, py, r20, r21, r22, pz))
                 continue
             s, c = sign * sin(value), cos(value)
             if kind == "x":  # R·Rx: columns 1 and 2 turn
@@ -152,6 +178,8 @@ class UnrolledChain:
                     (r00, r01, r02, r10, r11, r12, r20, r21, r22), motion
                 )
             joints.append((zx, zy, zz, (px, py, pz)))
+            if frames is not None:
+                frames.append((r00, r01, r02, px, r10, r11, r12, py, r20, r21, r22, pz))
         tx, ty, tz = self._tool_position
         px, py, pz = (
             px + r00 * tx + r01 * ty + r02 * tz,
@@ -169,6 +197,8 @@ class UnrolledChain:
         rotation = (r00, r01, r02, r10, r11, r12, r20, r21, r22)
         if self._tool_rotation is not None:
             rotation = _product(rotation, self._tool_rotation)
+        if frames is not None:
+            frames.append((*rotation[:3], px, *rotation[3:6], py, *rotation[6:], pz))
         return rotation, (px, py, pz), columns
 
     def pose_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
