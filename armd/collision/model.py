@@ -127,6 +127,8 @@ class CollisionModel:
         groups = self._shape_pairs(placed, body_pairs, plane_pairs)
         planes = [(normal, offset) for _, normal, offset in self._planes]
         self.layout = ShapeLayout(shapes.segments, shapes.boxes, self._frame, groups, planes, spec.dof + 2)
+        self._reach = self._link_reach()
+        self._pair_reach = self._pair_reaches()
         self._order = np.argsort(self.layout.owner, kind="stable")
         self._starts = np.searchsorted(self.layout.owner[self._order], np.arange(len(self.pairs)))
 
@@ -235,6 +237,10 @@ class CollisionModel:
         Bounded by the chain's link lengths (and prismatic travel) from joint j to the body's frame plus
         the body's farthest shape point; zero for bodies the joint does not move.
         """
+        return self._reach.copy()
+
+    def _link_reach(self) -> np.ndarray:
+        """``reach``, computed once from the spec."""
         spec = self.spec
         arm_bodies = (*spec.joint_names, spec.tool.name)
         extents = [
@@ -254,7 +260,7 @@ class CollisionModel:
 
     def travel_bounds(self) -> np.ndarray:
         """R_j (dof,): no point of any shape moves faster than Σ_j R_j |q̇_j| [m/s] (conservative)."""
-        return self.reach().max(axis=1)
+        return self._reach.max(axis=1)
 
     def pair_speeds(self, velocity: np.ndarray) -> np.ndarray:
         """(P,): how fast each checked pair's distance can change [m/s] with joint speeds ``velocity`` (dof,).
@@ -262,15 +268,18 @@ class CollisionModel:
         Only the joints between two links move them relative to each other; a link and the environment
         see every joint up to the link.
         """
-        reach = self.reach() * np.asarray(velocity, dtype=float)[:, None]
+        return self._pair_reach @ np.asarray(velocity, dtype=float)
+
+    def _pair_reaches(self) -> np.ndarray:
+        """(P, dof): pair p's distance changes no faster than Σ_j M[p, j] |q̇_j| (``pair_speeds``)."""
         index = {name: k for k, name in enumerate(self.body_names)}
-        speeds = np.zeros(len(self.pairs))
+        rates = np.zeros((len(self.pairs), self.spec.dof))
         arm_bodies = self.spec.dof + 2
         for p, (a, b) in enumerate(self.pairs):
             first = index[a]
             second = index.get(b, -1)
             if 0 <= second < arm_bodies:
-                speeds[p] = reach[first:second, second].sum()
+                rates[p, first:second] = self._reach[first:second, second]
             else:
-                speeds[p] = reach[:first, first].sum()
-        return speeds
+                rates[p, :first] = self._reach[:first, first]
+        return rates

@@ -67,7 +67,10 @@ def _speed(model: CollisionModel, arm: Arm) -> float:
 
 
 def _configurations(trajectory: Trajectory, times: np.ndarray) -> np.ndarray:
-    """The trajectory's setpoints at ``times`` (M, dof)."""
+    """The trajectory's setpoints at ``times`` (M, dof): all at once where it can (``positions``), else one by one."""
+    positions = getattr(trajectory, "positions", None)
+    if positions is not None:
+        return positions(times)
     return np.array([trajectory.sample(t)[0] for t in times]).reshape(len(times), -1)
 
 

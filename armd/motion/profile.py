@@ -96,6 +96,21 @@ class ThreePhaseProfile:
         velocity = v0 + self.acc1 * tau1 + self.acc3 * tau3
         return position, velocity
 
+    def positions(self, times: np.ndarray) -> np.ndarray:
+        """Setpoints (M, dof) at many times (M,) [s]: ``sample``'s positions, vectorised (for the collision check)."""
+        t = np.maximum(np.asarray(times, dtype=float), 0.0)[:, None]
+        tau1 = np.minimum(t, self.t1)
+        tau2 = np.clip(t - self.t1, 0.0, self.t2)
+        tau3 = np.clip(t - self.t1 - self.t2, 0.0, self.t3)
+        position = (
+            self.start
+            + self.start_velocity * tau1
+            + 0.5 * self.acc1 * tau1 * tau1
+            + self.cruise * (tau2 + tau3)
+            + 0.5 * self.acc3 * tau3 * tau3
+        )
+        return np.where(t >= self.duration, self.goal, position)
+
 
 def _min_time(distance: float, v0: float, vmax: float, acc: float) -> float:
     """Shortest time [s] to travel ``distance`` and stop, from velocity v0, within vmax and acc."""

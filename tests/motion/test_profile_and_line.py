@@ -91,6 +91,16 @@ def test_blend_from_motion_respects_limits_and_starts_with_current_velocity(move
     np.testing.assert_allclose(trajectory.sample(trajectory.duration - 1e-9)[0], goal, atol=1e-6)
 
 
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(moves(moving_start=True))
+def test_positions_at_many_times_are_the_samples_at_each(move) -> None:
+    start, goal, vmax, amax, v0 = move
+    trajectory = plan_joint_move(start, goal, vmax, amax, v0)
+    times = np.linspace(-0.1, trajectory.duration + 0.1, 37)
+    expected = np.array([trajectory.sample(t)[0] for t in times])
+    np.testing.assert_array_equal(trajectory.positions(times), expected)
+
+
 def test_slowest_joint_moves_time_optimally() -> None:
     # joint 0: 2 rad at 1 rad/s and 1 rad/s²: ramp 1 s, cruise 1 s, ramp 1 s
     trajectory = plan_joint_move([0.0, 0.0], [2.0, 0.1], np.array([1.0, 1.0]), np.array([1.0, 1.0]))
