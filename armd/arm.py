@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from functools import cached_property
 from pathlib import Path
 from typing import Any
@@ -9,6 +10,8 @@ from typing import Any
 import numpy as np
 
 from armd.ik import BatchIKResult, IKResult, KinematicModel, solve, solve_batch
+from armd.ik.clearance import Clearance, clearance_of
+from armd.ik.nearest import Inequality
 from armd.kinematics.chain import Chain
 from armd.spec import ArmSpec
 
@@ -24,6 +27,17 @@ class Arm:
     def model(self) -> KinematicModel:
         """What the solver works on (``armd.ik`` never sees the Arm), built on the first solve."""
         return KinematicModel(self.spec, self.chain)
+
+    @cached_property
+    def clearance(self) -> Clearance | None:
+        """The IK's collision constraint d(q) ≥ 0 (config shapes and obstacles), None without collision pairs."""
+        return clearance_of(self.spec)
+
+    def _constraints(self, constraints: Sequence[Inequality] | None) -> tuple[Inequality, ...]:
+        """The constraints a solve keeps: the given ones, else by default the arm's clearance (if it has one)."""
+        if constraints is not None:
+            return tuple(constraints)
+        return () if self.clearance is None else (self.clearance,)
 
     @property
     def dof(self) -> int:
@@ -82,17 +96,29 @@ class Arm:
         axis: Any = None,
         seed: Any = None,
         method: str = "auto",
+        constraints: Sequence[Inequality] | None = None,
         **options: Any,
     ) -> IKResult:
         """Joint angles that put the tool at ``position`` [m] (and ``rotation`` or approach ``axis``).
 
-        See ``armd.ik.solve`` for the objective, the methods and the options.
+        Collision-aware by default: ``constraints`` None keeps the arm's clearance (a ``success=True``
+        answer is free of contact; ``reason="collision"`` names the pair when only colliding poses
+        meet the target); pass others, or () for none. See ``armd.ik.solve`` for the objective, the
+        methods and the options.
         """
-        return solve(self.model, position, rotation, axis=axis, seed=seed, method=method, **options)
+        kept = self._constraints(constraints)
+        return solve(self.model, position, rotation, axis=axis, seed=seed, method=method, constraints=kept, **options)
 
-    def ik_batch(self, positions: Any, rotations: Any = None, *, seeds: Any = None) -> BatchIKResult:
-        """Solve many targets at once, vectorised over the batch (see ``armd.ik.solve_batch``)."""
-        return solve_batch(self.model, positions, rotations, seeds=seeds)
+    def ik_batch(
+        self,
+        positions: Any,
+        rotations: Any = None,
+        *,
+        seeds: Any = None,
+        constraints: Sequence[Inequality] | None = None,
+    ) -> BatchIKResult:
+        """Solve many targets at once, vectorised over the batch (``armd.ik.solve_batch``); constraints as ``ik``."""
+        return solve_batch(self.model, positions, rotations, seeds=seeds, constraints=self._constraints(constraints))
 
     def __repr__(self) -> str:
         return f"Arm({self.spec.name!r}, dof={self.dof}, source={self.spec.source!r})"

@@ -163,6 +163,8 @@ def run_ik(args: argparse.Namespace) -> int:
                 "rotation_error": float(result.rotation_error),
                 "iterations": int(result.iterations),
                 "timed_out": bool(result.timed_out),
+                "reason": result.reason,
+                "pair": None if result.pair is None else list(result.pair),
             }
         )
     else:
@@ -172,6 +174,9 @@ def run_ik(args: argparse.Namespace) -> int:
             f"{verdict}: position error {result.position_error * 1000:.3f} mm, "
             f"rotation error {math.degrees(result.rotation_error):.3f} deg, {result.iterations} iterations"
         )
+        if result.reason is not None:
+            blocked = "" if result.pair is None else f": {result.pair[0]} with {result.pair[1]}"
+            print(f"every pose that reaches the target collides{blocked}; this is the closest one clear of it")
         if result.timed_out:
             print(f"timed out: the solve was cut short by ik.time_limit ({arm.spec.ik.time_limit:g} s)")
     return EXIT_OK if result.success else EXIT_UNREACHABLE

@@ -150,7 +150,7 @@ def _guarded(args: argparse.Namespace, action: Callable[[ArmClient], int], *, st
     except UnreachableError as exc:
         distance = exc.data.get("closest_distance")
         message = str(exc)
-        if isinstance(distance, (int, float)):
+        if isinstance(distance, (int, float)) and exc.data.get("reason") is None:
             message = (
                 f"out of reach: the closest pose found is {distance * MM_PER_M:.1f} mm from the target; nothing moved"
             )

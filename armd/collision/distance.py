@@ -32,6 +32,7 @@ import numpy as np
 PARALLEL = 1e-12  # relative size of the line–line determinant below which two segments are parallel
 TINY_AXIS = 1e-12  # a separating axis shorter than this (a cross product of parallel edges) is skipped
 TOUCHING = 1e-12  # [m] cores closer than this touch: their distance is flat (0), so is its gradient
+STILL = 1e-15  # [m] a box coordinate that a segment changes by less than this is constant along it
 SHORTEST = 1e-300  # a squared length below this is zero: a guard for the divisions (its parameter is 0)
 
 
@@ -202,7 +203,7 @@ def segment_box_distances(x0: np.ndarray, v: np.ndarray, half: np.ndarray) -> np
     g(0) ≥ 0, t = 1 if g(1) < 0, else the zero of the linear piece between the two sorted kinks
     (or ends) where g changes sign: exact up to round-off, with no iteration.
     """
-    inverse = np.divide(1.0, v, out=np.zeros_like(v), where=v != 0.0)  # a coordinate that does not move: no kink
+    inverse = np.divide(1.0, v, out=np.zeros_like(v), where=np.abs(v) > STILL)  # a still coordinate has no kink
     kinks = np.concatenate([(half - x0) * inverse, (-half - x0) * inverse, np.zeros_like(x0[:2])])
     kinks[-1] = 1.0
     times = np.sort(_unit_interval(kinks), axis=0)  # (8, ...): 0, the kinks inside, 1

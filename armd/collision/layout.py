@@ -77,8 +77,8 @@ class ShapeLayout:
             (−1: a static body, in the base frame).
         groups: per kind (``GROUPS``) rows (shape a, shape b or plane, checked pair).
         planes: (normal, offset) of each half-space n·x ≥ offset.
-        frames: how many frames the chain gives (``UnrolledChain.frames``); a static body gets an
-            identity frame after them.
+        base: the chain's base frame [R | p] (3, 4), constant: it carries the static bodies, which
+            are in the world (the base frame of the spec) themselves.
     """
 
     def __init__(
@@ -88,15 +88,18 @@ class ShapeLayout:
         frame_of_body: np.ndarray,
         groups: dict[str, np.ndarray],
         planes: list[tuple[np.ndarray, float]],
-        frames: int,
+        base: np.ndarray,
     ) -> None:
         points: list[np.ndarray] = []
         carriers: list[int] = []
 
         def add(body: int, point: np.ndarray, weight: float) -> int:
-            points.append(np.append(point, weight))
             frame = int(frame_of_body[body])
-            carriers.append(frames if frame < 0 else frame)
+            local = np.append(point, weight)
+            if frame < 0:  # static: carried by the chain's constant base frame, its coordinates taken back through it
+                frame, local = 0, np.append(np.linalg.solve(base[:, :3], point - weight * base[:, 3]), weight)
+            points.append(local)
+            carriers.append(frame)
             return len(points) - 1
 
         # Virtual segments: the capsules, then each box's bounding capsule. Each has a start and a direction.
@@ -114,7 +117,6 @@ class ShapeLayout:
         self.box_body = np.array([b.body for b in boxes], dtype=int)
         self.local = np.array(points, dtype=float).reshape(-1, 4)
         self.carrier = np.array(carriers, dtype=int)
-        self.frames = frames
         first_box = len(segments)
         ss, bb, sb, sp, bp = (groups[key] for key in GROUPS)
         # Capsule columns: (virtual segment a, virtual segment b) for the capsules, then the box pairs' bounds.
@@ -164,16 +166,13 @@ class ShapeLayout:
 
     def world(self, frames: np.ndarray) -> np.ndarray:
         """Every shape point (3, K, N) in the world, from the chain's frames (F, 3, 4, N)."""
-        count = frames.shape[-1]
-        identity = np.broadcast_to(np.eye(3, 4)[None, :, :, None], (1, 3, 4, count))
-        carried = np.concatenate([frames, identity])[self.carrier]  # (K, 3, 4, N)
-        return np.einsum("kijn,kj->ikn", carried, self.local)
+        return np.einsum("kijn,kj->ikn", frames[self.carrier], self.local)
 
     def distances(self, world: np.ndarray, cutoff: float | None = None) -> np.ndarray:
         """Signed distance (columns, N) of every shape pair, exact at least up to the least one or ``cutoff``.
 
         A box pair whose bound stays above the threshold (``cutoff``, or None: the least exact
-        distance of its configuration) keeps that bound, which is above it too.
+        distance of its configuration) may keep that bound, which is above it too.
         """
         points = world[:, self.gather]
         p1, d1, p2, d2, low, rise, start, direction, center, axes = (points[:, part] for part in self._parts)
@@ -182,26 +181,36 @@ class ShapeLayout:
         height = np.einsum("icn,ci->cn", low, self.segment_normal)
         height += np.minimum(np.einsum("icn,ci->cn", rise, self.segment_normal), 0.0)
         height -= self.segment_floor
-        parts = [capsules, self._segment_boxes(start, direction, center, axes), height]
+        parts = [capsules, height]
         if len(self.plane_box):
             box = world[:, self.center[self.plane_box]]
             spread = np.abs(np.einsum("icmn,ci->cmn", world[:, self.axes[self.plane_box]], self.box_normal)).sum(1)
             parts.append(np.einsum("icn,ci->cn", box, self.box_normal) - spread - self.box_floor)
-        distance = np.concatenate(parts)
+        others = np.concatenate(parts)
+        threshold = cutoff if cutoff is not None else others[: self.bounded.start].min(axis=0, initial=np.inf)
+        threshold = np.minimum(threshold, others[self.bounded.stop :].min(axis=0, initial=np.inf))
+        boxes = self._segment_boxes(start, direction, center, axes, threshold if cutoff is None else cutoff)
+        distance = np.concatenate([others[: self.bounded.stop], boxes, others[self.bounded.stop :]])
         self._refine(world, distance, cutoff)
         return distance
 
-    def _segment_boxes(self, start, direction, center, axes) -> np.ndarray:
+    def _segment_boxes(self, start, direction, center, axes, threshold) -> np.ndarray:
         """Capsule–box distances (columns, N) where they are apart; −radius where a core meets its box.
 
-        In the box's frame a point's coordinate along axis m is U_m·(p − c) / h_m, U_m = h_m u_m
-        the world half-axis (``segment_box_distances``).
+        In the box's frame a point's coordinate along axis m is x_m = U_m·(p − c) / h_m, U_m = h_m u_m
+        the world half-axis (``segment_box_distances``). First the separating-axis bound along the
+        box's faces, max_m (|x0_m + v_m / 2| − |v_m| / 2 − h_m) − r (a projection on a unit axis
+        shortens every distance): when no bound reaches ``threshold`` (N,) the bounds stand, above it.
         """
         if start.shape[1] == 0:
             return start[0]
         half_axes = axes.reshape(3, -1, 3, axes.shape[-1])  # (coordinate, column, axis, N)
         x0 = np.einsum("icmn,icn->mcn", half_axes, start - center) * self.inverse_half
         v = np.einsum("icmn,icn->mcn", half_axes, direction) * self.inverse_half
+        middle, half_length = x0 + 0.5 * v, 0.5 * np.abs(v)
+        bound = (np.abs(middle) - half_length - self.half_sb).max(axis=0) - self.radius_sb
+        if np.all(bound > threshold):
+            return bound
         return segment_box_distances(x0, v, self.half_sb) - self.radius_sb
 
     def _refine(self, world: np.ndarray, distance: np.ndarray, cutoff: float | None) -> None:

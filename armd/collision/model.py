@@ -126,7 +126,8 @@ class CollisionModel:
         )
         groups = self._shape_pairs(placed, body_pairs, plane_pairs)
         planes = [(normal, offset) for _, normal, offset in self._planes]
-        self.layout = ShapeLayout(shapes.segments, shapes.boxes, self._frame, groups, planes, spec.dof + 2)
+        base = self.chain.unrolled.frames(np.zeros((1, spec.dof)))[0, :, :, 0]
+        self.layout = ShapeLayout(shapes.segments, shapes.boxes, self._frame, groups, planes, base)
         self._reach = self._link_reach()
         self._pair_reach = self._pair_reaches()
         self._order = np.argsort(self.layout.owner, kind="stable")

@@ -63,6 +63,19 @@ SERVO_HOLD_AFTER = 0.1  # a streamed setpoint not followed by another within thi
 SERVO_STEP_TIME = 0.1  # a streamed setpoint lies at most this long at full speed from the current goal [s]
 
 
+def unreachable(verb: str, result: IKResult, outcome: str) -> UnreachableError:
+    """The error for a target the IK did not meet: how close it came, and the pair when a collision is why."""
+    data: dict[str, Any] = {"closest_distance": float(result.position_error), "q": [float(x) for x in result.q]}
+    closest = f"closest {result.position_error * 1000:.1f} mm"
+    if result.reason is not None:
+        data["reason"] = result.reason
+        data["pair"] = list(result.pair) if result.pair is not None else None
+        blocked = f"{result.pair[0]} with {result.pair[1]}" if result.pair is not None else "a constraint"
+        return UnreachableError(
+            f"{verb}: every pose that reaches the target collides ({blocked}; {closest} while clear); {outcome}", data
+        )
+    return UnreachableError(f"{verb}: the target is out of reach ({closest}); {outcome}", data)
+
 class Controller:
     """The one owner of the bus: a fixed-rate loop thread; all other methods are thread-safe."""
 
@@ -358,10 +371,7 @@ class Controller:
         position, rotation, axis = target.position, target.rotation, target.axis
         result = self._arm.ik(position, rotation, axis=axis, seed=self._measured_q(published))
         if not result.success and not allow_closest:
-            raise UnreachableError(
-                f"reach: the target is out of reach (closest {result.position_error * 1000:.1f} mm); nothing moved",
-                {"closest_distance": float(result.position_error), "q": [float(x) for x in result.q]},
-            )
+            raise unreachable("reach", result, "nothing moved")
         if linear:
             return self._reach_linear(position, rotation, axis, result, scale, epoch)
         goal = np.asarray(result.q, dtype=float)
@@ -438,10 +448,7 @@ class Controller:
         if target is not None:
             result = self._arm.ik(target.position, target.rotation, axis=target.axis, seed=reference)
             if not result.success:
-                raise UnreachableError(
-                    f"servo: the setpoint is out of reach (closest {result.position_error * 1000:.1f} mm); ignored",
-                    {"closest_distance": float(result.position_error), "q": [float(x) for x in result.q]},
-                )
+                raise unreachable("servo", result, "ignored")
             q = np.asarray(result.q, dtype=float)
         if q is None:
             raise InvalidParam("q", "give joint angles q or a Cartesian position")

@@ -13,10 +13,12 @@ Targets are position only (``rotations=None``) or full poses. For workspace maps
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
+from armd.ik.clearance import settle, violating_rows
 from armd.ik.limits import JointLimits
 from armd.ik.lm import (
     NU_DECREASE,
@@ -196,11 +198,15 @@ def _line_search(
     return trial, halvings
 
 
-def solve_batch(model: KinematicModel, positions: Any, rotations: Any = None, *, seeds: Any = None) -> BatchIKResult:
+def solve_batch(
+    model: KinematicModel, positions: Any, rotations: Any = None, *, seeds: Any = None, constraints: Sequence = ()
+) -> BatchIKResult:
     """Solve N targets at once: positions (N, 3) [m], rotations (N, 3, 3) or None, seeds (N, dof) or (dof,).
 
     Each row gets what ``armd.ik.solve`` with method ``lm`` would do: the same objective, the
     same restarts (counted), the same tolerances from the model's settings; rows are independent.
+    ``constraints`` (the clearance, say) are checked on every solved row at once; a row whose
+    answer violates one is finished by the single solver with them (``armd.ik.clearance``).
 
     Raises:
         IKInputError (a ValueError): naming ``positions``, ``rotations`` or ``seeds`` when malformed.
@@ -268,6 +274,7 @@ def solve_batch(model: KinematicModel, positions: Any, rotations: Any = None, *,
             best.put(fresh[done], restarted, done)
             working[fresh[done]] = False
 
+    _reopen_violating(best, working, constraints)
     for row in np.flatnonzero(~best.converged):
         # A handful of hard targets left, or targets no start met: the single solver finishes them
         # (its iteration is far cheaper for a few rows), with the same end-game as a single solve.
@@ -275,6 +282,7 @@ def solve_batch(model: KinematicModel, positions: Any, rotations: Any = None, *,
             POSITION if matrices is None else POSE, points[row], None if matrices is None else matrices[row]
         )
         objective = Objective(model.chain, target, settings, limits, q_ref=q_ref[row])
+        objective.constraints = tuple(constraints)
         if working[row]:  # a straggler: its attempts go on where the batch left them
             earlier = None
             if restarts_used[row]:
@@ -286,10 +294,22 @@ def solve_batch(model: KinematicModel, positions: Any, rotations: Any = None, *,
             deadline = time.perf_counter() + settings.time_limit
             first, closest = objective.evaluate(first_q[row]), objective.evaluate(best.q[row])
             found, spent, _ = finish(objective, first, closest, solve_lm, settings.max_iterations, deadline)
+        found = settle(objective, found)
         iterations[row] += spent
         best.q[row], best.converged[row] = found.q, found.converged
         best.position_error[row], best.rotation_error[row] = found.position_error, found.rotation_error
     return BatchIKResult(best.q, best.converged, best.position_error, best.rotation_error, iterations)
+
+
+def _reopen_violating(best: _Rows, working: np.ndarray, constraints: Sequence) -> None:
+    """Mark the solved rows whose answer violates a constraint unsolved and still working (in place):
+    the single solver goes on from them with the constraints active."""
+    solved = np.flatnonzero(best.converged)
+    if not constraints or not solved.size:
+        return
+    reopened = solved[violating_rows(best.q[solved], constraints)]
+    best.converged[reopened] = False
+    working[reopened] = True
 
 
 def _restart_table(model: KinematicModel, default_seed: bool, restarts: int) -> np.ndarray:

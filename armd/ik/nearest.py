@@ -215,7 +215,23 @@ def nearest(
     objective: Objective, solution: Evaluation, weights: np.ndarray, constraints: Sequence[Inequality] = ()
 ) -> Evaluation:
     """The solution nearest q_ref (distance weighted by ``weights``) reached from ``solution``
-    (converged) along the task's solutions (``solution`` itself when no step helps)."""
+    (converged) along the task's solutions (``solution`` itself when no step helps).
+
+    The constraints are checked at the end first: a slide whose end holds them all needs no check
+    on the way (a constraint such as the clearance costs more than the rest of a step), and only
+    one whose end violates one is redone with them held at every step.
+    """
+    if constraints:
+        free = _slide(objective, solution, weights, ())
+        if feasible(free.q, constraints):
+            return free
+    return _slide(objective, solution, weights, constraints)
+
+
+def _slide(
+    objective: Objective, solution: Evaluation, weights: np.ndarray, constraints: Sequence[Inequality]
+) -> Evaluation:
+    """``nearest``'s slide, with the constraints held at every step."""
     scale = np.sqrt(weights)
     current = unwrapped(objective, solution, scale)
     current = _settle(objective, current, scale)

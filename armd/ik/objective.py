@@ -27,6 +27,11 @@
   solution it reaches first, the one near the seed; the regularisation also pulls in the null
   space of the task while the error is not yet zero (see ``armd.ik.lm``).
 
+* Constraints c(q) ≥ 0 (the clearance d(q) first): an active set. While none binds they cost
+  nothing here; once an answer violates one, each becomes a one-sided penalty row of r (zero at a
+  clearance of a few millimetres and beyond), and an evaluation is converged only where all hold.
+  ``armd.ik.clearance`` says why this and not a barrier.
+
 The residual's Jacobian Jr is oriented so that r(q + dq) ≈ r(q) − Jr dq.
 """
 
@@ -35,6 +40,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -110,13 +116,24 @@ class Objective:
         self._target_axis: np.ndarray = np.zeros(3) if target.axis is None else target.axis
         self._target_axis_xyz = None if target.axis is None else tuple(target.axis.tolist())
         self._approach_xyz = tuple(chain.approach.tolist())
+        # Inequalities c(q) ≥ 0 an answer must meet (the clearance), and their residual rows once they
+        # are active (``armd.ik.clearance``: an active set, None while none binds).
+        self.constraints: tuple = ()
+        self.rows: Any = None
 
     def position_only(self) -> Objective:
         """The same objective for the target's position alone (the primary task of ``armd.ik.priority``)."""
         target = Target(POSITION, self.target.position)
-        return Objective(self.chain, target, self.settings, self.limits, self.q_ref)
+        objective = Objective(self.chain, target, self.settings, self.limits, self.q_ref)
+        objective.constraints, objective.rows = self.constraints, self.rows
+        return objective
 
     def evaluate(self, q: np.ndarray) -> Evaluation:
+        """The task at q (``task``), with the active constraints' rows appended when there are any."""
+        evaluation = self.task(q)
+        return evaluation if self.rows is None else self.rows.extend(evaluation)
+
+    def task(self, q: np.ndarray) -> Evaluation:
         """Residual, Jacobian and errors of the task at q (dof,), computed on scalars for speed."""
         rotation, (px, py, pz), columns = self._unrolled.pose_and_columns(q)
         tx, ty, tz = self._target_xyz

@@ -23,6 +23,9 @@ class IKResult:
             ``method="auto"`` the closed form (``closed_form``) or the Gauss–Newton approach
             from the seed (``gauss_newton``), falling back to ``lm``.
         timed_out: the wall-clock cap cut the restarts short (a pathological case).
+        reason: why a failed answer fell short when a constraint kept it from the target:
+            ``collision`` (every pose meeting it collides); None otherwise.
+        pair: the checked pair (link or obstacle names) that blocked it, with ``reason``.
     """
 
     q: np.ndarray
@@ -33,6 +36,8 @@ class IKResult:
     restarts: int = 0
     method: str = "lm"
     timed_out: bool = False
+    reason: str | None = None
+    pair: tuple[str, str] | None = None
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from armd.ik.ccd import solve_ccd
+from armd.ik.clearance import admitted, blocking, settle
 from armd.ik.closed_form import best_branch
 from armd.ik.jt import solve_jt
 from armd.ik.least_squares import import_least_squares, solve_scipy
@@ -157,7 +158,10 @@ def run_attempts(
             timed_out = True
             break
         attempts += 1
-        attempt = local(objective, q0, max_iterations, deadline)
+        active = objective.rows
+        attempt = admitted(objective, local(objective, q0, max_iterations, deadline), local, max_iterations, deadline)
+        if objective.rows is not active and first is not None and best is not None:
+            first, best = objective.evaluate(first.q), objective.evaluate(best.q)  # judged with the constraints now
         iterations += attempt.iterations
         timed_out = attempt.timed_out
         found = attempt.evaluation
@@ -216,6 +220,7 @@ def solve(
     settings = make_settings(model.settings, options) if options else model.settings
     start = make_seed(seed, model.lower, model.upper, model.rest)
     objective = Objective(model.chain, target, settings, model.limits(settings.limit_margin), q_ref=start)
+    objective.constraints = tuple(constraints)
     if method == AUTO and not model.out_of_reach(target.position):
         if model.closed_form is not None and target.kind == POSE:
             at_seed = objective.evaluate(start)  # a seed on the solution is its own nearest
@@ -223,11 +228,12 @@ def solve(
             if branch is None:
                 branch = best_branch(objective, model.closed_form, model.distance_weights, constraints)
             if branch is not None:
-                return _result(branch, iterations=0, restarts=0, method=CLOSED_FORM, timed_out=False)
+                return _result(objective, branch, iterations=0, restarts=0, method=CLOSED_FORM, timed_out=False)
         found, spent = approach(objective, np.sqrt(model.distance_weights))
-        if found is not None and feasible(found.q, constraints):
+        if found is not None:
             found = nearest(objective, found, model.distance_weights, constraints)
-            return _result(found, iterations=spent, restarts=0, method=GAUSS_NEWTON, timed_out=False)
+            if found.converged and feasible(found.q, constraints):  # else lm and its restarts decide
+                return _result(objective, found, iterations=spent, restarts=0, method=GAUSS_NEWTON, timed_out=False)
     if method == AUTO:
         method = "lm"  # no closed form, no direct approach, or out of reach: lm and its restarts decide
     local, iteration_factor = METHODS[method]
@@ -239,11 +245,16 @@ def solve(
     best = outcome.best
     if best.converged:
         best = nearest(objective, best, model.distance_weights, constraints)
-    return _result(best, outcome.iterations, outcome.attempts - 1, method, outcome.timed_out)
+    return _result(objective, best, outcome.iterations, outcome.attempts - 1, method, outcome.timed_out)
 
 
-def _result(best: Evaluation, iterations: int, restarts: int, method: str, timed_out: bool) -> IKResult:
-    """The IKResult of a chosen evaluation."""
+def _result(
+    objective: Objective, best: Evaluation, iterations: int, restarts: int, method: str, timed_out: bool
+) -> IKResult:
+    """The IKResult of a chosen evaluation, out of contact (``armd.ik.clearance.settle``): why it fell short if a
+    constraint kept it from the target."""
+    best = settle(objective, best)
+    reason, pair = (None, None) if best.converged else blocking(best.q, objective.constraints)
     return IKResult(
         q=best.q.copy(),
         success=bool(best.converged),
@@ -253,4 +264,6 @@ def _result(best: Evaluation, iterations: int, restarts: int, method: str, timed
         restarts=restarts,
         method=method,
         timed_out=timed_out,
+        reason=reason,
+        pair=pair,
     )

@@ -441,6 +441,18 @@ def test_unreachable_reach_refuses_with_the_closest_distance_and_nothing_moves()
     assert all(np.array_equal(w, ARM.rest) for w in bus.writes)
 
 
+def test_a_reach_only_colliding_poses_meet_is_refused_naming_the_pair_and_nothing_moves() -> None:
+    controller, bus, clock = make(torque=True)
+    with pytest.raises(UnreachableError) as caught:
+        controller.reach(make_target([0.3, 0.0, -0.1]))  # under the table
+    data = caught.value.data
+    assert data["reason"] == "collision" and data["pair"] == ["ee_gripper_link", "floor"]
+    assert "collides" in str(caught.value) and ARM.clearance.value(np.array(data["q"])) >= 0.0
+    json.dumps(data)
+    run(controller, clock, 5)
+    assert all(np.array_equal(w, ARM.rest) for w in bus.writes)
+
+
 def test_allow_closest_moves_to_the_closest_pose_and_says_not_reached() -> None:
     controller, _bus, clock = make(torque=True)
     motion = controller.reach(make_target([1.5, 0.0, 0.3]), allow_closest=True, speed=1.0)

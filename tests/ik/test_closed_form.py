@@ -12,6 +12,7 @@ from armd import Arm, load_arm
 from armd.ik.closed_form import detect
 from armd.spec import ArmSpec
 from tests.support.chains import skewed_six
+from tests.support.kinematic import kinematic_arm
 from tests.support.urdf_arms import PANDA, UR5, UrdfChain
 
 ORACLE_TARGETS = 2000  # random reachable poses whose every branch FK checks
@@ -21,7 +22,7 @@ FK_TOLERANCE = 1e-9  # [m] and rotation-matrix entries
 
 @cache
 def wx250s() -> Arm:
-    return load_arm("wx250s")
+    return kinematic_arm("wx250s")
 
 
 def changed_joint(spec: ArmSpec, index: int, **changes) -> ArmSpec:

@@ -11,10 +11,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from armd import Arm, load_arm
+from armd import Arm
 from armd.description.yaml_reader import bundled_configs
 from armd.ik import METHODS
 from tests.support.chains import planar_two_link, skewed_six
+from tests.support.kinematic import kinematic_arm
 
 POSITION_TOLERANCE = 1e-4  # [m], the settings' default
 ROTATION_TOLERANCE = 1e-3  # [rad]
@@ -29,7 +30,7 @@ SOLVE_RATE_FLOOR = {"lm": 1.0, "scipy": 0.75, "jt": 0.6, "ccd": 0.6}
 @cache
 def arm_named(name: str) -> Arm:
     """A bundled arm by name, or one of the test chains (loaded once per session)."""
-    return Arm(skewed_six()) if name == "skewed_six" else load_arm(name)
+    return Arm(skewed_six()) if name == "skewed_six" else kinematic_arm(name)
 
 
 def kinds_of(arm: Arm) -> tuple[str, ...]:

@@ -8,8 +8,9 @@ from functools import cache
 import numpy as np
 import pytest
 
-from armd import Arm, load_arm
+from armd import Arm
 from armd.ik import IKInputError, solve
+from tests.support.kinematic import kinematic_arm
 from tests.support.slsqp import slsqp_nearest
 
 SLACK = 1e-3  # [rad] armd's weighted distance may exceed SLSQP's local optimum by this much
@@ -17,7 +18,7 @@ SLACK = 1e-3  # [rad] armd's weighted distance may exceed SLSQP's local optimum 
 
 @cache
 def wx250s() -> Arm:
-    return load_arm("wx250s")
+    return kinematic_arm("wx250s")  # arbitrary targets, some through the table: the kinematics alone
 
 
 def weighted_distance(arm: Arm, q: np.ndarray, q_ref: np.ndarray) -> float:

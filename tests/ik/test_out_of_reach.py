@@ -7,6 +7,7 @@ import pytest
 
 import armd.ik.model
 from armd import load_arm
+from tests.support.kinematic import kinematic_arm
 
 CLOSEST_SLACK = 1e-3  # [m] the early answer may be this much farther from the target than the full search's
 
@@ -22,7 +23,7 @@ def test_the_reach_bound_holds_for_every_configuration(name):
 
 @pytest.mark.parametrize("name", ["wx250s", "openmanipulator_x"])
 def test_out_of_reach_targets_spend_few_restarts_and_lose_no_closeness(name, monkeypatch):
-    arm = load_arm(name)
+    arm = kinematic_arm(name)  # targets in every direction, some under the table: the kinematics alone
     model = arm.model
     rng = np.random.default_rng(0)
     directions = rng.normal(size=(20, 3))
