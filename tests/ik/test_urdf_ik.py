@@ -8,6 +8,7 @@ import pytest
 from armd import Arm
 from armd.description.urdf_reader import load_urdf
 from armd.kinematics.transforms import rotation_log
+from tests.support.kinematic import without_collisions
 from tests.support.urdf_arms import REAL_ARMS, UrdfChain
 
 TARGETS = 8
@@ -22,7 +23,7 @@ def reachable_targets(arm: Arm, seed: int) -> np.ndarray:
 
 @pytest.mark.parametrize("chain", REAL_ARMS, ids=str)
 def test_ik_round_trip(chain: UrdfChain):
-    arm = Arm(load_urdf(chain.path, base=chain.base, tip=chain.tip))
+    arm = without_collisions(load_urdf(chain.path, base=chain.base, tip=chain.tip))  # the kinematics alone
     settings = arm.spec.ik
     for target in reachable_targets(arm, seed=chain.dof):
         position, rotation = target[:3, 3], target[:3, :3]
@@ -44,7 +45,7 @@ def test_ik_round_trip(chain: UrdfChain):
 
 @pytest.mark.parametrize("chain", REAL_ARMS, ids=str)
 def test_ik_is_deterministic(chain: UrdfChain):
-    arm = Arm(load_urdf(chain.path, base=chain.base, tip=chain.tip))
+    arm = without_collisions(load_urdf(chain.path, base=chain.base, tip=chain.tip))  # the kinematics alone
     target = reachable_targets(arm, seed=99)[0]
     first = arm.ik(target[:3, 3])
     second = arm.ik(target[:3, 3])
