@@ -369,7 +369,13 @@ class Controller:
         scale = self._speed(speed)
         published = self._check(Command.MOVE)
         position, rotation, axis = target.position, target.rotation, target.axis
-        result = self._arm.ik(position, rotation, axis=axis, seed=self._measured_q(published))
+        seed = self._measured_q(published)
+        result = self._arm.ik(position, rotation, axis=axis, seed=seed)
+        if not result.success and result.reason is not None and not allow_closest:
+            # Only colliding poses meet it: move to the kinematic answer, which the motion check refuses
+            # (-32004, with the pair, the time and the pose) unless it happens to be free after all.
+            plain = self._arm.ik(position, rotation, axis=axis, seed=seed, constraints=())
+            result = plain if plain.success else result
         if not result.success and not allow_closest:
             raise unreachable("reach", result, "nothing moved")
         if linear:

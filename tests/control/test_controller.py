@@ -16,6 +16,7 @@ from armd.control.loop import TRANSITIONS, Command, Mode, park_pose, refusal
 from armd.control.requests import REQUESTER, Motion
 from armd.errors import (
     BusCommandError,
+    CollisionError,
     FaultLatchedError,
     InvalidParam,
     MotionInterrupted,
@@ -441,16 +442,23 @@ def test_unreachable_reach_refuses_with_the_closest_distance_and_nothing_moves()
     assert all(np.array_equal(w, ARM.rest) for w in bus.writes)
 
 
-def test_a_reach_only_colliding_poses_meet_is_refused_naming_the_pair_and_nothing_moves() -> None:
+def test_a_reach_only_colliding_poses_meet_is_refused_as_a_collision_and_nothing_moves() -> None:
     controller, bus, clock = make(torque=True)
-    with pytest.raises(UnreachableError) as caught:
+    with pytest.raises(CollisionError) as caught:
         controller.reach(make_target([0.3, 0.0, -0.1]))  # under the table
+    assert caught.value.data["pair"] == ["ee_gripper_link", "floor"] and caught.value.data["clearance"] < 0.0
+    run(controller, clock, 5)
+    assert all(np.array_equal(w, ARM.rest) for w in bus.writes)
+
+
+def test_a_servo_target_only_colliding_poses_meet_is_ignored_naming_the_pair() -> None:
+    controller, _bus, _clock = make(torque=True)
+    with pytest.raises(UnreachableError) as caught:
+        controller.servo(target=make_target([0.3, 0.0, -0.1]))
     data = caught.value.data
     assert data["reason"] == "collision" and data["pair"] == ["ee_gripper_link", "floor"]
     assert "collides" in str(caught.value) and ARM.clearance.value(np.array(data["q"])) >= 0.0
     json.dumps(data)
-    run(controller, clock, 5)
-    assert all(np.array_equal(w, ARM.rest) for w in bus.writes)
 
 
 def test_allow_closest_moves_to_the_closest_pose_and_says_not_reached() -> None:
