@@ -22,7 +22,7 @@ from armd.description.locate import (
     bundled_dir,
     resolve_config,
 )
-from armd.description.yaml_nodes import NodeReader, Problems, child, compose_file, suggestion
+from armd.description.yaml_nodes import NodeReader, Problems, child, compose_file, compose_text, suggestion
 from armd.dynamixel.models import MODEL_NUMBERS
 from armd.spec import (
     EXIT_POLICIES,
@@ -33,6 +33,7 @@ from armd.spec import (
     ControllerSpec,
     GripperSpec,
     IKSettings,
+    Inertial,
     JointSpec,
     Limits,
     Origin,
@@ -57,7 +58,8 @@ TOP_KEYS = (
     "name", "base", "joints", "tool", "rest", "poses", "ik", "gripper", "bus", "controller", "service",
     "collision", "workspace",
 )
-JOINT_KEYS = ("name", "type", "origin", "axis", "limits", "servo", "shadows", "collision")
+JOINT_KEYS = ("name", "type", "origin", "axis", "limits", "servo", "shadows", "collision", "inertial")
+INERTIAL_KEYS = ("mass", "com")
 LIMIT_KEYS = ("lower", "upper", "velocity", "acceleration")
 SERVO_KEYS = ("id", "model", "offset", "direction")
 GRIPPER_KEYS = ("servo", "open", "closed", "current_limit", "collision")
@@ -77,9 +79,18 @@ _INTEGER_IK = {"max_iterations": 1, "restarts": 0}  # name → smallest allowed 
 
 def load_spec(path: str | Path) -> ArmSpec:
     """Read and validate one YAML arm description; ConfigError lists every problem found."""
-    source = str(path)
+    problems = Problems(str(path))
+    return _validated(compose_file(Path(path), problems), problems, str(path))
+
+
+def load_spec_text(text: str, source: str) -> ArmSpec:
+    """Read and validate the text of a YAML arm description (``source`` names it in the problems listed)."""
     problems = Problems(source)
-    root = compose_file(Path(path), problems)
+    return _validated(compose_text(text, problems), problems, source)
+
+
+def _validated(root: yaml.Node | None, problems: Problems, source: str) -> ArmSpec:
+    """The ArmSpec of a composed document; ConfigError listing every problem (the composer's too)."""
     spec = None if root is None else _ArmReader(NodeReader(problems), source).read(root)
     problems.raise_if_any()
     assert spec is not None  # no problems means every section was read
@@ -268,6 +279,7 @@ class _ArmReader:
         if "limits" in values:
             joint.limits = self._limits(values["limits"], child(path, "limits"), joint.type)
         servos = self._servos(values.get("servo"), values.get("shadows"), path)
+        inertial = self._inertial(values["inertial"], child(path, "inertial")) if "inertial" in values else None
         if (
             joint.name is not None
             and joint.type is not None
@@ -283,8 +295,21 @@ class _ArmReader:
                 axis=axis,
                 limits=joint.limits,
                 servos=servos,
+                inertial=inertial,
             )
         return joint
+
+    def _inertial(self, node: yaml.Node, path: str) -> Inertial | None:
+        """``{mass, com}``: the mass [kg] of the link the joint moves, its centre of mass [m] in the joint's frame."""
+        values = self.r.mapping(node, path, INERTIAL_KEYS, required=("mass",))
+        if values is None or "mass" not in values:
+            return None
+        mass = self.r.number(values["mass"], child(path, "mass"))
+        com = self.r.vector(values["com"], child(path, "com")) if "com" in values else (0.0, 0.0, 0.0)
+        if mass is not None and mass <= 0:
+            self._must_be_positive(values["mass"], child(path, "mass"), mass)
+            return None
+        return None if mass is None or com is None else Inertial(mass, com)
 
     def _limits(self, node: yaml.Node, path: str, joint_type: str | None) -> Limits | None:
         """Position (angles for revolute joints), speed and acceleration limits."""
