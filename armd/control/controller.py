@@ -39,6 +39,7 @@ from armd.control.results import ArmState, GripperResult, JointResult, MotionRes
 from armd.control.teach import teach_joints
 from armd.errors import BusCommandError, BusError, InvalidParam, MotionError, MotionInterrupted, UnreachableError
 from armd.hal.interface import ServoBus
+from armd.ik.clearance import Clearance
 from armd.ik.result import IKResult
 from armd.ik.target import Target
 from armd.motion.line import plan_line
@@ -364,6 +365,11 @@ class Controller:
                 raise InvalidParam("name", f"unknown pose {name!r} (poses: {known})")
             self._poses = {key: value for key, value in self._poses.items() if key != name}
 
+    def _ik_constraints(self) -> tuple[Clearance, ...] | None:
+        """What a reach's IK keeps clear of: the run-time obstacles too when there are any (None: the arm's default)."""
+        obstacles = self._obstacles
+        return (Clearance(obstacles.full),) if obstacles.obstacles and obstacles.full.pairs else None
+
     def obstacles(self) -> ObstacleSet:
         """The run-time obstacles (and their version); the config's own are in ``arm.spec.workspace.keep_out``."""
         return self._obstacles
@@ -401,7 +407,7 @@ class Controller:
         published = self._check(Command.MOVE)
         position, rotation, axis = target.position, target.rotation, target.axis
         seed = self._measured_q(published)
-        result = self._arm.ik(position, rotation, axis=axis, seed=seed)
+        result = self._arm.ik(position, rotation, axis=axis, seed=seed, constraints=self._ik_constraints())
         if not result.success and result.reason is not None and not allow_closest:
             # Only colliding poses meet it: move to the kinematic answer, which the motion check refuses
             # (-32004, with the pair, the time and the pose) unless it happens to be free after all.

@@ -26,7 +26,7 @@ from armd.errors import (
 from armd.ik.target import make_target
 from armd.motion.profile import full_acceleration, scaled_limits
 from armd.rpc import to_json
-from armd.spec import ControllerSpec
+from armd.spec import BoxSpec, ControllerSpec, ObstacleSpec, Origin
 from tests.support.fake_bus import FakeBus, FakeClock
 from tests.support.motion_checks import assert_acceleration_within, assert_interrupted
 
@@ -459,6 +459,17 @@ def test_a_servo_target_only_colliding_poses_meet_is_ignored_naming_the_pair() -
     assert data["reason"] == "collision" and data["pair"] == ["ee_gripper_link", "floor"]
     assert "collides" in str(caught.value) and ARM.clearance.value(np.array(data["q"])) >= 0.0
     json.dumps(data)
+
+
+def test_a_reach_solves_clear_of_the_run_time_obstacles_too() -> None:
+    controller, _bus, _clock = make(torque=True)
+    assert controller._ik_constraints() is None  # the arm's own clearance (config shapes and obstacles)
+    crate = ObstacleSpec("crate", BoxSpec(size=(0.1, 0.1, 0.1), origin=Origin(xyz=(0.3, 0.0, 0.05))))
+    controller.set_obstacles((crate,))
+    (constraint,) = controller._ik_constraints()
+    assert ("ee_gripper_link", "crate") in constraint.model.pairs
+    inside = ARM.ik([0.3, 0.0, 0.05], constraints=())
+    assert constraint.value(inside.q) < 0.0 <= ARM.clearance.value(inside.q)
 
 
 def test_allow_closest_moves_to_the_closest_pose_and_says_not_reached() -> None:
