@@ -5,7 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from armd.collision.distance import Box, box_box, box_halfspace, segment_box, segment_halfspace, segment_segment
+from armd.collision.distance import (
+    Box,
+    SegmentSet,
+    box_box,
+    box_halfspace,
+    segment_box,
+    segment_box_distances,
+    segment_distances,
+    segment_halfspace,
+    segment_segment,
+)
 from armd.kinematics.transforms import rpy_to_matrix
 
 coal = pytest.importorskip("coal")
@@ -121,3 +131,42 @@ def test_half_space_distances_are_heights_of_the_lowest_point() -> None:
     np.testing.assert_allclose(contact.point_b, [0.1, 0.0, 0.1])
     box = Box(np.array([0.0, 0.0, 0.5]), rpy_to_matrix(0.0, np.pi / 4, 0.0), np.array([0.1, 0.1, 0.1]))
     assert float(box_halfspace(box, up, floor).distance) == pytest.approx(0.4 - 0.1 * np.sqrt(2.0))
+
+
+def test_the_batched_capsule_kernel_agrees_with_coal() -> None:
+    rng = np.random.default_rng(16)
+    cases = [tuple(rng.uniform(-0.2, 0.2, (4, 3))) for _ in range(PAIRS // 3)] + _special_segments(rng)
+    p1, q1, p2, q2 = (np.array(points).T for points in zip(*cases, strict=True))  # coordinates first: (3, M)
+    d1, d2 = q1 - p1, q2 - p2
+    lengths = SegmentSet.of(np.einsum("im,im->m", d1, d1), np.einsum("im,im->m", d2, d2))
+    ours = segment_distances(p1, d1, p2, d2, lengths)
+    radii = rng.uniform(0.005, 0.08, (len(cases), 2))
+    for index, (a, b, c, d) in enumerate(cases):
+        reference = _reference(_coal_capsule(a, b, radii[index, 0]), _coal_capsule(c, d, radii[index, 1]))
+        assert ours[index] - radii[index].sum() == pytest.approx(reference, abs=TOLERANCE), (a, b, c, d)
+
+
+def test_the_batched_capsule_box_kernel_agrees_with_coal_where_apart() -> None:
+    rng = np.random.default_rng(17)
+    count = PAIRS // 3
+    a, b = rng.uniform(-0.3, 0.3, (2, count, 3))
+    b[::10] = a[::10]  # spheres
+    centers, halves = rng.uniform(-0.1, 0.1, (count, 3)), rng.uniform(0.01, 0.1, (count, 3))
+    rotations = np.array([_rotation(rng) for _ in range(count)])
+    rotations[::7] = np.eye(3)  # segments parallel to the box's faces: still coordinates, no kink
+    b[::7] = a[::7] + np.array([0.1, 0.0, 0.0])
+    x0 = np.einsum("mji,mj->im", rotations, a - centers)  # in each box's frame, coordinates first
+    v = np.einsum("mji,mj->im", rotations, b - a)
+    ours = segment_box_distances(x0, v, halves.T)
+    checked = 0
+    for index in range(count):
+        radius = 0.01
+        reference = _reference(
+            _coal_capsule(a[index], b[index], radius), _coal_box(centers[index], rotations[index], halves[index])
+        )
+        if reference > 0.0:  # apart: the kernel's range (where the cores meet, segment_box gives the depth)
+            assert ours[index] - radius == pytest.approx(reference, abs=TOLERANCE), index
+            checked += 1
+        else:
+            assert ours[index] <= radius + TOLERANCE
+    assert checked >= count // 2
