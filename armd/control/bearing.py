@@ -20,7 +20,9 @@ within ``MIN_HORIZONTAL`` of vertical (no heading to turn).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
@@ -41,8 +43,10 @@ def move_time(arm: Arm, q: np.ndarray, start: np.ndarray) -> float:
     return float(np.max(np.abs(np.asarray(q) - start) / velocity))
 
 
-def bearing_answer(arm: Arm, position: np.ndarray, free: IKResult) -> IKResult | None:
-    """The solve with the free answer's approach turned to the target's bearing; None where there is no bearing."""
+def bearing_answer(arm: Arm, position: np.ndarray, free: IKResult,
+                   constraints: Sequence[Any] | None = None) -> IKResult | None:
+    """The solve with the free answer's approach turned to the target's bearing, keeping the clearance the free
+    solve kept (``constraints``; None: the arm's default); None where there is no bearing."""
     if math.hypot(position[0], position[1]) < MIN_RADIUS:
         return None
     approach = arm.fk(free.q)[:3, :3] @ np.asarray(arm.spec.tool.approach, dtype=float)
@@ -51,14 +55,15 @@ def bearing_answer(arm: Arm, position: np.ndarray, free: IKResult) -> IKResult |
         return None
     bearing = math.atan2(position[1], position[0])
     axis = np.array([horizontal * math.cos(bearing), horizontal * math.sin(bearing), approach[2]])
-    return arm.ik(position, axis=axis, seed=free.q)
+    return arm.ik(position, axis=axis, seed=free.q, constraints=constraints)
 
 
-def prefer_bearing(arm: Arm, position: np.ndarray, free: IKResult, start: np.ndarray) -> IKResult:
+def prefer_bearing(arm: Arm, position: np.ndarray, free: IKResult, start: np.ndarray,
+                   constraints: Sequence[Any] | None = None) -> IKResult:
     """The bearing answer when it reaches the target and is no farther from ``start`` than ``free``; else ``free``."""
     if not free.success or not np.all(np.isfinite(start)):
         return free
-    candidate = bearing_answer(arm, np.asarray(position, dtype=float), free)
+    candidate = bearing_answer(arm, np.asarray(position, dtype=float), free, constraints)
     if candidate is None or not candidate.success:
         return free
     if move_time(arm, candidate.q, start) > move_time(arm, free.q, start) + TIE_S:
