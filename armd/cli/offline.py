@@ -216,6 +216,8 @@ def run_ik(args: argparse.Namespace) -> int:
                 "comfortable": result.comfortable,
                 "uncomfortable": list(result.uncomfortable),
                 "plane_error": float(result.plane_error),
+                "reason": result.reason,
+                "pair": None if result.pair is None else list(result.pair),
             }
         )
     else:
@@ -225,6 +227,9 @@ def run_ik(args: argparse.Namespace) -> int:
             f"{verdict}: position error {result.position_error * 1000:.3f} mm, "
             f"rotation error {math.degrees(result.rotation_error):.3f} deg, {result.iterations} iterations"
         )
+        if result.reason is not None:
+            blocked = "" if result.pair is None else f": {result.pair[0]} with {result.pair[1]}"
+            print(f"every pose that reaches the target collides{blocked}; this is the closest one clear of it")
         if result.timed_out:
             print(f"timed out: the solve was cut short by ik.time_limit ({arm.spec.ik.time_limit:g} s)")
         if not result.comfortable:

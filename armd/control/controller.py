@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from armd.arm import Arm
+from armd.control.bearing import prefer_bearing
 from armd.control.collision_guard import check_request
 from armd.control.comfort import uncomfortable_error
 from armd.control.loop import GRIPPER_TOLERANCE, Command, ControlLoop, Mode, Published, park_pose, refusal
@@ -40,8 +41,10 @@ from armd.control.results import ArmState, GripperResult, JointResult, MotionRes
 from armd.control.teach import teach_joints
 from armd.errors import BusCommandError, BusError, InvalidParam, MotionError, MotionInterrupted, UnreachableError
 from armd.hal.interface import ServoBus
+from armd.ik.clearance import Clearance
 from armd.ik.result import IKResult
 from armd.ik.target import IKInputError, Target
+from armd.kinematics.transforms import matrix_to_rpy
 from armd.motion.line import plan_line
 from armd.motion.playback import plan_playback
 from armd.motion.profile import Trajectory, plan_joint_move, scaled_limits
@@ -67,6 +70,19 @@ SERVO_HOLD_AFTER = 0.1  # a streamed setpoint not followed by another within thi
 SERVO_STEP_TIME = 0.1  # a streamed setpoint lies at most this long at full speed from the current goal [s]
 CLAMP_INSIDE = 1.0 - 1e-9  # a clamped step stops this fraction of the maximum: rounding never puts it over
 
+
+def unreachable(verb: str, result: IKResult, outcome: str) -> UnreachableError:
+    """The error for a target the IK did not meet: how close it came, and the pair when a collision is why."""
+    data: dict[str, Any] = {"closest_distance": float(result.position_error), "q": [float(x) for x in result.q]}
+    closest = f"closest {result.position_error * 1000:.1f} mm"
+    if result.reason is not None:
+        data["reason"] = result.reason
+        data["pair"] = list(result.pair) if result.pair is not None else None
+        blocked = f"{result.pair[0]} with {result.pair[1]}" if result.pair is not None else "a constraint"
+        return UnreachableError(
+            f"{verb}: every pose that reaches the target collides ({blocked}; {closest} while clear); {outcome}", data
+        )
+    return UnreachableError(f"{verb}: the target is out of reach ({closest}); {outcome}", data)
 
 class Controller:
     """The one owner of the bus: a fixed-rate loop thread; all other methods are thread-safe."""
@@ -305,9 +321,14 @@ class Controller:
 
     def _tool_position(self, q: np.ndarray) -> np.ndarray | None:
         """FK of q (tool position), or None when a joint is unknown."""
-        if not np.all(np.isfinite(q)):
-            return None
-        return np.asarray(self._arm.fk(q)[:3, 3], dtype=float)
+        return self._tool_pose(q)[0]
+
+    def _tool_pose(self, q: np.ndarray | None) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """FK of q: the tool's position and roll, pitch, yaw; (None, None) when a joint is unknown."""
+        if q is None or not np.all(np.isfinite(q)):
+            return None, None
+        pose = self._arm.fk(q)
+        return np.asarray(pose[:3, 3], dtype=float), np.array(matrix_to_rpy(pose[:3, :3]))
 
     def home(self, pose: str | None = None, *, speed: float | None = None, epoch: int | None = None) -> Motion:
         """Move to a named pose, or the rest pose when ``pose`` is None or ``"rest"``."""
@@ -352,6 +373,11 @@ class Controller:
                 raise InvalidParam("name", f"unknown pose {name!r} (poses: {known})")
             self._poses = {key: value for key, value in self._poses.items() if key != name}
 
+    def _ik_constraints(self) -> tuple[Clearance, ...] | None:
+        """What a reach's IK keeps clear of: the run-time obstacles too when there are any (None: the arm's default)."""
+        obstacles = self._obstacles
+        return (Clearance(obstacles.full),) if obstacles.obstacles and obstacles.full.pairs else None
+
     def obstacles(self) -> ObstacleSet:
         """The run-time obstacles (and their version); the config's own are in ``arm.spec.workspace.keep_out``."""
         return self._obstacles
@@ -387,7 +413,16 @@ class Controller:
         solution with a joint outside its comfortable range unless ``allow_uncomfortable``.
         ``linear`` follows the straight segment from the current tool position. ``ik_options``: per-call
         IK choices (``prefer``, ``plane``), see ``armd.ik.solve``; the known good poses are the service's named poses.
+        A position-only, joint-space reach points the tool along the target's bearing when that is no farther
+        (``armd.control.bearing``).
         """
+        return self._reach(
+            target, speed, linear, allow_closest, epoch, allow_uncomfortable, ik_options, bearing_yaw=True
+        )
+
+    def _reach(self, target: Target, speed: float | None, linear: bool, allow_closest: bool, epoch: int | None,
+               allow_uncomfortable: bool, ik_options: Mapping[str, Any] | None, *, bearing_yaw: bool) -> Motion:
+        """``reach``; ``bearing_yaw=False`` leaves a position-only answer's heading free (relative moves)."""
         epoch = self._epoch(epoch)
         scale = self._speed(speed)
         published = self._check(Command.MOVE)
@@ -395,15 +430,21 @@ class Controller:
         known = [self._arm.model.rest, *self._poses.values()]
         options = dict(ik_options or {})
         seed = self._measured_q(published)
+        constraints = self._ik_constraints()
         try:
-            result = self._arm.ik(position, rotation, axis=axis, seed=seed, known=known, **options)
+            result = self._arm.ik(position, rotation, axis=axis, seed=seed, constraints=constraints, known=known,
+                                  **options)
+            if not result.success and result.reason is not None and not allow_closest:
+                # Only colliding poses meet it: move to the kinematic answer, which the motion check refuses
+                # (-32004, with the pair, the time and the pose) unless it happens to be free after all.
+                plain = self._arm.ik(position, rotation, axis=axis, seed=seed, constraints=(), known=known, **options)
+                result = plain if plain.success else result
         except IKInputError as error:  # an option the arm cannot take (a plane's link it does not have)
             raise InvalidParam(error.argument, error.reason) from error
+        if rotation is None and axis is None and not linear and bearing_yaw:
+            result = prefer_bearing(self._arm, position, result, seed, constraints, known=known, **options)
         if not result.success and not allow_closest:
-            raise UnreachableError(
-                f"reach: the target is out of reach (closest {result.position_error * 1000:.1f} mm); nothing moved",
-                {"closest_distance": float(result.position_error), "q": [float(x) for x in result.q]},
-            )
+            raise unreachable("reach", result, "nothing moved")
         if not result.comfortable and not allow_uncomfortable:
             raise uncomfortable_error(self._arm, result)
         if linear:
@@ -436,10 +477,9 @@ class Controller:
         pose = self._arm.fk(q)
         step = offset.position if frame == "base" else pose[:3, :3] @ offset.position
         target = replace(offset, position=pose[:3, 3] + step)
-        return self.reach(
-            target, speed=speed, linear=linear, allow_closest=allow_closest, epoch=epoch,
-            allow_uncomfortable=allow_uncomfortable, ik_options=ik_options,
-        )  # fmt: skip
+        return self._reach(
+            target, speed, linear, allow_closest, epoch, allow_uncomfortable, ik_options, bearing_yaw=False
+        )
 
     def _reach_result(self, target: np.ndarray, goal: np.ndarray, ik: IKResult, measured: np.ndarray) -> ReachResult:
         """The contract's reach result: the solver's figures, then the pose measured from the servos."""
@@ -496,10 +536,7 @@ class Controller:
         if target is not None:
             result = self._arm.ik(target.position, target.rotation, axis=target.axis, seed=reference)
             if not result.success:
-                raise UnreachableError(
-                    f"servo: the setpoint is out of reach (closest {result.position_error * 1000:.1f} mm); ignored",
-                    {"closest_distance": float(result.position_error), "q": [float(x) for x in result.q]},
-                )
+                raise unreachable("servo", result, "ignored")
             if not result.comfortable and not allow_uncomfortable:
                 raise uncomfortable_error(self._arm, result, "servo")
             q = np.asarray(result.q, dtype=float)
@@ -543,7 +580,7 @@ class Controller:
         epoch = self._epoch(epoch)
         if loops < 1:
             raise InvalidParam("loop", f"must be at least 1, got {loops}")
-        self._check_recording(recording)
+        recording = self._check_recording(recording)
         self._check(Command.MOVE)
         velocity, acceleration = scaled_limits(self._arm, 1.0)
         playback = plan_playback(recording, velocity, acceleration, speed)
@@ -557,8 +594,10 @@ class Controller:
         finish = partial(self._play_result, last.copy(), trajectory.duration, playback.slowed, loops)
         return self._submit(PathRequest(Motion("play", finish), trajectory, version), epoch)
 
-    def _check_recording(self, recording: Recording) -> None:
-        """InvalidParam("recording") unless its joints are the arm's and every sample lies within the limits."""
+    def _check_recording(self, recording: Recording) -> Recording:
+        """The recording to play: InvalidParam("recording") unless its joints are the arm's and every sample lies
+        within the limits (the gripper's within its open..closed span); a gripper column is dropped on an arm
+        without a gripper."""
         if tuple(recording.joint_names) != tuple(self._arm.joint_names):
             raise InvalidParam("recording", f"its joints are {', '.join(recording.joint_names)}, not this arm's")
         low = np.any(recording.q < self._lower, axis=1)
@@ -572,6 +611,20 @@ class Controller:
                 f"sample {sample + 1} (t {recording.t[sample]:g} s): joint {self._arm.joint_names[joint]} "
                 f"{recording.q[sample, joint]:g} is outside [{self._lower[joint]:g}, {self._upper[joint]:g}]",
             )
+        gripper = self._arm.spec.gripper
+        if recording.gripper is None or gripper is None:
+            return replace(recording, gripper=None)
+        low, high = sorted((gripper.open_angle, gripper.closed_angle))
+        angles = recording.gripper
+        outside = np.flatnonzero((angles < low - GRIPPER_TOLERANCE) | (angles > high + GRIPPER_TOLERANCE))
+        if outside.size:
+            sample = int(outside[0])
+            raise InvalidParam(
+                "recording",
+                f"sample {sample + 1} (t {recording.t[sample]:g} s): gripper {angles[sample]:g} is "
+                f"outside its open..closed span [{low:g}, {high:g}]",
+            )
+        return recording
 
     def _play_result(
         self, goal: np.ndarray, duration: float, slowed: float, loops: int, measured: np.ndarray
@@ -689,11 +742,12 @@ class Controller:
         q = None if bus_state is None else bus_state.positions
         gripper = None if bus_state is None or self._arm.spec.gripper is None else bus_state.gripper
         loop_hz, jitter = self._loop_timing()
+        tool_position, tool_rpy = self._tool_pose(q)
         return ArmState(
             mode=published.mode,
             q=q,
             q_goal=published.q_goal,
-            tool_position=None if q is None else self._tool_position(q),
+            tool_position=tool_position,
             torque=published.torque,
             faults=published.faults,
             servos=() if bus_state is None else bus_state.servos,
@@ -703,6 +757,8 @@ class Controller:
             teaching=tuple(self._arm.joint_names[i] for i in published.teaching),
             time=None if bus_state is None else bus_state.timestamp,
             limp=published.limp,
+            gripper_angle=gripper,
+            tool_rpy=tool_rpy,
             obstacles_version=self._obstacles.version,
         )
 

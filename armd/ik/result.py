@@ -29,6 +29,9 @@ class IKResult:
         uncomfortable: the joints (by name) that ``q`` puts outside their comfortable range
             (``comfort:`` in the config); empty when every joint is comfortable. The solver
             returns such a q only when it found no comfortable one as good.
+        reason: why a failed answer fell short when a constraint kept it from the target:
+            ``collision`` (every pose meeting it collides); None otherwise.
+        pair: the checked pair (link or obstacle names) that blocked it, with ``reason``.
     """
 
     q: np.ndarray
@@ -41,6 +44,8 @@ class IKResult:
     timed_out: bool = False
     uncomfortable: tuple[str, ...] = ()
     plane_error: float = 0.0
+    reason: str | None = None
+    pair: tuple[str, str] | None = None
 
     @property
     def comfortable(self) -> bool:

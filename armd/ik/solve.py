@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from armd.ik.ccd import solve_ccd
+from armd.ik.clearance import admitted, blocking, settle
 from armd.ik.closed_form import best_branch
 from armd.ik.jt import solve_jt
 from armd.ik.least_squares import import_least_squares, solve_scipy
@@ -173,7 +174,10 @@ def run_attempts(
             timed_out = True
             break
         attempts += 1
-        attempt = local(objective, q0, max_iterations, deadline)
+        active = objective.rows
+        attempt = admitted(objective, local(objective, q0, max_iterations, deadline), local, max_iterations, deadline)
+        if objective.rows is not active and first is not None and best is not None:
+            first, best = objective.evaluate(first.q), objective.evaluate(best.q)  # judged with the constraints now
         iterations += attempt.iterations
         timed_out = attempt.timed_out
         found = attempt.evaluation
@@ -246,15 +250,17 @@ def solve(
     if settings.plane is not None:
         plane = plane_task(model.chain, settings.plane, model.joint_names, target.position)
     objective = Objective(model.chain, target, settings, limits, q_ref=start, comfort=model.comfort, plane=plane)
+    objective.constraints = tuple(constraints)
     if method == AUTO and not model.out_of_reach(target.position):
         if model.closed_form is not None and target.kind == POSE:
             branch = closed_form_answer(model, objective, constraints)
             if branch is not None:
                 return _answer(model, objective, constraints, branch, 0, 0, CLOSED_FORM, False)
         found, spent = approach(objective, np.sqrt(model.distance_weights))
-        if found is not None and feasible(found.q, constraints):
+        if found is not None:
             found = nearest(objective, found, model.distance_weights, constraints)
-            return _answer(model, objective, constraints, found, spent, 0, GAUSS_NEWTON, False)
+            if found.converged and feasible(found.q, constraints):  # else lm and its restarts decide
+                return _answer(model, objective, constraints, found, spent, 0, GAUSS_NEWTON, False)
     if method == AUTO:
         method = "lm"  # no closed form, no direct approach, or out of reach: lm and its restarts decide
     local, iteration_factor = METHODS[method]
@@ -361,26 +367,24 @@ def _answer(
     timed_out: bool,
 ) -> IKResult:
     """The IKResult of the solve's answer, made comfortable where it can be (``comfortable``; the closed
-    form's answer already is, see ``closed_form_answer``)."""
+    form's answer already is, see ``closed_form_answer``), then out of contact (``armd.ik.clearance.settle``):
+    which joints are left uncomfortable, and why it fell short if a constraint kept it from the target."""
     chosen, spent = (found, 0) if method == CLOSED_FORM else comfortable(model, objective, found, constraints)
-    outside = outside_comfort(model.comfort, chosen.q)
+    best = settle(objective, chosen)
+    reason, pair = (None, None) if best.converged else blocking(best.q, objective.constraints)
+    outside = outside_comfort(model.comfort, best.q)
     uncomfortable = tuple(name for name, out in zip(model.joint_names, outside.tolist(), strict=True) if out)
-    return _result(chosen, iterations + spent, restarts, method, timed_out, uncomfortable)
-
-
-def _result(
-    best: Evaluation, iterations: int, restarts: int, method: str, timed_out: bool, uncomfortable: tuple[str, ...] = ()
-) -> IKResult:
-    """The IKResult of a chosen evaluation."""
     return IKResult(
         q=best.q.copy(),
         success=bool(best.converged),
         position_error=float(best.position_error),
         rotation_error=float(best.rotation_error),
         plane_error=float(best.plane_error),
-        iterations=iterations,
+        iterations=iterations + spent,
         restarts=restarts,
         method=method,
         timed_out=timed_out,
         uncomfortable=uncomfortable,
+        reason=reason,
+        pair=pair,
     )

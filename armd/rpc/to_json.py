@@ -59,12 +59,14 @@ def servo(reading: ServoReading) -> dict[str, Any]:
 
 
 def state(snapshot: ArmState, *, gripper: bool) -> dict[str, Any]:
-    """The ``state`` result (and the ``state`` notification's params); ``gripper_width`` only on an arm with one."""
+    """The ``state`` result (and the ``state`` notification's params); ``gripper_width`` and ``gripper_angle``
+    only on an arm with one."""
     shaped: dict[str, Any] = {
         "state": snapshot.mode.value,
         "q": numbers(snapshot.q),
         "q_goal": numbers(snapshot.q_goal),
         "tool_position": numbers(snapshot.tool_position),
+        "tool_rpy": numbers(snapshot.tool_rpy),
         "moving": snapshot.moving,
         "torque": snapshot.torque,
         "faults": [f.as_dict() for f in snapshot.faults],  # the same records a -32002 error carries
@@ -78,6 +80,7 @@ def state(snapshot: ArmState, *, gripper: bool) -> dict[str, Any]:
     }
     if gripper:
         shaped["gripper_width"] = number(snapshot.gripper_width)
+        shaped["gripper_angle"] = number(snapshot.gripper_angle)
     return shaped
 
 

@@ -51,8 +51,10 @@ def test_ik_prefer_known_answers_as_the_python_api(capsys: pytest.CaptureFixture
 
 
 def test_ik_json_names_the_uncomfortable_joints(capsys: pytest.CaptureFixture[str]) -> None:
-    code, out, _ = run(capsys, "ik", "0", "0", "0.1", "--json", "--config", "wx250s")
+    # Straight above the base: met only with the wrist bent past its comfortable range (lower, at 0.1 m,
+    # only poses in contact with the waist meet it).
+    code, out, _ = run(capsys, "ik", "0", "0", "0.15", "--json", "--config", "wx250s")
     result = json.loads(out)
-    expected = load_arm("wx250s").ik([0.0, 0.0, 0.1])
+    expected = load_arm("wx250s").ik([0.0, 0.0, 0.15])
     assert code == 0 and result["success"]
     assert result["comfortable"] is False and result["uncomfortable"] == list(expected.uncomfortable) != []
