@@ -41,7 +41,7 @@ joints:
     limits: {lower: -110deg, upper: 110deg, velocity: 3.0, acceleration: 10.0}
     servo: {id: 1, model: XL430-W250, offset: 0deg, direction: 1}
     collision:
-      - {type: capsule, from: [0, 0, -0.01], to: [0, 0, 0.012], radius: 0.024}
+      - {type: capsule, from: [0, 0, 0.0], to: [0, 0, 0.012], radius: 0.024}  # the body below sits in the base plate
   - name: shoulder_lift
     type: revolute
     origin: {xyz: [0.0, 0.0, 0.0173]}

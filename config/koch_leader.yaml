@@ -32,7 +32,7 @@ joints:
     limits: {lower: -150deg, upper: 150deg, velocity: 4.0, acceleration: 13.0}
     servo: {id: 1, model: XL330-M077, offset: 0deg, direction: 1}
     collision:
-      - {type: capsule, from: [0, 0, -0.01], to: [0, 0, 0.012], radius: 0.024}
+      - {type: capsule, from: [0, 0, 0.0], to: [0, 0, 0.012], radius: 0.024}  # the body below sits in the base plate
   - name: shoulder_lift
     type: revolute
     origin: {xyz: [0.0, 0.0, 0.0173]}
