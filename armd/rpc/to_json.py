@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from armd.arm import Arm
+from armd.control.follow import FollowStatus
 from armd.control.recovery import Recovery
 from armd.control.results import ArmState, MotionResult
 from armd.hal.interface import ServoReading
@@ -121,4 +122,18 @@ def obstacles(version: int, run_time: tuple[ObstacleSpec, ...], keep_out: tuple[
         "obstacles": [obstacle(o) for o in run_time],
         "version": version,
         "keep_out": [obstacle(o) for o in keep_out],
+    }
+
+
+def follow_status(status: FollowStatus) -> dict[str, Any]:
+    """The ``follow`` result: whether it follows, the leader's port, the joints, counts, and why it ended."""
+    return {
+        "following": status.following,
+        "leader_port": status.leader_port,
+        "joints": list(status.joints),
+        "setpoints": status.setpoints,
+        "clamped": status.clamped,
+        "refused": status.refused,
+        "ended": status.ended,
+        "stopped": status.stopped,
     }
