@@ -42,6 +42,7 @@ LEADER_MISSING_CYCLES = 5  # unusable leader readings in a row before the leader
 APPROACH_TIMEOUT = 30.0  # how long the move to the leader's pose may take [s]
 TICK_TIMEOUT = 1.0  # a loop cycle not seen for this long: the leader is read anyway [s]
 GRIPPER_DEADBAND = 0.001  # a follower gripper width change smaller than this is not sent [m]
+STOPPED = "stopped (armd stop, or the socket's stop)"
 
 
 class Waitable(Protocol):
@@ -131,7 +132,10 @@ class Follower:
         self._thread: threading.Thread | None = None
 
     def status(self) -> FollowStatus:
-        """The current status (a snapshot)."""
+        """The current status (a snapshot); a stop since following began has ended it, even while the follow
+        thread is still inside a call the stop will refuse."""
+        if self._controller.stop_count != self._epoch:
+            self._end(STOPPED, stopped=True)
         with self._lock:
             return self._status
 
@@ -243,7 +247,7 @@ class Follower:
                 log.info("following: %s was refused: %s", what, error)
             self._update(refused=str(error))
         elif isinstance(error, MotionInterrupted):
-            self._end("stopped (armd stop, or the socket's stop)", stopped=True)
+            self._end(STOPPED, stopped=True)
         else:
             self._lose(f"{what} was refused: {error}")
 

@@ -91,6 +91,7 @@ def test_a_stop_ends_following_and_no_setpoint_after_it_moves_the_arm() -> None:
     follower.step()
     cycle(controller, clock, 5)
     controller.stop()
+    assert follower.status().stopped  # at once, before the follow thread's next setpoint is refused
     cycle(controller, clock, 50)
     held = bus.positions.copy()
     leader.pose = START + 0.05
