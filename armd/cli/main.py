@@ -33,6 +33,7 @@ VERBS: dict[str, str] = {
     "teach": "armd.cli.teach",
     "follow": "armd.cli.follow",
     "pose": "armd.cli.poses",
+    "obstacles": "armd.cli.obstacles",
     "jog": "armd.cli.jog",
     "record": "armd.cli.record",
     "play": "armd.cli.record",

@@ -24,9 +24,11 @@ contract's JSON (``armd.rpc.to_json``). One action, in its three places:
     torque          torque                armd torque on|off
     clear_faults    clear_faults          armd clear
     config          config                (the joint names of the tables)
+    obstacles       obstacles             armd obstacles (armd.cli.obstacles)
+    set_obstacles   set_obstacles         armd obstacles set|add|clear
 
 Planning calls (reach, move_joints, home, park, gripper, play, servo, torque, clear_faults, teach,
-teach_stop, follow start and stop) run on a small thread pool, so IK never blocks the event loop;
+teach_stop, set_obstacles, follow start and stop) run on a small thread pool, so IK never blocks the event loop;
 ``stop``, ``state`` and ``config`` are quick and run inline, so a ``stop`` is never queued behind planning. A pending
 ``wait`` holds no thread: the motion's done callback settles an asyncio future.
 """
@@ -48,6 +50,7 @@ import numpy as np
 
 from armd.arm import Arm
 from armd.control.follow import Follower, FollowStatus, pair_joints
+from armd.control.obstacle_watch import ObstacleSet, taken_names
 from armd.control.recovery import Recovery
 from armd.control.requests import REQUESTER
 from armd.control.results import ArmState, MotionResult
@@ -58,7 +61,7 @@ from armd.motion.recording import Recording
 from armd.rpc import params as P
 from armd.rpc import to_json
 from armd.rpc.jsonrpc import INTERNAL_ERROR, INVALID_PARAMS, METHOD_NOT_FOUND, RPCError
-from armd.spec import ArmSpec
+from armd.spec import ArmSpec, ObstacleSpec
 
 log = logging.getLogger(__name__)
 
@@ -66,7 +69,7 @@ PLANNER_THREADS = 4
 LOGGED_PARAMS_CHARS = 200
 LOGGED_METHODS = frozenset({
     "reach", "move_joints", "home", "park", "gripper", "play", "stop", "torque", "clear_faults", "teach",
-    "teach_stop", "set_pose", "delete_pose", "follow",
+    "teach_stop", "set_pose", "delete_pose", "set_obstacles", "follow",
 })  # fmt: skip
 
 
@@ -173,6 +176,12 @@ class ControllerAPI(Protocol):
     def end_teach(self) -> tuple[str, ...]:
         """Leave teach, goal = measured before torque returns; the joints that were limp."""
 
+    def obstacles(self) -> ObstacleSet:
+        """The run-time obstacles and their version."""
+
+    def set_obstacles(self, obstacles: tuple[ObstacleSpec, ...]) -> ObstacleSet:
+        """Replace the run-time obstacles: new motions are checked against them, running ones watched."""
+
     def state(self) -> ArmState:
         """The latest published state."""
 
@@ -216,6 +225,7 @@ class Methods:
         self._planner = ThreadPoolExecutor(PLANNER_THREADS, thread_name_prefix="armd-plan")
         self._config = to_json.arm_description(controller.arm)
         self._has_gripper = controller.arm.spec.gripper is not None
+        self._taken_names = taken_names(controller.arm)  # what a run-time obstacle may not be called
         # The socket API's index: method name -> its handler below (same name, with a leading underscore).
         self._table: dict[str, Handler] = {
             "reach": self._reach,
@@ -235,6 +245,8 @@ class Methods:
             "delete_pose": self._delete_pose,
             "teach": self._teach,
             "teach_stop": self._teach_stop,
+            "obstacles": self._obstacles,
+            "set_obstacles": self._set_obstacles,
         }
         if self._has_gripper:
             self._table["gripper"] = self._gripper
@@ -413,6 +425,20 @@ class Methods:
         P.no_params("teach_stop", call.params)
         held = await self._plan(self.controller.end_teach)
         return {"held": list(held)}
+
+    async def _obstacles(self, call: Call) -> dict[str, Any]:
+        """`obstacles`: the run-time set (what `set_obstacles` replaces), its version, the config's keep-out shapes."""
+        P.no_params("obstacles", call.params)
+        return self._obstacle_list(self.controller.obstacles())
+
+    def _obstacle_list(self, current: ObstacleSet) -> dict[str, Any]:
+        """The `obstacles` result of one set."""
+        return to_json.obstacles(current.version, current.obstacles, self.controller.arm.spec.workspace.keep_out)
+
+    async def _set_obstacles(self, call: Call) -> dict[str, Any]:
+        """`set_obstacles`: replace the run-time set (validated at the wire by the config's own shape reader)."""
+        obstacles = P.set_obstacles_params(call.params, self._taken_names)
+        return self._obstacle_list(await self._plan(self.controller.set_obstacles, obstacles))
 
     async def _follow(self, call: Call) -> dict[str, Any]:
         """`follow`: start following a leader arm (its port and config text), stop, or the status."""
