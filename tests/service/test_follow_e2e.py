@@ -39,8 +39,12 @@ def service() -> Iterator[Service]:
 
 @pytest.fixture
 def leader(service: Service) -> Iterator[SimBusProcess]:
-    """A simulated Koch leader (at its rest pose, limp); following is ended and faults cleared after each test."""
-    with start_sim_bus(load_spec(LEADER), wire_timing=True) as simulated:
+    """A simulated Koch leader, limp, turned to where the follower stands (so following starts without a
+    move); following is ended and faults cleared after each test."""
+    spec = load_spec(LEADER)
+    with start_sim_bus(spec, wire_timing=True) as simulated:
+        with service.client() as client:
+            turn(simulated, spec, **dict(zip(FOLLOWER.joint_names, client.state()["q"], strict=True)))
         yield simulated
         with service.client() as client:
             client.follow_stop()
@@ -134,33 +138,40 @@ def test_follow_refuses_a_leader_without_the_followers_joints_and_a_missing_port
         assert not client.follow_status()["following"]
 
 
-def test_armd_follow_runs_until_armd_stop(service: Service, leader: SimBusProcess) -> None:
-    process = subprocess.Popen(
-        [sys.executable, "-m", "armd", "follow", "--leader-port", leader.device, "--leader-config", "koch_leader",
-         "--json", "--socket", service.socket],
-        cwd=REPO, env=environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    with service.client() as client:
-        wait_for(lambda: process.poll() is not None or client.follow_status()["setpoints"] > 0, what="following")
-    assert service.cli("stop").returncode == 0
-    out, err = process.communicate(timeout=START_TIMEOUT_S)
+@pytest.fixture
+def fresh() -> Iterator[Service]:
+    """A simulated Koch follower of its own, standing at its rest pose as the simulated leader does."""
+    with running_service("--sim", "--config", "koch_follower") as running:
+        yield running
+
+
+def test_armd_follow_runs_until_armd_stop(fresh: Service) -> None:
+    with start_sim_bus(load_spec(LEADER), wire_timing=True) as leader:
+        process = subprocess.Popen(
+            [sys.executable, "-m", "armd", "follow", "--leader-port", leader.device, "--leader-config",
+             "koch_leader", "--json", "--socket", fresh.socket],
+            cwd=REPO, env=environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        with fresh.client() as client:
+            wait_for(lambda: process.poll() is not None or client.follow_status()["setpoints"] > 0, what="following")
+        assert fresh.cli("stop").returncode == 0
+        out, err = process.communicate(timeout=START_TIMEOUT_S)
     assert process.returncode == 0, err
     status = json.loads(out)
     assert status["stopped"] and not status["following"] and status["leader_port"] == leader.device
 
 
-def test_armd_follow_sim_serves_its_own_leader_until_follow_stop(service: Service) -> None:
+def test_armd_follow_sim_serves_its_own_leader_until_follow_stop(fresh: Service) -> None:
     process = subprocess.Popen(
         [sys.executable, "-m", "armd", "follow", "--sim", "--leader-config", "koch_leader", "--json",
-         "--socket", service.socket],
+         "--socket", fresh.socket],
         cwd=REPO, env=environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
-    with service.client() as client:
+    with fresh.client() as client:
         wait_for(lambda: process.poll() is not None or client.follow_status()["setpoints"] > 0, what="following")
-    stopped = service.cli("follow", "--stop", "--json")
+    stopped = fresh.cli("follow", "--stop", "--json")
     assert stopped.returncode == 0, stopped.stderr
     assert json.loads(stopped.stdout)["ended"] == "follow stop"
     out, err = process.communicate(timeout=START_TIMEOUT_S)
     assert process.returncode == 0, err
     assert json.loads(out)["stopped"]
-    service.clear_left_faults()
