@@ -3,7 +3,8 @@
 The trajectory is checked as if sampled at a time step small enough that no point of any collision
 shape travels more than ``RESOLUTION`` between two samples (a coarse pass clears the intervals far
 from contact, see ``check_trajectory``): with R_j the reach of joint j over the shapes it moves
-(``CollisionModel.travel_bounds``) and v_j its velocity limit (which no planned motion exceeds),
+(``CollisionModel.travel_bounds``) and v_j the fastest joint j moves in this motion (a joint
+profile's own peak, ``peak_speeds``; else its velocity limit, which no planned motion exceeds),
 Σ R_j v_j dt ≤ RESOLUTION. Between two samples that keep the margin
 the signed distance of any pair can drop by at most RESOLUTION, so with the default 5 mm margin a
 motion that passes never touches. A motion that starts in collision (the arm was put there by hand)
@@ -50,20 +51,20 @@ def collision_model(arm: Arm) -> CollisionModel:
     return model
 
 
-def sample_times(model: CollisionModel, arm: Arm, duration: float, resolution: float = RESOLUTION) -> np.ndarray:
-    """Times [s] along a motion of ``duration`` close enough that no shape point moves more than ``resolution``."""
-    count = int(min(np.ceil(duration * _speed(model, arm) / resolution), MAX_SAMPLES)) + 1
+def sample_times(duration: float, speed: float, resolution: float = RESOLUTION) -> np.ndarray:
+    """Times [s] along a motion of ``duration`` close enough that no shape point, moving at most
+    ``speed`` [m/s], moves more than ``resolution`` between two."""
+    count = int(min(np.ceil(duration * speed / resolution), MAX_SAMPLES)) + 1
     return np.linspace(0.0, duration, max(count, 2))
 
 
-def _velocity_limits(arm: Arm) -> np.ndarray:
-    """The joints' velocity limits [rad/s or m/s] (dof,): no planned motion exceeds them."""
+def joint_speeds(arm: Arm, trajectory: Trajectory) -> np.ndarray:
+    """The fastest each joint moves along ``trajectory`` (dof,) [rad/s or m/s]: its own peak where it
+    knows it (a joint profile), else the joints' velocity limits, which no planned motion exceeds."""
+    peak_speeds = getattr(trajectory, "peak_speeds", None)
+    if peak_speeds is not None:
+        return np.asarray(peak_speeds(), dtype=float)
     return np.array([j.limits.velocity for j in arm.spec.joints])
-
-
-def _speed(model: CollisionModel, arm: Arm) -> float:
-    """The fastest any shape point can move at the joints' velocity limits, Σ R_j v_j [m/s]."""
-    return float(model.travel_bounds() @ _velocity_limits(arm))
 
 
 def _configurations(trajectory: Trajectory, times: np.ndarray) -> np.ndarray:
@@ -74,14 +75,14 @@ def _configurations(trajectory: Trajectory, times: np.ndarray) -> np.ndarray:
     return np.array([trajectory.sample(t)[0] for t in times]).reshape(len(times), -1)
 
 
-def _cleared(model: CollisionModel, arm: Arm, coarse: np.ndarray, q: np.ndarray) -> np.ndarray:
+def _cleared(model: CollisionModel, speeds: np.ndarray, coarse: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Which coarse intervals (K−1,) are as safe as if sampled finely, pair by pair.
 
     Between two samples Δt apart a pair's distance falls by at most its pair speed · Δt below the
     smaller end, so an interval whose ends keep margin + speed · Δt − RESOLUTION for every pair
     needs no finer look (see ``CollisionModel.pair_speeds``).
     """
-    allowance = model.pair_speeds(_velocity_limits(arm)) * (coarse[1] - coarse[0]) - RESOLUTION
+    allowance = model.pair_speeds(speeds) * (coarse[1] - coarse[0]) - RESOLUTION
     distances = model.distances(q, cutoff=model.margin + float(allowance.max(initial=0.0)))
     lowest = np.minimum(distances[:-1], distances[1:]) - model.margin
     return np.all(lowest >= allowance, axis=1)
@@ -95,14 +96,16 @@ def check_trajectory(arm: Arm, trajectory: Trajectory, kind: str, model: Collisi
     model = collision_model(arm) if model is None else model
     if not model.pairs:
         return
-    coarse = sample_times(model, arm, trajectory.duration, RESOLUTION * COARSE)
+    speeds = joint_speeds(arm, trajectory)
+    speed = float(model.travel_bounds() @ speeds)
+    coarse = sample_times(trajectory.duration, speed, RESOLUTION * COARSE)
     coarse_q = _configurations(trajectory, coarse)
     coarse_clearance = model.clearance(coarse_q).value
-    fine_count = sample_times(model, arm, trajectory.duration).size
+    fine_count = sample_times(trajectory.duration, speed).size
     if fine_count > MAX_SAMPLES:
         raise CollisionError(f"{kind}: the motion is too long to check for collisions; nothing moved", {})
     step = trajectory.duration / (fine_count - 1)
-    unclear = np.flatnonzero(~_cleared(model, arm, coarse, coarse_q)) if len(coarse) > 1 else np.array([], int)
+    unclear = np.flatnonzero(~_cleared(model, speeds, coarse, coarse_q)) if len(coarse) > 1 else np.array([], int)
     times, values = [coarse], [coarse_clearance]
     pending = [np.arange(coarse[k] + step, coarse[k + 1], step) for k in unclear] if step > 0 else []
     fine = np.concatenate(pending) if pending else np.zeros(0)

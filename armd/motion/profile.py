@@ -96,6 +96,12 @@ class ThreePhaseProfile:
         velocity = v0 + self.acc1 * tau1 + self.acc3 * tau3
         return position, velocity
 
+    def peak_speeds(self) -> np.ndarray:
+        """Each joint's largest |velocity| over the motion (dof,): the velocity is linear in each phase,
+        so its extremes are at the phase ends (start, cruise, end)."""
+        end = self.cruise + self.acc3 * self.t3
+        return np.maximum.reduce([np.abs(self.start_velocity), np.abs(self.cruise), np.abs(end)])
+
     def positions(self, times: np.ndarray) -> np.ndarray:
         """Setpoints (M, dof) at many times (M,) [s]: ``sample``'s positions, vectorised (for the collision check)."""
         t = np.maximum(np.asarray(times, dtype=float), 0.0)[:, None]

@@ -9,7 +9,14 @@ from hypothesis import strategies as st
 
 from armd.arm import load_arm
 from armd.errors import CollisionError
-from armd.motion.collision_check import RESOLUTION, _first_refused, check_trajectory, collision_model, sample_times
+from armd.motion.collision_check import (
+    RESOLUTION,
+    _first_refused,
+    check_trajectory,
+    collision_model,
+    joint_speeds,
+    sample_times,
+)
 from armd.motion.profile import plan_joint_move, scaled_limits
 
 
@@ -50,7 +57,30 @@ def test_no_sample_of_an_accepted_move_comes_closer_than_the_margin(fractions) -
     except CollisionError as refused:
         assert model.clearance(np.array([refused.data["q"]])).value[0] < 0.0
         return
-    checked = sample_times(model, arm, trajectory.duration)
+    checked = sample_times(trajectory.duration, float(model.travel_bounds() @ joint_speeds(arm, trajectory)))
     assert model.clearance(trajectory.positions(checked)).value.min() >= 0.0
     finer = np.linspace(0.0, trajectory.duration, 4 * checked.size)
     assert model.clearance(trajectory.positions(finer)).value.min() >= -RESOLUTION  # never touches in between
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(st.lists(st.floats(-0.9, 0.9), min_size=4, max_size=4), st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4))
+def test_a_profile_s_peak_speeds_bound_its_velocity_everywhere_and_are_reached(fractions, start_speeds) -> None:
+    arm = load_arm("openmanipulator_x")
+    goal = np.where(np.array(fractions) >= 0.0, arm.upper, -arm.lower) * np.array(fractions)
+    velocity, acceleration = scaled_limits(arm, 1.0)
+    start_velocity = np.array(start_speeds) * velocity
+    trajectory = plan_joint_move(arm.rest, goal, velocity, acceleration, start_velocity=start_velocity)
+    speeds = np.array([np.abs(trajectory.sample(t)[1]) for t in np.linspace(0.0, trajectory.duration, 2001)])
+    assert np.all(speeds.max(axis=0) <= trajectory.peak_speeds() + 1e-12)
+    assert np.allclose(speeds.max(axis=0), trajectory.peak_speeds(), atol=2e-3 * velocity.max())
+
+
+def test_a_short_step_is_checked_with_samples_for_its_own_speed_not_the_limits() -> None:
+    arm = load_arm("openmanipulator_x")
+    model = collision_model(arm)
+    velocity, acceleration = scaled_limits(arm, 1.0)
+    trajectory = plan_joint_move(arm.rest, np.asarray(arm.rest) + 0.02, velocity, acceleration)
+    at_limits = sample_times(trajectory.duration, float(model.travel_bounds() @ velocity)).size
+    own = sample_times(trajectory.duration, float(model.travel_bounds() @ joint_speeds(arm, trajectory))).size
+    assert own * 4 <= at_limits
