@@ -5,10 +5,12 @@ state-notification throughput with many subscribers (and the loop rate meanwhile
     python bench/service_bench.py --memory-s 600    # the 10-minute run
 
     python bench/service_bench.py --stop            # only: stop latency under floods
+    python bench/service_bench.py --silent          # only: memory with 150 clients that never read
 
 Targets: round trip p99 <= 5 ms (WebSocket: <= 10 ms); stop to the first braking setpoint p99 <= 15 ms
 under every flood; `armd state` <= 150 ms; loop rate unaffected by 100 subscribers, loop jitter by
-10 web clients at 30 Hz; resident memory <= 120 MB and flat over the run. Prints a table; asserts nothing.
+10 web clients at 30 Hz; resident memory <= 120 MB and flat over the run, bounded while 150 clients
+pipeline requests and never read, and given back after. Prints a table; asserts nothing.
 """
 
 from __future__ import annotations
@@ -326,6 +328,18 @@ def first_deceleration(writes: list[tuple[float, Any]], after: float) -> float |
     return None
 
 
+def recover(client: ArmClient, attempts: int = 20) -> None:
+    """Clear faults and hold again (a servo that timed out on a loaded machine answers again soon)."""
+    for _ in range(attempts):
+        try:
+            client.clear_faults()
+            client.torque(True)
+            return
+        except FaultLatchedError:
+            time.sleep(0.5)
+    raise RuntimeError("the simulated arm did not come back from its faults")
+
+
 def stop_latencies(bus: RecordingBus, path: str, arm: Any, trials: int) -> list[float]:
     """Stop latency [ms] of ``trials`` stops, each sent while joint 0 moves at full speed."""
     latencies = []
@@ -336,8 +350,7 @@ def stop_latencies(bus: RecordingBus, path: str, arm: Any, trials: int) -> list[
             try:
                 client.move_joints(far, speed=1.0, wait=False)
             except FaultLatchedError:  # a simulated servo timed out on a loaded machine: clear, skip this trial
-                client.clear_faults()
-                client.torque(True)
+                recover(client)
                 continue
             time.sleep(STOP_MOVE_S)
             sent = time.monotonic()
@@ -395,6 +408,36 @@ def stop_under_floods(config: str, trials: int) -> list[tuple[str, str, str]]:
     return rows
 
 
+SILENT_FLOOD_S = 15.0  # how long the silent clients flood [s]
+SILENT_AFTER_S = 5.0  # how long after they are gone memory is measured [s]
+RSS_SAMPLE_S = 0.25
+
+
+def silent_clients_memory(process: subprocess.Popen[bytes], path: str) -> tuple[str, str, str]:
+    """A row: the service's RSS before, at its peak while FLOOD_CONNECTIONS clients pipeline FLOOD_PIPELINED
+    requests each and never read a reply, and SILENT_AFTER_S after they are gone."""
+    before = rss_mib(process.pid)
+    flooder = subprocess.Popen(
+        [sys.executable, "-c", FLOOD_SCRIPT, path, "pipeline", str(FLOOD_CONNECTIONS), str(FLOOD_PIPELINED)],
+        stderr=subprocess.DEVNULL,
+    )
+    peak = before
+    try:
+        until = time.monotonic() + SILENT_FLOOD_S
+        while time.monotonic() < until:
+            peak = max(peak, rss_mib(process.pid))
+            time.sleep(RSS_SAMPLE_S)
+    finally:
+        flooder.kill()
+        flooder.wait()
+    time.sleep(SILENT_AFTER_S)  # a benchmark's measuring window, not a test's wait
+    with ArmClient(path) as client:
+        client.state()  # the service still answers
+    after = rss_mib(process.pid)
+    return (f"RSS before / peak / after {FLOOD_CONNECTIONS} clients x {FLOOD_PIPELINED} pipelined, unread",
+            f"{before:.1f} / {peak:.1f} / {after:.1f} MiB", "bounded, given back")  # fmt: skip
+
+
 def main() -> int:
     """Run every measurement and print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -402,9 +445,14 @@ def main() -> int:
     parser.add_argument("--memory-s", type=float, default=60.0, help="length of the memory run [s] (issue: 600)")
     parser.add_argument("--stop", action="store_true", help="only the stop latency under floods")
     parser.add_argument("--stop-trials", type=int, default=STOP_TRIALS, help="stops per flood")
+    parser.add_argument("--silent", action="store_true", help="only the memory with clients that never read")
     args = parser.parse_args()
     if args.stop:
         print_table(stop_under_floods(args.config, args.stop_trials))
+        return 0
+    if args.silent:
+        with service(args.config) as (process, path, _url):
+            print_table([silent_clients_memory(process, path)])
         return 0
     with service(args.config) as (process, path, url):
         startup_rss = rss_mib(process.pid)
@@ -435,6 +483,7 @@ def main() -> int:
         rows.append((f"resident memory over {args.memory_s:.0f} s: first / last / max",
                      f"{rss[0]:.1f} / {rss[-1]:.1f} / {max(rss):.1f} MiB", "flat"))  # fmt: skip
         rows.append(("faults latched during the memory run (cleared)", f"{faults}", "0"))
+        rows.append(silent_clients_memory(process, path))
     rows += stop_under_floods(args.config, args.stop_trials)
     print_table(rows)
     return 0

@@ -41,7 +41,15 @@ from armd.ik.result import IKResult
 from armd.ik.target import Target
 from armd.motion.line import plan_line
 from armd.motion.playback import plan_playback
-from armd.motion.profile import Trajectory, plan_joint_move, scaled_limits
+from armd.motion.profile import (
+    MAX_MOTION_S,
+    MotionTooLong,
+    Trajectory,
+    check_duration,
+    check_speed,
+    plan_joint_move,
+    scaled_limits,
+)
 from armd.motion.recording import Recording
 from armd.motion.sequence import TrajectorySequence
 from armd.spec import (
@@ -235,8 +243,8 @@ class Controller:
         return request.motion
 
     def _speed(self, speed: float | None) -> float:
-        """The speed scale: the config's default, or the caller's (in [0.01, 1], checked at the entry)."""
-        return self.settings.speed if speed is None else speed
+        """The speed scale: the config's default, or the caller's, which must lie in [0.01, 1] (InvalidParam)."""
+        return self.settings.speed if speed is None else check_speed(speed)
 
     def _check_goal(self, q: np.ndarray) -> np.ndarray:
         """q when every angle lies within its joint's limits, else InvalidParam naming the joint and its range."""
@@ -282,8 +290,14 @@ class Controller:
         self, goal: np.ndarray, scale: float, kind: str, finish: Callable[[np.ndarray], MotionResult], epoch: int
     ) -> Motion:
         """Queue a joint-space move; the loop plans it from its setpoint and velocity (blending from motion)."""
+        return self._submit(self._joint_move(Motion(kind, finish), goal, scale), epoch)
+
+    def _joint_move(self, motion: Motion, goal: np.ndarray, scale: float, *, park: bool = False) -> MoveRequest:
+        """The request of a joint-space move, refused (MotionTooLong) when its plan from where the arm is
+        would take longer than a motion may."""
         velocity, acceleration = scaled_limits(self._arm, scale)
-        return self._submit(MoveRequest(Motion(kind, finish), goal, velocity, acceleration), epoch)
+        check_duration(plan_joint_move(self._measured_q(self._current()), goal, velocity, acceleration), motion.kind)
+        return MoveRequest(motion, goal, velocity, acceleration, park=park)
 
     def _joint_result(self, goal: np.ndarray, measured: np.ndarray) -> JointResult:
         """The result of a joint-space motion."""
@@ -417,6 +431,7 @@ class Controller:
         setpoint, version = self._hold_point(epoch, "reach")
         velocity, acceleration = scaled_limits(self._arm, scale)
         trajectory, last = plan_line(self._arm, setpoint, target, velocity, acceleration, rotation=rotation, axis=axis)
+        check_duration(trajectory, "reach")
         goal = trajectory.goal.copy()
         motion = Motion("reach", partial(self._reach_result, target, goal, last))
         return self._submit(PathRequest(motion, trajectory, version), epoch)
@@ -483,13 +498,16 @@ class Controller:
         self._check(Command.MOVE)
         velocity, acceleration = scaled_limits(self._arm, 1.0)
         playback = plan_playback(recording, velocity, acceleration, speed)
+        total = loops * playback.duration
+        if total > MAX_MOTION_S:  # refused before a running motion is braked for it
+            raise MotionTooLong("recording", f"playback ({loops} x {playback.duration:.4g} s)", total)
         setpoint, version = self._hold_point(epoch, "play")
         approach_limits = scaled_limits(self._arm, self.settings.speed)
         first, last = recording.q[0], recording.q[-1]
         parts: list[Trajectory] = [plan_joint_move(setpoint, first, *approach_limits), playback]
         for _ in range(loops - 1):
             parts += [plan_joint_move(last, first, *approach_limits), playback]
-        trajectory = TrajectorySequence(parts)
+        trajectory = check_duration(TrajectorySequence(parts), "playback with its approach", "recording")
         finish = partial(self._play_result, last.copy(), trajectory.duration, playback.slowed, loops)
         return self._submit(PathRequest(Motion("play", finish), trajectory, version), epoch)
 
@@ -597,9 +615,8 @@ class Controller:
         goal = self._check_goal(pose)
         scale = self._speed(speed)
         self._check(Command.MOVE)
-        velocity, acceleration = scaled_limits(self._arm, scale)
         motion = Motion("park", partial(self._joint_result, goal))
-        return self._submit(MoveRequest(motion, goal, velocity, acceleration, park=True), epoch)
+        return self._submit(self._joint_move(motion, goal, scale, park=True), epoch)
 
     def clear_faults(self) -> Recovery | None:
         """Clear the faults without dropping the arm: reboot and reconfigure only the servos that need it;

@@ -39,7 +39,15 @@ from armd.control.requests import (
 )
 from armd.errors import BusCommandError, BusError, MotionError, TorqueOffError
 from armd.hal.interface import BusState, ServoBus
-from armd.motion.profile import Trajectory, full_acceleration, plan_joint_move, plan_stop, scaled_limits
+from armd.motion.profile import (
+    MotionTooLong,
+    Trajectory,
+    check_duration,
+    full_acceleration,
+    plan_joint_move,
+    plan_stop,
+    scaled_limits,
+)
 from armd.spec import ControllerSpec, joint_range_text, joint_value_text
 
 log = logging.getLogger(__name__)
@@ -344,6 +352,11 @@ class ControlLoop:
                 lower=self._lower,
                 upper=self._upper,
             )
+            try:  # blended from the motion it preempts: its duration is checked again
+                check_duration(trajectory, motion.kind)
+            except MotionTooLong as error:
+                motion.fail(error)
+                return
         else:
             trajectory = request.trajectory
         self._interrupt_motion("preempted")

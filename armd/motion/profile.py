@@ -23,10 +23,46 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from armd.errors import InvalidParam
+
 if TYPE_CHECKING:
     from armd.arm import Arm
 
 TINY = 1e-12  # distances [rad] and times [s] below this are zero
+SPEED_RANGE = (0.01, 1.0)  # speed scales accepted: a slower one plans moves of hours, or underflows the arithmetic
+# The longest motion planned [s]. Ten minutes is over twice the slowest move across a full joint range
+# on the bundled arms (speed 0.01) and longer than a recorded demonstration is played; a motion
+# planned longer is a mistake (a speed typo, a recording's time in ms, a config's velocity in the
+# wrong unit), and a caller waiting for it would wait for hours.
+MAX_MOTION_S = 600.0
+
+
+class MotionTooLong(InvalidParam):
+    """A motion that would take longer than ``MAX_MOTION_S``: refused before anything moves."""
+
+    def __init__(self, param: str, kind: str, duration: float) -> None:
+        self.duration = duration
+        self.cap = MAX_MOTION_S
+        super().__init__(
+            param, f"the {kind} would take {duration:.4g} s, over the {MAX_MOTION_S:g} s a motion may last; "
+            "ask for a faster or shorter one",
+        )  # fmt: skip
+
+
+def check_duration(trajectory: Trajectory, kind: str, param: str = "speed") -> Trajectory:
+    """``trajectory`` when it lasts at most ``MAX_MOTION_S``, else MotionTooLong naming ``param`` (the cause)."""
+    if not trajectory.duration <= MAX_MOTION_S:  # a NaN duration is refused too
+        raise MotionTooLong(param, kind, trajectory.duration)
+    return trajectory
+
+
+def check_speed(speed: float) -> float:
+    """``speed`` when it is a number in ``SPEED_RANGE``, else InvalidParam("speed") saying the range."""
+    low, high = SPEED_RANGE
+    if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not low <= speed <= high:
+        limits = "a fraction of the configured limits"
+        raise InvalidParam("speed", f"must be in [{low:g}, {high:g}] ({limits}), got {speed!r}")
+    return float(speed)
 
 
 class Trajectory(Protocol):

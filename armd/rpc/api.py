@@ -26,17 +26,19 @@ contract's JSON (``armd.rpc.to_json``). One action, in its three places:
 
 Planning calls (reach, move_joints, home, park, gripper, play, servo, torque, clear_faults, teach,
 teach_stop) run on a small thread pool, so IK never blocks the event loop; ``stop``, ``state`` and
-``config`` are quick and run inline, so a ``stop`` is never queued behind planning. A pending
+``config`` are quick and run inline, so a ``stop`` is never queued behind planning (the server runs
+``stop_now`` from the socket's data callback, before any queued work). A pending
 ``wait`` holds no thread: the motion's done callback settles an asyncio future.
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import contextvars
 import json
 import logging
-from collections.abc import Awaitable, Callable, Sequence
+from collections.abc import Awaitable, Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import partial
@@ -233,12 +235,23 @@ class Methods:
             hint = " (this arm has no gripper)" if method == "gripper" else ""
             named = P.shown(method)
             raise RPCError(METHOD_NOT_FOUND, f"method not found: {named}{hint}; methods: {', '.join(self.names)}")
+        with self._calling(method, params, session):
+            return await handler(Call(params, session, self.epoch() if epoch is None else epoch))
+
+    def stop_now(self, params: Any, session: Session) -> dict[str, Any]:
+        """``stop``, synchronously: what the server runs the moment a stop arrives, before any queued work."""
+        with self._calling("stop", params, session):
+            return self._stopped(params)
+
+    @contextlib.contextmanager
+    def _calling(self, method: str, params: Any, session: Session) -> Iterator[None]:
+        """Around one call: log it, name the caller to the controller, map every failure to an RPCError."""
         if method in LOGGED_METHODS:
             shown = json.dumps(params, separators=(",", ":"))[:LOGGED_PARAMS_CHARS]
             log.info("%s from %s: %s", method, session.peer, shown)
         asked_by = REQUESTER.set(session.peer)  # the controller's requests (and so its log) name the caller
         try:
-            return await handler(Call(params, session, self.epoch() if epoch is None else epoch))
+            yield
         except RPCError as exc:
             if method in LOGGED_METHODS:
                 log.info("%s refused: %s", method, P.clip(exc.message, LOGGED_PARAMS_CHARS))
@@ -325,7 +338,11 @@ class Methods:
 
     async def _stop(self, call: Call) -> dict[str, Any]:
         """`stop`: inline on the event loop, so it never queues behind planning."""
-        estop = P.stop_params(call.params)
+        return self._stopped(call.params)
+
+    def _stopped(self, params: Any) -> dict[str, Any]:
+        """Stop (returns at once) and say so."""
+        estop = P.stop_params(params)
         self.controller.stop(estop=estop)
         return {"stopped": True, "estop": estop}
 

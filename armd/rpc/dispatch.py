@@ -1,55 +1,53 @@
-"""Fair, bounded starting of socket requests, so that a stop is never queued behind other clients' work.
+"""Fair, bounded work per pass of the event loop, so that a stop is never queued behind other clients' work.
 
-A ``stop`` is run by the reader that parsed it, at once. Every other request becomes a job queued
-on its connection's ``Lane``; the ``Dispatcher`` starts at most ``START_PER_TURN`` jobs per pass of
-the event loop, taking the connections in turn, then yields. However much other clients send (huge
-batches, pipelined floods), each pass of the event loop stays short, so it comes back to the
-sockets, and to a stop, within a bounded time.
+A ``stop`` is run by the socket's data callback the moment its bytes arrive (``armd.rpc.server``).
+Everything else is work on its connection's ``Lane``: parsing one received line, or starting one
+request it holds. The ``Dispatcher`` does at most ``STEPS_PER_TURN`` such steps per pass of the
+event loop, taking the lanes in turn, then yields. However much other clients send (huge batches,
+pipelined floods, many connections), each pass of the event loop stays short, so it comes back to
+the sockets, and to a stop, within a bounded time.
 """
 
 from __future__ import annotations
 
 import asyncio
+import logging
 from collections import deque
-from collections.abc import Callable, Coroutine
-from typing import Any
+from typing import Protocol
 
-START_PER_TURN = 8  # jobs started per pass of the event loop
+log = logging.getLogger(__name__)
 
-Job = Callable[[], Coroutine[Any, Any, None]]
+STEPS_PER_TURN = 8  # lines parsed or requests started per pass of the event loop, over all connections
 
 
-class Lane:
-    """One connection's jobs waiting to start, and how to start one (as a task of that connection)."""
+class Lane(Protocol):
+    """One connection's queued work, done one bounded step at a time."""
 
-    def __init__(self, start: Callable[[Job], None]) -> None:
-        self.jobs: deque[Job] = deque()
-        self.start = start
+    def has_work(self) -> bool:
+        """Whether a step may be taken now (work is waiting and nothing holds it back)."""
+
+    def step(self) -> None:
+        """One bounded unit of work: parse one line, or start one request."""
 
 
 class Dispatcher:
-    """Starts queued jobs a few per pass of the event loop, round robin over the lanes that have some."""
+    """Takes one step per lane in turn, at most ``per_turn`` per pass of the event loop."""
 
-    def __init__(self, per_turn: int = START_PER_TURN) -> None:
+    def __init__(self, per_turn: int = STEPS_PER_TURN) -> None:
         self._per_turn = per_turn
-        self._ready: deque[Lane] = deque()  # lanes with jobs, in turn (a dropped lane may linger, empty)
+        self._ready: deque[Lane] = deque()  # lanes with work, in turn
+        self._queued: set[Lane] = set()  # the lanes in _ready (each once)
         self._wake = asyncio.Event()
 
-    def submit(self, lane: Lane, job: Job) -> None:
-        """Queue a job on its lane."""
-        if not lane.jobs:
+    def submit(self, lane: Lane) -> None:
+        """A lane may have work now: give it a turn (once, however often it is submitted)."""
+        if lane not in self._queued and lane.has_work():
+            self._queued.add(lane)
             self._ready.append(lane)
-        lane.jobs.append(job)
-        self._wake.set()
-
-    def drop(self, lane: Lane) -> int:
-        """Forget a lane's jobs that have not started (its connection is being closed); returns how many."""
-        dropped = len(lane.jobs)
-        lane.jobs.clear()
-        return dropped
+            self._wake.set()
 
     async def run(self) -> None:
-        """Forever: start up to ``per_turn`` jobs, one lane after the other, then let the event loop run."""
+        """Forever: up to ``per_turn`` steps, one lane after the other, then let the event loop run."""
         while True:
             if not self._ready:
                 self._wake.clear()
@@ -59,9 +57,12 @@ class Dispatcher:
                 if not self._ready:
                     break
                 lane = self._ready.popleft()
-                if not lane.jobs:
+                self._queued.discard(lane)
+                if not lane.has_work():
                     continue
-                lane.start(lane.jobs.popleft())
-                if lane.jobs:
-                    self._ready.append(lane)
+                try:
+                    lane.step()
+                except Exception:  # a bug in one connection's work: logged, the others are served
+                    log.exception("a connection's queued work failed")
+                self.submit(lane)
             await asyncio.sleep(0)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from typing import Any
 
 PARSE_ERROR = -32700
@@ -75,20 +76,59 @@ def _parse_int(text: str) -> int | float:
 
 
 _DECODER = json.JSONDecoder(parse_constant=_refuse_constant, parse_int=_parse_int)
+_SPACE = re.compile(r"[ \t\n\r]*")  # JSON's whitespace
 
 
-def parse(line: bytes) -> Any:
-    """One JSON value from one line of bytes, strictly; raises RPCError(-32700) naming the problem."""
+def parse(line: bytes, max_batch: int | None = None) -> Any:
+    """One JSON value from one line of bytes, strictly; raises RPCError(-32700) naming the problem.
+
+    With ``max_batch``, a batch (a top-level array) of more entries is refused (-32600) once its
+    entry ``max_batch + 1`` is read: the rest of a huge batch is never parsed.
+    """
     try:
         text = line.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise RPCError(PARSE_ERROR, f"parse error: not UTF-8 at byte {exc.start}") from None
     try:
+        start = _SPACE.match(text).end()  # type: ignore[union-attr]  # the pattern matches the empty string
+        if max_batch is not None and text.startswith("[", start):
+            return _parse_batch(text, start + 1, max_batch)
         return _DECODER.decode(text)
     except ValueError as exc:
         raise RPCError(PARSE_ERROR, f"parse error: {exc}") from None
     except RecursionError:
         raise RPCError(PARSE_ERROR, "parse error: arrays or objects nested too deeply") from None
+
+
+def _parse_batch(text: str, index: int, limit: int) -> list[Any]:
+    """The entries of the array starting at ``index`` (just past its ``[``), at most ``limit`` of them."""
+    entries: list[Any] = []
+    index = _skip_space(text, index)
+    if text.startswith("]", index):
+        index += 1
+    else:
+        while True:
+            value, index = _DECODER.raw_decode(text, index)
+            entries.append(value)
+            if len(entries) > limit:
+                why = f"a batch of more than {limit} entries (at most {limit})"
+                raise RPCError(INVALID_REQUEST, f"invalid request: {why}")
+            index = _skip_space(text, index)
+            if text.startswith(",", index):
+                index = _skip_space(text, index + 1)
+            elif text.startswith("]", index):
+                index += 1
+                break
+            else:
+                raise ValueError(f"Expecting ',' or ']': char {index}")
+    if _skip_space(text, index) != len(text):
+        raise ValueError(f"Extra data: char {index}")
+    return entries
+
+
+def _skip_space(text: str, index: int) -> int:
+    """The index of the first character at or after ``index`` that is not JSON whitespace."""
+    return _SPACE.match(text, index).end()  # type: ignore[union-attr]  # the pattern matches the empty string
 
 
 def to_request(value: Any) -> Request:

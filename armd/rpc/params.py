@@ -20,12 +20,13 @@ from armd.errors import ConfigError, suggestion
 from armd.ik.target import AXIS, POSE, POSITION, Target
 from armd.kinematics.transforms import is_rotation, rpy_to_matrix
 from armd.motion.playback import SPEED_RANGE as PLAY_SPEED_RANGE
+from armd.motion.profile import SPEED_RANGE
 from armd.motion.recording import Recording, parse_recording
 from armd.rpc.jsonrpc import INVALID_PARAMS, RPCError
 
 MAX_SUBSCRIBE_HZ = 100.0
 MIN_SUBSCRIBE_HZ = 0.1  # slower than one notification in 10 s is no subscription (and 1e-310 Hz is an infinite period)
-MIN_SPEED = 0.01  # a slower speed plans motions of hours (or underflows the profile's arithmetic)
+MIN_SPEED = SPEED_RANGE[0]  # a slower speed plans motions of hours (or underflows the profile's arithmetic)
 MAX_STRING_CHARS = 256  # a pose name or a gripper action is short; longer is a mistake (or an attack)
 SHOWN_CHARS = 80  # how much of a refused value an error message (and so the log) quotes
 MAX_COORDINATE_M = 100.0  # no arm reaches farther; larger coordinates only break the solver

@@ -1,13 +1,16 @@
 """The Unix-socket server: newline-framed JSON-RPC 2.0, many clients, concurrent requests, state pushes.
 
 Each request runs in its own task, so replies go out as they are ready and are matched by id. A
-``stop`` runs as soon as its line is parsed; every other request is queued on its connection and
-started by the dispatcher (``armd.rpc.dispatch``), a few per pass of the event loop, connections in
-turn; each connection may have ``MAX_PENDING_REQUESTS`` requests (batch entries count one each)
-queued or running, and a batch has at most ``MAX_BATCH_ENTRIES``. Nothing ever awaits a client's
-drain: a client whose unread output passes ``MAX_PENDING_OUTPUT``
-is disconnected, and notifications are skipped for a client that is behind, so a slow or dead
-client never holds up the event loop, the controller or the other clients.
+``stop`` runs in the socket's data callback, the moment its line arrives, before any queued work
+and without waiting for the event loop to come round to it: lines are framed there, a line that
+holds a stop is parsed and its stops run at once (``receive``). Every other line waits on its
+connection, stamped with the stop count at its arrival (a stop after it cancels its motions,
+-32005), and the dispatcher (``armd.rpc.dispatch``) parses the lines and starts their requests a
+few per pass of the event loop, connections in turn. Each connection may have
+``MAX_PENDING_REQUESTS`` requests queued or running before its next line waits, and a batch has at
+most ``MAX_BATCH_ENTRIES`` (a longer one is refused after reading that many). Nothing ever awaits a
+client's drain (``armd.rpc.connection``): a slow or dead client never holds up the event loop, the
+controller or the other clients.
 """
 
 from __future__ import annotations
@@ -21,7 +24,6 @@ import math
 import os
 import socket
 import stat
-import struct
 import threading
 from functools import partial
 from pathlib import Path
@@ -29,106 +31,26 @@ from typing import Any
 
 from armd.rpc import jsonrpc
 from armd.rpc.api import Methods
-from armd.rpc.dispatch import Dispatcher, Job, Lane
+from armd.rpc.connection import MAX_PENDING_REQUESTS, Connection, SocketProtocol
+from armd.rpc.dispatch import Dispatcher
 from armd.rpc.jsonrpc import INVALID_REQUEST, RPCError
 from armd.rpc.params import MAX_SUBSCRIBE_HZ
+
+__all__ = ["MAX_BATCH_ENTRIES", "MAX_MESSAGE_BYTES", "MAX_PENDING_REQUESTS", "Connection", "Server", "ServerThread"]
 
 log = logging.getLogger(__name__)
 
 MAX_MESSAGE_BYTES = 1 << 20
-MAX_PENDING_OUTPUT = 4 << 20
-NOTIFY_BACKLOG_BYTES = 256 << 10
-MAX_PENDING_REQUESTS = 64  # per connection, batch entries each; beyond it the server stops reading that client
 MAX_BATCH_ENTRIES = MAX_PENDING_REQUESTS  # a longer batch is refused whole (-32600)
+STOP_MARK = b'"stop"'  # a line without these bytes holds no stop request
+STOP_LINE_BYTES = 64 << 10  # a longer line holding a stop has it run when the line's turn comes
 PUBLISH_TICK_S = 1.0 / MAX_SUBSCRIBE_HZ
 SOCKET_MODE = 0o660
 LISTEN_BACKLOG = 64
-READERS_EXIT_S = 1.0  # on close, how long the connections' readers get to see their end of stream
 
 
 class SocketInUseError(RuntimeError):
     """Another service already serves this socket path, or the path is not a socket."""
-
-
-class Connection:
-    """One client: writes without ever waiting on it, its pending requests, its subscription."""
-
-    def __init__(self, server: Server, writer: asyncio.StreamWriter) -> None:
-        self._server = server
-        self._writer = writer
-        self.tasks: set[asyncio.Task[None]] = set()
-        self.slots = asyncio.Semaphore(MAX_PENDING_REQUESTS)
-        self.lane = Lane(self._start)
-        self.reader: asyncio.Task[None] | None = None  # the task reading this connection
-        self.outstanding = 0  # requests queued or running
-        self.idle = asyncio.Event()
-        self.idle.set()
-        self.closed = False
-        self.dropped_notifications = 0
-        self.peer = peer_of(writer.get_extra_info("socket"))
-
-    def send(self, message: Any) -> None:
-        """Queue one reply; a client that stopped reading is disconnected rather than waited for."""
-        line = jsonrpc.encode(message)
-        if self.closed:
-            return
-        if self._writer.transport.get_write_buffer_size() + len(line) > MAX_PENDING_OUTPUT:
-            log.warning("client not reading (%d bytes unread): disconnecting it", MAX_PENDING_OUTPUT)
-            self.close()
-            return
-        self._writer.write(line)
-
-    def notify_line(self, line: bytes) -> None:
-        """Queue a state notification, or skip it while the client is behind (the next one supersedes it)."""
-        if self.closed:
-            return
-        if self._writer.transport.get_write_buffer_size() > NOTIFY_BACKLOG_BYTES:
-            self.dropped_notifications += 1
-            return
-        self._writer.write(line)
-
-    def queue(self, job: Job) -> None:
-        """Hand a request's job to the dispatcher (its slot is taken)."""
-        self.outstanding += 1
-        self.idle.clear()
-        self._server.dispatcher.submit(self.lane, job)
-
-    def drop_queued(self) -> None:
-        """Forget the jobs not yet started (the server is closing), freeing their slots."""
-        dropped = self._server.dispatcher.drop(self.lane)
-        for _ in range(dropped):
-            self.slots.release()
-        self.outstanding -= dropped
-        if not self.outstanding:
-            self.idle.set()
-
-    def _start(self, job: Job) -> None:
-        """The dispatcher's turn for one of this connection's jobs: run it as a task."""
-        task = asyncio.create_task(job())
-        self.tasks.add(task)
-        task.add_done_callback(self._finished)
-
-    def _finished(self, task: asyncio.Task[None]) -> None:
-        """A request task is done: forget it and free its slot."""
-        self.tasks.discard(task)
-        self.slots.release()
-        self.outstanding -= 1
-        if not self.outstanding:
-            self.idle.set()
-
-    def subscribe(self, rate_hz: float) -> None:
-        """Start or re-rate this connection's state notifications."""
-        self._server.publisher.add(self, rate_hz)
-
-    def close(self) -> None:
-        """Stop sending, forget the subscription and close the transport (pending motions continue)."""
-        if self.closed:
-            return
-        self.closed = True
-        if self.dropped_notifications:
-            log.info("a client that read too slowly missed %d state notifications", self.dropped_notifications)
-        self._server.publisher.remove(self)
-        self._writer.close()
 
 
 class StatePublisher:
@@ -210,7 +132,8 @@ class Server:
         """Listen on ``claim`` (a path claimed earlier), or claim the path now; SocketInUseError if it is live."""
         self._claim = claim if claim is not None else SocketClaim(self.path)
         sock = self._claim.listen()
-        self._server = await asyncio.start_unix_server(self._serve, sock=sock, limit=self.max_message_bytes)
+        loop = asyncio.get_running_loop()
+        self._server = await loop.create_unix_server(partial(SocketProtocol, self), sock=sock)
         self._publisher_task = asyncio.create_task(self.publisher.run(), name="armd-state-publisher")
         self._dispatcher_task = asyncio.create_task(self.dispatcher.run(), name="armd-dispatcher")
         log.info("serving on %s", self.path)
@@ -230,16 +153,12 @@ class Server:
         """Stop accepting, close every connection, remove the socket file and release the lock."""
         if self._server is not None:
             self._server.close()
-        readers = []
         for connection in list(self.connections):
             connection.drop_queued()
             for task in list(connection.tasks):
                 task.cancel()  # only the waiting is cancelled; the controller's close() ends motion
-            if connection.reader is not None:
-                readers.append(connection.reader)
-            connection.close()  # its reader meets the end of the stream and returns
-        if readers:
-            await asyncio.wait(readers, timeout=READERS_EXIT_S)
+            connection.close()
+        self.connections.clear()
         for background in (self._publisher_task, self._dispatcher_task):
             if background is not None:
                 background.cancel()
@@ -256,86 +175,113 @@ class Server:
             self._claim.release()
             self._claim = None
 
-    async def _serve(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-        """One connection: read lines until EOF, each handled in its own task."""
-        connection = Connection(self, writer)
-        connection.reader = asyncio.current_task()
-        self.connections.add(connection)
+    def receive(self, connection: Connection, text: bytes) -> None:
+        """Lines just received (one text, joined by newlines): run the stops among them now, queue the others.
+
+        Called from the socket's data callback, so a stop waits for no other work. The lines before a
+        stop are stamped with the stop count before it, so its stop cancels them when they run.
+        """
+        epoch = self.methods.epoch()
+        if STOP_MARK not in text:
+            connection.add_lines(text, epoch)
+            return
+        waiting: list[bytes] = []
+        for line in text.split(b"\n"):
+            if len(line) <= STOP_LINE_BYTES and STOP_MARK in line and self._stop_line(connection, line, epoch):
+                connection.add_lines(b"\n".join(waiting), epoch)
+                waiting = []
+                epoch = self.methods.epoch()
+            else:
+                waiting.append(line)
+        connection.add_lines(b"\n".join(waiting), epoch)
+
+    def _stop_line(self, connection: Connection, line: bytes, epoch: int) -> bool:
+        """If ``line`` holds a stop request (alone or in a batch), admit it now, which runs its stops; else False."""
         try:
-            while not connection.closed:
-                try:
-                    line = await reader.readuntil(b"\n")
-                except asyncio.IncompleteReadError as exc:
-                    line = exc.partial  # a last line without its newline still counts
-                    if line.strip():
-                        await self.handle_line(connection, line)
-                    break
-                except asyncio.LimitOverrunError as exc:
-                    message = f"invalid request: message longer than {self.max_message_bytes} bytes"
-                    connection.send(jsonrpc.error_response(None, RPCError(INVALID_REQUEST, message)))
-                    await _skip_line(reader, exc)
-                    continue
-                if line.strip():
-                    try:
-                        await self.handle_line(connection, line)
-                    except Exception:  # a bug in the reader's own path: logged; the connection goes on
-                        log.exception("handling a request line from %s failed", connection.peer)
-                await asyncio.sleep(0)  # one line per pass: a client that pipelines lines cannot hog the loop
-        except (ConnectionError, OSError):
-            pass
-        finally:
-            # A client may half-close after its last request: its pending replies still go out.
-            # (A client that vanished costs nothing here; its accepted motions carry on either way.)
-            try:
-                if not connection.idle.is_set():
-                    await connection.idle.wait()
-            finally:
-                self.connections.discard(connection)
-                connection.close()
+            value = jsonrpc.parse(line, MAX_BATCH_ENTRIES)
+        except RPCError:
+            return False  # its error is answered in its turn
+        entries = value if isinstance(value, list) else [value]
+        if not any(_is_stop(entry) for entry in entries):
+            return False
+        self._admit(connection, value, epoch)
+        return True
 
     async def handle_line(self, connection: Connection, line: bytes) -> None:
-        """Parse one line (a request or a batch): run its stops now, queue the rest; replies go out when all are in."""
+        """One message from a client that is not on the socket (a WebSocket): received as a socket line is
+        (its newlines, JSON whitespace, made spaces); returns once the connection has room for more."""
+        self.receive(connection, line.replace(b"\n", b" "))
+        await connection.room.wait()
+
+    def admit_line(self, connection: Connection, line: bytes, epoch: int) -> None:
+        """Parse one line (a request or a batch) in its turn, and admit it."""
         try:
-            value = jsonrpc.parse(line)
+            value = jsonrpc.parse(line, MAX_BATCH_ENTRIES)
         except RPCError as exc:
             connection.send(jsonrpc.error_response(None, exc))
             return
-        if isinstance(value, list) and not 0 < len(value) <= MAX_BATCH_ENTRIES:
-            why = "empty batch" if not value else f"a batch of {len(value)} entries (at most {MAX_BATCH_ENTRIES})"
-            connection.send(jsonrpc.error_response(None, RPCError(INVALID_REQUEST, f"invalid request: {why}")))
+        self._admit(connection, value, epoch)
+
+    def _admit(self, connection: Connection, value: Any, epoch: int) -> None:
+        """Run the stops of a parsed line now, queue its other requests (stamped ``epoch``, or after its own
+        stops); the replies go out when all are in (a batch as one array)."""
+        if value == []:
+            connection.send(jsonrpc.error_response(None, RPCError(INVALID_REQUEST, "invalid request: empty batch")))
             return
         entries = value if isinstance(value, list) else [value]
         replies = Replies(connection, len(entries), batch=isinstance(value, list))
         stops = [index for index, entry in enumerate(entries) if _is_stop(entry)]
         for index in stops:  # never queued: a stop reaches the controller before any other work, its batch's too
-            replies.settle(index, await self._respond(connection, entries[index]))
-        epoch = self.methods.epoch()  # stamped on arrival: a stop read after it cancels their motions
+            replies.settle(index, self._stop_now(connection, entries[index]))
+        if stops:
+            epoch = self.methods.epoch()  # the batch's other entries come after its stops
         for index, entry in enumerate(entries):
-            if index in stops:
-                continue
-            await connection.slots.acquire()  # backpressure on this client alone
-            if connection.closed:  # closed while this reader waited for a slot: nobody reads the replies
-                connection.slots.release()
-                return
-            connection.queue(partial(self._run, connection, entry, replies, index, epoch))
+            if index not in stops:
+                connection.queue(partial(self._run, connection, entry, replies, index, epoch))
+        self.dispatcher.submit(connection)
+
+    def _stop_now(self, connection: Connection, value: Any) -> dict[str, Any] | None:
+        """The response to one ``stop`` request value, run synchronously (None for a notification)."""
+        request = _request(value)
+        if not isinstance(request, jsonrpc.Request):
+            return request
+        try:
+            result = self.methods.stop_now(request.params, connection)
+        except RPCError as exc:
+            return _reply(request, error=exc)
+        return _reply(request, result)
 
     async def _run(self, connection: Connection, entry: Any, replies: Replies, index: int, epoch: int) -> None:
         """One queued request, now started by the dispatcher."""
         replies.settle(index, await self._respond(connection, entry, epoch))
 
-    async def _respond(self, connection: Connection, value: Any, epoch: int | None = None) -> dict[str, Any] | None:
+    async def _respond(self, connection: Connection, value: Any, epoch: int) -> dict[str, Any] | None:
         """The response to one request value, or None for a notification (``epoch``: see ``Methods.call``)."""
-        try:
-            request = jsonrpc.to_request(value)
-        except RPCError as exc:
-            return jsonrpc.error_response(jsonrpc.request_id_of(value), exc)
+        request = _request(value)
+        if not isinstance(request, jsonrpc.Request):
+            return request
         try:
             result = await self.methods.call(request.method, request.params, connection, epoch=epoch)
         except RPCError as exc:
-            response = jsonrpc.error_response(request.id, exc)
-        else:
-            response = jsonrpc.result_response(request.id, result)
-        return None if request.is_notification else response
+            return _reply(request, error=exc)
+        return _reply(request, result)
+
+
+def _request(value: Any) -> jsonrpc.Request | dict[str, Any]:
+    """The request a value is, or the error response it gets (-32600)."""
+    try:
+        return jsonrpc.to_request(value)
+    except RPCError as exc:
+        return jsonrpc.error_response(jsonrpc.request_id_of(value), exc)
+
+
+def _reply(request: jsonrpc.Request, result: Any = None, *, error: RPCError | None = None) -> dict[str, Any] | None:
+    """The response to a request (its result, or its error); None for a notification."""
+    if request.is_notification:
+        return None
+    if error is not None:
+        return jsonrpc.error_response(request.id, error)
+    return jsonrpc.result_response(request.id, result)
 
 
 class Replies:
@@ -400,29 +346,6 @@ class SocketClaim:
         with contextlib.suppress(FileNotFoundError):
             _lock_path(self.path).unlink()
         os.close(self._lock_fd)
-
-
-async def _skip_line(reader: asyncio.StreamReader, overrun: asyncio.LimitOverrunError) -> None:
-    """Discard the rest of an oversized line, a limit's worth at a time, so the connection can go on."""
-    while True:
-        await reader.readexactly(overrun.consumed)
-        try:
-            await reader.readuntil(b"\n")
-            return
-        except asyncio.LimitOverrunError as again:
-            overrun = again
-
-
-def peer_of(sock: socket.socket | None) -> str:
-    """The client's uid and pid from SO_PEERCRED (who moved the arm, for the log)."""
-    if sock is None:
-        return "unknown peer"
-    try:
-        credentials = sock.getsockopt(socket.SOL_SOCKET, socket.SO_PEERCRED, struct.calcsize("3i"))
-    except OSError:
-        return "unknown peer"
-    pid, uid, _gid = struct.unpack("3i", credentials)
-    return f"uid {uid} pid {pid}"
 
 
 def _lock_path(path: Path) -> Path:

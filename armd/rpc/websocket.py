@@ -21,7 +21,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 from urllib.parse import urlsplit
 
 from websockets.asyncio.server import Server as ProtocolServer
@@ -309,7 +309,7 @@ class WebServer:
         """One client, served as the socket serves a connection: each message through ``Server.handle_line``."""
         assert websocket.request is not None
         writer = WebSocketWriter(websocket)
-        connection = Connection(self.server, cast(asyncio.StreamWriter, writer))  # a duck: see WebSocketWriter
+        connection = Connection(self.server, writer)
         address = remote_address(websocket)
         connection.peer = f"web {address}"
         # A wrong Authorization header was refused before the upgrade; one that is there is right.

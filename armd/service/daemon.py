@@ -39,6 +39,10 @@ log = logging.getLogger("armd")
 
 LOG_FORMAT = "%(levelname)s %(name)s: %(message)s"
 REPLY_GRACE_S = 1.0  # on shutdown, how long interrupted waits get to receive their reply
+# How long a thread may hold the GIL while another wants it (Python's default is 5 ms). The control
+# loop gives the GIL up at every bus read and write and needs it back at once: with the default, an
+# event loop busy with other clients would delay each cycle, and so a stop, by several switches.
+SWITCH_INTERVAL_S = 0.0005
 
 
 def configure_logging(level: int = logging.INFO) -> None:
@@ -88,9 +92,11 @@ def open_bus(
 
 
 def start_controller(arm: Arm, bus: ServoBus) -> Controller:
-    """The controller on an opened bus, its loop started (it never moves on start)."""
+    """The controller on an opened bus, its loop started (it never moves on start); the GIL switches
+    often enough for the loop thread to keep its period whatever the event loop is doing."""
     from armd.control.controller import Controller
 
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     controller = Controller(arm, bus, arm.spec.controller)
     controller.start()
     return controller

@@ -132,3 +132,27 @@ def test_other_methods_params() -> None:
     P.no_params("state", [])
     assert _param_error(lambda: P.no_params("state", {"x": 1})).data == {"param": "x"}
     assert _param_error(lambda: P.no_params("state", [1])).data == {"param": "params"}
+
+
+def test_a_batch_over_the_limit_is_refused_after_reading_one_entry_more() -> None:
+    """Parsing stops at entry limit + 1: the rest of a huge batch (here, garbage) is never read."""
+    line = b"[" + b",".join([b'{"jsonrpc": "2.0", "method": "state"}'] * 5) + b", this is never parsed"
+    with pytest.raises(jsonrpc.RPCError) as refused:
+        jsonrpc.parse(line, max_batch=4)
+    assert refused.value.code == jsonrpc.INVALID_REQUEST
+    assert "a batch of more than 4 entries (at most 4)" in refused.value.message
+
+
+@pytest.mark.parametrize(
+    ("line", "value"),
+    [(b" [ ] ", []), (b'[1, "a" ,{"b": [2]}]', [1, "a", {"b": [2]}]), (b"[[1, 2]]", [[1, 2]])],
+)
+def test_a_batch_within_the_limit_parses_as_json_does(line: bytes, value: object) -> None:
+    assert jsonrpc.parse(line, max_batch=4) == value
+
+
+@pytest.mark.parametrize("line", [b"[1, 2", b"[1 2]", b"[1,]", b"[1] x", b"[,1]"])
+def test_a_malformed_batch_is_a_parse_error(line: bytes) -> None:
+    with pytest.raises(jsonrpc.RPCError) as refused:
+        jsonrpc.parse(line, max_batch=4)
+    assert refused.value.code == jsonrpc.PARSE_ERROR
