@@ -415,27 +415,29 @@ RSS_SAMPLE_S = 0.25
 
 def silent_clients_memory(process: subprocess.Popen[bytes], path: str) -> tuple[str, str, str]:
     """A row: the service's RSS before, at its peak while FLOOD_CONNECTIONS clients pipeline FLOOD_PIPELINED
-    requests each and never read a reply, and SILENT_AFTER_S after they are gone."""
-    before = rss_mib(process.pid)
-    flooder = subprocess.Popen(
-        [sys.executable, "-c", FLOOD_SCRIPT, path, "pipeline", str(FLOOD_CONNECTIONS), str(FLOOD_PIPELINED)],
-        stderr=subprocess.DEVNULL,
-    )
-    peak = before
-    try:
-        until = time.monotonic() + SILENT_FLOOD_S
-        while time.monotonic() < until:
-            peak = max(peak, rss_mib(process.pid))
-            time.sleep(RSS_SAMPLE_S)
-    finally:
-        flooder.kill()
-        flooder.wait()
-    time.sleep(SILENT_AFTER_S)  # a benchmark's measuring window, not a test's wait
-    with ArmClient(path) as client:
-        client.state()  # the service still answers
-    after = rss_mib(process.pid)
-    return (f"RSS before / peak / after {FLOOD_CONNECTIONS} clients x {FLOOD_PIPELINED} pipelined, unread",
-            f"{before:.1f} / {peak:.1f} / {after:.1f} MiB", "bounded, given back")  # fmt: skip
+    requests each and never read a reply, SILENT_AFTER_S after they are gone, and the same again for a
+    second flood (memory the first one left to the allocator is reused, not added to)."""
+    figures = [rss_mib(process.pid)]
+    for _ in range(2):
+        flooder = subprocess.Popen(
+            [sys.executable, "-c", FLOOD_SCRIPT, path, "pipeline", str(FLOOD_CONNECTIONS), str(FLOOD_PIPELINED)],
+            stderr=subprocess.DEVNULL,
+        )
+        peak = figures[-1]
+        try:
+            until = time.monotonic() + SILENT_FLOOD_S
+            while time.monotonic() < until:
+                peak = max(peak, rss_mib(process.pid))
+                time.sleep(RSS_SAMPLE_S)
+        finally:
+            flooder.kill()
+            flooder.wait()
+        time.sleep(SILENT_AFTER_S)  # a benchmark's measuring window, not a test's wait
+        with ArmClient(path) as client:
+            client.state()  # the service still answers
+        figures += [peak, rss_mib(process.pid)]
+    return (f"RSS before / peak / after {FLOOD_CONNECTIONS} clients x {FLOOD_PIPELINED} unread, twice",
+            " / ".join(f"{value:.0f}" for value in figures) + " MiB", "bounded")  # fmt: skip
 
 
 def main() -> int:

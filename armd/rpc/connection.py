@@ -224,7 +224,8 @@ class Connection:
 
     def lost(self) -> None:
         """The client is gone: nothing more is written; its lines not yet parsed are dropped (nobody would
-        read their replies), the requests already accepted carry on (motions included)."""
+        read their replies: a client that wants them served half-closes, or waits for its replies), the
+        requests already accepted carry on (motions included)."""
         self.closed = True
         self._forget_lines()
         self._server.publisher.remove(self)
