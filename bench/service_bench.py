@@ -28,6 +28,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections import deque
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -244,6 +245,8 @@ STOP_TRIALS = 25
 STOP_MOVE_S = 0.4  # how long the arm moves before each stop [s]
 FLOOD_CONNECTIONS = 150
 FLOOD_PIPELINED = 3000
+WATCHED_CYCLES = 1000  # the control cycles a BrakeWatch keeps (10 s at 100 Hz)
+GOAL_TOLERANCE = 1e-6  # [rad]
 
 FLOOD_SCRIPT = r"""
 import json, socket, sys, time
@@ -302,30 +305,29 @@ FLOODS = {
 }  # fmt: skip
 
 
-class RecordingBus:
-    """The service's bus with every setpoint write time-stamped (what the servos were told, and when)."""
+class BrakeWatch:
+    """A tick listener on the controller: when each cycle ended and the joint goal it published.
 
-    def __init__(self, bus: Any) -> None:
-        self._bus = bus
-        self.writes: list[tuple[float, Any]] = []
+    The cycle that takes a stop plans the brake, writes its first (decelerating) setpoint and then
+    publishes the brake's end as the goal: the first cycle after a stop whose goal is no longer
+    the move's target is when the servos were first told to brake.
+    """
 
-    def write_positions(self, q: Any) -> Any:
-        """Record, then send, one cycle's setpoints."""
-        self.writes.append((time.monotonic(), q.copy()))
-        return self._bus.write_positions(q)
+    def __init__(self, controller: Any) -> None:
+        self._controller = controller
+        self.cycles: deque[tuple[float, Any]] = deque(maxlen=WATCHED_CYCLES)
+        controller.add_tick_listener(self._tick)
 
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._bus, name)
+    def _tick(self) -> None:
+        """After each cycle (loop thread): its time and goal."""
+        self.cycles.append((time.monotonic(), self._controller.state().q_goal))
 
-
-def first_deceleration(writes: list[tuple[float, Any]], after: float) -> float | None:
-    """When the first setpoint after ``after`` stepped less far than the one before it (the brake began)."""
-    import numpy as np
-
-    for (_, q0), (_, q1), (t2, q2) in zip(writes, writes[1:], writes[2:], strict=False):
-        if t2 > after and np.max(np.abs(q2 - q1)) < np.max(np.abs(q1 - q0)) - 1e-9:
-            return t2
-    return None
+    def braked(self, after: float, target: list[float]) -> float | None:
+        """When the first cycle after ``after`` ended whose goal was not ``target`` (None: none yet)."""
+        for when, goal in list(self.cycles):
+            if when > after and goal is not None and abs(goal[0] - target[0]) > GOAL_TOLERANCE:
+                return when
+        return None
 
 
 def recover(client: ArmClient, attempts: int = 20) -> None:
@@ -340,7 +342,7 @@ def recover(client: ArmClient, attempts: int = 20) -> None:
     raise RuntimeError("the simulated arm did not come back from its faults")
 
 
-def stop_latencies(bus: RecordingBus, path: str, arm: Any, trials: int) -> list[float]:
+def stop_latencies(watch: BrakeWatch, path: str, arm: Any, trials: int) -> list[float]:
     """Stop latency [ms] of ``trials`` stops, each sent while joint 0 moves at full speed."""
     latencies = []
     with ArmClient(path) as client:
@@ -356,7 +358,7 @@ def stop_latencies(bus: RecordingBus, path: str, arm: Any, trials: int) -> list[
             sent = time.monotonic()
             client.stop()
             deadline = sent + 2.0
-            while (braked := first_deceleration(bus.writes[-400:], sent)) is None and time.monotonic() < deadline:
+            while (braked := watch.braked(sent, far)) is None and time.monotonic() < deadline:
                 time.sleep(0.005)
             if braked is not None:
                 latencies.append((braked - sent) * 1000.0)
@@ -376,9 +378,9 @@ def stop_under_floods(config: str, trials: int) -> list[tuple[str, str, str]]:
     rows = []
     with tempfile.TemporaryDirectory(prefix="armd-bench-", dir="/tmp") as directory, open_bus(
         arm, sim=True, port=None
-    ) as real_bus:
-        bus = RecordingBus(real_bus)
+    ) as bus:
         controller = start_controller(arm, bus)
+        watch = BrakeWatch(controller)
         methods = Methods(controller)
         path = os.path.join(directory, "armd.sock")
         try:
@@ -394,7 +396,7 @@ def stop_under_floods(config: str, trials: int) -> list[tuple[str, str, str]]:
                         )
                         time.sleep(1.0)  # let the flood build up
                     try:
-                        latencies = stop_latencies(bus, path, arm, trials)
+                        latencies = stop_latencies(watch, path, arm, trials)
                     finally:
                         if flooder is not None:
                             flooder.kill()
