@@ -21,10 +21,13 @@ from typing import Any
 import numpy as np
 
 from armd.arm import Arm
+from armd.control.bearing import prefer_bearing
 from armd.control.collision_guard import check_request
 from armd.control.loop import GRIPPER_TOLERANCE, Command, ControlLoop, Mode, Published, park_pose, refusal
+from armd.control.obstacle_watch import ObstacleSet, obstacle_set
 from armd.control.recovery import Recovery
 from armd.control.requests import (
+    REQUESTER,
     CallRequest,
     GripperRequest,
     HoldRequest,
@@ -37,8 +40,10 @@ from armd.control.results import ArmState, GripperResult, JointResult, MotionRes
 from armd.control.teach import teach_joints
 from armd.errors import BusCommandError, BusError, InvalidParam, MotionError, MotionInterrupted, UnreachableError
 from armd.hal.interface import ServoBus
+from armd.ik.clearance import Clearance
 from armd.ik.result import IKResult
 from armd.ik.target import Target
+from armd.kinematics.transforms import matrix_to_rpy
 from armd.motion.line import plan_line
 from armd.motion.playback import plan_playback
 from armd.motion.profile import (
@@ -56,6 +61,7 @@ from armd.spec import (
     EXIT_POLICIES,
     FAULT_POLICIES,
     ControllerSpec,
+    ObstacleSpec,
     check_pose_name,
     joint_range_text,
     joint_value_text,
@@ -69,7 +75,21 @@ HOLD_WAIT = 10.0  # how long a linear move waits for a preempted motion to brake
 REST_POSE = "rest"  # the name `home` takes for the config's rest pose, beside the named poses
 SERVO_HOLD_AFTER = 0.1  # a streamed setpoint not followed by another within this: the arm brakes and holds [s]
 SERVO_STEP_TIME = 0.1  # a streamed setpoint lies at most this long at full speed from the current goal [s]
+CLAMP_INSIDE = 1.0 - 1e-9  # a clamped step stops this fraction of the maximum: rounding never puts it over
 
+
+def unreachable(verb: str, result: IKResult, outcome: str) -> UnreachableError:
+    """The error for a target the IK did not meet: how close it came, and the pair when a collision is why."""
+    data: dict[str, Any] = {"closest_distance": float(result.position_error), "q": [float(x) for x in result.q]}
+    closest = f"closest {result.position_error * 1000:.1f} mm"
+    if result.reason is not None:
+        data["reason"] = result.reason
+        data["pair"] = list(result.pair) if result.pair is not None else None
+        blocked = f"{result.pair[0]} with {result.pair[1]}" if result.pair is not None else "a constraint"
+        return UnreachableError(
+            f"{verb}: every pose that reaches the target collides ({blocked}; {closest} while clear); {outcome}", data
+        )
+    return UnreachableError(f"{verb}: the target is out of reach ({closest}); {outcome}", data)
 
 class Controller:
     """The one owner of the bus: a fixed-rate loop thread; all other methods are thread-safe."""
@@ -98,6 +118,8 @@ class Controller:
         self._poses_lock = threading.Lock()
         self._poses = {name: np.array(q, dtype=float) for name, q in arm.spec.poses.items()}  # replaced, never mutated
         self._state_cache: tuple[Published, ArmState] | None = None  # a flood of state calls costs one FK a cycle
+        self._obstacles_lock = threading.Lock()
+        self._obstacles = obstacle_set(arm, (), 0)  # the run-time obstacles; replaced whole by set_obstacles
 
     @property
     def arm(self) -> Arm:
@@ -147,6 +169,10 @@ class Controller:
     def add_tick_listener(self, callback: Callable[[], None]) -> None:
         """Call ``callback()`` from the loop thread after every cycle (watchdog pings); it must be quick."""
         self._loop.listeners.append(callback)
+
+    def remove_tick_listener(self, callback: Callable[[], None]) -> None:
+        """No longer call ``callback`` after each cycle (it was added by ``add_tick_listener``)."""
+        self._loop.listeners.remove(callback)
 
     def _run(self) -> None:
         """The loop thread: one ``step()`` per period on an absolute schedule, resynchronised after overruns.
@@ -237,8 +263,11 @@ class Controller:
             self._loop.requests.put(request)
 
     def _submit(self, request: MoveRequest | PathRequest | GripperRequest, epoch: int) -> Motion:
-        """Check the motion for collisions, queue it (see ``_queue``) and return its motion."""
-        check_request(self._arm, request, self._loop.published)
+        """Check the motion for collisions (run-time obstacles too), queue it (see ``_queue``), return its motion."""
+        obstacles = self._obstacles
+        check_request(self._arm, request, self._loop.published, obstacles.full)
+        if not isinstance(request, GripperRequest):
+            request.obstacles = obstacles.version  # a later set_obstacles: the loop watches this motion
         self._queue(request, epoch)
         return request.motion
 
@@ -305,9 +334,14 @@ class Controller:
 
     def _tool_position(self, q: np.ndarray) -> np.ndarray | None:
         """FK of q (tool position), or None when a joint is unknown."""
-        if not np.all(np.isfinite(q)):
-            return None
-        return np.asarray(self._arm.fk(q)[:3, 3], dtype=float)
+        return self._tool_pose(q)[0]
+
+    def _tool_pose(self, q: np.ndarray | None) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """FK of q: the tool's position and roll, pitch, yaw; (None, None) when a joint is unknown."""
+        if q is None or not np.all(np.isfinite(q)):
+            return None, None
+        pose = self._arm.fk(q)
+        return np.asarray(pose[:3, 3], dtype=float), np.array(matrix_to_rpy(pose[:3, :3]))
 
     def home(self, pose: str | None = None, *, speed: float | None = None, epoch: int | None = None) -> Motion:
         """Move to a named pose, or the rest pose when ``pose`` is None or ``"rest"``."""
@@ -352,6 +386,29 @@ class Controller:
                 raise InvalidParam("name", f"unknown pose {name!r} (poses: {known})")
             self._poses = {key: value for key, value in self._poses.items() if key != name}
 
+    def _ik_constraints(self) -> tuple[Clearance, ...] | None:
+        """What a reach's IK keeps clear of: the run-time obstacles too when there are any (None: the arm's default)."""
+        obstacles = self._obstacles
+        return (Clearance(obstacles.full),) if obstacles.obstacles and obstacles.full.pairs else None
+
+    def obstacles(self) -> ObstacleSet:
+        """The run-time obstacles (and their version); the config's own are in ``arm.spec.workspace.keep_out``."""
+        return self._obstacles
+
+    def set_obstacles(self, obstacles: tuple[ObstacleSpec, ...]) -> ObstacleSet:
+        """Replace the run-time obstacles (validated: ``armd.rpc.params.set_obstacles_params``); logged with who asked.
+
+        Every motion queued from now on is checked against them; the loop watches the motions
+        checked before, each period, and brakes one that would come too close (``armd.control.obstacle_watch``).
+        """
+        with self._obstacles_lock:
+            changed = obstacle_set(self._arm, tuple(obstacles), self._obstacles.version + 1)
+            self._loop.obstacle_watch = changed.watch
+            self._obstacles = changed
+        names = ", ".join(f"{o.name} ({o.shape.kind})" for o in changed.obstacles) or "none"
+        log.info("run-time obstacles set by %s (version %d): %s", REQUESTER.get(), changed.version, names)
+        return changed
+
     def reach(
         self,
         target: Target,
@@ -364,18 +421,31 @@ class Controller:
         """Put the tool at a validated ``target`` (``armd.ik.target.make_target``); IK seeded by measured q.
 
         Unreachable targets raise UnreachableError (nothing moves) unless ``allow_closest``.
-        ``linear`` follows the straight segment from the current tool position.
+        ``linear`` follows the straight segment from the current tool position. A position-only,
+        joint-space reach points the tool along the target's bearing when that is no farther
+        (``armd.control.bearing``).
         """
+        return self._reach(target, speed, linear, allow_closest, epoch, bearing_yaw=True)
+
+    def _reach(self, target: Target, speed: float | None, linear: bool, allow_closest: bool, epoch: int | None,
+               *, bearing_yaw: bool) -> Motion:
+        """``reach``; ``bearing_yaw=False`` leaves a position-only answer's heading free (relative moves)."""
         epoch = self._epoch(epoch)
         scale = self._speed(speed)
         published = self._check(Command.MOVE)
         position, rotation, axis = target.position, target.rotation, target.axis
-        result = self._arm.ik(position, rotation, axis=axis, seed=self._measured_q(published))
+        seed = self._measured_q(published)
+        constraints = self._ik_constraints()
+        result = self._arm.ik(position, rotation, axis=axis, seed=seed, constraints=constraints)
+        if not result.success and result.reason is not None and not allow_closest:
+            # Only colliding poses meet it: move to the kinematic answer, which the motion check refuses
+            # (-32004, with the pair, the time and the pose) unless it happens to be free after all.
+            plain = self._arm.ik(position, rotation, axis=axis, seed=seed, constraints=())
+            result = plain if plain.success else result
+        if rotation is None and axis is None and not linear and bearing_yaw:
+            result = prefer_bearing(self._arm, position, result, seed, constraints)
         if not result.success and not allow_closest:
-            raise UnreachableError(
-                f"reach: the target is out of reach (closest {result.position_error * 1000:.1f} mm); nothing moved",
-                {"closest_distance": float(result.position_error), "q": [float(x) for x in result.q]},
-            )
+            raise unreachable("reach", result, "nothing moved")
         if linear:
             return self._reach_linear(position, rotation, axis, result, scale, epoch)
         goal = np.asarray(result.q, dtype=float)
@@ -404,7 +474,7 @@ class Controller:
         pose = self._arm.fk(q)
         step = offset.position if frame == "base" else pose[:3, :3] @ offset.position
         target = replace(offset, position=pose[:3, 3] + step)
-        return self.reach(target, speed=speed, linear=linear, allow_closest=allow_closest, epoch=epoch)
+        return self._reach(target, speed, linear, allow_closest, epoch, bearing_yaw=False)
 
     def _reach_result(self, target: np.ndarray, goal: np.ndarray, ik: IKResult, measured: np.ndarray) -> ReachResult:
         """The contract's reach result: the solver's figures, then the pose measured from the servos."""
@@ -437,13 +507,20 @@ class Controller:
         return self._submit(PathRequest(motion, trajectory, version), epoch)
 
     def servo(
-        self, q: np.ndarray | None = None, target: Target | None = None, *, epoch: int | None = None
+        self,
+        q: np.ndarray | None = None,
+        target: Target | None = None,
+        *,
+        epoch: int | None = None,
+        clamp: bool = False,
     ) -> np.ndarray:
         """A streamed setpoint: joint angles ``q`` or a Cartesian ``target`` (IK seeded by the current goal).
 
         Each is checked against the limits and a maximum step from the current goal (each joint's
         velocity limit times SERVO_STEP_TIME), then joined at full speed from wherever the arm is;
-        with no setpoint for SERVO_HOLD_AFTER the arm brakes and holds. Returns the joint goal [rad].
+        with no setpoint for SERVO_HOLD_AFTER the arm brakes and holds. ``clamp`` brings a setpoint
+        outside the limits or the step to the nearest one inside instead of refusing it (a leader arm
+        that goes further than this one). Returns the joint goal [rad].
         """
         epoch = self._epoch(epoch)
         published = self._check(Command.MOVE)
@@ -453,15 +530,16 @@ class Controller:
         if target is not None:
             result = self._arm.ik(target.position, target.rotation, axis=target.axis, seed=reference)
             if not result.success:
-                raise UnreachableError(
-                    f"servo: the setpoint is out of reach (closest {result.position_error * 1000:.1f} mm); ignored",
-                    {"closest_distance": float(result.position_error), "q": [float(x) for x in result.q]},
-                )
+                raise unreachable("servo", result, "ignored")
             q = np.asarray(result.q, dtype=float)
         if q is None:
             raise InvalidParam("q", "give joint angles q or a Cartesian position")
-        goal = self._check_goal(q)
         velocity, acceleration = scaled_limits(self._arm, 1.0)
+        if clamp:
+            q = np.clip(q, self._lower, self._upper)
+            most = velocity * SERVO_STEP_TIME * CLAMP_INSIDE
+            q = reference + np.clip(q - reference, -most, most)
+        goal = self._check_goal(q)
         steps = np.abs(goal - reference)
         too_far = np.flatnonzero(steps > velocity * SERVO_STEP_TIME)
         if too_far.size:
@@ -494,7 +572,7 @@ class Controller:
         epoch = self._epoch(epoch)
         if loops < 1:
             raise InvalidParam("loop", f"must be at least 1, got {loops}")
-        self._check_recording(recording)
+        recording = self._check_recording(recording)
         self._check(Command.MOVE)
         velocity, acceleration = scaled_limits(self._arm, 1.0)
         playback = plan_playback(recording, velocity, acceleration, speed)
@@ -511,8 +589,10 @@ class Controller:
         finish = partial(self._play_result, last.copy(), trajectory.duration, playback.slowed, loops)
         return self._submit(PathRequest(Motion("play", finish), trajectory, version), epoch)
 
-    def _check_recording(self, recording: Recording) -> None:
-        """InvalidParam("recording") unless its joints are the arm's and every sample lies within the limits."""
+    def _check_recording(self, recording: Recording) -> Recording:
+        """The recording to play: InvalidParam("recording") unless its joints are the arm's and every sample lies
+        within the limits (the gripper's within its open..closed span); a gripper column is dropped on an arm
+        without a gripper."""
         if tuple(recording.joint_names) != tuple(self._arm.joint_names):
             raise InvalidParam("recording", f"its joints are {', '.join(recording.joint_names)}, not this arm's")
         low = np.any(recording.q < self._lower, axis=1)
@@ -526,6 +606,20 @@ class Controller:
                 f"sample {sample + 1} (t {recording.t[sample]:g} s): joint {self._arm.joint_names[joint]} "
                 f"{recording.q[sample, joint]:g} is outside [{self._lower[joint]:g}, {self._upper[joint]:g}]",
             )
+        gripper = self._arm.spec.gripper
+        if recording.gripper is None or gripper is None:
+            return replace(recording, gripper=None)
+        low, high = sorted((gripper.open_angle, gripper.closed_angle))
+        angles = recording.gripper
+        outside = np.flatnonzero((angles < low - GRIPPER_TOLERANCE) | (angles > high + GRIPPER_TOLERANCE))
+        if outside.size:
+            sample = int(outside[0])
+            raise InvalidParam(
+                "recording",
+                f"sample {sample + 1} (t {recording.t[sample]:g} s): gripper {angles[sample]:g} is "
+                f"outside its open..closed span [{low:g}, {high:g}]",
+            )
+        return recording
 
     def _play_result(
         self, goal: np.ndarray, duration: float, slowed: float, loops: int, measured: np.ndarray
@@ -642,11 +736,12 @@ class Controller:
         q = None if bus_state is None else bus_state.positions
         gripper = None if bus_state is None or self._arm.spec.gripper is None else bus_state.gripper
         loop_hz, jitter = self._loop_timing()
+        tool_position, tool_rpy = self._tool_pose(q)
         return ArmState(
             mode=published.mode,
             q=q,
             q_goal=published.q_goal,
-            tool_position=None if q is None else self._tool_position(q),
+            tool_position=tool_position,
             torque=published.torque,
             faults=published.faults,
             servos=() if bus_state is None else bus_state.servos,
@@ -656,6 +751,9 @@ class Controller:
             teaching=tuple(self._arm.joint_names[i] for i in published.teaching),
             time=None if bus_state is None else bus_state.timestamp,
             limp=published.limp,
+            gripper_angle=gripper,
+            tool_rpy=tool_rpy,
+            obstacles_version=self._obstacles.version,
         )
 
     def _loop_timing(self) -> tuple[float | None, float | None]:

@@ -67,7 +67,10 @@ def _speed(model: CollisionModel, arm: Arm) -> float:
 
 
 def _configurations(trajectory: Trajectory, times: np.ndarray) -> np.ndarray:
-    """The trajectory's setpoints at ``times`` (M, dof)."""
+    """The trajectory's setpoints at ``times`` (M, dof): all at once where it can (``positions``), else one by one."""
+    positions = getattr(trajectory, "positions", None)
+    if positions is not None:
+        return positions(times)
     return np.array([trajectory.sample(t)[0] for t in times]).reshape(len(times), -1)
 
 
@@ -84,9 +87,12 @@ def _cleared(model: CollisionModel, arm: Arm, coarse: np.ndarray, q: np.ndarray)
     return np.all(lowest >= allowance, axis=1)
 
 
-def check_trajectory(arm: Arm, trajectory: Trajectory, kind: str) -> None:
-    """Raise CollisionError if the trajectory comes closer than the margin anywhere (see the module doc)."""
-    model = collision_model(arm)
+def check_trajectory(arm: Arm, trajectory: Trajectory, kind: str, model: CollisionModel | None = None) -> None:
+    """Raise CollisionError if the trajectory comes closer than the margin anywhere (see the module doc).
+
+    ``model``: the arm's collision model to check with (default: with the config's obstacles).
+    """
+    model = collision_model(arm) if model is None else model
     if not model.pairs:
         return
     coarse = sample_times(model, arm, trajectory.duration, RESOLUTION * COARSE)

@@ -16,6 +16,7 @@ from armd.control.loop import TRANSITIONS, Command, Mode, park_pose, refusal
 from armd.control.requests import REQUESTER, Motion
 from armd.errors import (
     BusCommandError,
+    CollisionError,
     FaultLatchedError,
     InvalidParam,
     MotionInterrupted,
@@ -25,7 +26,7 @@ from armd.errors import (
 from armd.ik.target import make_target
 from armd.motion.profile import full_acceleration, scaled_limits
 from armd.rpc import to_json
-from armd.spec import ControllerSpec
+from armd.spec import BoxSpec, ControllerSpec, ObstacleSpec, Origin
 from tests.support.fake_bus import FakeBus, FakeClock
 from tests.support.motion_checks import assert_acceleration_within, assert_interrupted
 
@@ -439,6 +440,36 @@ def test_unreachable_reach_refuses_with_the_closest_distance_and_nothing_moves()
     assert caught.value.data["closest_distance"] > 0.5 and len(caught.value.data["q"]) == ARM.dof
     run(controller, clock, 5)
     assert all(np.array_equal(w, ARM.rest) for w in bus.writes)
+
+
+def test_a_reach_only_colliding_poses_meet_is_refused_as_a_collision_and_nothing_moves() -> None:
+    controller, bus, clock = make(torque=True)
+    with pytest.raises(CollisionError) as caught:
+        controller.reach(make_target([0.3, 0.0, -0.1]))  # under the table
+    assert caught.value.data["pair"] == ["ee_gripper_link", "floor"] and caught.value.data["clearance"] < 0.0
+    run(controller, clock, 5)
+    assert all(np.array_equal(w, ARM.rest) for w in bus.writes)
+
+
+def test_a_servo_target_only_colliding_poses_meet_is_ignored_naming_the_pair() -> None:
+    controller, _bus, _clock = make(torque=True)
+    with pytest.raises(UnreachableError) as caught:
+        controller.servo(target=make_target([0.3, 0.0, -0.1]))
+    data = caught.value.data
+    assert data["reason"] == "collision" and data["pair"] == ["ee_gripper_link", "floor"]
+    assert "collides" in str(caught.value) and ARM.clearance.value(np.array(data["q"])) >= 0.0
+    json.dumps(data)
+
+
+def test_a_reach_solves_clear_of_the_run_time_obstacles_too() -> None:
+    controller, _bus, _clock = make(torque=True)
+    assert controller._ik_constraints() is None  # the arm's own clearance (config shapes and obstacles)
+    crate = ObstacleSpec("crate", BoxSpec(size=(0.1, 0.1, 0.1), origin=Origin(xyz=(0.3, 0.0, 0.05))))
+    controller.set_obstacles((crate,))
+    (constraint,) = controller._ik_constraints()
+    assert ("ee_gripper_link", "crate") in constraint.model.pairs
+    inside = ARM.ik([0.3, 0.0, 0.05], constraints=())
+    assert constraint.value(inside.q) < 0.0 <= ARM.clearance.value(inside.q)
 
 
 def test_allow_closest_moves_to_the_closest_pose_and_says_not_reached() -> None:
