@@ -5,10 +5,12 @@ state-notification throughput with many subscribers (and the loop rate meanwhile
     python bench/service_bench.py --memory-s 600    # the 10-minute run
 
     python bench/service_bench.py --stop            # only: stop latency under floods
+    python bench/service_bench.py --silent          # only: memory with 150 clients that never read
 
 Targets: round trip p99 <= 5 ms (WebSocket: <= 10 ms); stop to the first braking setpoint p99 <= 15 ms
 under every flood; `armd state` <= 150 ms; loop rate unaffected by 100 subscribers, loop jitter by
-10 web clients at 30 Hz; resident memory <= 120 MB and flat over the run. Prints a table; asserts nothing.
+10 web clients at 30 Hz; resident memory <= 120 MB and flat over the run, bounded while 150 clients
+pipeline requests and never read, and given back after. Prints a table; asserts nothing.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections import deque
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -242,6 +245,8 @@ STOP_TRIALS = 25
 STOP_MOVE_S = 0.4  # how long the arm moves before each stop [s]
 FLOOD_CONNECTIONS = 150
 FLOOD_PIPELINED = 3000
+WATCHED_CYCLES = 1000  # the control cycles a BrakeWatch keeps (10 s at 100 Hz)
+GOAL_TOLERANCE = 1e-6  # [rad]
 
 FLOOD_SCRIPT = r"""
 import json, socket, sys, time
@@ -300,33 +305,44 @@ FLOODS = {
 }  # fmt: skip
 
 
-class RecordingBus:
-    """The service's bus with every setpoint write time-stamped (what the servos were told, and when)."""
+class BrakeWatch:
+    """A tick listener on the controller: when each cycle ended and the joint goal it published.
 
-    def __init__(self, bus: Any) -> None:
-        self._bus = bus
-        self.writes: list[tuple[float, Any]] = []
+    The cycle that takes a stop plans the brake, writes its first (decelerating) setpoint and then
+    publishes the brake's end as the goal: the first cycle after a stop whose goal is no longer
+    the move's target is when the servos were first told to brake.
+    """
 
-    def write_positions(self, q: Any) -> Any:
-        """Record, then send, one cycle's setpoints."""
-        self.writes.append((time.monotonic(), q.copy()))
-        return self._bus.write_positions(q)
+    def __init__(self, controller: Any) -> None:
+        self._controller = controller
+        self.cycles: deque[tuple[float, Any]] = deque(maxlen=WATCHED_CYCLES)
+        controller.add_tick_listener(self._tick)
 
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._bus, name)
+    def _tick(self) -> None:
+        """After each cycle (loop thread): its time and goal."""
+        self.cycles.append((time.monotonic(), self._controller.state().q_goal))
 
-
-def first_deceleration(writes: list[tuple[float, Any]], after: float) -> float | None:
-    """When the first setpoint after ``after`` stepped less far than the one before it (the brake began)."""
-    import numpy as np
-
-    for (_, q0), (_, q1), (t2, q2) in zip(writes, writes[1:], writes[2:], strict=False):
-        if t2 > after and np.max(np.abs(q2 - q1)) < np.max(np.abs(q1 - q0)) - 1e-9:
-            return t2
-    return None
+    def braked(self, after: float, target: list[float]) -> float | None:
+        """When the first cycle after ``after`` ended whose goal was not ``target`` (None: none yet)."""
+        for when, goal in list(self.cycles):
+            if when > after and goal is not None and abs(goal[0] - target[0]) > GOAL_TOLERANCE:
+                return when
+        return None
 
 
-def stop_latencies(bus: RecordingBus, path: str, arm: Any, trials: int) -> list[float]:
+def recover(client: ArmClient, attempts: int = 20) -> None:
+    """Clear faults and hold again (a servo that timed out on a loaded machine answers again soon)."""
+    for _ in range(attempts):
+        try:
+            client.clear_faults()
+            client.torque(True)
+            return
+        except FaultLatchedError:
+            time.sleep(0.5)
+    raise RuntimeError("the simulated arm did not come back from its faults")
+
+
+def stop_latencies(watch: BrakeWatch, path: str, arm: Any, trials: int) -> list[float]:
     """Stop latency [ms] of ``trials`` stops, each sent while joint 0 moves at full speed."""
     latencies = []
     with ArmClient(path) as client:
@@ -336,14 +352,13 @@ def stop_latencies(bus: RecordingBus, path: str, arm: Any, trials: int) -> list[
             try:
                 client.move_joints(far, speed=1.0, wait=False)
             except FaultLatchedError:  # a simulated servo timed out on a loaded machine: clear, skip this trial
-                client.clear_faults()
-                client.torque(True)
+                recover(client)
                 continue
             time.sleep(STOP_MOVE_S)
             sent = time.monotonic()
             client.stop()
             deadline = sent + 2.0
-            while (braked := first_deceleration(bus.writes[-400:], sent)) is None and time.monotonic() < deadline:
+            while (braked := watch.braked(sent, far)) is None and time.monotonic() < deadline:
                 time.sleep(0.005)
             if braked is not None:
                 latencies.append((braked - sent) * 1000.0)
@@ -363,9 +378,9 @@ def stop_under_floods(config: str, trials: int) -> list[tuple[str, str, str]]:
     rows = []
     with tempfile.TemporaryDirectory(prefix="armd-bench-", dir="/tmp") as directory, open_bus(
         arm, sim=True, port=None
-    ) as real_bus:
-        bus = RecordingBus(real_bus)
+    ) as bus:
         controller = start_controller(arm, bus)
+        watch = BrakeWatch(controller)
         methods = Methods(controller)
         path = os.path.join(directory, "armd.sock")
         try:
@@ -381,7 +396,7 @@ def stop_under_floods(config: str, trials: int) -> list[tuple[str, str, str]]:
                         )
                         time.sleep(1.0)  # let the flood build up
                     try:
-                        latencies = stop_latencies(bus, path, arm, trials)
+                        latencies = stop_latencies(watch, path, arm, trials)
                     finally:
                         if flooder is not None:
                             flooder.kill()
@@ -395,6 +410,38 @@ def stop_under_floods(config: str, trials: int) -> list[tuple[str, str, str]]:
     return rows
 
 
+SILENT_FLOOD_S = 15.0  # how long the silent clients flood [s]
+SILENT_AFTER_S = 5.0  # how long after they are gone memory is measured [s]
+RSS_SAMPLE_S = 0.25
+
+
+def silent_clients_memory(process: subprocess.Popen[bytes], path: str) -> tuple[str, str, str]:
+    """A row: the service's RSS before, at its peak while FLOOD_CONNECTIONS clients pipeline FLOOD_PIPELINED
+    requests each and never read a reply, SILENT_AFTER_S after they are gone, and the same again for a
+    second flood (memory the first one left to the allocator is reused, not added to)."""
+    figures = [rss_mib(process.pid)]
+    for _ in range(2):
+        flooder = subprocess.Popen(
+            [sys.executable, "-c", FLOOD_SCRIPT, path, "pipeline", str(FLOOD_CONNECTIONS), str(FLOOD_PIPELINED)],
+            stderr=subprocess.DEVNULL,
+        )
+        peak = figures[-1]
+        try:
+            until = time.monotonic() + SILENT_FLOOD_S
+            while time.monotonic() < until:
+                peak = max(peak, rss_mib(process.pid))
+                time.sleep(RSS_SAMPLE_S)
+        finally:
+            flooder.kill()
+            flooder.wait()
+        time.sleep(SILENT_AFTER_S)  # a benchmark's measuring window, not a test's wait
+        with ArmClient(path) as client:
+            client.state()  # the service still answers
+        figures += [peak, rss_mib(process.pid)]
+    return (f"RSS before / peak / after {FLOOD_CONNECTIONS} clients x {FLOOD_PIPELINED} unread, twice",
+            " / ".join(f"{value:.0f}" for value in figures) + " MiB", "bounded")  # fmt: skip
+
+
 def main() -> int:
     """Run every measurement and print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -402,9 +449,14 @@ def main() -> int:
     parser.add_argument("--memory-s", type=float, default=60.0, help="length of the memory run [s] (issue: 600)")
     parser.add_argument("--stop", action="store_true", help="only the stop latency under floods")
     parser.add_argument("--stop-trials", type=int, default=STOP_TRIALS, help="stops per flood")
+    parser.add_argument("--silent", action="store_true", help="only the memory with clients that never read")
     args = parser.parse_args()
     if args.stop:
         print_table(stop_under_floods(args.config, args.stop_trials))
+        return 0
+    if args.silent:
+        with service(args.config) as (process, path, _url):
+            print_table([silent_clients_memory(process, path)])
         return 0
     with service(args.config) as (process, path, url):
         startup_rss = rss_mib(process.pid)
@@ -435,6 +487,7 @@ def main() -> int:
         rows.append((f"resident memory over {args.memory_s:.0f} s: first / last / max",
                      f"{rss[0]:.1f} / {rss[-1]:.1f} / {max(rss):.1f} MiB", "flat"))  # fmt: skip
         rows.append(("faults latched during the memory run (cleared)", f"{faults}", "0"))
+        rows.append(silent_clients_memory(process, path))
     rows += stop_under_floods(args.config, args.stop_trials)
     print_table(rows)
     return 0
