@@ -187,6 +187,24 @@ def test_a_reach_from_the_form_moves_the_arm_and_the_view(page: Any, service: Se
     assert np.allclose(tool, target, atol=MAX_MEASURED_ERROR_M)
 
 
+def test_a_pose_saved_on_the_page_is_named_in_the_service_and_gone_back_to(page: Any, service: Service) -> None:
+    arm = load_arm(CONFIG)
+    with service.client() as client:
+        client.move_joints(list(np.array(arm.rest) + np.array([0.4, 0.0, 0.0, 0.0, 0.0, 0.0])))
+        saved_at = np.array(client.state()["q"])
+    page.fill("#pose-name", "by_the_page")
+    page.click("#pose-save")
+    wait_in_page(page, "[...document.getElementById('poses').options].some((o) => o.value === 'by_the_page')")
+    with service.client() as client:
+        assert np.allclose(client.poses()["poses"]["by_the_page"], saved_at, atol=0.002)  # measured again: a tick or so
+        client.home()
+    page.select_option("#poses", "by_the_page")
+    page.click("#pose-go")
+    wait_in_page(page, "document.getElementById('message').textContent === 'go to by_the_page: done'")
+    with service.client() as client:
+        assert np.allclose(client.state()["q"], saved_at, atol=0.01)
+
+
 def test_stop_stops_a_running_move(page: Any, service: Service) -> None:
     arm = load_arm(CONFIG)
     far = [*(np.array(arm.rest[:1]) + 1.0), *arm.rest[1:]]

@@ -274,7 +274,7 @@ function buildControls(config) {
     app.previewing = false;
     app.view.set({ previewQ: null });
   };
-  setupPoses(config);
+  setupPoses();
   if (config.gripper) {
     $("gripper-panel").hidden = false;
     $("gripper-open").onclick = () => act("gripper open", "gripper", { action: "open" });
@@ -301,31 +301,25 @@ function showSliderValues() {
   });
 }
 
-// Named poses: the config's (through `home`), and poses saved in this browser (through `move_joints`).
-function savedPoses() {
-  return JSON.parse(localStorage.getItem(`armd-poses-${app.config.name}`) || "{}");
-}
-
-function setupPoses(config) {
-  const fill = () => {
-    const select = $("poses");
-    const options = [["home:", "rest"], ...Object.keys(config.poses).map((name) => [`home:${name}`, name])];
-    Object.keys(savedPoses()).forEach((name) => options.push([`saved:${name}`, `${name} (saved here)`]));
-    select.replaceChildren(...options.map(([value, text]) => Object.assign(document.createElement("option"), { value, textContent: text })));
+// Named poses: the service's pose book (the config's poses and those saved since, by `set_pose`),
+// gone to with `home`. Saving names the measured pose in the service; `armd pose save NAME` also
+// writes it into the config file, which the page cannot reach.
+function setupPoses() {
+  const fill = async () => {
+    const listed = await act("list poses", "poses", {});
+    if (!listed) return;
+    const options = [["", "rest"], ...Object.keys(listed.poses).map((name) => [name, name])];
+    $("poses").replaceChildren(...options.map(([value, text]) => Object.assign(document.createElement("option"), { value, textContent: text })));
   };
   fill();
   $("pose-go").onclick = () => {
-    const [kind, name] = $("poses").value.split(/:(.*)/s);
-    if (kind === "home") act(`go to ${name || "rest"}`, "home", name ? { pose: name } : {});
-    else act(`go to ${name}`, "move_joints", { q: savedPoses()[name] });
+    const name = $("poses").value;
+    act(`go to ${name || "rest"}`, "home", name ? { pose: name } : {});
   };
-  $("pose-save").onclick = () => {
+  $("pose-save").onclick = async () => {
     const name = $("pose-name").value.trim();
     if (!name) return say("save: give the pose a name", true);
-    if (!app.state || !allKnown(app.state.q)) return say("save: the pose is not known", true);
-    localStorage.setItem(`armd-poses-${config.name}`, JSON.stringify({ ...savedPoses(), [name]: app.state.q }));
-    fill();
-    say(`saved ${name} in this browser`);
+    if (await act(`save ${name}`, "set_pose", { name })) await fill();
   };
 }
 
