@@ -10,6 +10,7 @@ limits. Each is solved from the rest pose and from a seeded random seed. Then th
     python bench/ik_bench.py --nearest-only       # the nearest solution against SLSQP alone
     python bench/ik_bench.py --closed-form-only   # the closed form (wx250s full poses) alone
     python bench/ik_bench.py --unreachable-only   # positions beyond each arm's reach alone
+    python bench/ik_bench.py --oracle-only --n 10000  # every closed-form branch by FK, and lm on the same
 
 Besides the bundled configs, the arms include real arms' URDFs shipped as test fixtures
 (``URDF_ARMS``: a 7-DOF Franka Panda and a 6-DOF UR5), imported with ``armd.load_arm``.
@@ -170,6 +171,37 @@ def print_closed_form(count: int) -> None:
         print(f"{name:<24} {solved / count * 100:>7.2f}% {np.median(micro):>9.1f} {np.percentile(micro, 99):>9.1f}")
 
 
+ORACLE_ROWS = (("wx250s", "pose"), ("openmanipulator_x", "pose"), ("openmanipulator_x", "position"))
+
+
+def print_oracle(count: int) -> None:
+    """The closed forms as an oracle: on ``count`` reachable targets per row, the largest FK error of
+    any branch, and how often ``lm`` solves a target the closed form has a branch within the limits for."""
+    from armd.ik.closed_form.choice import ranked
+    from armd.ik.objective import Objective
+    from armd.ik.target import make_target
+
+    print(f"\n## closed form as an oracle, {count} reachable targets per row, from rest")
+    print(f"{'arm':<18} {'target':<9} {'branches':>9} {'max FK error':>13} {'in limits':>10} {'lm solved':>10}")
+    for name, kind in ORACLE_ROWS:
+        arm = load_bench_arm(name)
+        poses, _ = targets(arm, count, np.random.default_rng(TARGET_SEED))
+        branches, worst, exists, solved = 0, 0.0, 0, 0
+        for pose in poses:
+            target = make_target(pose[:3, 3], pose[:3, :3] if kind == "pose" else None)
+            solutions = arm.model.closed_form.solutions(target, arm.rest.tolist())
+            found = np.array(solutions.branches).reshape(-1, arm.dof)
+            reached = arm.fk(found)
+            error = reached - pose if kind == "pose" else reached[:, :3, 3] - pose[:3, 3]
+            branches += len(found)
+            worst = max(worst, float(np.abs(error).max(initial=0.0)))
+            objective = Objective(arm.chain, target, arm.model.settings, arm.model.limits(0.0), arm.rest)
+            if ranked(solutions, objective, arm.model.distance_weights):
+                exists += 1
+                solved += arm.ik(pose[:3, 3], target.rotation, method="lm").success
+        print(f"{name:<18} {kind:<9} {branches:>9} {worst:>13.2e} {exists:>10} {solved:>10}", flush=True)
+
+
 def print_unreachable(names: list[str], count: int) -> None:
     """Positions 5 % to 100 % beyond each arm's reach bound, in random directions, from rest: time per
     solve [ms] and restarts, then the same with the full 50 restarts for the closest-approach check."""
@@ -235,6 +267,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--nearest-only", action="store_true", help="only the nearest solution against SLSQP")
     parser.add_argument("--closed-form-only", action="store_true", help="only the closed-form table")
     parser.add_argument("--unreachable-only", action="store_true", help="only the out-of-reach table")
+    parser.add_argument("--oracle-only", action="store_true", help="only the closed forms against FK and lm")
     args = parser.parse_args(argv)
 
     print(
@@ -248,6 +281,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.closed_form_only:
         print_closed_form(args.n)
+        return 0
+    if args.oracle_only:
+        print_oracle(args.n)
         return 0
     if args.unreachable_only:
         print_unreachable(args.arms or [*bundled_configs(), *URDF_ARMS], args.n)

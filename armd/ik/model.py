@@ -11,7 +11,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from armd.ik.closed_form import SphericalWrist, detect
+from armd.ik.closed_form import Skeleton, detect
 from armd.ik.limits import JointLimits
 from armd.ik.target import make_settings
 from armd.kinematics.chain import Chain
@@ -39,7 +39,7 @@ class KinematicModel:
         named = [np.array(pose, dtype=float) for pose in spec.poses.values() if len(pose) == spec.dof]
         self.named = [self.rest, *named]
         self.distance_weights = distance_weights(spec)
-        self.closed_form: SphericalWrist | None = detect(self.chain)  # the skeleton with an analytic pose IK
+        self.closed_form: Skeleton | None = detect(self.chain)  # the skeleton with an analytic IK, if any
         self.base_point, self.reach = reach_bound(spec)
         self._limits: dict[float, JointLimits] = {}
         self._spread = np.empty((0, self.dof))

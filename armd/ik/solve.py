@@ -31,7 +31,7 @@ from armd.ik.nearest import Inequality, approach, feasible, nearest
 from armd.ik.objective import Attempt, Evaluation, Objective
 from armd.ik.priority import prioritise
 from armd.ik.result import IKResult
-from armd.ik.target import POSE, POSITION, IKInputError, make_seed, make_settings, make_target
+from armd.ik.target import POSITION, IKInputError, make_seed, make_settings, make_target
 
 LocalMethod = Callable[..., Attempt]  # (objective, q0, max_iterations, deadline, polish=False)
 
@@ -194,8 +194,8 @@ def solve(
         axis: a direction (3,) in the base frame for the tool's approach axis (e.g. (0, 0, -1)).
         seed: start configuration (dof,), normally the current pose (clipped into the limits);
             default the rest pose. It is also q_ref, the pose preferred among several solutions.
-        method: ``auto`` (default: the closed form for a full pose on an arm that has one, see
-            ``armd.ik.closed_form``; else Gauss–Newton straight from the seed, see
+        method: ``auto`` (default: the closed form where the arm and the target kind have one,
+            see ``armd.ik.closed_form``; else Gauss–Newton straight from the seed, see
             ``armd.ik.nearest.approach``; else ``lm``), ``lm``, ``jt``, ``ccd`` or ``scipy``.
         constraints: extra inequalities c(q) ≥ 0 (``armd.ik.nearest.Inequality``, e.g. a clearance)
             the nearest-solution stage keeps satisfied.
@@ -217,13 +217,9 @@ def solve(
     start = make_seed(seed, model.lower, model.upper, model.rest)
     objective = Objective(model.chain, target, settings, model.limits(settings.limit_margin), q_ref=start)
     if method == AUTO and not model.out_of_reach(target.position):
-        if model.closed_form is not None and target.kind == POSE:
-            at_seed = objective.evaluate(start)  # a seed on the solution is its own nearest
-            branch = at_seed if at_seed.converged and feasible(start, constraints) else None
-            if branch is None:
-                branch = best_branch(objective, model.closed_form, model.distance_weights, constraints)
-            if branch is not None:
-                return _result(branch, iterations=0, restarts=0, method=CLOSED_FORM, timed_out=False)
+        branch = closed_form_answer(model, objective, constraints)
+        if branch is not None:
+            return _result(branch, iterations=0, restarts=0, method=CLOSED_FORM, timed_out=False)
         found, spent = approach(objective, np.sqrt(model.distance_weights))
         if found is not None and feasible(found.q, constraints):
             found = nearest(objective, found, model.distance_weights, constraints)
@@ -240,6 +236,21 @@ def solve(
     if best.converged:
         best = nearest(objective, best, model.distance_weights, constraints)
     return _result(best, outcome.iterations, outcome.attempts - 1, method, outcome.timed_out)
+
+
+def closed_form_answer(
+    model: KinematicModel, objective: Objective, constraints: Sequence[Inequality]
+) -> Evaluation | None:
+    """The closed form's answer where the arm has one for the target's kind (``armd.ik.closed_form``), else None."""
+    if model.closed_form is None:
+        return None
+    solutions = model.closed_form.solutions(objective.target, objective.q_ref.tolist())
+    if solutions is None:
+        return None
+    at_seed = objective.evaluate(objective.q_ref)  # a seed on the solution is its own nearest
+    if at_seed.converged and feasible(at_seed.q, constraints):
+        return at_seed
+    return best_branch(objective, solutions, model.distance_weights, constraints)
 
 
 def _result(best: Evaluation, iterations: int, restarts: int, method: str, timed_out: bool) -> IKResult:

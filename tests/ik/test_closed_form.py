@@ -2,38 +2,22 @@
 
 from __future__ import annotations
 
-import dataclasses
 from functools import cache
 
 import numpy as np
 import pytest
 
 from armd import Arm, load_arm
-from armd.ik.closed_form import detect
-from armd.spec import ArmSpec
-from tests.support.chains import skewed_six
+from armd.ik.closed_form import SphericalWrist, detect
+from tests.support.chains import changed_joint, skewed_six
 from tests.support.urdf_arms import PANDA, UR5, UrdfChain
 
-ORACLE_TARGETS = 2000  # random reachable poses whose every branch FK checks
-NUMERICAL_TARGETS = 40  # of them, the ones the numerical solver must also solve
 FK_TOLERANCE = 1e-9  # [m] and rotation-matrix entries
 
 
 @cache
 def wx250s() -> Arm:
     return load_arm("wx250s")
-
-
-def changed_joint(spec: ArmSpec, index: int, **changes) -> ArmSpec:
-    """The spec with one joint's origin xyz, origin rpy or axis replaced."""
-    joint = spec.joints[index]
-    origin = dataclasses.replace(
-        joint.origin, **{key: value for key, value in changes.items() if key in ("xyz", "rpy")}
-    )
-    axis = changes.get("axis", joint.axis)
-    joints = list(spec.joints)
-    joints[index] = dataclasses.replace(joint, origin=origin, axis=axis)
-    return dataclasses.replace(spec, joints=tuple(joints))
 
 
 def urdf_arm(chain: UrdfChain) -> Arm:
@@ -44,7 +28,7 @@ def urdf_arm(chain: UrdfChain) -> Arm:
 
 def test_the_bundled_wx250s_qualifies_and_the_others_do_not():
     assert wx250s().model.closed_form is not None
-    assert load_arm("openmanipulator_x").model.closed_form is None  # four joints
+    assert not isinstance(load_arm("openmanipulator_x").model.closed_form, SphericalWrist)  # four joints
     assert Arm(skewed_six()).model.closed_form is None
     assert urdf_arm(UR5).model.closed_form is None  # its wrist axes do not meet
     assert urdf_arm(PANDA).model.closed_form is None  # seven joints
@@ -82,22 +66,6 @@ def test_variants_of_the_skeleton_qualify_and_their_branches_are_exact(index, ch
         branches = np.array(skeleton.branches(pose[:3, 3], pose[:3, :3], arm.rest))
         assert len(branches) == 8
         assert np.abs(arm.fk(branches) - pose).max() <= FK_TOLERANCE
-
-
-def test_every_branch_meets_the_pose_and_the_numerical_solver_agrees():
-    arm = wx250s()
-    skeleton = arm.model.closed_form
-    rng = np.random.default_rng(11)
-    poses = arm.fk(rng.uniform(arm.lower, arm.upper, size=(ORACLE_TARGETS, arm.dof)))
-    for pose in poses:
-        branches = np.array(skeleton.branches(pose[:3, 3], pose[:3, :3], arm.rest))
-        assert len(branches) >= 1
-        assert np.abs(arm.fk(branches) - pose).max() <= FK_TOLERANCE
-    for pose in poses[:NUMERICAL_TARGETS]:
-        closed = arm.ik(pose[:3, 3], pose[:3, :3])
-        numerical = arm.ik(pose[:3, 3], pose[:3, :3], method="lm")
-        assert closed.success and closed.method == "closed_form"
-        assert numerical.success
 
 
 def test_auto_answers_with_the_branch_nearest_the_seed():

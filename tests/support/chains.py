@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from armd.spec import ArmSpec, JointSpec, Limits, Origin, ToolSpec
@@ -31,3 +32,33 @@ def skewed_six() -> ArmSpec:
         for i, axis in enumerate(axes)
     )
     return ArmSpec("skewed", joints, tool=ToolSpec(origin=Origin((0.05, 0.0, 0.02), (0.0, 0.3, 0.0))), rest=(0.0,) * 6)
+
+
+def yaw_pitches_roll() -> ArmSpec:
+    """A 5-DOF PincherX/ReactorX-class arm: waist, shoulder, elbow, wrist pitch, then a wrist roll
+    about the forearm through the tool point (the closed form's ``planar`` skeleton with a roll)."""
+    joints = (
+        revolute("waist", xyz=(0.0, 0.0, 0.065), limit=math.pi),
+        revolute("shoulder", xyz=(0.0, 0.0, 0.039), axis=(0, 1, 0), limit=1.9),
+        revolute("elbow", xyz=(0.05, 0.0, 0.2), axis=(0, 1, 0), limit=2.0),
+        revolute("wrist_angle", xyz=(0.2, 0.0, 0.0), axis=(0, 1, 0), limit=1.8),
+        revolute("wrist_rotate", xyz=(0.065, 0.0, 0.0), axis=(1, 0, 0), limit=math.pi),
+    )
+    tool = ToolSpec(origin=Origin((0.1, 0.0, 0.0)), approach=(1.0, 0.0, 0.0))
+    return ArmSpec("yaw_pitches_roll", joints, tool=tool, rest=(0.0, -0.5, 0.5, 0.3, 0.0))
+
+
+def changed_joint(spec: ArmSpec, index: int, **changes) -> ArmSpec:
+    """The spec with one joint's origin ``xyz``, origin ``rpy`` or ``axis`` replaced (a near miss, a variant)."""
+    joint = spec.joints[index]
+    origin = dataclasses.replace(
+        joint.origin, **{key: value for key, value in changes.items() if key in ("xyz", "rpy")}
+    )
+    joints = list(spec.joints)
+    joints[index] = dataclasses.replace(joint, origin=origin, axis=changes.get("axis", joint.axis))
+    return dataclasses.replace(spec, joints=tuple(joints))
+
+
+def changed_tool(spec: ArmSpec, xyz) -> ArmSpec:
+    """The spec with the tool point moved to ``xyz`` in the last joint's frame."""
+    return dataclasses.replace(spec, tool=dataclasses.replace(spec.tool, origin=Origin(tuple(xyz))))
