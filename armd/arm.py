@@ -90,9 +90,11 @@ class Arm:
         """
         return solve(self.model, position, rotation, axis=axis, seed=seed, method=method, **options)
 
-    def ik_batch(self, positions: Any, rotations: Any = None, *, seeds: Any = None) -> BatchIKResult:
-        """Solve many targets at once, vectorised over the batch (see ``armd.ik.solve_batch``)."""
-        return solve_batch(self.model, positions, rotations, seeds=seeds)
+    def ik_batch(
+        self, positions: Any, rotations: Any = None, *, seeds: Any = None, method: str = "auto"
+    ) -> BatchIKResult:
+        """Solve many targets, each as ``ik`` would, vectorised where it can be (see ``armd.ik.solve_batch``)."""
+        return solve_batch(self.model, positions, rotations, seeds=seeds, method=method)
 
     def __repr__(self) -> str:
         return f"Arm({self.spec.name!r}, dof={self.dof}, source={self.spec.source!r})"

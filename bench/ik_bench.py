@@ -11,6 +11,7 @@ limits. Each is solved from the rest pose and from a seeded random seed. Then th
     python bench/ik_bench.py --closed-form-only   # the closed form (wx250s full poses) alone
     python bench/ik_bench.py --unreachable-only   # positions beyond each arm's reach alone
     python bench/ik_bench.py --oracle-only --n 10000  # every closed-form branch by FK, and lm on the same
+    python bench/ik_bench.py --batch-sizes-only   # ik_batch against ik in a loop, 1 to 1000 targets
 
 Besides the bundled configs, the arms include real arms' URDFs shipped as test fixtures
 (``URDF_ARMS``: a 7-DOF Franka Panda and a 6-DOF UR5), imported with ``armd.load_arm``.
@@ -105,12 +106,12 @@ def bench_single(arm: Arm, method: str, kind: str, poses: np.ndarray, seeds: np.
     }
 
 
-def bench_batch(arm: Arm, kind: str, poses: np.ndarray, seeds: np.ndarray | None) -> dict:
+def bench_batch(arm: Arm, kind: str, poses: np.ndarray, seeds: np.ndarray | None, method: str = "auto") -> dict:
     """Solve all targets in one ``ik_batch`` call; solves per second and rate."""
     rotations = poses[:, :3, :3] if kind == "pose" else None
     gc.collect()  # the single solves before leave garbage whose collection would land in this call
     start = time.perf_counter()
-    result = arm.ik_batch(poses[:, :3, 3], rotations, seeds=seeds)
+    result = arm.ik_batch(poses[:, :3, 3], rotations, seeds=seeds, method=method)
     elapsed = time.perf_counter() - start
     return {
         "rate": result.solve_rate,
@@ -145,6 +146,47 @@ def bench_nearest(arm: Arm, kind: str, count: int, rng: np.random.Generator) -> 
         "median": float(np.median(times_ms)),
         "p99": float(np.percentile(times_ms, 99)),
     }
+
+
+BATCH_SIZE_ROWS = (("wx250s", "pose"), ("wx250s", "position"), ("openmanipulator_x", "position"), ("panda", "pose"))
+BATCH_SIZES = (1, 10, 100, 1000)
+
+
+def print_batch_sizes(repeats: int) -> None:
+    """``ik_batch`` against ``ik`` in a loop on the same targets from random seeds, at each of BATCH_SIZES:
+    solves per second of each (the best of ``repeats`` runs, at least 1000 solves per run)."""
+    print(f"\n## ik_batch against ik in a loop (method auto, random seeds), solves/s, best of {repeats}")
+    print(f"{'arm':<18} {'target':<9} {'N':>6} {'ik loop':>9} {'ik_batch':>9} {'same q':>7}")
+    for name, kind in BATCH_SIZE_ROWS:
+        arm = load_bench_arm(name)
+        for size in BATCH_SIZES:
+            calls = max(1, 1000 // size) if name != "panda" else max(1, 200 // size)
+            poses, seeds = targets(arm, size * calls, np.random.default_rng(TARGET_SEED))
+            chunks = [(poses[i : i + size], seeds[i : i + size]) for i in range(0, size * calls, size)]
+            rotations = (lambda block: block[:, :3, :3]) if kind == "pose" else (lambda block: None)
+            loop_best = batch_best = 0.0
+            same = True
+            for _ in range(repeats):
+                gc.collect()
+                start = time.perf_counter()
+                looped = [
+                    arm.ik(pose[:3, 3], seed=seed, **target_arguments(arm, pose, kind))
+                    for block, block_seeds in chunks
+                    for pose, seed in zip(block, block_seeds, strict=True)
+                ]
+                loop_best = max(loop_best, size * calls / (time.perf_counter() - start))
+                gc.collect()
+                start = time.perf_counter()
+                batched = [
+                    arm.ik_batch(block[:, :3, 3], rotations(block), seeds=block_seeds) for block, block_seeds in chunks
+                ]
+                batch_best = max(batch_best, size * calls / (time.perf_counter() - start))
+                q_batch = np.concatenate([result.q for result in batched])
+                same &= bool(np.allclose(q_batch, np.array([result.q for result in looped]), atol=1e-9))
+            print(
+                f"{name:<18} {kind:<9} {size:>6} {loop_best:>9.0f} {batch_best:>9.0f} {'yes' if same else 'no':>7}",
+                flush=True,
+            )
 
 
 def print_closed_form(count: int) -> None:
@@ -268,6 +310,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--closed-form-only", action="store_true", help="only the closed-form table")
     parser.add_argument("--unreachable-only", action="store_true", help="only the out-of-reach table")
     parser.add_argument("--oracle-only", action="store_true", help="only the closed forms against FK and lm")
+    parser.add_argument("--batch-sizes-only", action="store_true", help="only ik_batch against an ik loop by size")
     args = parser.parse_args(argv)
 
     print(
@@ -281,6 +324,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.closed_form_only:
         print_closed_form(args.n)
+        return 0
+    if args.batch_sizes_only:
+        print_batch_sizes(3)
         return 0
     if args.oracle_only:
         print_oracle(args.n)
@@ -310,20 +356,22 @@ def main(argv: list[str] | None = None) -> int:
                     )
         if args.no_batch:
             continue
-        print(f"\nbatched (ik_batch, lm), {args.batch_n} targets per call")
-        print(f"{'target':<9} {'start':<7} {'solved':>8} {'solves/s':>9} {'iters':>6}")
-        for kind in [k for k in kinds if k != "axis"]:
-            poses, seeds = targets(arm, args.batch_n, np.random.default_rng(TARGET_SEED))
-            bench_batch(arm, kind, poses[:16], None)  # warm up
-            for start, start_seeds in (("rest", None), ("random", seeds)):
-                row = bench_batch(arm, kind, poses, start_seeds)
-                print(
-                    f"{kind:<9} {start:<7} {row['rate'] * 100:>7.2f}% {row['per_second']:>9.0f} "
-                    f"{row['iterations']:>6.1f}",
-                    flush=True,
-                )
+        print(f"\nbatched (ik_batch), {args.batch_n} targets per call")
+        print(f"{'method':<7} {'target':<9} {'start':<7} {'solved':>8} {'solves/s':>9} {'iters':>6}")
+        for method in ("auto", "lm"):
+            for kind in [k for k in kinds if k != "axis"]:
+                poses, seeds = targets(arm, args.batch_n, np.random.default_rng(TARGET_SEED))
+                bench_batch(arm, kind, poses[:16], None, method)  # warm up
+                for start, start_seeds in (("rest", None), ("random", seeds)):
+                    row = bench_batch(arm, kind, poses, start_seeds, method)
+                    print(
+                        f"{method:<7} {kind:<9} {start:<7} {row['rate'] * 100:>7.2f}% {row['per_second']:>9.0f} "
+                        f"{row['iterations']:>6.1f}",
+                        flush=True,
+                    )
     if args.arms is None:
         print_closed_form(args.n)
+        print_batch_sizes(3)
         print_unreachable([*bundled_configs(), *URDF_ARMS], args.n)
         print_nearest(args.nearest_n)
     return 0

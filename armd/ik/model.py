@@ -7,6 +7,7 @@ arrays once, not from the spec on each call.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 
 import numpy as np
@@ -47,7 +48,8 @@ class KinematicModel:
     def out_of_reach(self, position: np.ndarray) -> bool:
         """Whether no configuration can put the tool at ``position``: it lies beyond ``reach`` of
         the first joint's origin (a proof, not a guess: see ``reach_bound``)."""
-        return float(np.linalg.norm(position - self.base_point)) > self.reach
+        x, y, z = (position - self.base_point).tolist()
+        return math.sqrt(x * x + y * y + z * z) > self.reach
 
     def restarts_for(self, position: np.ndarray, restarts: int) -> int:
         """How many restarts a target deserves: none beyond UNREACHABLE_RESTARTS when it is out of

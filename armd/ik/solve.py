@@ -247,9 +247,6 @@ def closed_form_answer(
     solutions = model.closed_form.solutions(objective.target, objective.q_ref.tolist())
     if solutions is None:
         return None
-    at_seed = objective.evaluate(objective.q_ref)  # a seed on the solution is its own nearest
-    if at_seed.converged and feasible(at_seed.q, constraints):
-        return at_seed
     return best_branch(objective, solutions, model.distance_weights, constraints)
 
 

@@ -62,6 +62,19 @@ def rotation_about(axis: Vector, angle: float) -> Rotation:
     )  # fmt: skip
 
 
+def turned_back(axis: Vector, angle: float, v: Vector) -> Vector:
+    """Rot(axis, angle)ᵀ v: v turned by −angle about the unit ``axis`` (Rodrigues)."""
+    c, s = math.cos(angle), math.sin(angle)
+    kx, ky, kz = axis
+    x, y, z = v
+    along = (kx * x + ky * y + kz * z) * (1.0 - c)
+    return (
+        x * c - (ky * z - kz * y) * s + kx * along,
+        y * c - (kz * x - kx * z) * s + ky * along,
+        z * c - (kx * y - ky * x) * s + kz * along,
+    )
+
+
 def turn_angle(axis: Vector, start: Vector, end: Vector, default: float) -> float:
     """The angle about ``axis`` that turns ``start`` toward ``end`` (Paden–Kahan subproblem 1).
 
@@ -153,6 +166,10 @@ def into_limits(q: list[float], lower: list[float], upper: list[float], seed: li
     """q with each angle moved by whole turns into [lower, upper], nearest the seed; None if one cannot be."""
     placed = []
     for angle, low, high, near in zip(q, lower, upper, seed, strict=True):
+        alone = angle - TURN < low - GEOMETRY_TOLERANCE and angle + TURN > high + GEOMETRY_TOLERANCE
+        if alone and low <= angle <= high:
+            placed.append(angle)  # within the limits, and no other turn is: the usual case, at once
+            continue
         candidate = angle + TURN * math.ceil((low - angle) / TURN - GEOMETRY_TOLERANCE)
         best = None
         while candidate <= high + GEOMETRY_TOLERANCE:

@@ -31,13 +31,12 @@ from armd.ik.closed_form.geometry import (
     Rotation,
     Vector,
     apply,
-    apply_transposed,
     cross,
     dot,
     line_distance,
     parallel,
-    rotation_about,
     turn_angle,
+    turned_back,
     two_link,
     vector,
 )
@@ -69,27 +68,25 @@ class SphericalWrist:
 
     def branches(self, position: np.ndarray, rotation: np.ndarray, seed: list[float]) -> list[list[float]]:
         """Every solution (up to 8) of the pose, angles in (−π, π]; singular joints take the seed's value."""
-        wanted_total: Rotation = tuple((rotation @ self.tool_rotation.T).ravel().tolist())
+        a1, a2, a6 = self.axes[0], self.axes[1], self.axes[5]
+        total: Rotation = tuple((rotation @ self.tool_rotation.T).ravel().tolist())
         px, py, pz = position.tolist()
         tx, ty, tz = apply(tuple(rotation.ravel().tolist()), self.wrist_in_tool)
+        sixth, reference = apply(total, a6), apply(total, self.roll_reference)  # R R₀ᵀ of both
         solutions = []
         for q1, point in self.plane.yaws((px + tx, py + ty, pz + tz), seed[0]):
+            sixth_yawed, reference_yawed = turned_back(a1, q1, sixth), turned_back(a1, q1, reference)
             for q2, q3 in two_link(self.upper_arm, self.forearm, point - self.shoulder, self.elbow_sign):
-                solutions.extend(self._wrist(q1, q2, q3, wanted_total, seed))
+                # E₂E₃ is one rotation about the pitch axis, by q2 + q3 (q2 − q3 when joint 3's axis is reversed).
+                pitch = q2 + self.elbow_sign * q3
+                pointing, wanted = turned_back(a2, pitch, sixth_yawed), turned_back(a2, pitch, reference_yawed)
+                solutions.extend([q1, q2, q3, *wrist] for wrist in self._wrist(pointing, wanted, seed))
         return solutions
 
-    def _wrist(self, q1: float, q2: float, q3: float, total: Rotation, seed: list[float]) -> list[list[float]]:
-        """The wrist's branches (q4, q5, q6) completing (q1, q2, q3) to ``total`` = R R₀ᵀ."""
-        a1, a2, _, a4, a5, a6 = self.axes
-        # E₂E₃ is one rotation about the pitch axis, by q2 + q3 (or q2 − q3 when joint 3's axis is reversed).
-        yaw = rotation_about(a1, q1)
-        pitch = rotation_about(a2, q2 + self.elbow_sign * q3)
-
-        def wrist_of(v: Vector) -> Vector:
-            """E₄E₅E₆ v = (E₁E₂E₃)ᵀ R R₀ᵀ v."""
-            return apply_transposed(pitch, apply_transposed(yaw, apply(total, v)))
-
-        pointing = wrist_of(a6)  # where E₄E₅ must turn the sixth axis (E₆ leaves it)
+    def _wrist(self, pointing: Vector, wanted: Vector, seed: list[float]) -> list[tuple[float, float, float]]:
+        """The wrist's branches (q4, q5, q6) with E₄E₅E₆ a6 = ``pointing`` and E₄E₅E₆ r = ``wanted``
+        (r the roll reference): Q = (E₁E₂E₃)ᵀ R R₀ᵀ applied to both."""
+        _, _, _, a4, a5, a6 = self.axes
         normal = cross(a4, a5)
         gram, sixth = dot(a4, a5), dot(a5, a6)
         along = dot(a4, pointing)
@@ -101,7 +98,6 @@ class SphericalWrist:
             return []
         gamma = math.sqrt(max(0.0, squared))
         reference = self.roll_reference
-        reference_wanted = wrist_of(reference)
         found = []
         for sign in (1.0, -1.0) if gamma > 0.0 else (1.0,):
             g = sign * gamma
@@ -113,10 +109,8 @@ class SphericalWrist:
             q4 = turn_angle(a4, middle, pointing, seed[3])
             q5 = turn_angle(a5, a6, middle, seed[4])
             # E₆ r = (E₄E₅)ᵀ E₄E₅E₆ r for the reference r across the sixth axis.
-            undone = apply_transposed(rotation_about(a4, q4), reference_wanted)
-            turned = apply_transposed(rotation_about(a5, q5), undone)
-            q6 = turn_angle(a6, reference, turned, seed[5])
-            found.append([q1, q2, q3, q4, q5, q6])
+            turned = turned_back(a5, q5, turned_back(a4, q4, wanted))
+            found.append((q4, q5, turn_angle(a6, reference, turned, seed[5])))
         return found
 
 

@@ -1,0 +1,63 @@
+"""ik_batch answers each row as ik would: the closed form vectorised where it applies, the rest row by row."""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pytest
+
+from armd import Arm, load_arm
+from armd.ik import IKInputError
+
+ROWS = 60
+
+
+@cache
+def arm_named(name: str) -> Arm:
+    return load_arm(name)
+
+
+def _targets(arm: Arm, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    poses = arm.fk(rng.uniform(arm.lower, arm.upper, size=(ROWS, arm.dof)))
+    seeds = rng.uniform(arm.lower, arm.upper, size=(ROWS, arm.dof))
+    return poses, seeds
+
+
+@pytest.mark.parametrize("name, kind", [("wx250s", "pose"), ("wx250s", "position"), ("openmanipulator_x", "position")])
+def test_a_batch_gives_each_row_what_ik_gives_it(name, kind):
+    arm = arm_named(name)
+    poses, seeds = _targets(arm, 31)
+    positions = poses[:, :3, 3].copy()
+    positions[:3] = [3.0, 0.0, 0.5]  # out of reach: the numerical solver's rows, inside the batch
+    rotations = poses[:, :3, :3] if kind == "pose" else None
+    batch = arm.ik_batch(positions, rotations, seeds=seeds)
+    for row in range(3, ROWS):  # the far rows' end-game may meet the wall-clock cap on a busy machine
+        single = arm.ik(positions[row], None if rotations is None else rotations[row], seed=seeds[row])
+        assert np.allclose(batch.q[row], single.q, atol=1e-9)
+        assert batch.success[row] == single.success
+        assert batch.position_error[row] == pytest.approx(single.position_error, abs=1e-12)
+        assert batch.rotation_error[row] == pytest.approx(single.rotation_error, abs=1e-9)
+    assert not batch.success[:3].any() and np.all(batch.position_error[:3] > 2.0) and batch.success[3:].all()
+
+
+def test_a_seed_on_its_pose_stays_in_a_batch_as_in_a_single_solve():
+    arm = arm_named("wx250s")
+    rng = np.random.default_rng(32)
+    q = rng.uniform(arm.lower, arm.upper, size=(ROWS, arm.dof))
+    poses = arm.fk(q)
+    batch = arm.ik_batch(poses[:, :3, 3], poses[:, :3, :3], seeds=q)
+    assert np.array_equal(batch.q, q)
+
+
+def test_the_vectorised_lm_is_still_there_as_method_lm():
+    arm = arm_named("wx250s")
+    poses, seeds = _targets(arm, 33)
+    batch = arm.ik_batch(poses[:, :3, 3], poses[:, :3, :3], seeds=seeds, method="lm")
+    assert batch.solve_rate >= 0.98 and batch.iterations.sum() > 0
+
+
+def test_an_unknown_batch_method_is_refused():
+    with pytest.raises(IKInputError, match=r"^method:"):
+        arm_named("wx250s").ik_batch(np.zeros((2, 3)), method="newton")
