@@ -73,7 +73,7 @@ class SphericalWrist:
         px, py, pz = position.tolist()
         tx, ty, tz = apply(tuple(rotation.ravel().tolist()), self.wrist_in_tool)
         sixth, reference = apply(total, a6), apply(total, self.roll_reference)  # R R₀ᵀ of both
-        solutions = []
+        solutions: list[list[float]] = []
         for q1, point in self.plane.yaws((px + tx, py + ty, pz + tz), seed[0]):
             sixth_yawed, reference_yawed = turned_back(a1, q1, sixth), turned_back(a1, q1, reference)
             for q2, q3 in two_link(self.upper_arm, self.forearm, point - self.shoulder, self.elbow_sign):
