@@ -11,7 +11,7 @@ limits. Each is solved from the rest pose and from a seeded random seed. Then th
     python bench/ik_bench.py --closed-form-only   # the closed form (wx250s full poses) alone
     python bench/ik_bench.py --unreachable-only   # positions beyond each arm's reach alone
     python bench/ik_bench.py --oracle-only --n 10000  # every closed-form branch by FK, and lm on the same
-    python bench/ik_bench.py --batch-sizes-only   # ik_batch against ik in a loop, 1 to 1000 targets
+    python bench/ik_bench.py --batch-sizes-only --n 200  # ik_batch against ik in a loop, 1 to 1000 targets
 
 Besides the bundled configs, the arms include real arms' URDFs shipped as test fixtures
 (``URDF_ARMS``: a 7-DOF Franka Panda and a 6-DOF UR5), imported with ``armd.load_arm``.
@@ -152,15 +152,15 @@ BATCH_SIZE_ROWS = (("wx250s", "pose"), ("wx250s", "position"), ("openmanipulator
 BATCH_SIZES = (1, 10, 100, 1000)
 
 
-def print_batch_sizes(repeats: int) -> None:
+def print_batch_sizes(repeats: int, solves: int) -> None:
     """``ik_batch`` against ``ik`` in a loop on the same targets from random seeds, at each of BATCH_SIZES:
-    solves per second of each (the best of ``repeats`` runs, at least 1000 solves per run)."""
+    solves per second of each (the best of ``repeats`` runs of at least ``solves`` solves)."""
     print(f"\n## ik_batch against ik in a loop (method auto, random seeds), solves/s, best of {repeats}")
     print(f"{'arm':<18} {'target':<9} {'N':>6} {'ik loop':>9} {'ik_batch':>9} {'same q':>7}")
     for name, kind in BATCH_SIZE_ROWS:
         arm = load_bench_arm(name)
         for size in BATCH_SIZES:
-            calls = max(1, 1000 // size) if name != "panda" else max(1, 200 // size)
+            calls = max(1, solves // size)
             poses, seeds = targets(arm, size * calls, np.random.default_rng(TARGET_SEED))
             chunks = [(poses[i : i + size], seeds[i : i + size]) for i in range(0, size * calls, size)]
             rotations = (lambda block: block[:, :3, :3]) if kind == "pose" else (lambda block: None)
@@ -211,6 +211,9 @@ def print_closed_form(count: int) -> None:
             solved += bool(getattr(answer, "success", True))
         micro = np.array(times) * 1e6
         print(f"{name:<24} {solved / count * 100:>7.2f}% {np.median(micro):>9.1f} {np.percentile(micro, 99):>9.1f}")
+    for start, seeds in (("rest", None), ("random", targets(arm, count, np.random.default_rng(TARGET_SEED))[1])):
+        row = bench_batch(arm, "pose", poses, seeds)
+        print(f"ik_batch, from {start}: {row['per_second']:,.0f} solves/s, {row['rate'] * 100:.2f}% solved")
 
 
 ORACLE_ROWS = (("wx250s", "pose"), ("openmanipulator_x", "pose"), ("openmanipulator_x", "position"))
@@ -326,7 +329,7 @@ def main(argv: list[str] | None = None) -> int:
         print_closed_form(args.n)
         return 0
     if args.batch_sizes_only:
-        print_batch_sizes(3)
+        print_batch_sizes(3, args.n)
         return 0
     if args.oracle_only:
         print_oracle(args.n)
@@ -371,7 +374,7 @@ def main(argv: list[str] | None = None) -> int:
                     )
     if args.arms is None:
         print_closed_form(args.n)
-        print_batch_sizes(3)
+        print_batch_sizes(3, 1000)
         print_unreachable([*bundled_configs(), *URDF_ARMS], args.n)
         print_nearest(args.nearest_n)
     return 0

@@ -46,13 +46,7 @@ def _validate(
     model: KinematicModel, positions: Any, rotations: Any, seeds: Any
 ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
     """Positions (N, 3), rotations (N, 3, 3) or None, seeds (N, dof) clipped into the limits."""
-    try:
-        shape = np.shape(positions)
-    except ValueError as error:  # ragged nesting
-        raise IKInputError("positions", "expected shape (N, 3), got a ragged sequence") from error
-    if len(shape) != 2 or shape[1] != 3:
-        raise IKInputError("positions", f"expected shape (N, 3), got {shape}")
-    count = shape[0]
+    count = _count(positions)
     points = _array(positions, (count, 3), "positions")
     matrices = None
     if rotations is not None:
@@ -84,28 +78,65 @@ def solve_batch(
     """
     if method != AUTO and method not in METHODS:
         raise IKInputError("method", f"unknown {method!r}; expected one of {', '.join([AUTO, *METHODS])}")
+    vectorised = isinstance(model.closed_form, SphericalWrist) and method == AUTO and rotations is not None
+    if method != VECTORISED_LM and not (vectorised and _count(positions) >= VECTORISED_ROWS):
+        return _one_by_one(model, positions, rotations, seeds, method)
     points, matrices, q_ref = _validate(model, positions, rotations, seeds)
     if method == VECTORISED_LM:
         return solve_lm_batch(model, points, matrices, q_ref, seeds is None)
-    count = len(points)
-    q = q_ref.copy()
-    success = np.zeros(count, dtype=bool)
-    position_error, rotation_error = np.zeros(count), np.zeros(count)
-    iterations = np.zeros(count, dtype=int)
-    left = np.ones(count, dtype=bool)
-    skeleton = model.closed_form
-    if method == AUTO and matrices is not None and isinstance(skeleton, SphericalWrist) and count >= VECTORISED_ROWS:
-        limits = model.limits(model.settings.limit_margin)
-        found, answered, found_position, found_rotation = solve_poses(
-            skeleton, model.chain, model.settings, (limits.lower, limits.upper), model.distance_weights,
-            points, matrices, q_ref,
-        )  # fmt: skip
-        q[answered], success[answered] = found[answered], True
-        position_error[answered], rotation_error[answered] = found_position[answered], found_rotation[answered]
-        left = ~answered
-    for row in np.flatnonzero(left):
-        rotation = None if matrices is None else matrices[row]
-        result = solve(model, points[row], rotation, seed=q_ref[row], method=method)
+    assert matrices is not None and isinstance(model.closed_form, SphericalWrist)  # the vectorised case
+    limits = model.limits(model.settings.limit_margin)
+    q, answered, position_error, rotation_error = solve_poses(
+        model.closed_form, model.chain, model.settings, (limits.lower, limits.upper), model.distance_weights,
+        points, matrices, q_ref,
+    )  # fmt: skip
+    success = answered.copy()
+    iterations = np.zeros(len(points), dtype=int)
+    for row in np.flatnonzero(~answered):  # out of reach, outside the limits: as ``solve`` decides
+        result = solve(model, points[row], matrices[row], seed=q_ref[row], method=method)
         q[row], success[row], iterations[row] = result.q, result.success, result.iterations
         position_error[row], rotation_error[row] = result.position_error, result.rotation_error
     return BatchIKResult(q, success, position_error, rotation_error, iterations)
+
+
+BATCH_NAMES = {"position": "positions", "rotation": "rotations", "seed": "seeds"}  # solve's names → the batch's
+
+
+def _count(positions: Any) -> int:
+    """The number of rows of ``positions`` (N, 3), or IKInputError naming it."""
+    try:
+        shape = np.shape(positions)
+    except ValueError as error:  # ragged nesting
+        raise IKInputError("positions", "expected shape (N, 3), got a ragged sequence") from error
+    if len(shape) != 2 or shape[1] != 3:
+        raise IKInputError("positions", f"expected shape (N, 3), got {shape}")
+    return shape[0]
+
+
+def _one_by_one(model: KinematicModel, positions: Any, rotations: Any, seeds: Any, method: str) -> BatchIKResult:
+    """Each row through ``solve`` in turn: its own checks, their errors naming the batch's argument and the row.
+
+    The shapes are checked first; a row's content when its turn comes (nothing is changed by the rows before).
+    """
+    count, dof = _count(positions), model.dof
+    if rotations is not None and np.shape(rotations) != (count, 3, 3):
+        raise IKInputError("rotations", f"expected shape {(count, 3, 3)}, got {np.shape(rotations)}")
+    if seeds is not None and np.shape(seeds) not in ((dof,), (count, dof)):
+        raise IKInputError("seeds", f"expected shape ({count}, {dof}) or ({dof},), got {np.shape(seeds)}")
+    one_seed = seeds is None or np.shape(seeds) == (dof,)
+    results = []
+    for row in range(count):
+        rotation = None if rotations is None else rotations[row]
+        seed = seeds if one_seed else seeds[row]
+        try:
+            results.append(solve(model, positions[row], rotation, seed=seed, method=method))
+        except IKInputError as error:
+            name = BATCH_NAMES.get(error.argument, error.argument)
+            raise IKInputError(name, f"row {row}: {error.reason}") from error
+    return BatchIKResult(
+        np.array([result.q for result in results]).reshape(count, dof),
+        np.array([result.success for result in results], dtype=bool),
+        np.array([result.position_error for result in results], dtype=float),
+        np.array([result.rotation_error for result in results], dtype=float),
+        np.array([result.iterations for result in results], dtype=int),
+    )

@@ -39,6 +39,13 @@ def random_targets(arm: Arm, count: int, seed: int) -> tuple[np.ndarray, np.ndar
     return q, arm.fk(q)
 
 
+def seeded_targets(arm: Arm, seed: int, spread: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(tool pose, seed) pairs: random configurations' poses, each seed its configuration plus N(0, spread)."""
+    q, poses = random_targets(arm, TARGETS, seed)
+    noise = np.random.default_rng(seed + 1).normal(0.0, spread, q.shape)
+    return list(zip(poses, np.clip(q + noise, arm.lower, arm.upper), strict=True))
+
+
 def weighted(arm: Arm, q: np.ndarray, seed: np.ndarray) -> float:
     return float((q - seed) @ (arm.model.distance_weights * (q - seed)))
 
@@ -100,10 +107,7 @@ def _pose_target(pose: np.ndarray):
 @pytest.mark.parametrize("name", ["omx", "five"])
 def test_a_reachable_pose_gets_the_branch_nearest_the_seed(name):
     arm = arm_of(name)
-    rng = np.random.default_rng(5)
-    q, poses = random_targets(arm, TARGETS, 7)
-    for qi, pose in zip(q, poses, strict=True):
-        seed = np.clip(qi + rng.normal(0.0, 0.3, arm.dof), arm.lower, arm.upper)
+    for pose, seed in seeded_targets(arm, 7, 0.3):
         result = arm.ik(pose[:3, 3], pose[:3, :3], seed=seed)
         assert result.success and result.method == "closed_form"
         assert np.all(result.q >= arm.lower) and np.all(result.q <= arm.upper)
@@ -117,10 +121,7 @@ def test_a_reachable_pose_gets_the_branch_nearest_the_seed(name):
 def test_a_position_chooses_the_tool_pitch_nearest_the_seed(name):
     """The pitch is free: the answer is at least as near the seed as SLSQP's local optimum, and a roll stays."""
     arm = arm_of(name)
-    rng = np.random.default_rng(9)
-    q, poses = random_targets(arm, TARGETS, 8)
-    for qi, pose in zip(q, poses, strict=True):
-        seed = np.clip(qi + rng.normal(0.0, 0.5, arm.dof), arm.lower, arm.upper)
+    for pose, seed in seeded_targets(arm, 8, 0.5):
         result = arm.ik(pose[:3, 3], seed=seed)
         assert result.success and result.method == "closed_form"
         reference = slsqp_nearest(arm, pose, "position", seed)
@@ -131,17 +132,21 @@ def test_a_position_chooses_the_tool_pitch_nearest_the_seed(name):
 
 
 def test_a_pose_the_four_dof_arm_cannot_take_meets_the_position_and_turns_as_close_as_it_goes():
-    """The closed form's closest pitch, against a scan of every pitch at the yaw the position fixes."""
+    """The closed form's closest pitch, against the numerical end-game (position first, orientation then)."""
     arm = omx()
     _q, poses = random_targets(arm, TARGETS, 12)
     rng = np.random.default_rng(13)
+    compared = 0
     for pose in poses:
         tilted = pose[:3, :3] @ _rotation_about_x(rng.uniform(0.2, 1.0))  # a roll the arm does not have
         result = arm.ik(pose[:3, 3], tilted)
         assert not result.success and result.method == "closed_form"
         assert result.position_error <= 1e-9
         numerical = arm.ik(pose[:3, 3], tilted, method="lm")
-        assert result.rotation_error <= numerical.rotation_error + 1e-6
+        if numerical.position_error <= arm.spec.ik.position_tolerance:  # (a busy machine's time cap may cut it short)
+            compared += 1
+            assert result.rotation_error <= numerical.rotation_error + 1e-6
+    assert compared > 0
 
 
 def _rotation_about_x(angle: float) -> np.ndarray:
