@@ -39,6 +39,7 @@ from armd.control.results import ArmState, GripperResult, JointResult, MotionRes
 from armd.control.teach import teach_joints
 from armd.errors import BusCommandError, BusError, InvalidParam, MotionError, MotionInterrupted, UnreachableError
 from armd.hal.interface import ServoBus
+from armd.ik.clearance import Clearance
 from armd.ik.result import IKResult
 from armd.ik.target import Target
 from armd.motion.line import plan_line
@@ -66,6 +67,19 @@ SERVO_HOLD_AFTER = 0.1  # a streamed setpoint not followed by another within thi
 SERVO_STEP_TIME = 0.1  # a streamed setpoint lies at most this long at full speed from the current goal [s]
 CLAMP_INSIDE = 1.0 - 1e-9  # a clamped step stops this fraction of the maximum: rounding never puts it over
 
+
+def unreachable(verb: str, result: IKResult, outcome: str) -> UnreachableError:
+    """The error for a target the IK did not meet: how close it came, and the pair when a collision is why."""
+    data: dict[str, Any] = {"closest_distance": float(result.position_error), "q": [float(x) for x in result.q]}
+    closest = f"closest {result.position_error * 1000:.1f} mm"
+    if result.reason is not None:
+        data["reason"] = result.reason
+        data["pair"] = list(result.pair) if result.pair is not None else None
+        blocked = f"{result.pair[0]} with {result.pair[1]}" if result.pair is not None else "a constraint"
+        return UnreachableError(
+            f"{verb}: every pose that reaches the target collides ({blocked}; {closest} while clear); {outcome}", data
+        )
+    return UnreachableError(f"{verb}: the target is out of reach ({closest}); {outcome}", data)
 
 class Controller:
     """The one owner of the bus: a fixed-rate loop thread; all other methods are thread-safe."""
@@ -351,6 +365,11 @@ class Controller:
                 raise InvalidParam("name", f"unknown pose {name!r} (poses: {known})")
             self._poses = {key: value for key, value in self._poses.items() if key != name}
 
+    def _ik_constraints(self) -> tuple[Clearance, ...] | None:
+        """What a reach's IK keeps clear of: the run-time obstacles too when there are any (None: the arm's default)."""
+        obstacles = self._obstacles
+        return (Clearance(obstacles.full),) if obstacles.obstacles and obstacles.full.pairs else None
+
     def obstacles(self) -> ObstacleSet:
         """The run-time obstacles (and their version); the config's own are in ``arm.spec.workspace.keep_out``."""
         return self._obstacles
@@ -387,12 +406,15 @@ class Controller:
         scale = self._speed(speed)
         published = self._check(Command.MOVE)
         position, rotation, axis = target.position, target.rotation, target.axis
-        result = self._arm.ik(position, rotation, axis=axis, seed=self._measured_q(published))
+        seed = self._measured_q(published)
+        result = self._arm.ik(position, rotation, axis=axis, seed=seed, constraints=self._ik_constraints())
+        if not result.success and result.reason is not None and not allow_closest:
+            # Only colliding poses meet it: move to the kinematic answer, which the motion check refuses
+            # (-32004, with the pair, the time and the pose) unless it happens to be free after all.
+            plain = self._arm.ik(position, rotation, axis=axis, seed=seed, constraints=())
+            result = plain if plain.success else result
         if not result.success and not allow_closest:
-            raise UnreachableError(
-                f"reach: the target is out of reach (closest {result.position_error * 1000:.1f} mm); nothing moved",
-                {"closest_distance": float(result.position_error), "q": [float(x) for x in result.q]},
-            )
+            raise unreachable("reach", result, "nothing moved")
         if linear:
             return self._reach_linear(position, rotation, axis, result, scale, epoch)
         goal = np.asarray(result.q, dtype=float)
@@ -476,10 +498,7 @@ class Controller:
         if target is not None:
             result = self._arm.ik(target.position, target.rotation, axis=target.axis, seed=reference)
             if not result.success:
-                raise UnreachableError(
-                    f"servo: the setpoint is out of reach (closest {result.position_error * 1000:.1f} mm); ignored",
-                    {"closest_distance": float(result.position_error), "q": [float(x) for x in result.q]},
-                )
+                raise unreachable("servo", result, "ignored")
             q = np.asarray(result.q, dtype=float)
         if q is None:
             raise InvalidParam("q", "give joint angles q or a Cartesian position")

@@ -13,11 +13,13 @@ only (``rotations=None``) or full poses.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from armd.ik.batch_lm import solve_lm_batch
+from armd.ik.clearance import violating_rows
 from armd.ik.closed_form import SphericalWrist
 from armd.ik.closed_form.spherical_batch import solve_poses
 from armd.ik.model import KinematicModel
@@ -66,12 +68,20 @@ def _validate(
 
 
 def solve_batch(
-    model: KinematicModel, positions: Any, rotations: Any = None, *, seeds: Any = None, method: str = AUTO
+    model: KinematicModel,
+    positions: Any,
+    rotations: Any = None,
+    *,
+    seeds: Any = None,
+    method: str = AUTO,
+    constraints: Sequence = (),
 ) -> BatchIKResult:
     """Solve N targets: positions (N, 3) [m], rotations (N, 3, 3) or None, seeds (N, dof) or (dof,).
 
     ``method``: as ``armd.ik.solve`` (default ``auto``: each row gets what ``solve`` gives it, the
     closed form vectorised where it applies); ``lm`` runs LM vectorised (see the module doc).
+    ``constraints`` (the clearance, say) as ``solve``'s: a vectorised row that violates one is solved
+    again one by one with them.
 
     Raises:
         IKInputError (a ValueError): naming ``positions``, ``rotations``, ``seeds`` or ``method`` when malformed.
@@ -80,20 +90,23 @@ def solve_batch(
         raise IKInputError("method", f"unknown {method!r}; expected one of {', '.join([AUTO, *METHODS])}")
     vectorised = isinstance(model.closed_form, SphericalWrist) and method == AUTO and rotations is not None
     if method != VECTORISED_LM and not (vectorised and _count(positions) >= VECTORISED_ROWS):
-        return _one_by_one(model, positions, rotations, seeds, method)
+        return _one_by_one(model, positions, rotations, seeds, method, constraints)
     points, matrices, q_ref = _validate(model, positions, rotations, seeds)
     if method == VECTORISED_LM:
-        return solve_lm_batch(model, points, matrices, q_ref, seeds is None)
+        return solve_lm_batch(model, points, matrices, q_ref, seeds is None, constraints)
     assert matrices is not None and isinstance(model.closed_form, SphericalWrist)  # the vectorised case
     limits = model.limits(model.settings.limit_margin)
     q, answered, position_error, rotation_error = solve_poses(
         model.closed_form, model.chain, model.settings, (limits.lower, limits.upper), model.distance_weights,
         points, matrices, q_ref,
     )  # fmt: skip
+    if constraints and answered.any():
+        kept = np.flatnonzero(answered)
+        answered[kept[violating_rows(q[kept], constraints)]] = False
     success = answered.copy()
     iterations = np.zeros(len(points), dtype=int)
     for row in np.flatnonzero(~answered):  # out of reach, outside the limits: as ``solve`` decides
-        result = solve(model, points[row], matrices[row], seed=q_ref[row], method=method)
+        result = solve(model, points[row], matrices[row], seed=q_ref[row], method=method, constraints=constraints)
         q[row], success[row], iterations[row] = result.q, result.success, result.iterations
         position_error[row], rotation_error[row] = result.position_error, result.rotation_error
     return BatchIKResult(q, success, position_error, rotation_error, iterations)
@@ -113,7 +126,9 @@ def _count(positions: Any) -> int:
     return shape[0]
 
 
-def _one_by_one(model: KinematicModel, positions: Any, rotations: Any, seeds: Any, method: str) -> BatchIKResult:
+def _one_by_one(
+    model: KinematicModel, positions: Any, rotations: Any, seeds: Any, method: str, constraints: Sequence
+) -> BatchIKResult:
     """Each row through ``solve`` in turn: its own checks, their errors naming the batch's argument and the row.
 
     The shapes are checked first; a row's content when its turn comes (nothing is changed by the rows before).
@@ -129,7 +144,7 @@ def _one_by_one(model: KinematicModel, positions: Any, rotations: Any, seeds: An
         rotation = None if rotations is None else rotations[row]
         seed = seeds if one_seed else seeds[row]
         try:
-            results.append(solve(model, positions[row], rotation, seed=seed, method=method))
+            results.append(solve(model, positions[row], rotation, seed=seed, method=method, constraints=constraints))
         except IKInputError as error:
             name = BATCH_NAMES.get(error.argument, error.argument)
             raise IKInputError(name, f"row {row}: {error.reason}") from error

@@ -13,9 +13,11 @@ Targets are position only (``rotations=None``) or full poses. For workspace maps
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 
 import numpy as np
 
+from armd.ik.clearance import settle, violating_rows
 from armd.ik.limits import JointLimits
 from armd.ik.lm import (
     NU_DECREASE,
@@ -154,14 +156,21 @@ def _line_search(
 
 
 def solve_lm_batch(
-    model: KinematicModel, points: np.ndarray, matrices: np.ndarray | None, q_ref: np.ndarray, default_seed: bool
+    model: KinematicModel,
+    points: np.ndarray,
+    matrices: np.ndarray | None,
+    q_ref: np.ndarray,
+    default_seed: bool,
+    constraints: Sequence = (),
 ) -> BatchIKResult:
     """Solve N validated targets with vectorised LM: points (N, 3), rotations (N, 3, 3) or None, seeds (N, dof).
 
     Each row gets what ``armd.ik.solve`` with method ``lm`` would do up to its first solution: the
     same objective, the same restarts (counted), the same tolerances from the model's settings
     (no slide to the nearest solution); rows are independent. ``default_seed``: no seeds were
-    given (every row starts at rest, which the restarts then skip).
+    given (every row starts at rest, which the restarts then skip). ``constraints`` (the clearance,
+    say) are checked on every solved row at once; a row whose answer violates one is finished by the
+    single solver with them (``armd.ik.clearance``).
     """
     settings = model.settings
     count, dof = q_ref.shape
@@ -225,6 +234,7 @@ def solve_lm_batch(
             best.put(fresh[done], restarted, done)
             working[fresh[done]] = False
 
+    _reopen_violating(best, working, constraints)
     for row in np.flatnonzero(~best.converged):
         # A handful of hard targets left, or targets no start met: the single solver finishes them
         # (its iteration is far cheaper for a few rows), with the same end-game as a single solve.
@@ -232,6 +242,7 @@ def solve_lm_batch(
             POSITION if matrices is None else POSE, points[row], None if matrices is None else matrices[row]
         )
         objective = Objective(model.chain, target, settings, limits, q_ref=q_ref[row])
+        objective.constraints = tuple(constraints)
         if working[row]:  # a straggler: its attempts go on where the batch left them
             earlier = None
             if restarts_used[row]:
@@ -243,10 +254,22 @@ def solve_lm_batch(
             deadline = time.perf_counter() + settings.time_limit
             first, closest = objective.evaluate(first_q[row]), objective.evaluate(best.q[row])
             found, spent, _ = finish(objective, first, closest, solve_lm, settings.max_iterations, deadline)
+        found = settle(objective, found)
         iterations[row] += spent
         best.q[row], best.converged[row] = found.q, found.converged
         best.position_error[row], best.rotation_error[row] = found.position_error, found.rotation_error
     return BatchIKResult(best.q, best.converged, best.position_error, best.rotation_error, iterations)
+
+
+def _reopen_violating(best: _Rows, working: np.ndarray, constraints: Sequence) -> None:
+    """Mark the solved rows whose answer violates a constraint unsolved and still working (in place):
+    the single solver goes on from them with the constraints active."""
+    solved = np.flatnonzero(best.converged)
+    if not constraints or not solved.size:
+        return
+    reopened = solved[violating_rows(best.q[solved], constraints)]
+    best.converged[reopened] = False
+    working[reopened] = True
 
 
 def _restart_table(model: KinematicModel, default_seed: bool, restarts: int) -> np.ndarray:

@@ -7,15 +7,16 @@ from functools import cache
 import numpy as np
 import pytest
 
-from armd import Arm, load_arm
+from armd import Arm
 from armd.ik import IKInputError
+from tests.support.kinematic import kinematic_arm
 
 ROWS = 60
 
 
 @cache
 def arm_named(name: str) -> Arm:
-    return load_arm(name)
+    return kinematic_arm(name)
 
 
 def _targets(arm: Arm, seed: int) -> tuple[np.ndarray, np.ndarray]:

@@ -10,6 +10,7 @@ import pytest
 from armd import Arm, load_arm
 from armd.ik.closed_form import SphericalWrist, detect
 from tests.support.chains import changed_joint, skewed_six
+from tests.support.kinematic import kinematic_arm
 from tests.support.urdf_arms import PANDA, UR5, UrdfChain
 
 FK_TOLERANCE = 1e-9  # [m] and rotation-matrix entries
@@ -17,7 +18,7 @@ FK_TOLERANCE = 1e-9  # [m] and rotation-matrix entries
 
 @cache
 def wx250s() -> Arm:
-    return load_arm("wx250s")
+    return kinematic_arm("wx250s")
 
 
 def urdf_arm(chain: UrdfChain) -> Arm:

@@ -16,11 +16,12 @@ from functools import cache
 import numpy as np
 import pytest
 
-from armd import Arm, load_arm
+from armd import Arm
 from armd.ik.closed_form.choice import ranked
 from armd.ik.objective import Objective
 from armd.ik.target import make_target
 from tests.support.chains import yaw_pitches_roll
+from tests.support.kinematic import kinematic_arm
 
 FK_TOLERANCE = 1e-9  # [m] and rotation-matrix entries
 NUMERICAL_TARGETS = 100  # targets per row the numerical solver must also solve (the bench does all)
@@ -30,7 +31,7 @@ ROWS += [("yaw_pitches_roll", "pose", 2_000)]
 
 @cache
 def arm_named(name: str) -> Arm:
-    return Arm(yaw_pitches_roll()) if name == "yaw_pitches_roll" else load_arm(name)
+    return Arm(yaw_pitches_roll()) if name == "yaw_pitches_roll" else kinematic_arm(name)
 
 
 def _branches(arm: Arm, kind: str, pose: np.ndarray) -> np.ndarray:

@@ -12,6 +12,7 @@ from armd.description.urdf_reader import load_urdf
 from armd.ik.closed_form import PlanarPitches, detect
 from armd.spec import ArmSpec
 from tests.support.chains import changed_joint, changed_tool, planar_two_link, skewed_six, yaw_pitches_roll
+from tests.support.kinematic import kinematic_arm
 from tests.support.slsqp import slsqp_nearest
 from tests.support.urdf_arms import PANDA, UR5
 
@@ -21,7 +22,7 @@ TARGETS = 40  # random reachable targets per check
 
 @cache
 def omx() -> Arm:
-    return load_arm("openmanipulator_x")
+    return kinematic_arm("openmanipulator_x")
 
 
 @cache
