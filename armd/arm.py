@@ -115,10 +115,13 @@ class Arm:
         rotations: Any = None,
         *,
         seeds: Any = None,
+        method: str = "auto",
         constraints: Sequence[Inequality] | None = None,
     ) -> BatchIKResult:
-        """Solve many targets at once, vectorised over the batch (``armd.ik.solve_batch``); constraints as ``ik``."""
-        return solve_batch(self.model, positions, rotations, seeds=seeds, constraints=self._constraints(constraints))
+        """Solve many targets, each as ``ik`` would, vectorised where it can be (``armd.ik.solve_batch``);
+        constraints as ``ik``."""
+        kept = self._constraints(constraints)
+        return solve_batch(self.model, positions, rotations, seeds=seeds, method=method, constraints=kept)
 
     def __repr__(self) -> str:
         return f"Arm({self.spec.name!r}, dof={self.dof}, source={self.spec.source!r})"

@@ -10,6 +10,8 @@ limits. Each is solved from the rest pose and from a seeded random seed. Then th
     python bench/ik_bench.py --nearest-only       # the nearest solution against SLSQP alone
     python bench/ik_bench.py --closed-form-only   # the closed form (wx250s full poses) alone
     python bench/ik_bench.py --unreachable-only   # positions beyond each arm's reach alone
+    python bench/ik_bench.py --oracle-only --n 10000  # every closed-form branch by FK, and lm on the same
+    python bench/ik_bench.py --batch-sizes-only --n 200  # ik_batch against ik in a loop, 1 to 1000 targets
 
 Besides the bundled configs, the arms include real arms' URDFs shipped as test fixtures
 (``URDF_ARMS``: a 7-DOF Franka Panda and a 6-DOF UR5), imported with ``armd.load_arm``.
@@ -104,12 +106,12 @@ def bench_single(arm: Arm, method: str, kind: str, poses: np.ndarray, seeds: np.
     }
 
 
-def bench_batch(arm: Arm, kind: str, poses: np.ndarray, seeds: np.ndarray | None) -> dict:
+def bench_batch(arm: Arm, kind: str, poses: np.ndarray, seeds: np.ndarray | None, method: str = "auto") -> dict:
     """Solve all targets in one ``ik_batch`` call; solves per second and rate."""
     rotations = poses[:, :3, :3] if kind == "pose" else None
     gc.collect()  # the single solves before leave garbage whose collection would land in this call
     start = time.perf_counter()
-    result = arm.ik_batch(poses[:, :3, 3], rotations, seeds=seeds)
+    result = arm.ik_batch(poses[:, :3, 3], rotations, seeds=seeds, method=method)
     elapsed = time.perf_counter() - start
     return {
         "rate": result.solve_rate,
@@ -146,6 +148,47 @@ def bench_nearest(arm: Arm, kind: str, count: int, rng: np.random.Generator) -> 
     }
 
 
+BATCH_SIZE_ROWS = (("wx250s", "pose"), ("wx250s", "position"), ("openmanipulator_x", "position"), ("panda", "pose"))
+BATCH_SIZES = (1, 10, 100, 1000)
+
+
+def print_batch_sizes(repeats: int, solves: int) -> None:
+    """``ik_batch`` against ``ik`` in a loop on the same targets from random seeds, at each of BATCH_SIZES:
+    solves per second of each (the best of ``repeats`` runs of at least ``solves`` solves)."""
+    print(f"\n## ik_batch against ik in a loop (method auto, random seeds), solves/s, best of {repeats}")
+    print(f"{'arm':<18} {'target':<9} {'N':>6} {'ik loop':>9} {'ik_batch':>9} {'same q':>7}")
+    for name, kind in BATCH_SIZE_ROWS:
+        arm = load_bench_arm(name)
+        for size in BATCH_SIZES:
+            calls = max(1, solves // size)
+            poses, seeds = targets(arm, size * calls, np.random.default_rng(TARGET_SEED))
+            chunks = [(poses[i : i + size], seeds[i : i + size]) for i in range(0, size * calls, size)]
+            rotations = (lambda block: block[:, :3, :3]) if kind == "pose" else (lambda block: None)
+            loop_best = batch_best = 0.0
+            same = True
+            for _ in range(repeats):
+                gc.collect()
+                start = time.perf_counter()
+                looped = [
+                    arm.ik(pose[:3, 3], seed=seed, **target_arguments(arm, pose, kind))
+                    for block, block_seeds in chunks
+                    for pose, seed in zip(block, block_seeds, strict=True)
+                ]
+                loop_best = max(loop_best, size * calls / (time.perf_counter() - start))
+                gc.collect()
+                start = time.perf_counter()
+                batched = [
+                    arm.ik_batch(block[:, :3, 3], rotations(block), seeds=block_seeds) for block, block_seeds in chunks
+                ]
+                batch_best = max(batch_best, size * calls / (time.perf_counter() - start))
+                q_batch = np.concatenate([result.q for result in batched])
+                same &= bool(np.allclose(q_batch, np.array([result.q for result in looped]), atol=1e-9))
+            print(
+                f"{name:<18} {kind:<9} {size:>6} {loop_best:>9.0f} {batch_best:>9.0f} {'yes' if same else 'no':>7}",
+                flush=True,
+            )
+
+
 def print_closed_form(count: int) -> None:
     """The closed-form table: wx250s full poses through ``method="auto"`` (all 8 branches, the choice,
     the FK check), and the branches alone, from the rest pose; the same targets through lm for scale."""
@@ -168,6 +211,40 @@ def print_closed_form(count: int) -> None:
             solved += bool(getattr(answer, "success", True))
         micro = np.array(times) * 1e6
         print(f"{name:<24} {solved / count * 100:>7.2f}% {np.median(micro):>9.1f} {np.percentile(micro, 99):>9.1f}")
+    for start, seeds in (("rest", None), ("random", targets(arm, count, np.random.default_rng(TARGET_SEED))[1])):
+        row = bench_batch(arm, "pose", poses, seeds)
+        print(f"ik_batch, from {start}: {row['per_second']:,.0f} solves/s, {row['rate'] * 100:.2f}% solved")
+
+
+ORACLE_ROWS = (("wx250s", "pose"), ("openmanipulator_x", "pose"), ("openmanipulator_x", "position"))
+
+
+def print_oracle(count: int) -> None:
+    """The closed forms as an oracle: on ``count`` reachable targets per row, the largest FK error of
+    any branch, and how often ``lm`` solves a target the closed form has a branch within the limits for."""
+    from armd.ik.closed_form.choice import ranked
+    from armd.ik.objective import Objective
+    from armd.ik.target import make_target
+
+    print(f"\n## closed form as an oracle, {count} reachable targets per row, from rest")
+    print(f"{'arm':<18} {'target':<9} {'branches':>9} {'max FK error':>13} {'in limits':>10} {'lm solved':>10}")
+    for name, kind in ORACLE_ROWS:
+        arm = load_bench_arm(name)
+        poses, _ = targets(arm, count, np.random.default_rng(TARGET_SEED))
+        branches, worst, exists, solved = 0, 0.0, 0, 0
+        for pose in poses:
+            target = make_target(pose[:3, 3], pose[:3, :3] if kind == "pose" else None)
+            solutions = arm.model.closed_form.solutions(target, arm.rest.tolist())
+            found = np.array(solutions.branches).reshape(-1, arm.dof)
+            reached = arm.fk(found)
+            error = reached - pose if kind == "pose" else reached[:, :3, 3] - pose[:3, 3]
+            branches += len(found)
+            worst = max(worst, float(np.abs(error).max(initial=0.0)))
+            objective = Objective(arm.chain, target, arm.model.settings, arm.model.limits(0.0), arm.rest)
+            if ranked(solutions, objective, arm.model.distance_weights):
+                exists += 1
+                solved += arm.ik(pose[:3, 3], target.rotation, method="lm").success
+        print(f"{name:<18} {kind:<9} {branches:>9} {worst:>13.2e} {exists:>10} {solved:>10}", flush=True)
 
 
 def print_unreachable(names: list[str], count: int) -> None:
@@ -235,6 +312,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--nearest-only", action="store_true", help="only the nearest solution against SLSQP")
     parser.add_argument("--closed-form-only", action="store_true", help="only the closed-form table")
     parser.add_argument("--unreachable-only", action="store_true", help="only the out-of-reach table")
+    parser.add_argument("--oracle-only", action="store_true", help="only the closed forms against FK and lm")
+    parser.add_argument("--batch-sizes-only", action="store_true", help="only ik_batch against an ik loop by size")
     args = parser.parse_args(argv)
 
     print(
@@ -248,6 +327,12 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.closed_form_only:
         print_closed_form(args.n)
+        return 0
+    if args.batch_sizes_only:
+        print_batch_sizes(3, args.n)
+        return 0
+    if args.oracle_only:
+        print_oracle(args.n)
         return 0
     if args.unreachable_only:
         print_unreachable(args.arms or [*bundled_configs(), *URDF_ARMS], args.n)
@@ -274,20 +359,22 @@ def main(argv: list[str] | None = None) -> int:
                     )
         if args.no_batch:
             continue
-        print(f"\nbatched (ik_batch, lm), {args.batch_n} targets per call")
-        print(f"{'target':<9} {'start':<7} {'solved':>8} {'solves/s':>9} {'iters':>6}")
-        for kind in [k for k in kinds if k != "axis"]:
-            poses, seeds = targets(arm, args.batch_n, np.random.default_rng(TARGET_SEED))
-            bench_batch(arm, kind, poses[:16], None)  # warm up
-            for start, start_seeds in (("rest", None), ("random", seeds)):
-                row = bench_batch(arm, kind, poses, start_seeds)
-                print(
-                    f"{kind:<9} {start:<7} {row['rate'] * 100:>7.2f}% {row['per_second']:>9.0f} "
-                    f"{row['iterations']:>6.1f}",
-                    flush=True,
-                )
+        print(f"\nbatched (ik_batch), {args.batch_n} targets per call")
+        print(f"{'method':<7} {'target':<9} {'start':<7} {'solved':>8} {'solves/s':>9} {'iters':>6}")
+        for method in ("auto", "lm"):
+            for kind in [k for k in kinds if k != "axis"]:
+                poses, seeds = targets(arm, args.batch_n, np.random.default_rng(TARGET_SEED))
+                bench_batch(arm, kind, poses[:16], None, method)  # warm up
+                for start, start_seeds in (("rest", None), ("random", seeds)):
+                    row = bench_batch(arm, kind, poses, start_seeds, method)
+                    print(
+                        f"{method:<7} {kind:<9} {start:<7} {row['rate'] * 100:>7.2f}% {row['per_second']:>9.0f} "
+                        f"{row['iterations']:>6.1f}",
+                        flush=True,
+                    )
     if args.arms is None:
         print_closed_form(args.n)
+        print_batch_sizes(3, 1000)
         print_unreachable([*bundled_configs(), *URDF_ARMS], args.n)
         print_nearest(args.nearest_n)
     return 0

@@ -7,11 +7,12 @@ arrays once, not from the spec on each call.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 
 import numpy as np
 
-from armd.ik.closed_form import SphericalWrist, detect
+from armd.ik.closed_form import Skeleton, detect
 from armd.ik.limits import JointLimits
 from armd.ik.target import make_settings
 from armd.kinematics.chain import Chain
@@ -39,7 +40,7 @@ class KinematicModel:
         named = [np.array(pose, dtype=float) for pose in spec.poses.values() if len(pose) == spec.dof]
         self.named = [self.rest, *named]
         self.distance_weights = distance_weights(spec)
-        self.closed_form: SphericalWrist | None = detect(self.chain)  # the skeleton with an analytic pose IK
+        self.closed_form: Skeleton | None = detect(self.chain)  # the skeleton with an analytic IK, if any
         self.base_point, self.reach = reach_bound(spec)
         self._limits: dict[float, JointLimits] = {}
         self._spread = np.empty((0, self.dof))
@@ -47,7 +48,8 @@ class KinematicModel:
     def out_of_reach(self, position: np.ndarray) -> bool:
         """Whether no configuration can put the tool at ``position``: it lies beyond ``reach`` of
         the first joint's origin (a proof, not a guess: see ``reach_bound``)."""
-        return float(np.linalg.norm(position - self.base_point)) > self.reach
+        x, y, z = (position - self.base_point).tolist()
+        return math.sqrt(x * x + y * y + z * z) > self.reach
 
     def restarts_for(self, position: np.ndarray, restarts: int) -> int:
         """How many restarts a target deserves: none beyond UNREACHABLE_RESTARTS when it is out of
