@@ -41,7 +41,7 @@ from armd.ik.objective import Attempt, Evaluation, Objective
 from armd.ik.plane import plane_task
 from armd.ik.priority import prioritise
 from armd.ik.result import IKResult
-from armd.ik.target import POSE, POSITION, IKInputError, make_seed, make_settings, make_target
+from armd.ik.target import POSITION, IKInputError, make_seed, make_settings, make_target
 
 LocalMethod = Callable[..., Attempt]  # (objective, q0, max_iterations, deadline, polish=False)
 
@@ -215,8 +215,8 @@ def solve(
         axis: a direction (3,) in the base frame for the tool's approach axis (e.g. (0, 0, -1)).
         seed: start configuration (dof,), normally the current pose (clipped into the limits);
             default the rest pose. It is also q_ref, the pose preferred among several solutions.
-        method: ``auto`` (default: the closed form for a full pose on an arm that has one, see
-            ``armd.ik.closed_form``; else Gauss–Newton straight from the seed, see
+        method: ``auto`` (default: the closed form where the arm and the target kind have one,
+            see ``armd.ik.closed_form``; else Gauss–Newton straight from the seed, see
             ``armd.ik.nearest.approach``; else ``lm``), ``lm``, ``jt``, ``ccd`` or ``scipy``.
         constraints: extra inequalities c(q) ≥ 0 (``armd.ik.nearest.Inequality``, e.g. a clearance)
             the nearest-solution stage keeps satisfied.
@@ -252,10 +252,9 @@ def solve(
     objective = Objective(model.chain, target, settings, limits, q_ref=start, comfort=model.comfort, plane=plane)
     objective.constraints = tuple(constraints)
     if method == AUTO and not model.out_of_reach(target.position):
-        if model.closed_form is not None and target.kind == POSE:
-            branch = closed_form_answer(model, objective, constraints)
-            if branch is not None:
-                return _answer(model, objective, constraints, branch, 0, 0, CLOSED_FORM, False)
+        branch = closed_form_answer(model, objective, constraints)
+        if branch is not None:
+            return _answer(model, objective, constraints, branch, 0, 0, CLOSED_FORM, False)
         found, spent = approach(objective, np.sqrt(model.distance_weights))
         if found is not None:
             found = nearest(objective, found, model.distance_weights, constraints)
@@ -292,19 +291,20 @@ def reference(model: KinematicModel, position: np.ndarray, known: Sequence[np.nd
 def closed_form_answer(
     model: KinematicModel, objective: Objective, constraints: Sequence[Inequality]
 ) -> Evaluation | None:
-    """The closed form's answer: the seed itself when it is on a comfortable solution (its own nearest),
-    else the nearest branch within the comfortable ranges, else the nearest within the limits; None
-    when no branch qualifies. All branches are enumerated, so a comfortable one is found if any exists."""
-    assert model.closed_form is not None  # the caller checks that the arm has one
-    at_seed = objective.evaluate(objective.q_ref)
-    if at_seed.converged and feasible(at_seed.q, constraints) and not outside_comfort(model.comfort, at_seed.q).any():
-        return at_seed
+    """The closed form's answer where the arm has one for the target's kind (``armd.ik.closed_form``), else None:
+    the best branch within the comfortable ranges when one meets the target, else the best within the limits.
+    All branches are enumerated, so a comfortable one is found if any exists."""
+    if model.closed_form is None:
+        return None
+    solutions = model.closed_form.solutions(objective.target, objective.q_ref.tolist())
+    if solutions is None:
+        return None
     weights = model.distance_weights
     if model.comfort is not None:
-        branch = best_branch(objective.within(model.comfort), model.closed_form, weights, constraints)
-        if branch is not None:
+        branch = best_branch(objective.within(model.comfort), solutions, weights, constraints)
+        if branch is not None and branch.converged:
             return branch
-    return best_branch(objective, model.closed_form, weights, constraints)
+    return best_branch(objective, solutions, weights, constraints)
 
 
 def outside_comfort(comfort: JointLimits | None, q: np.ndarray) -> np.ndarray:
