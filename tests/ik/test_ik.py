@@ -317,12 +317,15 @@ def test_bad_input_is_refused_naming_the_argument(call, named):
         arm.ik(**call)
 
 
-@pytest.mark.parametrize("name", bundled_configs())
-@pytest.mark.parametrize("kind", ["position", "pose"])
+BATCH_CASES = [
+    (name, kind) for name in bundled_configs() for kind in ("position", "pose")
+    if kind == "position" or arm_named(name).dof >= 6  # a full pose needs six joints
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("name", "kind"), BATCH_CASES)
 def test_batch_solves_what_single_solves_and_reports_honestly(name, kind):
     arm = arm_named(name)
-    if kind == "pose" and arm.dof < 6:
-        pytest.skip("a full pose needs six joints")
     rng = np.random.default_rng(21)
     poses = arm.fk(random_q(arm, rng, 60))
     rotations = poses[:, :3, :3] if kind == "pose" else None
