@@ -1,7 +1,8 @@
 """IK benchmark: solve rate and time per solve for each bundled arm, method and target kind.
 
-Targets are reachable by construction: the tool pose of seeded random configurations within the
-limits. Each is solved from the rest pose and from a seeded random seed. Then the batched mode
+Targets are reachable by construction: the tool pose of seeded random collision-free
+configurations within the limits (``free_configurations``: a target only colliding poses meet is
+no reachable target). Each is solved from the rest pose and from a seeded random free seed. Then the batched mode
 (``Arm.ik_batch``) on the same kind of targets, in solves per second.
 
     python bench/ik_bench.py                      # everything (a few minutes)
@@ -67,10 +68,30 @@ def kinds_of(arm: Arm) -> tuple[str, ...]:
     return ("position", "pose", "axis") if arm.dof >= 6 else ("position", "axis")
 
 
+def free_configurations(arm: Arm, count: int, rng: np.random.Generator) -> np.ndarray:
+    """``count`` random configurations (count, dof) within the limits, each collision-free (the arm's
+    clearance ≥ 0), drawn in blocks of ``count``. An arm without collision pairs, or one whose first
+    block has no free configuration at all (a pair always in contact: its geometry needs an allowed
+    pair, which the bench says on stderr), gets the configurations unfiltered."""
+    found = np.empty((0, arm.dof))
+    while len(found) < count:
+        q = rng.uniform(arm.lower, arm.upper, size=(count, arm.dof))
+        if arm.clearance is not None:
+            free = arm.clearance.values(q) >= 0.0
+            if not free.any() and not len(found):
+                pair = arm.clearance.pair(q[0])
+                warning = f"# {arm.spec.name}: no free configuration in {count} draws ({pair} always in contact?)"
+                print(warning, file=sys.stderr)
+                return q
+            q = q[free]
+        found = np.vstack([found, q])
+    return found[:count]
+
+
 def targets(arm: Arm, count: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Tool poses (count, 4, 4) of random configurations, and random seeds (count, dof)."""
-    q = rng.uniform(arm.lower, arm.upper, size=(count, arm.dof))
-    seeds = rng.uniform(arm.lower, arm.upper, size=(count, arm.dof))
+    """Tool poses (count, 4, 4) of random collision-free configurations, and random free seeds (count, dof)."""
+    q = free_configurations(arm, count, rng)
+    seeds = free_configurations(arm, count, rng)
     return arm.fk(q), seeds
 
 
@@ -122,7 +143,7 @@ def bench_batch(arm: Arm, kind: str, poses: np.ndarray, seeds: np.ndarray | None
 
 def bench_nearest(arm: Arm, kind: str, count: int, rng: np.random.Generator) -> dict:
     """armd against SLSQP on redundant targets from seeds near a solution: share within the slack, times."""
-    q = rng.uniform(arm.lower, arm.upper, size=(count, arm.dof))
+    q = free_configurations(arm, count, rng)
     seeds = np.clip(q + rng.normal(0.0, SEED_SPREAD, q.shape), arm.lower, arm.upper)
     weights = arm.model.distance_weights
     within = compared = solved = 0

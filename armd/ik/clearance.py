@@ -23,9 +23,16 @@ Why not a barrier: a log barrier needs a feasible start, and the seed (the arm p
 may be in contact; and it would act at every iterate, where d(q) costs more than the rest of an
 iteration. Why a penalty row is enough: the rows only decide where the iterates go, success is
 decided by c(q) ≥ 0 itself, and a target whose nearby solutions all collide is left to the
-restarts (the penalty keeps each attempt out of the colliding basin). A target that only colliding
-poses meet gets the closest pose that is free (``clear_out``), with ``success=False`` and the reason
-``collision`` naming the pair.
+restarts (the penalty keeps each attempt out of the colliding basin).
+
+A target that only colliding poses meet gets the closest collision-free pose, with ``success=False``
+and the reason ``collision`` naming the pair that blocks it. "Closest collision-free" means here: the
+pose the solve judged closest (``armd.ik.solve.preferred``) moved out of contact by the shortest
+joint steps on the clearance alone (``clear_out``); where those cannot free it, the free pose
+nearest the target among the seed, the free poses the attempts ended at, and the last free point of
+the straight joint path from each of them toward the colliding one (``closest_free``). It is a
+collision-free pose the solver has seen, not a proven optimum; a colliding pose never comes back
+(but for a seed in contact with nothing free found: the arm stays where it is).
 """
 
 from __future__ import annotations
@@ -42,6 +49,7 @@ BAND = 0.005  # [m] of clearance beyond the margin below which an active constra
 WEIGHT = 10.0  # a metre of clearance short of BAND weighs as ten metres of position error
 CLEAR_STEPS = 8  # Gauss–Newton steps on the clearance alone that ``clear_out`` takes at most
 CLEAR_EXTRA = 1e-4  # [m] how far past the boundary ``clear_out`` aims (round-off must not leave it at −0)
+FREE_BISECTIONS = 12  # halvings of a path from a free pose toward a colliding one (``free_side``): 1/4096 of it
 COLLISION = "collision"  # IKResult.reason of an answer that only a collision kept from the target
 
 
@@ -161,14 +169,48 @@ def activate(objective: Objective, constraints: Sequence) -> None:
     objective.rows = Rows(constraints, WEIGHT * objective.position_weight)
 
 
-def settle(objective: Objective, evaluation: Evaluation) -> Evaluation:
+def settle(objective: Objective, evaluation: Evaluation, seen: Sequence[Evaluation] = ()) -> Evaluation:
     """The answer a solve gives for ``evaluation``: itself if every constraint holds there, else the
-    constraints become active and it moves out of contact (``clear_out``)."""
+    constraints become active and it moves out of contact (``clear_out``); where that fails, the closest
+    free pose on the way to it (``closest_free``, from the seed and the free poses ``seen``)."""
     if not violated(evaluation.q, objective.constraints):
         return evaluation
     if objective.rows is None:
         activate(objective, objective.constraints)
-    return clear_out(objective, objective.evaluate(evaluation.q), objective.constraints)
+    moved = clear_out(objective, objective.evaluate(evaluation.q), objective.constraints)
+    if not violated(moved.q, objective.constraints):
+        return moved
+    return closest_free(objective, moved, seen)
+
+
+def closest_free(objective: Objective, colliding: Evaluation, seen: Sequence[Evaluation]) -> Evaluation:
+    """The free pose nearest the target among the seed, the free poses ``seen`` and, from each of them,
+    the last free point of the straight joint-space path toward ``colliding`` (``free_side``).
+
+    Nearest the target: the smaller position error, then rotation, then plane error. Only where no
+    free pose is known (the arm was put in contact by hand and nothing free was seen) the seed itself
+    comes back, in contact: the arm stays where it is, and a move out of contact stays allowed.
+    """
+    constraints = objective.constraints
+    free = [q for q in (objective.q_ref, *(evaluation.q for evaluation in seen)) if not violated(q, constraints)]
+    if not free:
+        return objective.evaluate(objective.q_ref)
+    candidates = [objective.evaluate(q) for q in free]
+    candidates += [objective.evaluate(free_side(q, colliding.q, constraints)) for q in free]
+    return min(candidates, key=lambda found: (found.position_error, found.rotation_error, found.plane_error))
+
+
+def free_side(free: np.ndarray, colliding: np.ndarray, constraints: Sequence) -> np.ndarray:
+    """The free end of the straight path from ``free`` (where every constraint holds) to ``colliding``
+    (where one fails), bisected FREE_BISECTIONS times: a free pose as far along it as that resolves."""
+    inside, outside = 0.0, 1.0
+    for _ in range(FREE_BISECTIONS):
+        middle = 0.5 * (inside + outside)
+        if violated(free + middle * (colliding - free), constraints):
+            outside = middle
+        else:
+            inside = middle
+    return free + inside * (colliding - free)
 
 
 def clear_out(objective: Objective, evaluation: Evaluation, constraints: Sequence) -> Evaluation:

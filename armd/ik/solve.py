@@ -2,7 +2,10 @@
 
 Restarts are what make a local method a solver: a stalled attempt (a local minimum, a singular
 start) is retried from the config's named poses, then from random configurations within the
-limits drawn from a generator with a fixed seed, up to ``restarts`` more attempts. Everything is
+limits drawn from a generator with a fixed seed, up to ``restarts`` more attempts; once an attempt's
+solution collides (the clearance becomes active, ``armd.ik.clearance``), BLOCKED_RESTARTS more at
+most: a free solution near the target is found in those, and a target whose every solution collides
+does not pay for all the restarts with the clearance's gradient at each step. Everything is
 counted, nothing depends on the clock, so the same inputs give the same q on any machine. The
 wall-clock cap ``time_limit`` only cuts pathological cases short, and the result says so.
 
@@ -29,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from armd.ik.ccd import solve_ccd
-from armd.ik.clearance import admitted, blocking, settle
+from armd.ik.clearance import admitted, blocking, settle, violated
 from armd.ik.closed_form import best_branch
 from armd.ik.jt import solve_jt
 from armd.ik.least_squares import import_least_squares, solve_scipy
@@ -60,6 +63,7 @@ CLOSEST_IMPROVEMENT = 1e-3  # [m] a pose farther from q_ref must come this much 
 COMFORT_RESTARTS = 10  # restarts within the comfortable range when the first answer is uncomfortable
 COMFORT_SLACK = 1e-9  # [rad or m] how far outside its comfortable range a joint may be and still count as inside
 PREFER_SEED, PREFER_KNOWN = "seed", "known"
+BLOCKED_RESTARTS = 4  # attempts after the one whose solution collided: a free solution, if any, is found in them
 
 
 def _distance(evaluation: Evaluation, q_ref: np.ndarray) -> float:
@@ -143,12 +147,14 @@ def finish(
 
 @dataclass
 class Outcome:
-    """The best pose over a sequence of attempts, and what it took."""
+    """The best pose over a sequence of attempts, and what it took; ``free``: the preferred of the attempts'
+    ends that met no target but hold every constraint (a fall-back for an answer in contact)."""
 
     best: Evaluation
     iterations: int
     attempts: int
     timed_out: bool
+    free: Evaluation | None = None
 
 
 def run_attempts(
@@ -167,23 +173,31 @@ def run_attempts(
     """
     deadline = time.perf_counter() + objective.settings.time_limit
     first, best = earlier or (None, None)
+    free: Evaluation | None = None
     iterations = attempts = 0
+    blocked_at: int | None = None  # the attempt whose solution collided (the constraints became active)
     timed_out = False
     for q0 in starts:
         if attempts and time.perf_counter() > deadline:
             timed_out = True
             break
+        if blocked_at is not None and attempts - blocked_at >= BLOCKED_RESTARTS:
+            break
         attempts += 1
         active = objective.rows
         attempt = admitted(objective, local(objective, q0, max_iterations, deadline), local, max_iterations, deadline)
-        if objective.rows is not active and first is not None and best is not None:
-            first, best = objective.evaluate(first.q), objective.evaluate(best.q)  # judged with the constraints now
+        if objective.rows is not active:
+            blocked_at = attempts
+            if first is not None and best is not None:
+                first, best = objective.evaluate(first.q), objective.evaluate(best.q)  # judged with the constraints now
         iterations += attempt.iterations
         timed_out = attempt.timed_out
         found = attempt.evaluation
         first = first or found
         if best is None or found.converged or found.cost < best.cost:
             best = found
+        if objective.constraints and not found.converged and not violated(found.q, objective.constraints):
+            free = found if free is None or preferred(found, free, objective) else free
         if found.converged or timed_out:
             break
     if first is None or best is None:
@@ -191,7 +205,7 @@ def run_attempts(
     if not best.converged and not timed_out:
         best, extra, timed_out = finish(objective, first, best, local, max_iterations, deadline)
         iterations += extra
-    return Outcome(best, iterations, attempts, timed_out)
+    return Outcome(best, iterations, attempts, timed_out, free)
 
 
 def solve(
@@ -272,7 +286,9 @@ def solve(
     if best.converged:
         best = nearest(objective, best, model.distance_weights, constraints)
     restarts_made = outcome.attempts - 1
-    return _answer(model, objective, constraints, best, outcome.iterations, restarts_made, method, outcome.timed_out)
+    return _answer(
+        model, objective, constraints, best, outcome.iterations, restarts_made, method, outcome.timed_out, outcome.free
+    )
 
 
 def reference(model: KinematicModel, position: np.ndarray, known: Sequence[np.ndarray]) -> np.ndarray:
@@ -365,13 +381,17 @@ def _answer(
     restarts: int,
     method: str,
     timed_out: bool,
+    free: Evaluation | None = None,
 ) -> IKResult:
     """The IKResult of the solve's answer, made comfortable where it can be (``comfortable``; the closed
-    form's answer already is, see ``closed_form_answer``), then out of contact (``armd.ik.clearance.settle``):
-    which joints are left uncomfortable, and why it fell short if a constraint kept it from the target."""
+    form's answer already is, see ``closed_form_answer``), then out of contact (``armd.ik.clearance.settle``,
+    with ``free`` the attempts' best free pose to fall back on): which joints are left uncomfortable, and
+    why it fell short if a constraint kept it from the target (an answer in contact: the pair that binds there)."""
     chosen, spent = (found, 0) if method == CLOSED_FORM else comfortable(model, objective, found, constraints)
-    best = settle(objective, chosen)
+    best = settle(objective, chosen, () if free is None else (free,))
     reason, pair = (None, None) if best.converged else blocking(best.q, objective.constraints)
+    if not best.converged and reason is None and best is not chosen and violated(chosen.q, objective.constraints):
+        reason, pair = blocking(chosen.q, objective.constraints)  # moved out of contact, then far from it
     outside = outside_comfort(model.comfort, best.q)
     uncomfortable = tuple(name for name, out in zip(model.joint_names, outside.tolist(), strict=True) if out)
     return IKResult(
