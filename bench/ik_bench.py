@@ -270,7 +270,8 @@ def print_oracle(count: int) -> None:
 
 def print_unreachable(names: list[str], count: int) -> None:
     """Positions 5 % to 100 % beyond each arm's reach bound, in random directions, from rest: time per
-    solve [ms] and restarts, then the same with the full 50 restarts for the closest-approach check."""
+    solve [ms] and restarts, then the same with the full 50 restarts (no early end on agreeing attempts)
+    for the closest-approach check."""
     import armd.ik.model as model_module
 
     print(f"\n## out of reach: {count} positions per arm beyond its reach bound, from rest (ms)")
@@ -282,14 +283,16 @@ def print_unreachable(names: list[str], count: int) -> None:
         directions /= np.linalg.norm(directions, axis=1)[:, None]
         points = arm.model.base_point + directions * arm.model.reach * rng.uniform(1.05, 2.0, size=(count, 1))
         rows = {}
-        for restarts in (model_module.UNREACHABLE_RESTARTS, arm.model.settings.restarts):
-            saved, model_module.UNREACHABLE_RESTARTS = model_module.UNREACHABLE_RESTARTS, restarts
+        early = model_module.UNREACHABLE_RESTARTS, model_module.UNREACHABLE_AGREEING
+        for restarts, agreeing in (early, (arm.model.settings.restarts, 0)):  # early, then the full search
+            saved = model_module.UNREACHABLE_RESTARTS, model_module.UNREACHABLE_AGREEING
+            model_module.UNREACHABLE_RESTARTS, model_module.UNREACHABLE_AGREEING = restarts, agreeing
             times, errors = [], []
             for point in points:
                 start = time.perf_counter()
                 errors.append(arm.ik(point).position_error)
                 times.append(time.perf_counter() - start)
-            model_module.UNREACHABLE_RESTARTS = saved
+            model_module.UNREACHABLE_RESTARTS, model_module.UNREACHABLE_AGREEING = saved
             rows[restarts] = (np.array(times) * MS, np.array(errors))
         (early_times, early), (_, full) = rows.values()
         within = float(np.mean(early <= full + 1e-3)) * 100

@@ -29,8 +29,8 @@ A target that only colliding poses meet gets the closest collision-free pose, wi
 and the reason ``collision`` naming the pair that blocks it. "Closest collision-free" means here: the
 pose the solve judged closest (``armd.ik.solve.preferred``) moved out of contact by the shortest
 joint steps on the clearance alone (``clear_out``); where those cannot free it, the free pose
-nearest the target among the seed, the free poses the attempts ended at, and the last free point of
-the straight joint path from each of them toward the colliding one (``closest_free``). It is a
+nearest the target among the seed, the nearest free pose an attempt ended at, and the last free
+point of the straight joint path from each of the two toward the colliding one (``closest_free``). It is a
 collision-free pose the solver has seen, not a proven optimum; a colliding pose never comes back
 (but for a seed in contact with nothing free found: the arm stays where it is).
 """
@@ -172,7 +172,7 @@ def activate(objective: Objective, constraints: Sequence) -> None:
 def settle(objective: Objective, evaluation: Evaluation, seen: Sequence[Evaluation] = ()) -> Evaluation:
     """The answer a solve gives for ``evaluation``: itself if every constraint holds there, else the
     constraints become active and it moves out of contact (``clear_out``); where that fails, the closest
-    free pose on the way to it (``closest_free``, from the seed and the free poses ``seen``)."""
+    free pose on the way to it (``closest_free``, from the seed and the poses ``seen``)."""
     if not violated(evaluation.q, objective.constraints):
         return evaluation
     if objective.rows is None:
@@ -183,21 +183,27 @@ def settle(objective: Objective, evaluation: Evaluation, seen: Sequence[Evaluati
     return closest_free(objective, moved, seen)
 
 
-def closest_free(objective: Objective, colliding: Evaluation, seen: Sequence[Evaluation]) -> Evaluation:
-    """The free pose nearest the target among the seed, the free poses ``seen`` and, from each of them,
-    the last free point of the straight joint-space path toward ``colliding`` (``free_side``).
+def _nearness(evaluation: Evaluation) -> tuple[float, float, float]:
+    """How far an evaluation is from the target, for sorting: position error, then rotation, then plane."""
+    return evaluation.position_error, evaluation.rotation_error, evaluation.plane_error
 
-    Nearest the target: the smaller position error, then rotation, then plane error. Only where no
-    free pose is known (the arm was put in contact by hand and nothing free was seen) the seed itself
-    comes back, in contact: the arm stays where it is, and a move out of contact stays allowed.
+
+def closest_free(objective: Objective, colliding: Evaluation, seen: Sequence[Evaluation]) -> Evaluation:
+    """The free pose nearest the target (``_nearness``) among the seed, the nearest free pose ``seen``
+    and, from each of the two, the last free point of the straight joint path toward ``colliding``
+    (``free_side``). Only where no free pose is known (the arm was put in contact by hand and nothing
+    free was seen) the seed itself comes back, in contact: the arm stays where it is.
     """
     constraints = objective.constraints
-    free = [q for q in (objective.q_ref, *(evaluation.q for evaluation in seen)) if not violated(q, constraints)]
+    free = [objective.q_ref] if not violated(objective.q_ref, constraints) else []
+    nearest_seen = next((found for found in sorted(seen, key=_nearness) if not violated(found.q, constraints)), None)
+    if nearest_seen is not None:
+        free.append(nearest_seen.q)
     if not free:
         return objective.evaluate(objective.q_ref)
     candidates = [objective.evaluate(q) for q in free]
     candidates += [objective.evaluate(free_side(q, colliding.q, constraints)) for q in free]
-    return min(candidates, key=lambda found: (found.position_error, found.rotation_error, found.plane_error))
+    return min(candidates, key=_nearness)
 
 
 def free_side(free: np.ndarray, colliding: np.ndarray, constraints: Sequence) -> np.ndarray:

@@ -23,8 +23,8 @@ RESTART_SEED = 20_241_212  # the random restarts' generator seed: fixed, so solv
 SPREAD_CHUNK = 64  # restart points made at once
 ROLL_WEIGHT = 100.0  # a roll joint's share of the distance to q_ref: 1° of twist weighs as 10° of a bend
 PARALLEL = 1e-9  # |sin| of the angle under which a joint axis runs along its link
-UNREACHABLE_RESTARTS = 5  # restarts for a position beyond the chain's reach bound: no start can meet it
-
+UNREACHABLE_RESTARTS = 5  # restarts for a position beyond the chain's reach bound: no start can meet it,
+UNREACHABLE_AGREEING = 3  # and attempts ending at the same closest distance that end the search (0: never)
 
 
 class KinematicModel:
@@ -53,10 +53,14 @@ class KinematicModel:
         x, y, z = (position - self.base_point).tolist()
         return math.sqrt(x * x + y * y + z * z) > self.reach
 
-    def restarts_for(self, position: np.ndarray, restarts: int) -> int:
-        """How many restarts a target deserves: none beyond UNREACHABLE_RESTARTS when it is out of
-        reach (they cannot meet it, and the closest pose is the stretched arm any start finds)."""
-        return min(restarts, UNREACHABLE_RESTARTS) if self.out_of_reach(position) else restarts
+    def restarts_for(self, position: np.ndarray, restarts: int) -> tuple[int, int]:
+        """How many restarts a target deserves, and after how many attempts agreeing on the closest
+        distance the search ends (0: never; ``armd.ik.solve.run_attempts``). A target out of reach gets
+        none beyond UNREACHABLE_RESTARTS and ends at UNREACHABLE_AGREEING agreeing attempts: no start
+        can meet it, and the closest pose is the stretched arm that most starts find."""
+        if self.out_of_reach(position):
+            return min(restarts, UNREACHABLE_RESTARTS), UNREACHABLE_AGREEING
+        return restarts, 0
 
     def limits(self, margin: float) -> JointLimits:
         """The JointLimits with this margin band (one per margin value, built once)."""

@@ -109,7 +109,13 @@ def preferred(candidate: Evaluation, incumbent: Evaluation, objective: Objective
 
 
 def finish(
-    objective: Objective, first: Evaluation, best: Evaluation, local: LocalMethod, max_iterations: int, deadline: float
+    objective: Objective,
+    first: Evaluation,
+    best: Evaluation,
+    local: LocalMethod,
+    max_iterations: int,
+    deadline: float,
+    closest_only: bool = False,
 ) -> tuple[Evaluation, int, bool]:
     """The answer to a target no attempt met, from the first attempt's pose and the closest one.
 
@@ -117,12 +123,13 @@ def finish(
     A target with an orientation or a plane then also gets the prioritised stage (``armd.ik.priority``:
     the position met first, the orientation and the plane as close as they then go) from the seed and from
     both polished poses. ``preferred`` picks among all of them, the polished first attempt being
-    the incumbent. Returns the chosen evaluation, the iterations spent and whether the deadline cut in.
+    the incumbent. ``closest_only`` (restarts agreed on the closest pose): that pose alone is polished.
+    Returns the chosen evaluation, the iterations spent and whether the deadline cut in.
     """
     iterations = 0
     timed_out = False
     polished = []
-    for candidate in (first,) if best is first else (first, best):
+    for candidate in (best,) if closest_only or best is first else (first, best):
         attempt = local(objective, candidate.q, max_iterations, deadline, polish=True)
         iterations += attempt.iterations
         timed_out |= attempt.timed_out
@@ -147,14 +154,14 @@ def finish(
 
 @dataclass
 class Outcome:
-    """The best pose over a sequence of attempts, and what it took; ``free``: the preferred of the attempts'
-    ends that met no target but hold every constraint (a fall-back for an answer in contact)."""
+    """The best pose over a sequence of attempts, and what it took; ``ends``: where the attempts that met
+    no target ended (the free ones among them are a fall-back for an answer in contact)."""
 
     best: Evaluation
     iterations: int
     attempts: int
     timed_out: bool
-    free: Evaluation | None = None
+    ends: tuple[Evaluation, ...] = ()
 
 
 def run_attempts(
@@ -163,6 +170,7 @@ def run_attempts(
     local: LocalMethod,
     max_iterations: int,
     earlier: tuple[Evaluation, Evaluation] | None = None,
+    agreeing: int = 0,
 ) -> Outcome:
     """Run ``local`` from each start in turn until one meets the tolerances; keep the best pose.
 
@@ -170,12 +178,16 @@ def run_attempts(
     and inside them; it ends the sequence early and the outcome says so. ``earlier``: where
     earlier attempts (the batch's) left off, (the first attempt's pose, the closest pose), taken
     in as if ``starts`` continued them; by default the first of ``starts`` is the first attempt.
+    ``agreeing`` (0: never): that many attempts ending as near the target as the closest one (within
+    the position tolerance) end the sequence: restarts converging on the same closest approach.
     """
     deadline = time.perf_counter() + objective.settings.time_limit
     first, best = earlier or (None, None)
-    free: Evaluation | None = None
+    ends: list[Evaluation] = []
     iterations = attempts = 0
     blocked_at: int | None = None  # the attempt whose solution collided (the constraints became active)
+    distances: list[float] = []  # each attempt's end's position error, for ``agreeing``
+    agreed = False
     timed_out = False
     for q0 in starts:
         if attempts and time.perf_counter() > deadline:
@@ -196,16 +208,20 @@ def run_attempts(
         first = first or found
         if best is None or found.converged or found.cost < best.cost:
             best = found
-        if objective.constraints and not found.converged and not violated(found.q, objective.constraints):
-            free = found if free is None or preferred(found, free, objective) else free
         if found.converged or timed_out:
+            break
+        ends.append(found)
+        distances.append(found.position_error)
+        closest = min(distances) + objective.position_tolerance
+        agreed = agreeing > 0 and sum(distance <= closest for distance in distances) >= agreeing
+        if agreed:
             break
     if first is None or best is None:
         raise ValueError("starts: no start configuration given")
     if not best.converged and not timed_out:
-        best, extra, timed_out = finish(objective, first, best, local, max_iterations, deadline)
+        best, extra, timed_out = finish(objective, first, best, local, max_iterations, deadline, agreed)
         iterations += extra
-    return Outcome(best, iterations, attempts, timed_out, free)
+    return Outcome(best, iterations, attempts, timed_out, tuple(ends))
 
 
 def solve(
@@ -280,14 +296,14 @@ def solve(
     if local is solve_scipy:
         import_least_squares()  # before run_attempts starts the clock
     budget = settings.max_iterations * iteration_factor
-    restarts = model.restarts_for(target.position, settings.restarts)
-    outcome = run_attempts(objective, model.starts(start, restarts), local, budget)
+    restarts, agreeing = model.restarts_for(target.position, settings.restarts)
+    outcome = run_attempts(objective, model.starts(start, restarts), local, budget, agreeing=agreeing)
     best = outcome.best
     if best.converged:
         best = nearest(objective, best, model.distance_weights, constraints)
     restarts_made = outcome.attempts - 1
     return _answer(
-        model, objective, constraints, best, outcome.iterations, restarts_made, method, outcome.timed_out, outcome.free
+        model, objective, constraints, best, outcome.iterations, restarts_made, method, outcome.timed_out, outcome.ends
     )
 
 
@@ -381,14 +397,14 @@ def _answer(
     restarts: int,
     method: str,
     timed_out: bool,
-    free: Evaluation | None = None,
+    ends: Sequence[Evaluation] = (),
 ) -> IKResult:
     """The IKResult of the solve's answer, made comfortable where it can be (``comfortable``; the closed
     form's answer already is, see ``closed_form_answer``), then out of contact (``armd.ik.clearance.settle``,
-    with ``free`` the attempts' best free pose to fall back on): which joints are left uncomfortable, and
+    with the attempts' ``ends`` to fall back on): which joints are left uncomfortable, and
     why it fell short if a constraint kept it from the target (an answer in contact: the pair that binds there)."""
     chosen, spent = (found, 0) if method == CLOSED_FORM else comfortable(model, objective, found, constraints)
-    best = settle(objective, chosen, () if free is None else (free,))
+    best = settle(objective, chosen, ends)
     reason, pair = (None, None) if best.converged else blocking(best.q, objective.constraints)
     if not best.converged and reason is None and best is not chosen and violated(chosen.q, objective.constraints):
         reason, pair = blocking(chosen.q, objective.constraints)  # moved out of contact, then far from it

@@ -31,7 +31,52 @@ def test_out_of_reach_targets_spend_few_restarts_and_lose_no_closeness(name, mon
     targets = model.base_point + directions * model.reach * rng.uniform(1.05, 2.0, size=(20, 1))
     early = [arm.ik(target) for target in targets]
     monkeypatch.setattr(armd.ik.model, "UNREACHABLE_RESTARTS", model.settings.restarts)
+    monkeypatch.setattr(armd.ik.model, "UNREACHABLE_AGREEING", 0)
     for target, answer in zip(targets, early, strict=True):
         full = arm.ik(target)
         assert not answer.success and answer.restarts <= 5 < full.restarts
         assert answer.position_error <= full.position_error + CLOSEST_SLACK
+
+
+def unreachable_targets(arm, count: int, seed: int) -> np.ndarray:
+    """Positions 5 % to 100 % beyond the arm's reach bound in seeded random directions."""
+    rng = np.random.default_rng(seed)
+    directions = rng.normal(size=(count, 3))
+    directions /= np.linalg.norm(directions, axis=1)[:, None]
+    return arm.model.base_point + directions * arm.model.reach * rng.uniform(1.05, 2.0, size=(count, 1))
+
+
+@pytest.mark.parametrize("name", ["wx250s", "openmanipulator_x"])
+def test_restarts_agreeing_on_the_closest_pose_end_the_search_as_close_as_all_the_restarts(name, monkeypatch):
+    arm = kinematic_arm(name)
+    targets = unreachable_targets(arm, 20, 3)
+    early = [arm.ik(target) for target in targets]
+    monkeypatch.setattr(armd.ik.model, "UNREACHABLE_AGREEING", 0)
+    without_agreement = [arm.ik(target) for target in targets]
+    monkeypatch.setattr(armd.ik.model, "UNREACHABLE_RESTARTS", arm.model.settings.restarts)
+    full = [arm.ik(target) for target in targets]
+
+    def as_close(answers) -> int:
+        return sum(a.position_error <= f.position_error + CLOSEST_SLACK for a, f in zip(answers, full, strict=True))
+
+    assert as_close(early) >= as_close(without_agreement) >= 18
+    same_point = sum(
+        np.linalg.norm(arm.fk(a.q)[:3, 3] - arm.fk(f.q)[:3, 3]) <= CLOSEST_SLACK
+        for a, f in zip(early, full, strict=True)
+        if a.position_error <= f.position_error + CLOSEST_SLACK
+    )
+    assert same_point >= 16  # the same closest tool point (but where the closest approach is not unique)
+    assert sum(a.restarts < w.restarts for a, w in zip(early, without_agreement, strict=True)) >= 2  # it acts
+
+
+def test_a_position_beyond_the_reach_bound_is_refused_by_the_bound_alone() -> None:
+    arm = kinematic_arm("wx250s")
+    model = arm.model
+    direction = np.array([0.6, 0.0, 0.8])
+    assert model.out_of_reach(model.base_point + direction * model.reach * 1.001)
+    assert not model.out_of_reach(model.base_point + direction * model.reach * 0.999)
+    assert model.restarts_for(model.base_point + direction * model.reach * 1.5, 50) == (
+        armd.ik.model.UNREACHABLE_RESTARTS,
+        armd.ik.model.UNREACHABLE_AGREEING,
+    )
+    assert model.restarts_for(model.base_point + direction * model.reach * 0.5, 50) == (50, 0)
