@@ -274,8 +274,11 @@ def print_unreachable(names: list[str], count: int) -> None:
     for the closest-approach check."""
     import armd.ik.model as model_module
 
-    print(f"\n## out of reach: {count} positions per arm beyond its reach bound, from rest (ms)")
-    print(f"{'arm':<18} {'restarts':<8} {'median':>8} {'p99':>8} {'within 1 mm of 50 restarts':>27}")
+    print(f"\n## out of reach: {count} positions per arm beyond its reach bound, from rest (ms; cpu: process time)")
+    print(
+        f"{'arm':<18} {'restarts':<8} {'median':>8} {'p99':>8} {'cpu med':>8} {'cpu p99':>8} "
+        f"{'within 1 mm of 50 restarts':>27}"
+    )
     for name in names:
         arm = load_bench_arm(name)
         rng = np.random.default_rng(TARGET_SEED)
@@ -287,18 +290,20 @@ def print_unreachable(names: list[str], count: int) -> None:
         for restarts, agreeing in (early, (arm.model.settings.restarts, 0)):  # early, then the full search
             saved = model_module.UNREACHABLE_RESTARTS, model_module.UNREACHABLE_AGREEING
             model_module.UNREACHABLE_RESTARTS, model_module.UNREACHABLE_AGREEING = restarts, agreeing
-            times, errors = [], []
+            times, cpu, errors = [], [], []
             for point in points:
-                start = time.perf_counter()
+                start, start_cpu = time.perf_counter(), time.process_time()
                 errors.append(arm.ik(point).position_error)
                 times.append(time.perf_counter() - start)
+                cpu.append(time.process_time() - start_cpu)
             model_module.UNREACHABLE_RESTARTS, model_module.UNREACHABLE_AGREEING = saved
-            rows[restarts] = (np.array(times) * MS, np.array(errors))
-        (early_times, early), (_, full) = rows.values()
+            rows[restarts] = (np.array(times) * MS, np.array(cpu) * MS, np.array(errors))
+        (early_times, _, early), (_, _, full) = rows.values()
         within = float(np.mean(early <= full + 1e-3)) * 100
-        for restarts, (times_ms, _) in rows.items():
+        for restarts, (times_ms, cpu_ms, _) in rows.items():
             print(
                 f"{arm.spec.name:<18} {restarts:<8} {np.median(times_ms):>8.2f} {np.percentile(times_ms, 99):>8.2f} "
+                f"{np.median(cpu_ms):>8.2f} {np.percentile(cpu_ms, 99):>8.2f} "
                 f"{(f'{within:.1f} %' if times_ms is early_times else ''):>27}",
                 flush=True,
             )
