@@ -305,16 +305,34 @@ FLOODS = {
 }  # fmt: skip
 
 
+class TimedWrites:
+    """The bus, with the time of every joint-goal write kept (the moment a setpoint left for the servos)."""
+
+    def __init__(self, bus: Any) -> None:
+        self._bus = bus
+        self.times: deque[float] = deque(maxlen=WATCHED_CYCLES)
+
+    def write_positions(self, q: Any) -> Any:
+        sent = self._bus.write_positions(q)
+        self.times.append(time.monotonic())
+        return sent
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._bus, name)
+
+
 class BrakeWatch:
     """A tick listener on the controller: when each cycle ended and the joint goal it published.
 
     The cycle that takes a stop plans the brake, writes its first (decelerating) setpoint and then
     publishes the brake's end as the goal: the first cycle after a stop whose goal is no longer
-    the move's target is when the servos were first told to brake.
+    the move's target is the one that told the servos to brake, and its write is the last one
+    before it ended (such a cycle writes before it reads the bus).
     """
 
-    def __init__(self, controller: Any) -> None:
+    def __init__(self, controller: Any, writes: TimedWrites) -> None:
         self._controller = controller
+        self._writes = writes
         self.cycles: deque[tuple[float, Any]] = deque(maxlen=WATCHED_CYCLES)
         controller.add_tick_listener(self._tick)
 
@@ -323,10 +341,10 @@ class BrakeWatch:
         self.cycles.append((time.monotonic(), self._controller.state().q_goal))
 
     def braked(self, after: float, target: list[float]) -> float | None:
-        """When the first cycle after ``after`` ended whose goal was not ``target`` (None: none yet)."""
+        """When the first braking setpoint after ``after`` was written (None: none yet)."""
         for when, goal in list(self.cycles):
             if when > after and goal is not None and abs(goal[0] - target[0]) > GOAL_TOLERANCE:
-                return when
+                return max(t for t in list(self._writes.times) if t <= when)
         return None
 
 
@@ -379,8 +397,9 @@ def stop_under_floods(config: str, trials: int) -> list[tuple[str, str, str]]:
     with tempfile.TemporaryDirectory(prefix="armd-bench-", dir="/tmp") as directory, open_bus(
         arm, sim=True, port=None
     ) as bus:
-        controller = start_controller(arm, bus)
-        watch = BrakeWatch(controller)
+        writes = TimedWrites(bus)
+        controller = start_controller(arm, writes)
+        watch = BrakeWatch(controller, writes)
         methods = Methods(controller)
         path = os.path.join(directory, "armd.sock")
         try:

@@ -689,7 +689,7 @@ class Controller:
         """
         with self._stop_lock:
             self._stops += 1
-            self._loop.requests.put(StopRequest(estop=bool(estop)))
+            self._loop.ask_stop(StopRequest(estop=bool(estop)))
         self._wake.set()
 
     def torque(self, enable: bool) -> None:

@@ -6,7 +6,8 @@ holding arm holding, or teaching; an emergency stop is a fault that enabling tor
 ``TRANSITIONS`` lists every change of mode the loop may make, and ``refusal`` every precondition of
 a command: the controller asks it before planning, the loop again before starting.
 Every cycle reads the servos, runs the fault checks, takes queued requests, advances the active
-trajectory, writes the setpoints and publishes a snapshot for other threads. Only this object
+trajectory, writes the setpoints and publishes a snapshot for other threads (a cycle that starts
+with a stop asked writes before it reads). Only this object
 touches the bus; ``armd.control.controller.Controller`` is its thread-safe front.
 """
 
@@ -173,6 +174,7 @@ class ControlLoop:
         self._period = 1.0 / settings.rate_hz
         self._monitor = FaultMonitor(arm.spec, settings)
         self.requests: queue.SimpleQueue = queue.SimpleQueue()
+        self._stop_asked = threading.Event()  # a stop is queued: the next cycle brakes before it reads
         self.listeners: list[Callable[[], None]] = []
         self.changed = threading.Condition()
         self.cycle_starts: deque[float] = deque(maxlen=TIMING_WINDOW)
@@ -245,32 +247,55 @@ class ControlLoop:
         log.error("control loop cycle failed", exc_info=error)
         self._latch([Fault("comm", f"control loop error: {error!r}")])
 
+    def ask_stop(self, request: StopRequest) -> None:
+        """Queue a stop (any thread); the next cycle writes its brake before it reads the bus."""
+        self.requests.put(request)
+        self._stop_asked.set()
+
     def step(self) -> None:
-        """One control cycle: read, check faults, take requests, advance the trajectory, write, publish."""
+        """One control cycle: read, check faults, take requests, advance the trajectory, write, publish.
+
+        A cycle that starts with a stop asked writes first and reads after: the read is the cycle's
+        longest part (a round trip on the bus), and the brake is planned from the setpoint, not from
+        the measured pose, so the servos are told to brake one read sooner.
+        """
         now = self._clock()
         self.cycle_starts.append(now)
         self._cause = LOOP_CAUSE
-        try:
-            state = self._bus.read_state()
-        except BusError as error:
-            self._latch(self._monitor.bus_failed(error))
+        if self._stop_asked.is_set():
+            self._stop_asked.clear()
+            self._command(now)
+            self._sense(now)
         else:
-            self._bus_state = state
-            self._follow_limp(state)
-            watched = self._setpoint if self._torque and self._mode is not Mode.FAULT else None
-            self._latch(self._monitor.check(state, watched, now))
-        self._take_requests(now)
-        self._advance(now)
-        if self._waiting is not None and self._trajectory is None:  # the brake is over: the line may start
-            waiting, self._waiting = self._waiting, None
-            self._hand_over(waiting)
-        self._write()
+            self._sense(now)
+            self._command(now)
         self.publish()
         for listener in self.listeners:
             try:
                 listener()
             except Exception:  # a listener's failure is its own; the arm keeps its loop
                 log.exception("tick listener %r failed", listener)
+
+    def _sense(self, now: float) -> None:
+        """Read the servos and run the fault checks on what they report."""
+        try:
+            state = self._bus.read_state()
+        except BusError as error:
+            self._latch(self._monitor.bus_failed(error))
+            return
+        self._bus_state = state
+        self._follow_limp(state)
+        watched = self._setpoint if self._torque and self._mode is not Mode.FAULT else None
+        self._latch(self._monitor.check(state, watched, now))
+
+    def _command(self, now: float) -> None:
+        """Take the queued requests, advance the trajectory and write the setpoints."""
+        self._take_requests(now)
+        self._advance(now)
+        if self._waiting is not None and self._trajectory is None:  # the brake is over: the line may start
+            waiting, self._waiting = self._waiting, None
+            self._hand_over(waiting)
+        self._write()
 
     def _take_requests(self, now: float) -> None:
         """Handle every queued request, in order."""

@@ -153,6 +153,21 @@ def test_stop_decelerates_from_the_next_cycle_within_the_acceleration_limit() ->
     assert not np.allclose(writes[-1], GOAL)  # stopped short
 
 
+def test_the_cycle_that_takes_a_stop_writes_the_brake_before_it_reads_the_servos() -> None:
+    """The read is a round trip on the bus; the brake, planned from the setpoint, does not wait for it."""
+    controller, bus, clock = make(torque=True)
+    controller.move_joints(GOAL, speed=1.0)
+    run(controller, clock, 30)
+    bus.traffic.clear()
+    run(controller, clock, 1)
+    assert bus.traffic == ["read", "write"]  # an ordinary cycle
+    controller.stop()
+    bus.traffic.clear()
+    run(controller, clock, 2)
+    assert bus.traffic == ["write", "read", "read", "write"]  # the stop's cycle, then an ordinary one again
+    assert controller.state().mode == "moving"  # braking, still within the acceleration limits (test above)
+
+
 def estopped(settings: ControllerSpec | None = None):
     """A controller e-stopped 30 cycles into a move to GOAL: (controller, bus, clock, the interrupted motion)."""
     controller, bus, clock = make(settings, torque=True)

@@ -41,6 +41,7 @@ class FakeBus:
         self.writes: list[np.ndarray] = []
         self.gripper_writes: list[float] = []
         self.calls: list[tuple] = []
+        self.traffic: list[str] = []  # "read" and "write" (of joint goals), in order: what each cycle did first
         self.silent: set[int] = set()
         self.hardware_error: dict[int, int] = {}
         self.temperature: dict[int, float] = {}
@@ -65,6 +66,7 @@ class FakeBus:
         self.calls.append(("close",))
 
     def read_state(self) -> BusState:
+        self.traffic.append("read")
         if self.read_fails:
             raise BusError("port: read timed out")
         readings = []
@@ -98,6 +100,7 @@ class FakeBus:
     def write_positions(self, q: np.ndarray) -> np.ndarray:
         assert self.torque_on, "a goal was written with torque off"
         sent = np.clip(q, self.spec.lower, self.spec.upper)
+        self.traffic.append("write")
         self.writes.append(sent.copy())
         for i in range(len(sent)):
             if i not in self.stuck and i not in self.limp:
