@@ -366,6 +366,7 @@ def test_the_loop_logs_who_asked_for_each_change_of_mode(socket_dir: Path, caplo
             client = LineClient(path)
             assert "result" in client.call("torque", {"enable": True})
             assert "result" in client.call("stop", {"estop": True})
+            wait_for(lambda: controller.state().mode == "fault", what="the loop to take the e-stop")  # it is queued
             client.close()
     finally:
         controller.close("hold")
