@@ -13,7 +13,7 @@ import contextlib
 import logging
 import threading
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from functools import partial
 from typing import Any
@@ -28,6 +28,7 @@ from armd.control.loop import GRIPPER_TOLERANCE, Command, ControlLoop, Mode, Pub
 from armd.control.obstacle_watch import ObstacleSet, obstacle_set
 from armd.control.recovery import Recovery
 from armd.control.requests import (
+    PLAIN_REACH,
     REQUESTER,
     CallRequest,
     GripperRequest,
@@ -35,6 +36,7 @@ from armd.control.requests import (
     Motion,
     MoveRequest,
     PathRequest,
+    ReachOptions,
     StopRequest,
 )
 from armd.control.results import ArmState, GripperResult, JointResult, MotionResult, PlayResult, ReachResult
@@ -410,56 +412,46 @@ class Controller:
         log.info("run-time obstacles set by %s (version %d): %s", REQUESTER.get(), changed.version, names)
         return changed
 
-    def reach(
-        self,
-        target: Target,
-        *,
-        speed: float | None = None,
-        linear: bool = False,
-        allow_closest: bool = False,
-        epoch: int | None = None,
-        allow_uncomfortable: bool = False,
-        ik_options: Mapping[str, Any] | None = None,
-    ) -> Motion:
+    def reach(self, target: Target, options: ReachOptions = PLAIN_REACH, *, epoch: int | None = None) -> Motion:
         """Put the tool at a validated ``target`` (``armd.ik.target.make_target``); IK seeded by measured q.
 
-        Unreachable targets raise UnreachableError (nothing moves) unless ``allow_closest``; so does a
-        solution with a joint outside its comfortable range unless ``allow_uncomfortable``.
-        ``linear`` follows the straight segment from the current tool position. ``ik_options``: per-call
+        Unreachable targets raise UnreachableError (nothing moves) unless ``options.allow_closest``; so does a
+        solution with a joint outside its comfortable range unless ``options.allow_uncomfortable``.
+        ``options.linear`` follows the straight segment from the current tool position. ``options.ik_options``: per-call
         IK choices (``prefer``, ``plane``), see ``armd.ik.solve``; the known good poses are the service's named poses.
         A position-only, joint-space reach points the tool along the target's bearing when that is no farther
         (``armd.control.bearing``).
         """
-        return self._reach(
-            target, speed, linear, allow_closest, epoch, allow_uncomfortable, ik_options, bearing_yaw=True
-        )
+        return self._reach(target, options, epoch, bearing_yaw=True)
 
-    def _reach(self, target: Target, speed: float | None, linear: bool, allow_closest: bool, epoch: int | None,
-               allow_uncomfortable: bool, ik_options: Mapping[str, Any] | None, *, bearing_yaw: bool) -> Motion:
+    def _reach(self, target: Target, options: ReachOptions, epoch: int | None, *, bearing_yaw: bool) -> Motion:
         """``reach``; ``bearing_yaw=False`` leaves a position-only answer's heading free (relative moves)."""
         epoch = self._epoch(epoch)
-        scale = self._speed(speed)
+        scale = self._speed(options.speed)
+        linear, allow_closest = options.linear, options.allow_closest
         published = self._check(Command.MOVE)
         position, rotation, axis = target.position, target.rotation, target.axis
         known = [self._arm.model.rest, *self._poses.values()]
-        options = dict(ik_options or {})
+        ik_options = dict(options.ik_options)
         seed = self._measured_q(published)
         constraints = self._ik_constraints()
         try:
             result = self._arm.ik(position, rotation, axis=axis, seed=seed, constraints=constraints, known=known,
-                                  **options)
+                                  **ik_options)
             if not result.success and result.reason is not None and not allow_closest:
                 # Only colliding poses meet it: move to the kinematic answer, which the motion check refuses
                 # (-32004, with the pair, the time and the pose) unless it happens to be free after all.
-                plain = self._arm.ik(position, rotation, axis=axis, seed=seed, constraints=(), known=known, **options)
+                plain = self._arm.ik(
+                    position, rotation, axis=axis, seed=seed, constraints=(), known=known, **ik_options
+                )
                 result = plain if plain.success else result
         except IKInputError as error:  # an option the arm cannot take (a plane's link it does not have)
             raise InvalidParam(error.argument, error.reason) from error
         if rotation is None and axis is None and not linear and bearing_yaw:
-            result = prefer_bearing(self._arm, position, result, seed, constraints, known=known, **options)
+            result = prefer_bearing(self._arm, position, result, seed, constraints, known=known, **ik_options)
         if not result.success and not allow_closest:
             raise unreachable("reach", result, "nothing moved")
-        if not result.comfortable and not allow_uncomfortable:
+        if not result.comfortable and not options.allow_uncomfortable:
             raise uncomfortable_error(self._arm, result)
         if linear:
             return self._reach_linear(position, rotation, axis, result, scale, epoch)
@@ -467,16 +459,7 @@ class Controller:
         return self._move(goal, scale, "reach", partial(self._reach_result, position, goal, result), epoch)
 
     def reach_relative(
-        self,
-        frame: str,
-        offset: Target,
-        *,
-        speed: float | None = None,
-        linear: bool = False,
-        allow_closest: bool = False,
-        epoch: int | None = None,
-        allow_uncomfortable: bool = False,
-        ik_options: Mapping[str, Any] | None = None,
+        self, frame: str, offset: Target, options: ReachOptions = PLAIN_REACH, *, epoch: int | None = None
     ) -> Motion:
         """Reach the measured tool position moved by ``offset.position`` [m] in ``frame``: base, or tool (its axes).
 
@@ -491,9 +474,7 @@ class Controller:
         pose = self._arm.fk(q)
         step = offset.position if frame == "base" else pose[:3, :3] @ offset.position
         target = replace(offset, position=pose[:3, 3] + step)
-        return self._reach(
-            target, speed, linear, allow_closest, epoch, allow_uncomfortable, ik_options, bearing_yaw=False
-        )
+        return self._reach(target, options, epoch, bearing_yaw=False)
 
     def _reach_result(self, target: np.ndarray, goal: np.ndarray, ik: IKResult, measured: np.ndarray) -> ReachResult:
         """The contract's reach result: the solver's figures, then the pose measured from the servos."""

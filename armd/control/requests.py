@@ -11,7 +11,7 @@ the socket layer sets it to the peer), so the loop can log who caused each chang
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from contextvars import ContextVar
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -29,6 +29,21 @@ UNCHECKED = -1  # the obstacles version of a motion no run-time obstacle set was
 
 REQUESTER: ContextVar[str] = ContextVar("armd_requester", default="the service")
 """Who the requests made in this context come from, for the log ("uid 1000 pid 4242")."""
+
+
+@dataclass(frozen=True)
+class ReachOptions:
+    """How to reach a target: what the socket's ``reach`` params, ``armd reach``'s flags and Python callers choose."""
+
+    speed: float | None = None  # fraction of the joints' velocity and acceleration limits (None: the config's)
+    linear: bool = False  # a straight tool line from the current position, not a joint move
+    allow_closest: bool = False  # an unreachable target: move to the closest pose instead of refusing
+    allow_uncomfortable: bool = False  # move even when the solution leaves a joint's comfortable range
+    ik_options: Mapping[str, Any] = field(default_factory=dict)  # per-call IK choices (prefer, plane); never changed
+
+
+PLAIN_REACH = ReachOptions()
+"""The options of a reach that chooses none: the config's speed, a joint move, refused when unreachable."""
 
 
 def _requester() -> str:

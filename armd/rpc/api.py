@@ -42,7 +42,7 @@ import contextvars
 import json
 import logging
 import threading
-from collections.abc import Awaitable, Callable, Iterator, Mapping, Sequence
+from collections.abc import Awaitable, Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import partial
@@ -54,7 +54,7 @@ from armd.arm import Arm
 from armd.control.follow import Follower, FollowStatus, pair_joints
 from armd.control.obstacle_watch import ObstacleSet, taken_names
 from armd.control.recovery import Recovery
-from armd.control.requests import REQUESTER
+from armd.control.requests import PLAIN_REACH, REQUESTER, ReachOptions
 from armd.control.results import ArmState, MotionResult
 from armd.errors import BusCommandError, BusError, ConfigError, InvalidParam, MotionError
 from armd.hal.interface import ServoBus
@@ -106,31 +106,12 @@ class ControllerAPI(Protocol):
         """How many stops so far; a motion command given the count at its arrival (``epoch``) is cancelled
         by any stop after it, even while it is still being planned (MotionInterrupted, -32005)."""
 
-    def reach(
-        self,
-        target: Target,
-        *,
-        speed: float | None = None,
-        linear: bool = False,
-        allow_closest: bool = False,
-        epoch: int | None = None,
-        allow_uncomfortable: bool = False,
-        ik_options: Mapping[str, Any] | None = None,
-    ) -> MotionHandle:
-        """Start a reach (IK in the caller's thread, with ``ik_options`` such as prefer); UnreachableError
+    def reach(self, target: Target, options: ReachOptions = PLAIN_REACH, *, epoch: int | None = None) -> MotionHandle:
+        """Start a reach (IK in the caller's thread, with ``options.ik_options`` such as prefer); UnreachableError
         unless allow_closest, and for a solution outside the comfortable ranges unless allow_uncomfortable."""
 
     def reach_relative(
-        self,
-        frame: str,
-        offset: Target,
-        *,
-        speed: float | None = None,
-        linear: bool = False,
-        allow_closest: bool = False,
-        epoch: int | None = None,
-        allow_uncomfortable: bool = False,
-        ik_options: Mapping[str, Any] | None = None,
+        self, frame: str, offset: Target, options: ReachOptions = PLAIN_REACH, *, epoch: int | None = None
     ) -> MotionHandle:
         """Start a reach to the tool's position plus ``offset.position`` in ``frame`` (base | tool)."""
 
@@ -351,11 +332,7 @@ class Methods:
         """
         p = P.reach_params(call.params)
         reach = self.controller.reach if p.relative is None else partial(self.controller.reach_relative, p.relative)
-        start = partial(
-            reach, p.target, speed=p.speed, linear=p.linear, allow_closest=p.allow_closest, epoch=call.epoch,
-            allow_uncomfortable=p.allow_uncomfortable, ik_options=p.ik_options,
-        )  # fmt: skip
-        return await self._motion(start, p.wait)
+        return await self._motion(partial(reach, p.target, p.options, epoch=call.epoch), p.wait)
 
     async def _move_joints(self, call: Call) -> dict[str, Any]:
         """`move_joints`: one angle per joint; the controller checks them against the limits."""

@@ -12,11 +12,12 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from armd.control.requests import ReachOptions
 from armd.description.runtime_obstacles import ObstacleProblem, read_obstacles
 from armd.errors import ConfigError, suggestion
 from armd.ik.target import AXIS, POSE, POSITION, IKInputError, Target, make_plane
@@ -71,13 +72,9 @@ class ReachParams:
     """``reach``: a validated target (rpy already a rotation) and how to move there."""
 
     target: Target
-    speed: float | None
-    linear: bool
-    allow_closest: bool
+    options: ReachOptions
     wait: bool
     relative: str | None = None  # "base" | "tool": position is an offset from the tool, in that frame
-    allow_uncomfortable: bool = False  # move even when the solution leaves a joint's comfortable range
-    ik_options: dict[str, Any] = field(default_factory=dict)  # per-call IK choices: prefer, plane
 
 
 @dataclass(frozen=True)
@@ -256,15 +253,17 @@ def reach_params(params: Any) -> ReachParams:
         target = Target(AXIS, position, axis=np.array(axis) / norm)
     else:
         target = Target(POSITION, position)
-    speed = p.speed()
-    linear = bool(p.boolean("linear", False))
-    allow_closest = bool(p.boolean("allow_closest", False))
+    options = ReachOptions(
+        speed=p.speed(),
+        linear=bool(p.boolean("linear", False)),
+        allow_closest=bool(p.boolean("allow_closest", False)),
+        allow_uncomfortable=bool(p.boolean("allow_uncomfortable", False)),
+        ik_options=ik_choice_params(p),
+    )
     wait = bool(p.boolean("wait", True))
     relative = p.string("relative", RELATIVE_FRAMES)
-    allow_uncomfortable = bool(p.boolean("allow_uncomfortable", False))
-    ik_options = ik_choice_params(p)
     p.finish()
-    return ReachParams(target, speed, linear, allow_closest, wait, relative, allow_uncomfortable, ik_options)
+    return ReachParams(target, options, wait, relative)
 
 
 def ik_choice_params(p: Params) -> dict[str, Any]:

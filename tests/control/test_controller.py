@@ -13,7 +13,7 @@ from armd import load_arm
 from armd.control.controller import Controller
 from armd.control.faults import Fault, estop_fault
 from armd.control.loop import TRANSITIONS, Command, Mode, park_pose, refusal
-from armd.control.requests import REQUESTER, Motion
+from armd.control.requests import REQUESTER, Motion, ReachOptions
 from armd.errors import (
     BusCommandError,
     CollisionError,
@@ -439,7 +439,7 @@ def test_the_loop_thread_runs_a_move_and_closes_parking() -> None:
 def test_reach_reports_the_solver_and_the_measured_pose() -> None:
     controller, _bus, clock = make(torque=True)
     target = ARM.fk(GOAL)[:3, 3]
-    motion = controller.reach(make_target(target), speed=1.0)
+    motion = controller.reach(make_target(target), ReachOptions(speed=1.0))
     run_until_done(controller, clock, motion)
     result = motion.wait(0)
     assert result.reached and result.position_error <= 1e-4 and result.rotation_error == 0.0
@@ -489,7 +489,7 @@ def test_a_reach_solves_clear_of_the_run_time_obstacles_too() -> None:
 
 def test_allow_closest_moves_to_the_closest_pose_and_says_not_reached() -> None:
     controller, _bus, clock = make(torque=True)
-    motion = controller.reach(make_target([1.5, 0.0, 0.3]), allow_closest=True, speed=1.0)
+    motion = controller.reach(make_target([1.5, 0.0, 0.3]), ReachOptions(allow_closest=True, speed=1.0))
     run_until_done(controller, clock, motion)
     result = motion.wait(0)
     assert not result.reached
@@ -498,7 +498,7 @@ def test_allow_closest_moves_to_the_closest_pose_and_says_not_reached() -> None:
 
 def test_point_down_reach_points_the_tool_down() -> None:
     controller, _bus, clock = make(torque=True)
-    motion = controller.reach(make_target([0.3, 0.0, 0.1], axis=[0, 0, -1]), speed=1.0)
+    motion = controller.reach(make_target([0.3, 0.0, 0.1], axis=[0, 0, -1]), ReachOptions(speed=1.0))
     run_until_done(controller, clock, motion)
     q = np.array(motion.wait(0).q)
     approach = ARM.fk(q)[:3, :3] @ ARM.chain.approach
@@ -509,7 +509,7 @@ def test_linear_reach_from_holding_follows_the_segment() -> None:
     controller, bus, clock = make(torque=True)
     start = ARM.fk(ARM.rest)[:3, 3]
     target = start + np.array([0.05, -0.04, 0.03])
-    motion = controller.reach(make_target(target), linear=True, speed=1.0)
+    motion = controller.reach(make_target(target), ReachOptions(linear=True, speed=1.0))
     run_until_done(controller, clock, motion)
     assert motion.wait(0).measured_error <= 1e-4
     tool = ARM.fk(np.array(bus.writes))[:, :3, 3]
@@ -559,7 +559,7 @@ def test_a_stop_while_a_reach_is_still_planning_cancels_it(monkeypatch: pytest.M
 
     monkeypatch.setattr(ARM, "ik", stopped_while_solving)
     with pytest.raises(MotionInterrupted) as caught:
-        controller.reach(make_target(ARM.fk(GOAL)[:3, 3]), speed=1.0, linear=linear)
+        controller.reach(make_target(ARM.fk(GOAL)[:3, 3]), ReachOptions(speed=1.0, linear=linear))
     assert caught.value.data["reason"] == "stop"
     run(controller, clock, 20)
     assert all(np.array_equal(w, ARM.rest) for w in bus.writes)  # it never started
@@ -703,7 +703,7 @@ def test_a_linear_reach_preempts_a_running_move_brakes_then_follows_its_line() -
     try:
         first = controller.move_joints(GOAL, speed=0.3)
         target = ARM.fk(ARM.rest + 0.1)[:3, 3]
-        line = controller.reach(make_target(target), linear=True, speed=1.0)
+        line = controller.reach(make_target(target), ReachOptions(linear=True, speed=1.0))
         with pytest.raises(MotionInterrupted) as caught:
             first.wait(timeout=10.0)
         assert caught.value.data["reason"] == "preempted"

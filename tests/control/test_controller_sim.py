@@ -17,6 +17,7 @@ import pytest
 from armd import load_arm
 from armd.arm import Arm
 from armd.control.controller import Controller
+from armd.control.requests import ReachOptions
 from armd.errors import FaultLatchedError, InvalidParam, TorqueOffError
 from armd.ik.target import make_target
 from armd.motion.profile import full_acceleration
@@ -86,7 +87,7 @@ def test_reach_lands_within_2_mm_measured(name: str) -> None:
     with controlled(name) as (controller, sim, arm):
         controller.start(thread=False)
         target = arm.fk(TARGET_Q[name])[:3, 3]
-        motion = controller.reach(make_target(target), speed=1.0)
+        motion = controller.reach(make_target(target), ReachOptions(speed=1.0))
         until_done(controller, sim, motion)
         result = motion.wait(0)
         assert result.reached
@@ -101,7 +102,7 @@ def test_linear_reach_on_the_sim_follows_the_line() -> None:
         recorder = Recorder(sim.bus)
         start = arm.fk(arm.rest)[:3, 3]
         target = start + np.array([0.0, 0.06, -0.04])
-        motion = controller.reach(make_target(target), linear=True, speed=1.0)
+        motion = controller.reach(make_target(target), ReachOptions(linear=True, speed=1.0))
         until_done(controller, sim, motion)
         assert motion.wait(0).measured_error <= REACH_TOLERANCE
         tool = arm.fk(np.array(recorder.sent))[:, :3, 3]

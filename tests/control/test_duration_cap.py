@@ -9,6 +9,7 @@ import pytest
 
 from armd import load_arm
 from armd.control.controller import Controller
+from armd.control.requests import ReachOptions
 from armd.errors import InvalidParam
 from armd.ik.target import make_target
 from armd.motion.profile import MAX_MOTION_S, MotionTooLong
@@ -45,7 +46,7 @@ def test_a_speed_outside_its_range_is_refused_from_python_before_anything_moves(
         lambda: controller.move_joints(GOAL, speed=speed),
         lambda: controller.home(speed=speed),
         lambda: controller.park(speed=speed),
-        lambda: controller.reach(make_target([0.3, 0.0, 0.2]), speed=speed),
+        lambda: controller.reach(make_target([0.3, 0.0, 0.2]), ReachOptions(speed=speed)),
     ):
         with pytest.raises(InvalidParam, match=r"speed: must be in \[0.01, 1\]"):
             command()

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from armd import Arm, load_arm
+from armd.control.requests import ReachOptions
 from armd.errors import InvalidParam, UnreachableError
 from armd.ik.target import make_target
 from armd.rpc import to_json
@@ -42,7 +43,7 @@ def test_an_uncomfortable_solution_is_refused_naming_the_joints_and_nothing_move
 
 def test_allow_uncomfortable_moves_there() -> None:
     controller, bus, clock = stepped_controller(ARM, ARM.rest)
-    motion = controller.reach(make_target(TARGET), allow_uncomfortable=True, speed=1.0)
+    motion = controller.reach(make_target(TARGET), ReachOptions(allow_uncomfortable=True, speed=1.0))
     for _ in range(CYCLES):
         if motion.done:
             break
@@ -60,7 +61,7 @@ def test_a_plane_naming_a_link_the_arm_lacks_is_an_invalid_param() -> None:
     controller, bus, _clock = stepped_controller(ARM, ARM.rest)
     plane = PlaneSpec((0.0, 1.0, 0.0), (0.0, 0.0, 0.0), ("knee",))
     with pytest.raises(InvalidParam) as caught:
-        controller.reach(make_target(TARGET), ik_options={"plane": plane})
+        controller.reach(make_target(TARGET), ReachOptions(ik_options={"plane": plane}))
     assert caught.value.param == "plane" and "knee" in str(caught.value)
     assert all(np.array_equal(written, ARM.rest) for written in bus.writes)
 
@@ -70,7 +71,7 @@ def test_plane_arm_reaches_with_the_wrist_in_the_arm_s_plane() -> None:
     twisted = np.radians([0.0, 0.0, 30.0, 80.0, 40.0, 0.0])
     controller, bus, clock = stepped_controller(arm, twisted)
     target = np.array([0.0, 0.3, 0.1])
-    motion = controller.reach(make_target(target), ik_options={"plane": PlaneSpec()}, speed=1.0)
+    motion = controller.reach(make_target(target), ReachOptions(ik_options={"plane": PlaneSpec()}, speed=1.0))
     for _ in range(CYCLES):
         if motion.done:
             break

@@ -7,6 +7,7 @@ import pytest
 
 from armd import load_arm
 from armd.control.controller import Controller
+from armd.control.requests import ReachOptions
 from armd.errors import InvalidParam
 from armd.ik.target import POSITION, Target
 from tests.support.fake_bus import FakeBus, FakeClock
@@ -23,7 +24,7 @@ def reach_by(frame: str, offset: list[float]) -> tuple[np.ndarray, np.ndarray]:
     controller = Controller(ARM, FakeBus(ARM.spec, START, torque=True), clock=clock)
     controller.start(thread=False)
     before = ARM.fk(START)
-    motion = controller.reach_relative(frame, Target(POSITION, np.array(offset)), speed=1.0)
+    motion = controller.reach_relative(frame, Target(POSITION, np.array(offset)), ReachOptions(speed=1.0))
     for _ in range(3000):
         if motion.done:
             break

@@ -10,7 +10,7 @@ import pytest
 from armd import load_arm
 from armd.control import controller as controller_module
 from armd.control.controller import SERVO_STEP_TIME, Controller
-from armd.control.requests import MoveRequest, PathRequest
+from armd.control.requests import MoveRequest, PathRequest, ReachOptions
 from armd.errors import CollisionError, MotionInterrupted
 from armd.ik.target import POSITION, Target
 from armd.motion.profile import scaled_limits
@@ -49,10 +49,10 @@ MOTIONS: dict[str, Callable[[Controller, int], object]] = {
     "play": lambda c, epoch: c.play(swing(), epoch=epoch),
     "servo": lambda c, epoch: c.servo(nudge(), epoch=epoch),
     "relative_reach": lambda c, epoch: c.reach_relative(
-        "base", Target(POSITION, np.array([0.0, 0.0, 0.02])), speed=1.0, epoch=epoch
+        "base", Target(POSITION, np.array([0.0, 0.0, 0.02])), ReachOptions(speed=1.0), epoch=epoch
     ),
     "relative_linear_reach": lambda c, epoch: c.reach_relative(
-        "tool", Target(POSITION, np.array([0.02, 0.0, 0.0])), speed=1.0, linear=True, epoch=epoch
+        "tool", Target(POSITION, np.array([0.02, 0.0, 0.0])), ReachOptions(speed=1.0, linear=True), epoch=epoch
     ),
 }
 

@@ -18,12 +18,12 @@ POSITION = [0.3, 0.1, 0.0]
 
 def test_the_choices_default_to_refusing_discomfort_and_the_configs_preference() -> None:
     p = reach_params({"position": POSITION})
-    assert p.allow_uncomfortable is False and p.ik_options == {}
+    assert p.options.allow_uncomfortable is False and p.options.ik_options == {}
 
 
 def test_the_choices_are_read() -> None:
     p = reach_params({"position": POSITION, "allow_uncomfortable": True, "prefer": "known"})
-    assert p.allow_uncomfortable is True and p.ik_options == {"prefer": "known"}
+    assert p.options.allow_uncomfortable is True and p.options.ik_options == {"prefer": "known"}
 
 
 @pytest.mark.parametrize(
@@ -63,10 +63,10 @@ def test_reach_hands_the_choices_to_the_controller(client: LineClient, fake: Fak
 
 
 def test_a_plane_is_read_into_the_ik_options() -> None:
-    assert reach_params({"position": POSITION, "plane": "arm"}).ik_options == {"plane": PlaneSpec()}
+    assert reach_params({"position": POSITION, "plane": "arm"}).options.ik_options == {"plane": PlaneSpec()}
     given = {"normal": [0, 2, 0], "point": [0, 0, 0.1], "links": ["elbow"]}
     expected = PlaneSpec((0.0, 1.0, 0.0), (0.0, 0.0, 0.1), ("elbow",))
-    assert reach_params({"position": POSITION, "plane": given}).ik_options == {"plane": expected}
+    assert reach_params({"position": POSITION, "plane": given}).options.ik_options == {"plane": expected}
 
 
 @pytest.mark.parametrize(

@@ -101,7 +101,7 @@ def test_reach_params_name_the_bad_param(params: dict, param: str) -> None:
 
 def test_reach_params_defaults() -> None:
     p = P.reach_params({"position": [0.1, 0, 0.2], "speed": 1})
-    assert p.wait is True and p.speed == 1.0 and p.linear is False and p.allow_closest is False
+    assert p.wait is True and p.options.speed == 1.0 and p.options.linear is False and p.options.allow_closest is False
     assert p.target.kind == "position" and p.target.position.tolist() == [0.1, 0.0, 0.2]
     assert p.target.rotation is None and p.target.axis is None
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import contextlib
 import tempfile
 import threading
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +20,7 @@ from armd.arm import Arm
 from armd.control.faults import Fault
 from armd.control.loop import Mode
 from armd.control.obstacle_watch import ObstacleSet, obstacle_set
+from armd.control.requests import PLAIN_REACH, ReachOptions
 from armd.control.results import ArmState, GripperResult, JointResult, MotionResult, PlayResult, ReachResult
 from armd.errors import FaultLatchedError, InvalidParam, MotionInterrupted, UnreachableError
 from armd.ik.target import Target
@@ -121,27 +122,18 @@ class FakeController:
             motion.finish()
         return motion
 
-    def reach(
-        self,
-        target: Target,
-        *,
-        speed: float | None = None,
-        linear: bool = False,
-        allow_closest: bool = False,
-        epoch: int | None = None,
-        allow_uncomfortable: bool = False,
-        ik_options: Mapping[str, Any] | None = None,
-    ) -> FakeMotion:
+    def reach(self, target: Target, options: ReachOptions = PLAIN_REACH, *, epoch: int | None = None) -> FakeMotion:
         """Unreachable beyond REACH_LIMIT in x unless allow_closest, which then reports reached False."""
         position = [float(x) for x in target.position]
         rotation = None if target.rotation is None else target.rotation.tolist()
         axis = None if target.axis is None else target.axis.tolist()
         kwargs = dict(
-            position=position, rotation=rotation, axis=axis, speed=speed, linear=linear, allow_closest=allow_closest
-        )
-        if allow_uncomfortable or ik_options:
-            kwargs.update(allow_uncomfortable=allow_uncomfortable, ik_options=dict(ik_options or {}))
-        if position[0] > REACH_LIMIT and not allow_closest:
+            position=position, rotation=rotation, axis=axis, speed=options.speed, linear=options.linear,
+            allow_closest=options.allow_closest,
+        )  # fmt: skip
+        if options.allow_uncomfortable or options.ik_options:
+            kwargs.update(allow_uncomfortable=options.allow_uncomfortable, ik_options=dict(options.ik_options))
+        if position[0] > REACH_LIMIT and not options.allow_closest:
             self.calls.append(("reach", kwargs))
             raise UnreachableError(
                 "target out of reach: closest pose is 0.1 m away; nothing moved",
@@ -153,23 +145,11 @@ class FakeController:
         return self._start("reach", kwargs, result, epoch)
 
     def reach_relative(
-        self,
-        frame: str,
-        offset: Target,
-        *,
-        speed: float | None = None,
-        linear: bool = False,
-        allow_closest: bool = False,
-        epoch: int | None = None,
-        allow_uncomfortable: bool = False,
-        ik_options: Mapping[str, Any] | None = None,
+        self, frame: str, offset: Target, options: ReachOptions = PLAIN_REACH, *, epoch: int | None = None
     ) -> FakeMotion:
         """Records the frame, then reaches the offset as if from the origin."""
         self.calls.append(("reach_relative", {"frame": frame}))
-        return self.reach(
-            offset, speed=speed, linear=linear, allow_closest=allow_closest, epoch=epoch,
-            allow_uncomfortable=allow_uncomfortable, ik_options=ik_options,
-        )  # fmt: skip
+        return self.reach(offset, options, epoch=epoch)
 
     def move_joints(self, q: np.ndarray, *, speed: float | None = None, epoch: int | None = None) -> FakeMotion:
         """Refuses angles outside the limits naming q, like the controller."""
