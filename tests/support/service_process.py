@@ -7,7 +7,9 @@ never a fixed sleep, so the tests do not depend on the machine's speed.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -22,6 +24,15 @@ REPO = Path(__file__).resolve().parents[2]
 START_TIMEOUT_S = 60.0
 STOP_TIMEOUT_S = 30.0
 POLL_S = 0.02
+
+
+PR_SET_PDEATHSIG = 1  # prctl(2): the signal the calling process gets when its parent dies
+
+
+def die_with_parent() -> None:
+    """In a child before exec: be sent SIGTERM when the test process dies, so a killed test run leaves
+    no service or simulated bus running (a service stops on SIGTERM as under systemd)."""
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
 def environment(extra: dict[str, str] | None = None) -> dict[str, str]:
@@ -98,6 +109,7 @@ def running_service(
             process = subprocess.Popen(
                 [*wrapper, sys.executable, "-m", "armd", "serve", *args, "--socket", path],
                 cwd=REPO, env=environment(env), stdout=subprocess.DEVNULL, stderr=log, text=True,
+                preexec_fn=die_with_parent,
             )  # fmt: skip
         service = Service(process, path, log_path)
         try:
@@ -132,6 +144,7 @@ def sim_bus(config_path: Path) -> Iterator[SimBus]:
     process = subprocess.Popen(
         [sys.executable, "-m", "armd", "sim-bus", "--config", str(config_path)],
         cwd=REPO, env=environment(), stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=die_with_parent,
     )  # fmt: skip
     try:
         assert process.stdout is not None
