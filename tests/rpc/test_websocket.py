@@ -211,7 +211,8 @@ def test_stop_never_waits_behind_a_pending_reach(open_services: Services) -> Non
 
 
 def test_a_client_that_never_reads_does_not_block_others(open_services: Services) -> None:
-    with ws_connect(open_services, max_queue=1) as silent:  # its library stops reading after one message
+    with ws_connect(open_services, max_queue=1, close_timeout=0.5) as silent:  # stops reading after one message;
+        # its own close then waits for a reply it no longer reads: a short close timeout ends it
         silent.send(json.dumps({"jsonrpc": "2.0", "method": "subscribe", "params": {"rate_hz": 100}, "id": 0}))
         for n in range(200):
             silent.send(json.dumps({"jsonrpc": "2.0", "method": "config", "id": n + 1}))
