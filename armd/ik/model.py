@@ -44,14 +44,17 @@ class KinematicModel:
         self.distance_weights = distance_weights(spec)
         self.closed_form: Skeleton | None = detect(self.chain)  # the skeleton with an analytic IK, if any
         self.base_point, self.reach = reach_bound(spec)
+        self.inner_reach = inner_reach_bound(spec)
         self._limits: dict[float, JointLimits] = {}
         self._spread = np.empty((0, self.dof))
 
     def out_of_reach(self, position: np.ndarray) -> bool:
         """Whether no configuration can put the tool at ``position``: it lies beyond ``reach`` of
-        the first joint's origin (a proof, not a guess: see ``reach_bound``)."""
+        the first joint's origin, or nearer it than ``inner_reach`` (proofs, not guesses: see
+        ``reach_bound`` and ``inner_reach_bound``)."""
         x, y, z = (position - self.base_point).tolist()
-        return math.sqrt(x * x + y * y + z * z) > self.reach
+        distance = math.sqrt(x * x + y * y + z * z)
+        return distance > self.reach or distance < self.inner_reach
 
     def restarts_for(self, position: np.ndarray, restarts: int) -> tuple[int, int]:
         """How many restarts a target deserves, and after how many attempts agreeing on the closest
@@ -129,6 +132,21 @@ def reach_bound(spec: ArmSpec) -> tuple[np.ndarray, float]:
         if joint.type != "revolute":
             reach += max(abs(joint.limits.lower), abs(joint.limits.upper))
     return point, reach
+
+
+def inner_reach_bound(spec: ArmSpec) -> float:
+    """A bound the tool's distance from the first joint's origin never falls under (0 for most arms).
+
+    With revolute joints only, the links from one joint's origin to the next (and to the tool) keep
+    their lengths l_i whatever the joint values, so the distance is at least the longest link less
+    all the others: max(0, 2 max l_i − Σ l_i) (the triangle inequality). A prismatic joint changes
+    a length: then 0, no bound.
+    """
+    if any(joint.type != "revolute" for joint in spec.joints):
+        return 0.0
+    lengths = [float(np.linalg.norm(joint.origin.xyz)) for joint in spec.joints[1:]]
+    lengths.append(float(np.linalg.norm(spec.tool.origin.xyz)))
+    return max(0.0, 2.0 * max(lengths) - sum(lengths))
 
 
 def roll_joints(spec: ArmSpec) -> np.ndarray:

@@ -7,7 +7,8 @@ import pytest
 
 import armd.ik.model
 from armd import load_arm
-from tests.support.kinematic import kinematic_arm
+from tests.support.chains import changed_joint
+from tests.support.kinematic import kinematic_arm, without_collisions
 
 CLOSEST_SLACK = 1e-3  # [m] the early answer may be this much farther from the target than the full search's
 
@@ -80,3 +81,19 @@ def test_a_position_beyond_the_reach_bound_is_refused_by_the_bound_alone() -> No
         armd.ik.model.UNREACHABLE_AGREEING,
     )
     assert model.restarts_for(model.base_point + direction * model.reach * 0.5, 50) == (50, 0)
+
+
+def test_a_position_nearer_the_shoulder_than_the_inner_reach_bound_is_refused_and_the_bound_holds() -> None:
+    spec = kinematic_arm("wx250s").spec
+    long_arm = without_collisions(changed_joint(spec, 2, xyz=(0.05, 0.0, 1.0)))  # a 1 m upper arm, the rest short
+    model = long_arm.model
+    assert model.inner_reach > 0.3
+    q = np.random.default_rng(2).uniform(long_arm.lower, long_arm.upper, size=(5000, long_arm.dof))
+    distances = np.linalg.norm(long_arm.fk(q)[:, :3, 3] - model.base_point, axis=1)
+    assert distances.min() >= model.inner_reach
+    assert distances.min() <= 1.1 * model.inner_reach  # and it is not a loose one
+    inside = model.base_point + np.array([0.0, 0.0, 0.5 * model.inner_reach])
+    assert model.out_of_reach(inside)
+    answer = long_arm.ik(inside)
+    assert not answer.success and answer.restarts <= armd.ik.model.UNREACHABLE_RESTARTS
+    assert load_arm("wx250s").model.inner_reach == 0.0  # the bundled arms fold onto the shoulder
