@@ -24,7 +24,7 @@ SPREAD_CHUNK = 64  # restart points made at once
 ROLL_WEIGHT = 100.0  # a roll joint's share of the distance to q_ref: 1° of twist weighs as 10° of a bend
 PARALLEL = 1e-9  # |sin| of the angle under which a joint axis runs along its link
 UNREACHABLE_RESTARTS = 5  # restarts for a position beyond the chain's reach bound: no start can meet it,
-UNREACHABLE_AGREEING = 3  # and attempts ending at the same closest distance that end the search (0: never)
+UNREACHABLE_AGREEING = 4  # and attempts ending at the same closest distance that end the search (0: never)
 
 
 class KinematicModel:

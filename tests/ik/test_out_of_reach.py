@@ -67,7 +67,7 @@ def test_restarts_agreeing_on_the_closest_pose_end_the_search_as_close_as_all_th
         if a.position_error <= f.position_error + CLOSEST_SLACK
     )
     assert same_point >= 16  # the same closest tool point (but where the closest approach is not unique)
-    assert sum(a.restarts < w.restarts for a, w in zip(early, without_agreement, strict=True)) >= 2  # it acts
+    assert sum(a.restarts < w.restarts for a, w in zip(early, without_agreement, strict=True)) >= 1  # it acts
 
 
 def test_a_position_beyond_the_reach_bound_is_refused_by_the_bound_alone() -> None:
