@@ -44,6 +44,7 @@ from tests.support.slsqp import slsqp_nearest  # the same reference the tests ho
 SLOW_METHODS = ("jt", "ccd", "scipy")  # references: they get --n-slow targets
 TARGET_SEED = 2024  # the targets' and the random seeds' generator seed
 MS = 1e3
+LM_SCALE_TARGETS = 1000  # the closed-form table's lm row, for scale, takes at most this many targets
 NEAREST_SLACK = 1e-3  # [rad] armd's weighted distance may exceed SLSQP's by this much
 NEAREST_ROWS = (("wx250s", "position"), ("panda", "pose"))  # the redundant targets of each arm
 SEED_SPREAD = 0.5  # [rad] a nearest-row seed is the target's configuration plus this much noise
@@ -225,13 +226,15 @@ def print_closed_form(count: int) -> None:
     }
     for name, call in rows.items():
         times, solved = [], 0
-        for pose in poses:
+        row_poses = poses[:LM_SCALE_TARGETS] if name == "lm" else poses
+        for pose in row_poses:
             start = time.perf_counter()
             answer = call(pose)
             times.append(time.perf_counter() - start)
             solved += bool(getattr(answer, "success", True))
         micro = np.array(times) * 1e6
-        print(f"{name:<24} {solved / count * 100:>7.2f}% {np.median(micro):>9.1f} {np.percentile(micro, 99):>9.1f}")
+        label, rate = f"{name} ({len(row_poses)})", solved / len(row_poses) * 100
+        print(f"{label:<24} {rate:>7.2f}% {np.median(micro):>9.1f} {np.percentile(micro, 99):>9.1f}")
     for start, seeds in (("rest", None), ("random", targets(arm, count, np.random.default_rng(TARGET_SEED))[1])):
         row = bench_batch(arm, "pose", poses, seeds)
         print(f"ik_batch, from {start}: {row['per_second']:,.0f} solves/s, {row['rate'] * 100:.2f}% solved")
