@@ -63,7 +63,7 @@ CLOSEST_IMPROVEMENT = 1e-3  # [m] a pose farther from q_ref must come this much 
 COMFORT_RESTARTS = 10  # restarts within the comfortable range when the first answer is uncomfortable
 COMFORT_SLACK = 1e-9  # [rad or m] how far outside its comfortable range a joint may be and still count as inside
 PREFER_SEED, PREFER_KNOWN = "seed", "known"
-BLOCKED_RESTARTS = 4  # attempts after the one whose solution collided: a free solution, if any, is found in them
+BLOCKED_RESTARTS = 10  # attempts after the one whose solution collided: a free solution, if any, is found in them
 
 
 def _distance(evaluation: Evaluation, q_ref: np.ndarray) -> float:
