@@ -117,11 +117,17 @@ class Arm:
         seeds: Any = None,
         method: str = "auto",
         constraints: Sequence[Inequality] | None = None,
+        plane: Any = None,
+        prefer: str | None = None,
+        known: Sequence[np.ndarray] | None = None,
     ) -> BatchIKResult:
         """Solve many targets, each as ``ik`` would, vectorised where it can be (``armd.ik.solve_batch``);
-        constraints as ``ik``."""
+        constraints, ``plane``, ``prefer`` and ``known`` as ``ik``'s (None: the config's)."""
         kept = self._constraints(constraints)
-        return solve_batch(self.model, positions, rotations, seeds=seeds, method=method, constraints=kept)
+        return solve_batch(
+            self.model, positions, rotations, seeds=seeds, method=method, constraints=kept, plane=plane,
+            prefer=prefer, known=known,
+        )  # fmt: skip
 
     def __repr__(self) -> str:
         return f"Arm({self.spec.name!r}, dof={self.dof}, source={self.spec.source!r})"

@@ -12,6 +12,7 @@ limits. Each is solved from the rest pose and from a seeded random seed. Then th
     python bench/ik_bench.py --unreachable-only   # positions beyond each arm's reach alone
     python bench/ik_bench.py --oracle-only --n 10000  # every closed-form branch by FK, and lm on the same
     python bench/ik_bench.py --batch-sizes-only --n 200  # ik_batch against ik in a loop, 1 to 1000 targets
+    python bench/ik_bench.py --tail-only          # full poses from the mid seed: p99 against the median
 
 Besides the bundled configs, the arms include real arms' URDFs shipped as test fixtures
 (``URDF_ARMS``: a 7-DOF Franka Panda and a 6-DOF UR5), imported with ``armd.load_arm``.
@@ -83,14 +84,17 @@ def target_arguments(arm: Arm, pose: np.ndarray, kind: str) -> dict:
     return {}
 
 
-def bench_single(arm: Arm, method: str, kind: str, poses: np.ndarray, seeds: np.ndarray | None) -> dict:
-    """Solve every target one by one; rate, time percentiles [ms], mean iterations and restarts."""
+def bench_single(
+    arm: Arm, method: str, kind: str, poses: np.ndarray, seeds: np.ndarray | None, **options: object
+) -> dict:
+    """Solve every target one by one (``options`` to ``Arm.ik``); rate, time percentiles [ms], mean
+    iterations and restarts."""
     times, iterations, restarts, solved = [], [], [], 0
     for index, pose in enumerate(poses):
         seed = None if seeds is None else seeds[index]
         arguments = target_arguments(arm, pose, kind)
         start = time.perf_counter()
-        result = arm.ik(pose[:3, 3], seed=seed, method=method, **arguments)
+        result = arm.ik(pose[:3, 3], seed=seed, method=method, **arguments, **options)
         times.append(time.perf_counter() - start)
         iterations.append(result.iterations)
         restarts.append(result.restarts)
@@ -280,6 +284,29 @@ def print_unreachable(names: list[str], count: int) -> None:
             )
 
 
+TAIL_ROWS = ("panda", "ur5")  # a 7-DOF arm and a 6-DOF industrial one, from their URDFs
+TAIL_RATIO = 6.0  # the target: p99 at most this many medians (TRAC-IK's on the same kind of rows)
+
+
+def print_tail(count: int) -> None:
+    """The numerical solver's tail: full poses from the middle of the limits (the peers' usual seed),
+    the kinematics alone (no clearance: the peers have none), p99 against the median."""
+    print(f"\n## tail: full poses from the mid seed, kinematics only, {count} targets (ms)")
+    print(f"# target: p99 at most {TAIL_RATIO:g} medians")
+    print(f"{'arm':<10} {'solved':>8} {'median':>8} {'p90':>8} {'p99':>8} {'p99/med':>8} {'iters':>6} {'restarts':>8}")
+    for name in TAIL_ROWS:
+        arm = load_bench_arm(name)
+        poses, _ = targets(arm, count, np.random.default_rng(TARGET_SEED))
+        mid = np.tile((arm.lower + arm.upper) / 2.0, (count, 1))
+        arm.ik(poses[0][:3, 3], poses[0][:3, :3], constraints=())  # warm up
+        row = bench_single(arm, "auto", "pose", poses, mid, constraints=())
+        print(
+            f"{name:<10} {row['rate'] * 100:>7.2f}% {row['median']:>8.3f} {row['p90']:>8.3f} {row['p99']:>8.3f} "
+            f"{row['p99'] / row['median']:>8.1f} {row['iterations']:>6.1f} {row['restarts']:>8.2f}",
+            flush=True,
+        )
+
+
 def print_nearest(count: int) -> None:
     """The nearest-solution table: armd against SLSQP on each of NEAREST_ROWS."""
     print(f"\n## nearest solution against SLSQP (seed = target's q + N(0, {SEED_SPREAD}) rad)")
@@ -314,6 +341,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--unreachable-only", action="store_true", help="only the out-of-reach table")
     parser.add_argument("--oracle-only", action="store_true", help="only the closed forms against FK and lm")
     parser.add_argument("--batch-sizes-only", action="store_true", help="only ik_batch against an ik loop by size")
+    parser.add_argument("--tail-only", action="store_true", help="only the tail rows (full poses from the mid seed)")
     args = parser.parse_args(argv)
 
     print(
@@ -330,6 +358,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.batch_sizes_only:
         print_batch_sizes(3, args.n)
+        return 0
+    if args.tail_only:
+        print_tail(args.n)
         return 0
     if args.oracle_only:
         print_oracle(args.n)
@@ -375,6 +406,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.arms is None:
         print_closed_form(args.n)
         print_batch_sizes(3, 1000)
+        print_tail(args.n)
         print_unreachable([*bundled_configs(), *URDF_ARMS], args.n)
         print_nearest(args.nearest_n)
     return 0

@@ -9,7 +9,9 @@ branch) and every row on other arms or target kinds go through ``solve`` one by 
 never slower than the same solves in a loop, and gives the same answers.
 ``method="lm"`` instead runs LM vectorised over the batch (``armd.ik.batch_lm``: the rows are LM's
 first solutions, without the slide to the nearest), for large workspace maps. Targets are positions
-only (``rotations=None``) or full poses.
+only (``rotations=None``) or full poses. A plane (the call's ``plane`` or the config's ``ik.plane``)
+or ``prefer="known"`` changes each row's task or reference in ways neither vectorised path models,
+so then every row goes through ``solve`` with them, whatever the method.
 """
 
 from __future__ import annotations
@@ -25,8 +27,8 @@ from armd.ik.closed_form import SphericalWrist
 from armd.ik.closed_form.spherical_batch import solve_poses
 from armd.ik.model import KinematicModel
 from armd.ik.result import BatchIKResult
-from armd.ik.solve import AUTO, METHODS, outside_comfort, solve
-from armd.ik.target import ROTATION_TOLERANCE, IKInputError
+from armd.ik.solve import AUTO, METHODS, PREFER_SEED, outside_comfort, solve
+from armd.ik.target import ROTATION_TOLERANCE, IKInputError, make_settings
 
 VECTORISED_LM = "lm"  # the method ik_batch runs vectorised over the batch instead of row by row
 VECTORISED_ROWS = 16  # from this many rows the vectorised closed form beats solving them one by one
@@ -76,29 +78,38 @@ def solve_batch(
     seeds: Any = None,
     method: str = AUTO,
     constraints: Sequence = (),
+    plane: Any = None,
+    prefer: str | None = None,
+    known: Sequence[np.ndarray] | None = None,
 ) -> BatchIKResult:
     """Solve N targets: positions (N, 3) [m], rotations (N, 3, 3) or None, seeds (N, dof) or (dof,).
 
     ``method``: as ``armd.ik.solve`` (default ``auto``: each row gets what ``solve`` gives it, the
     closed form vectorised where it applies); ``lm`` runs LM vectorised (see the module doc).
     ``constraints`` (the clearance, say) as ``solve``'s: a vectorised row that violates one is solved
-    again one by one with them.
+    again one by one with them. ``plane``, ``prefer`` (None: the config's) and ``known`` as ``solve``'s,
+    for every row.
 
     Raises:
-        IKInputError (a ValueError): naming ``positions``, ``rotations``, ``seeds`` or ``method`` when malformed.
+        IKInputError (a ValueError): naming ``positions``, ``rotations``, ``seeds``, ``method``, ``plane``
+            or ``prefer`` when malformed.
     """
     if method != AUTO and method not in METHODS:
         raise IKInputError("method", f"unknown {method!r}; expected one of {', '.join([AUTO, *METHODS])}")
+    given = (("plane", plane), ("prefer", prefer))
+    options: dict[str, Any] = {name: value for name, value in given if value is not None}
+    settings = make_settings(model.settings, options) if options else model.settings
+    per_row = settings.plane is not None or settings.prefer != PREFER_SEED
     vectorised = isinstance(model.closed_form, SphericalWrist) and method == AUTO and rotations is not None
-    if method != VECTORISED_LM and not (vectorised and _count(positions) >= VECTORISED_ROWS):
-        return _one_by_one(model, positions, rotations, seeds, method, constraints)
+    if per_row or (method != VECTORISED_LM and not (vectorised and _count(positions) >= VECTORISED_ROWS)):
+        return _one_by_one(model, positions, rotations, seeds, method, constraints, known=known, **options)
     points, matrices, q_ref = _validate(model, positions, rotations, seeds)
     if method == VECTORISED_LM:
         return solve_lm_batch(model, points, matrices, q_ref, seeds is None, constraints)
     assert matrices is not None and isinstance(model.closed_form, SphericalWrist)  # the vectorised case
     limits = model.limits(model.settings.limit_margin)
     q, answered, position_error, rotation_error = solve_poses(
-        model.closed_form, model.chain, model.settings, (limits.lower, limits.upper), model.distance_weights,
+        model.closed_form, model.chain, settings, (limits.lower, limits.upper), model.distance_weights,
         points, matrices, q_ref,
     )  # fmt: skip
     if model.comfort is not None and answered.any():  # ``solve`` looks for a comfortable branch
@@ -110,7 +121,9 @@ def solve_batch(
     success = answered.copy()
     iterations = np.zeros(len(points), dtype=int)
     for row in np.flatnonzero(~answered):  # out of reach, outside the limits or comfort: as ``solve`` decides
-        result = solve(model, points[row], matrices[row], seed=q_ref[row], method=method, constraints=constraints)
+        result = solve(
+            model, points[row], matrices[row], seed=q_ref[row], method=method, constraints=constraints, **options
+        )
         q[row], success[row], iterations[row] = result.q, result.success, result.iterations
         position_error[row], rotation_error[row] = result.position_error, result.rotation_error
     return BatchIKResult(q, success, position_error, rotation_error, iterations)
@@ -131,9 +144,16 @@ def _count(positions: Any) -> int:
 
 
 def _one_by_one(
-    model: KinematicModel, positions: Any, rotations: Any, seeds: Any, method: str, constraints: Sequence
+    model: KinematicModel,
+    positions: Any,
+    rotations: Any,
+    seeds: Any,
+    method: str,
+    constraints: Sequence,
+    **options: Any,
 ) -> BatchIKResult:
-    """Each row through ``solve`` in turn: its own checks, their errors naming the batch's argument and the row.
+    """Each row through ``solve`` in turn (with the ``options``, ``known`` among them, as ``solve``'s): its own
+    checks, their errors naming the batch's argument and the row.
 
     The shapes are checked first; a row's content when its turn comes (nothing is changed by the rows before).
     """
@@ -148,7 +168,8 @@ def _one_by_one(
         rotation = None if rotations is None else rotations[row]
         seed = seeds if one_seed else seeds[row]
         try:
-            results.append(solve(model, positions[row], rotation, seed=seed, method=method, constraints=constraints))
+            arguments = {"seed": seed, "method": method, "constraints": constraints, **options}
+            results.append(solve(model, positions[row], rotation, **arguments))
         except IKInputError as error:
             name = BATCH_NAMES.get(error.argument, error.argument)
             raise IKInputError(name, f"row {row}: {error.reason}") from error

@@ -65,3 +65,62 @@ def test_the_vectorised_lm_is_still_there_as_method_lm():
 def test_an_unknown_batch_method_is_refused():
     with pytest.raises(IKInputError, match=r"^method:"):
         arm_named("wx250s").ik_batch(np.zeros((2, 3)), method="newton")
+
+
+def _rows_equal(arm: Arm, batch, positions, rotations, seeds, **options) -> None:
+    """Each row of ``batch`` is what ``ik`` gives that row with the same options."""
+    for row in range(len(positions)):
+        single = arm.ik(positions[row], None if rotations is None else rotations[row], seed=seeds[row], **options)
+        assert np.allclose(batch.q[row], single.q, atol=1e-9)
+        assert batch.success[row] == single.success
+        assert batch.position_error[row] == pytest.approx(single.position_error, abs=1e-12)
+
+
+PLANE_ROWS = 20  # above the vectorised closed form's threshold, so a batch of poses would take it
+
+
+@pytest.mark.parametrize("kind", ["pose", "position"])
+@pytest.mark.parametrize("plane", ["arm", (0.0, 1.0, 0.0, 0.0, 0.0, 0.0)], ids=["arm", "explicit"])
+def test_a_batch_keeps_the_plane_of_each_row_as_ik(kind, plane):
+    arm = arm_named("wx250s")
+    poses, seeds = _targets(arm, 34)
+    positions, seeds = poses[:PLANE_ROWS, :3, 3], seeds[:PLANE_ROWS]
+    rotations = poses[:PLANE_ROWS, :3, :3] if kind == "pose" else None
+    batch = arm.ik_batch(positions, rotations, seeds=seeds, plane=plane)
+    _rows_equal(arm, batch, positions, rotations, seeds, plane=plane)
+    plain = arm.ik_batch(positions, rotations, seeds=seeds)
+    assert not np.allclose(batch.q, plain.q)  # the plane changed some answers
+
+
+def test_a_batch_keeps_the_config_default_plane_and_a_call_can_turn_it_off():
+    import dataclasses
+
+    from armd.spec import IKSettings, PlaneSpec
+
+    arm = Arm(dataclasses.replace(arm_named("wx250s").spec, ik=IKSettings(plane=PlaneSpec())))
+    poses, seeds = _targets(arm, 35)
+    positions, rotations, seeds = poses[:PLANE_ROWS, :3, 3], poses[:PLANE_ROWS, :3, :3], seeds[:PLANE_ROWS]
+    _rows_equal(arm, arm.ik_batch(positions, rotations, seeds=seeds), positions, rotations, seeds)
+    off = arm.ik_batch(positions, rotations, seeds=seeds, plane="none")
+    _rows_equal(arm, off, positions, rotations, seeds, plane="none")
+
+
+@pytest.mark.parametrize("kind", ["pose", "position"])
+def test_a_batch_prefers_known_poses_as_ik(kind):
+    arm = arm_named("wx250s")
+    poses, seeds = _targets(arm, 36)
+    known = [arm.rest, np.radians([90.0, 0.0, 0.0, 0.0, 30.0, 0.0]), np.radians([-90.0, 20.0, 10.0, 0.0, 40.0, 0.0])]
+    positions, seeds = poses[:PLANE_ROWS, :3, 3], seeds[:PLANE_ROWS]
+    rotations = poses[:PLANE_ROWS, :3, :3] if kind == "pose" else None
+    batch = arm.ik_batch(positions, rotations, seeds=seeds, prefer="known", known=known)
+    _rows_equal(arm, batch, positions, rotations, seeds, prefer="known", known=known)
+    plain = arm.ik_batch(positions, rotations, seeds=seeds)
+    assert not np.allclose(batch.q, plain.q)  # the reference changed some answers
+
+
+def test_a_bad_batch_plane_or_preference_is_refused_naming_it():
+    arm = arm_named("wx250s")
+    with pytest.raises(IKInputError, match=r"^plane"):
+        arm.ik_batch(np.zeros((2, 3)), plane="sideways")
+    with pytest.raises(IKInputError, match=r"^prefer:"):
+        arm.ik_batch(np.zeros((2, 3)), prefer="nearby")
