@@ -153,13 +153,14 @@ def bench_nearest(arm: Arm, kind: str, count: int, rng: np.random.Generator) -> 
 
 
 BATCH_SIZE_ROWS = (("wx250s", "pose"), ("wx250s", "position"), ("openmanipulator_x", "position"), ("panda", "pose"))
-BATCH_SIZES = (1, 10, 100, 1000)
+BATCH_SIZES = (1, 2, 8, 16, 100, 1000)
 
 
 def print_batch_sizes(repeats: int, solves: int) -> None:
     """``ik_batch`` against ``ik`` in a loop on the same targets from random seeds, at each of BATCH_SIZES:
-    solves per second of each (the best of ``repeats`` runs of at least ``solves`` solves)."""
-    print(f"\n## ik_batch against ik in a loop (method auto, random seeds), solves/s, best of {repeats}")
+    solves per second of each (the best of ``repeats`` runs of at least ``solves`` solves). The
+    kinematics alone (no clearance), so that the rows time the batch's own work and stay short."""
+    print(f"\n## ik_batch against ik in a loop (method auto, random seeds, no clearance), solves/s, best of {repeats}")
     print(f"{'arm':<18} {'target':<9} {'N':>6} {'ik loop':>9} {'ik_batch':>9} {'same q':>7}")
     for name, kind in BATCH_SIZE_ROWS:
         arm = load_bench_arm(name)
@@ -174,7 +175,7 @@ def print_batch_sizes(repeats: int, solves: int) -> None:
                 gc.collect()
                 start = time.perf_counter()
                 looped = [
-                    arm.ik(pose[:3, 3], seed=seed, **target_arguments(arm, pose, kind))
+                    arm.ik(pose[:3, 3], seed=seed, constraints=(), **target_arguments(arm, pose, kind))
                     for block, block_seeds in chunks
                     for pose, seed in zip(block, block_seeds, strict=True)
                 ]
@@ -182,7 +183,8 @@ def print_batch_sizes(repeats: int, solves: int) -> None:
                 gc.collect()
                 start = time.perf_counter()
                 batched = [
-                    arm.ik_batch(block[:, :3, 3], rotations(block), seeds=block_seeds) for block, block_seeds in chunks
+                    arm.ik_batch(block[:, :3, 3], rotations(block), seeds=block_seeds, constraints=())
+                    for block, block_seeds in chunks
                 ]
                 batch_best = max(batch_best, size * calls / (time.perf_counter() - start))
                 q_batch = np.concatenate([result.q for result in batched])

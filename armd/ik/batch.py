@@ -160,23 +160,25 @@ def _one_by_one(
     count, dof = _count(positions), model.dof
     if rotations is not None and np.shape(rotations) != (count, 3, 3):
         raise IKInputError("rotations", f"expected shape {(count, 3, 3)}, got {np.shape(rotations)}")
-    if seeds is not None and np.shape(seeds) not in ((dof,), (count, dof)):
-        raise IKInputError("seeds", f"expected shape ({count}, {dof}) or ({dof},), got {np.shape(seeds)}")
-    one_seed = seeds is None or np.shape(seeds) == (dof,)
-    results = []
+    seeds_shape = None if seeds is None else np.shape(seeds)
+    if seeds_shape is not None and seeds_shape not in ((dof,), (count, dof)):
+        raise IKInputError("seeds", f"expected shape ({count}, {dof}) or ({dof},), got {seeds_shape}")
+    one_seed = seeds_shape is None or seeds_shape == (dof,)
+    arguments = {"method": method, "constraints": constraints, **options}
+    answer = BatchIKResult(
+        np.empty((count, dof)),
+        np.empty(count, dtype=bool),
+        np.empty(count),
+        np.empty(count),
+        np.empty(count, dtype=int),
+    )  # filled row by row: a few scalar stores per row, where lists of results cost more for small batches
     for row in range(count):
         rotation = None if rotations is None else rotations[row]
-        seed = seeds if one_seed else seeds[row]
         try:
-            arguments = {"seed": seed, "method": method, "constraints": constraints, **options}
-            results.append(solve(model, positions[row], rotation, **arguments))
+            result = solve(model, positions[row], rotation, seed=seeds if one_seed else seeds[row], **arguments)
         except IKInputError as error:
             name = BATCH_NAMES.get(error.argument, error.argument)
             raise IKInputError(name, f"row {row}: {error.reason}") from error
-    return BatchIKResult(
-        np.array([result.q for result in results]).reshape(count, dof),
-        np.array([result.success for result in results], dtype=bool),
-        np.array([result.position_error for result in results], dtype=float),
-        np.array([result.rotation_error for result in results], dtype=float),
-        np.array([result.iterations for result in results], dtype=int),
-    )
+        answer.q[row], answer.success[row], answer.iterations[row] = result.q, result.success, result.iterations
+        answer.position_error[row], answer.rotation_error[row] = result.position_error, result.rotation_error
+    return answer
