@@ -42,7 +42,7 @@ from scipy.linalg.lapack import dposv
 from armd.ik.objective import MAX_HALVINGS, Evaluation, Objective
 
 GRADIENT_TOLERANCE = 1e-6  # [rad] the projected gradient's norm at which q counts as the nearest,
-GAIN_TOLERANCE = 1e-6  # [rad] or the distance gained by a step under which the slide ends (a limit's zig-zag)
+GAIN_TOLERANCE = 1e-5  # [rad] or a step gaining under 1 % of the 1e-3 rad that matters (a zig-zag on a limit)
 GRAM_DAMPING = 1e-12  # ε of ``_shortest``, relative to the trace of A Aᵀ: below round-off of what matters
 GRAM_FLOOR = 1e-300  # keeps ε positive for an all-zero A
 RETRACTIONS = 3  # Gauss–Newton steps back onto the task after a tangent step, at most,
@@ -52,6 +52,7 @@ MAX_STEP = 0.5  # [rad or m] the largest joint move of a tangent step tried firs
 ACTIVE_BAND = 1e-3  # a constraint below this value steers the tangent step
 APPROACH_ITERATIONS = 12  # Gauss–Newton steps ``approach`` may take from q_ref to the task: it converges
 APPROACH_HALVINGS = 2  # in a few near the seed; a step shortened more often than this means it is not near
+APPROACH_PROGRESS = 0.5  # a step toward q_ref leaving more than this fraction of the task cost is not converging
 
 
 class Inequality(Protocol):
@@ -173,14 +174,25 @@ def retract(objective: Objective, q: np.ndarray, scale: np.ndarray) -> Evaluatio
     return evaluation
 
 
-def approach(objective: Objective, scale: np.ndarray) -> tuple[Evaluation | None, int]:
-    """From q_ref straight onto the task by weighted minimum-norm Gauss–Newton steps.
+def _toward_reference(objective: Objective, evaluation: Evaluation, scale: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """SLSQP's step on the distance: the dq nearest q_ref − q (in ‖·‖_w) that meets the linearised task,
+    moving only the ``free`` joints: du = Δ + A⁺ (r − A Δ), Δ = √w (q_ref − q), A = Jr/√w."""
+    matrix = evaluation.jacobian / scale * free
+    wanted = scale * (objective.q_ref - evaluation.q) * free
+    return (wanted + _shortest(matrix, evaluation.residual - matrix.dot(wanted))) / scale
 
-    Each step is the smallest move (in ‖·‖_w) that meets the linearised task, the first step
-    SLSQP would take, so the solution reached lies in the seed's own family of solutions rather
-    than wherever a damped method drifts to. Steps are capped at MAX_STEP, backtracked on the task
-    cost (at most APPROACH_HALVINGS times), clipped into the limits (joints a step pushes out of
-    them held). Returns the converged evaluation, or None when it does not converge within
+
+def approach(objective: Objective, scale: np.ndarray) -> tuple[Evaluation | None, int]:
+    """From q_ref straight onto the task by Gauss–Newton steps that keep near q_ref.
+
+    Each step is SLSQP's (``_toward_reference``): of the moves that meet the linearised task, the
+    one ending nearest q_ref (in ‖·‖_w), so the iterates keep to q_ref's own family of solutions
+    rather than drifting from one step to the next, or wherever a damped method goes. Where the
+    task's curvature defeats that step (it leaves more than APPROACH_PROGRESS of the task cost),
+    the shortest move that meets the linearised task (``_minimum_norm``) is tried too, and the
+    better kept. Steps are capped at MAX_STEP, backtracked on the task cost (at most
+    APPROACH_HALVINGS times), clipped into the limits (joints a step pushes out of them held).
+    Returns the converged evaluation, or None when it does not converge within
     APPROACH_ITERATIONS (the caller's restarts decide then: the target is not near the seed), and
     the iterations spent.
     """
@@ -188,22 +200,39 @@ def approach(objective: Objective, scale: np.ndarray) -> tuple[Evaluation | None
     for iteration in range(APPROACH_ITERATIONS):
         if evaluation.converged:
             return evaluation, iteration
-        q = evaluation.q
-        step = _minimum_norm(evaluation.jacobian, evaluation.residual, scale)
-        held = objective.limits.held(q, step)
-        if held.any():
-            step = _minimum_norm(evaluation.jacobian * ~held, evaluation.residual, scale)
-        longest = float(np.max(np.abs(step)))
-        alpha = min(1.0, MAX_STEP / longest) if longest > 0.0 else 1.0
-        for _ in range(APPROACH_HALVINGS + 1):
-            trial = objective.evaluate(_clip(objective, q + alpha * step))
-            if trial.cost < evaluation.cost:
-                break
-            alpha *= 0.5
-        else:
+        trial = _descend(objective, evaluation, scale, toward_reference=True)
+        if trial is None or trial.cost > APPROACH_PROGRESS * evaluation.cost:
+            shortest = _descend(objective, evaluation, scale, toward_reference=False)
+            trial = min((t for t in (trial, shortest) if t is not None), key=lambda t: t.cost, default=None)
+        if trial is None:
             return None, iteration + 1
         evaluation = trial
     return (evaluation if evaluation.converged else None), APPROACH_ITERATIONS
+
+
+def _descend(
+    objective: Objective, evaluation: Evaluation, scale: np.ndarray, toward_reference: bool
+) -> Evaluation | None:
+    """One of ``approach``'s steps (SLSQP's, or the shortest), backtracked on the task cost; None if none lowers it."""
+    q = evaluation.q
+
+    def direction(free: np.ndarray) -> np.ndarray:
+        if toward_reference:
+            return _toward_reference(objective, evaluation, scale, free)
+        return _minimum_norm(evaluation.jacobian * free, evaluation.residual, scale)
+
+    step = direction(np.ones(q.size, dtype=bool))
+    held = objective.limits.held(q, step)
+    if held.any():
+        step = direction(~held)
+    longest = float(np.max(np.abs(step)))
+    alpha = min(1.0, MAX_STEP / longest) if longest > 0.0 else 1.0
+    for _ in range(APPROACH_HALVINGS + 1):
+        trial = objective.evaluate(_clip(objective, q + alpha * step))
+        if trial.cost < evaluation.cost:
+            return trial
+        alpha *= 0.5
+    return None
 
 
 def weighted_distance(q: np.ndarray, q_ref: np.ndarray, weights: np.ndarray) -> float:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from functools import cache
 
 import numpy as np
@@ -9,6 +10,7 @@ import pytest
 
 from armd import Arm, load_arm
 from armd.ik import IKInputError
+from armd.spec import PlaneSpec
 from tests.support.chains import without_comfort
 from tests.support.kinematic import kinematic_arm, without_collisions
 
@@ -77,29 +79,43 @@ def _rows_equal(arm: Arm, batch, positions, rotations, seeds, **options) -> None
 
 
 PLANE_ROWS = 20  # above the vectorised closed form's threshold, so a batch of poses would take it
+NO_CUT = 60.0  # [s] a time_limit no solve here comes near, so that no row's answer depends on the load
+
+
+def _uncut(arm: Arm, **settings) -> Arm:
+    """``arm`` with a wall-clock cap no solve meets (and ``settings``), so batch and loop answers agree."""
+    return Arm(dataclasses.replace(arm.spec, ik=dataclasses.replace(arm.spec.ik, time_limit=NO_CUT, **settings)))
+
+
+def _in_plane_targets(arm: Arm, seed: int, through_y0: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Tool poses the wx250s reaches with its forearm unrolled (elbow and wrist in the arm's plane; with
+    ``through_y0`` also the waist at 0, so in the plane y = 0), and random seeds."""
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(arm.lower, arm.upper, size=(PLANE_ROWS, arm.dof))
+    q[:, 3] = 0.0
+    if through_y0:
+        q[:, 0] = 0.0
+    return arm.fk(q), rng.uniform(arm.lower, arm.upper, size=(PLANE_ROWS, arm.dof))
 
 
 @pytest.mark.parametrize("kind", ["pose", "position"])
 @pytest.mark.parametrize("plane", ["arm", (0.0, 1.0, 0.0, 0.0, 0.0, 0.0)], ids=["arm", "explicit"])
 def test_a_batch_keeps_the_plane_of_each_row_as_ik(kind, plane):
-    arm = arm_named("wx250s")
-    poses, seeds = _targets(arm, 34)
-    positions, seeds = poses[:PLANE_ROWS, :3, 3], seeds[:PLANE_ROWS]
-    rotations = poses[:PLANE_ROWS, :3, :3] if kind == "pose" else None
+    arm = _uncut(arm_named("wx250s"))
+    poses, seeds = _in_plane_targets(arm, 34, through_y0=plane != "arm")
+    positions = poses[:, :3, 3]
+    rotations = poses[:, :3, :3] if kind == "pose" else None
     batch = arm.ik_batch(positions, rotations, seeds=seeds, plane=plane)
     _rows_equal(arm, batch, positions, rotations, seeds, plane=plane)
-    plain = arm.ik_batch(positions, rotations, seeds=seeds)
-    assert not np.allclose(batch.q, plain.q)  # the plane changed some answers
+    assert batch.success.all()
+    if kind == "position":  # a full pose of a 6-DOF arm has few solutions, which the plane may not change
+        assert not np.allclose(batch.q, arm.ik_batch(positions, seeds=seeds).q)
 
 
 def test_a_batch_keeps_the_config_default_plane_and_a_call_can_turn_it_off():
-    import dataclasses
-
-    from armd.spec import IKSettings, PlaneSpec
-
-    arm = Arm(dataclasses.replace(arm_named("wx250s").spec, ik=IKSettings(plane=PlaneSpec())))
-    poses, seeds = _targets(arm, 35)
-    positions, rotations, seeds = poses[:PLANE_ROWS, :3, 3], poses[:PLANE_ROWS, :3, :3], seeds[:PLANE_ROWS]
+    arm = _uncut(arm_named("wx250s"), plane=PlaneSpec())
+    poses, seeds = _in_plane_targets(arm, 35, through_y0=False)
+    positions, rotations = poses[:, :3, 3], poses[:, :3, :3]
     _rows_equal(arm, arm.ik_batch(positions, rotations, seeds=seeds), positions, rotations, seeds)
     off = arm.ik_batch(positions, rotations, seeds=seeds, plane="none")
     _rows_equal(arm, off, positions, rotations, seeds, plane="none")
@@ -107,7 +123,7 @@ def test_a_batch_keeps_the_config_default_plane_and_a_call_can_turn_it_off():
 
 @pytest.mark.parametrize("kind", ["pose", "position"])
 def test_a_batch_prefers_known_poses_as_ik(kind):
-    arm = arm_named("wx250s")
+    arm = _uncut(arm_named("wx250s"))
     poses, seeds = _targets(arm, 36)
     known = [arm.rest, np.radians([90.0, 0.0, 0.0, 0.0, 30.0, 0.0]), np.radians([-90.0, 20.0, 10.0, 0.0, 40.0, 0.0])]
     positions, seeds = poses[:PLANE_ROWS, :3, 3], seeds[:PLANE_ROWS]
