@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from functools import cache
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -58,6 +59,29 @@ def test_the_answer_is_as_near_the_seed_as_slsqps_local_optimum():
             compared += 1
             assert weighted_distance(arm, result.q, seed) <= weighted_distance(arm, reference, seed) + SLACK
     assert compared >= 20
+
+
+PANDA_SEED_SPREAD = 0.5  # [rad] the seeds' noise around the target's configuration, as in bench/ik_bench.py
+PANDA_DRAWN = 300  # targets drawn in the bench's way (its generator seed 2024), of which these
+PANDA_OTHER_FAMILY = (114, 144, 211, 291)  # went to another solution family than SLSQP's from the same seed
+
+
+def test_a_panda_pose_from_a_nearby_seed_keeps_the_seed_s_family_as_slsqp_does():
+    # Gauss–Newton's minimum-norm steps from the seed drifted into another family of solutions
+    # (weighted distances 2.5, 2.2, 2.7 and 2.9 against SLSQP's 0.9, 1.3, 1.3 and 2.1); SLSQP's step,
+    # nearest q_ref among those meeting the linearised task, keeps to the seed's.
+    arm = load_arm(
+        str(Path(__file__).parents[1] / "support" / "urdf" / "panda.urdf"), base="panda_link0", tip="panda_hand_tcp"
+    )
+    rng = np.random.default_rng(2024)
+    drawn = rng.uniform(arm.lower, arm.upper, size=(PANDA_DRAWN, arm.dof))
+    seeds = np.clip(drawn + rng.normal(0.0, PANDA_SEED_SPREAD, drawn.shape), arm.lower, arm.upper)
+    for index in PANDA_OTHER_FAMILY:
+        pose, seed = arm.fk(drawn[index]), seeds[index]
+        reference = slsqp_nearest(arm, pose, "pose", seed)
+        result = arm.ik(pose[:3, 3], pose[:3, :3], seed=seed, constraints=())
+        assert result.success and reference is not None
+        assert weighted_distance(arm, result.q, seed) <= weighted_distance(arm, reference, seed) + SLACK
 
 
 class KeepWaistBelow:
