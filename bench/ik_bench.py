@@ -19,7 +19,8 @@ Besides the bundled configs, the arms include real arms' URDFs shipped as test f
 
 The nearest-solution table compares armd's answer with ``scipy.optimize.minimize(method="SLSQP")``
 minimising the same weighted distance ‖q − q_ref‖²_w subject to the task, started at the seed:
-the share of targets where armd's distance is within NEAREST_SLACK of SLSQP's (or below it).
+the share of targets where armd's distance is within NEAREST_SLACK of SLSQP's (or below it). Both
+see the kinematics alone: no comfortable ranges (which outrank nearness by design) and no clearance.
 """
 
 from __future__ import annotations
@@ -39,6 +40,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from armd import Arm, load_arm
 from armd.description.yaml_reader import bundled_configs
 from armd.ik import METHODS
+from tests.support.chains import without_comfort
+from tests.support.kinematic import without_collisions
 from tests.support.slsqp import slsqp_nearest  # the same reference the tests hold armd to
 
 SLOW_METHODS = ("jt", "ccd", "scipy")  # references: they get --n-slow targets
@@ -314,7 +317,7 @@ def print_nearest(count: int) -> None:
     print(f"\n## nearest solution against SLSQP (seed = target's q + N(0, {SEED_SPREAD}) rad)")
     print(f"{'arm':<10} {'target':<9} {'N':>6} {'solved':>8} {'compared':>8} {'within':>8} {'median':>8} {'p99':>8}")
     for name, kind in NEAREST_ROWS:
-        arm = load_bench_arm(name)
+        arm = without_collisions(without_comfort(load_bench_arm(name).spec))  # nearness alone, as SLSQP's
         row = bench_nearest(arm, kind, count, np.random.default_rng(TARGET_SEED))
         print(
             f"{name:<10} {kind:<9} {count:>6} {row['solved'] * 100:>7.2f}% {row['compared']:>8} "

@@ -31,7 +31,7 @@ from armd.ik.solve import AUTO, METHODS, PREFER_SEED, outside_comfort, solve
 from armd.ik.target import ROTATION_TOLERANCE, IKInputError, make_settings
 
 VECTORISED_LM = "lm"  # the method ik_batch runs vectorised over the batch instead of row by row
-VECTORISED_ROWS = 16  # from this many rows the vectorised closed form beats solving them one by one
+VECTORISED_ROWS = 64  # from this many rows the vectorised closed form beats solving them one by one (not at 16)
 
 
 def _array(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:

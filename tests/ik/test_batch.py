@@ -10,11 +10,12 @@ import pytest
 
 from armd import Arm, load_arm
 from armd.ik import IKInputError
+from armd.ik.batch import VECTORISED_ROWS
 from armd.spec import PlaneSpec
 from tests.support.chains import without_comfort
 from tests.support.kinematic import kinematic_arm, without_collisions
 
-ROWS = 60
+ROWS = VECTORISED_ROWS + 6  # enough for the vectorised closed form on full poses
 
 
 @cache
@@ -78,7 +79,7 @@ def _rows_equal(arm: Arm, batch, positions, rotations, seeds, **options) -> None
         assert batch.position_error[row] == pytest.approx(single.position_error, abs=1e-12)
 
 
-PLANE_ROWS = 20  # above the vectorised closed form's threshold, so a batch of poses would take it
+PLANE_ROWS = VECTORISED_ROWS  # a batch of poses this long would take the vectorised closed form
 NO_CUT = 60.0  # [s] a time_limit no solve here comes near, so that no row's answer depends on the load
 
 
