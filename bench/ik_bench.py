@@ -13,13 +13,15 @@ no reachable target). Each is solved from the rest pose and from a seeded random
     python bench/ik_bench.py --unreachable-only   # positions beyond each arm's reach alone
     python bench/ik_bench.py --oracle-only --n 10000  # every closed-form branch by FK, and lm on the same
     python bench/ik_bench.py --batch-sizes-only --n 200  # ik_batch against ik in a loop, 1 to 1000 targets
+    python bench/ik_bench.py --tail-only          # full poses from the mid seed: p99 against the median
 
 Besides the bundled configs, the arms include real arms' URDFs shipped as test fixtures
 (``URDF_ARMS``: a 7-DOF Franka Panda and a 6-DOF UR5), imported with ``armd.load_arm``.
 
 The nearest-solution table compares armd's answer with ``scipy.optimize.minimize(method="SLSQP")``
 minimising the same weighted distance ‖q − q_ref‖²_w subject to the task, started at the seed:
-the share of targets where armd's distance is within NEAREST_SLACK of SLSQP's (or below it).
+the share of targets where armd's distance is within NEAREST_SLACK of SLSQP's (or below it). Both
+see the kinematics alone: no comfortable ranges (which outrank nearness by design) and no clearance.
 """
 
 from __future__ import annotations
@@ -39,6 +41,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from armd import Arm, load_arm
 from armd.description.yaml_reader import bundled_configs
 from armd.ik import METHODS
+from tests.support.chains import without_comfort
+from tests.support.kinematic import without_collisions
 from tests.support.slsqp import slsqp_nearest  # the same reference the tests hold armd to
 
 SLOW_METHODS = ("jt", "ccd", "scipy")  # references: they get --n-slow targets
@@ -105,14 +109,17 @@ def target_arguments(arm: Arm, pose: np.ndarray, kind: str) -> dict:
     return {}
 
 
-def bench_single(arm: Arm, method: str, kind: str, poses: np.ndarray, seeds: np.ndarray | None) -> dict:
-    """Solve every target one by one; rate, time percentiles [ms], mean iterations and restarts."""
+def bench_single(
+    arm: Arm, method: str, kind: str, poses: np.ndarray, seeds: np.ndarray | None, **options: object
+) -> dict:
+    """Solve every target one by one (``options`` to ``Arm.ik``); rate, time percentiles [ms], mean
+    iterations and restarts."""
     times, iterations, restarts, solved = [], [], [], 0
     for index, pose in enumerate(poses):
         seed = None if seeds is None else seeds[index]
         arguments = target_arguments(arm, pose, kind)
         start = time.perf_counter()
-        result = arm.ik(pose[:3, 3], seed=seed, method=method, **arguments)
+        result = arm.ik(pose[:3, 3], seed=seed, method=method, **arguments, **options)
         times.append(time.perf_counter() - start)
         iterations.append(result.iterations)
         restarts.append(result.restarts)
@@ -171,13 +178,14 @@ def bench_nearest(arm: Arm, kind: str, count: int, rng: np.random.Generator) -> 
 
 
 BATCH_SIZE_ROWS = (("wx250s", "pose"), ("wx250s", "position"), ("openmanipulator_x", "position"), ("panda", "pose"))
-BATCH_SIZES = (1, 10, 100, 1000)
+BATCH_SIZES = (1, 2, 8, 16, 100, 1000)
 
 
 def print_batch_sizes(repeats: int, solves: int) -> None:
     """``ik_batch`` against ``ik`` in a loop on the same targets from random seeds, at each of BATCH_SIZES:
-    solves per second of each (the best of ``repeats`` runs of at least ``solves`` solves)."""
-    print(f"\n## ik_batch against ik in a loop (method auto, random seeds), solves/s, best of {repeats}")
+    solves per second of each (the best of ``repeats`` runs of at least ``solves`` solves). The
+    kinematics alone (no clearance), so that the rows time the batch's own work and stay short."""
+    print(f"\n## ik_batch against ik in a loop (method auto, random seeds, no clearance), solves/s, best of {repeats}")
     print(f"{'arm':<18} {'target':<9} {'N':>6} {'ik loop':>9} {'ik_batch':>9} {'same q':>7}")
     for name, kind in BATCH_SIZE_ROWS:
         arm = load_bench_arm(name)
@@ -192,7 +200,7 @@ def print_batch_sizes(repeats: int, solves: int) -> None:
                 gc.collect()
                 start = time.perf_counter()
                 looped = [
-                    arm.ik(pose[:3, 3], seed=seed, **target_arguments(arm, pose, kind))
+                    arm.ik(pose[:3, 3], seed=seed, constraints=(), **target_arguments(arm, pose, kind))
                     for block, block_seeds in chunks
                     for pose, seed in zip(block, block_seeds, strict=True)
                 ]
@@ -200,7 +208,8 @@ def print_batch_sizes(repeats: int, solves: int) -> None:
                 gc.collect()
                 start = time.perf_counter()
                 batched = [
-                    arm.ik_batch(block[:, :3, 3], rotations(block), seeds=block_seeds) for block, block_seeds in chunks
+                    arm.ik_batch(block[:, :3, 3], rotations(block), seeds=block_seeds, constraints=())
+                    for block, block_seeds in chunks
                 ]
                 batch_best = max(batch_best, size * calls / (time.perf_counter() - start))
                 q_batch = np.concatenate([result.q for result in batched])
@@ -312,12 +321,35 @@ def print_unreachable(names: list[str], count: int) -> None:
             )
 
 
+TAIL_ROWS = ("panda", "ur5")  # a 7-DOF arm and a 6-DOF industrial one, from their URDFs
+TAIL_RATIO = 6.0  # the target: p99 at most this many medians (TRAC-IK's on the same kind of rows)
+
+
+def print_tail(count: int) -> None:
+    """The numerical solver's tail: full poses from the middle of the limits (the peers' usual seed),
+    the kinematics alone (no clearance: the peers have none), p99 against the median."""
+    print(f"\n## tail: full poses from the mid seed, kinematics only, {count} targets (ms)")
+    print(f"# target: p99 at most {TAIL_RATIO:g} medians")
+    print(f"{'arm':<10} {'solved':>8} {'median':>8} {'p90':>8} {'p99':>8} {'p99/med':>8} {'iters':>6} {'restarts':>8}")
+    for name in TAIL_ROWS:
+        arm = load_bench_arm(name)
+        poses, _ = targets(arm, count, np.random.default_rng(TARGET_SEED))
+        mid = np.tile((arm.lower + arm.upper) / 2.0, (count, 1))
+        arm.ik(poses[0][:3, 3], poses[0][:3, :3], constraints=())  # warm up
+        row = bench_single(arm, "auto", "pose", poses, mid, constraints=())
+        print(
+            f"{name:<10} {row['rate'] * 100:>7.2f}% {row['median']:>8.3f} {row['p90']:>8.3f} {row['p99']:>8.3f} "
+            f"{row['p99'] / row['median']:>8.1f} {row['iterations']:>6.1f} {row['restarts']:>8.2f}",
+            flush=True,
+        )
+
+
 def print_nearest(count: int) -> None:
     """The nearest-solution table: armd against SLSQP on each of NEAREST_ROWS."""
     print(f"\n## nearest solution against SLSQP (seed = target's q + N(0, {SEED_SPREAD}) rad)")
     print(f"{'arm':<10} {'target':<9} {'N':>6} {'solved':>8} {'compared':>8} {'within':>8} {'median':>8} {'p99':>8}")
     for name, kind in NEAREST_ROWS:
-        arm = load_bench_arm(name)
+        arm = without_collisions(without_comfort(load_bench_arm(name).spec))  # nearness alone, as SLSQP's
         row = bench_nearest(arm, kind, count, np.random.default_rng(TARGET_SEED))
         print(
             f"{name:<10} {kind:<9} {count:>6} {row['solved'] * 100:>7.2f}% {row['compared']:>8} "
@@ -346,6 +378,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--unreachable-only", action="store_true", help="only the out-of-reach table")
     parser.add_argument("--oracle-only", action="store_true", help="only the closed forms against FK and lm")
     parser.add_argument("--batch-sizes-only", action="store_true", help="only ik_batch against an ik loop by size")
+    parser.add_argument("--tail-only", action="store_true", help="only the tail rows (full poses from the mid seed)")
     args = parser.parse_args(argv)
 
     print(
@@ -362,6 +395,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.batch_sizes_only:
         print_batch_sizes(3, args.n)
+        return 0
+    if args.tail_only:
+        print_tail(args.n)
         return 0
     if args.oracle_only:
         print_oracle(args.n)
@@ -407,6 +443,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.arms is None:
         print_closed_form(args.n)
         print_batch_sizes(3, 1000)
+        print_tail(args.n)
         print_unreachable([*bundled_configs(), *URDF_ARMS], args.n)
         print_nearest(args.nearest_n)
     return 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from functools import cache
 
 import numpy as np
@@ -9,10 +10,12 @@ import pytest
 
 from armd import Arm, load_arm
 from armd.ik import IKInputError
+from armd.ik.batch import VECTORISED_ROWS
+from armd.spec import PlaneSpec
 from tests.support.chains import without_comfort
 from tests.support.kinematic import kinematic_arm, without_collisions
 
-ROWS = 60
+ROWS = VECTORISED_ROWS + 6  # enough for the vectorised closed form on full poses
 
 
 @cache
@@ -65,3 +68,76 @@ def test_the_vectorised_lm_is_still_there_as_method_lm():
 def test_an_unknown_batch_method_is_refused():
     with pytest.raises(IKInputError, match=r"^method:"):
         arm_named("wx250s").ik_batch(np.zeros((2, 3)), method="newton")
+
+
+def _rows_equal(arm: Arm, batch, positions, rotations, seeds, **options) -> None:
+    """Each row of ``batch`` is what ``ik`` gives that row with the same options."""
+    for row in range(len(positions)):
+        single = arm.ik(positions[row], None if rotations is None else rotations[row], seed=seeds[row], **options)
+        assert np.allclose(batch.q[row], single.q, atol=1e-9)
+        assert batch.success[row] == single.success
+        assert batch.position_error[row] == pytest.approx(single.position_error, abs=1e-12)
+
+
+PLANE_ROWS = VECTORISED_ROWS  # a batch of poses this long would take the vectorised closed form
+NO_CUT = 60.0  # [s] a time_limit no solve here comes near, so that no row's answer depends on the load
+
+
+def _uncut(arm: Arm, **settings) -> Arm:
+    """``arm`` with a wall-clock cap no solve meets (and ``settings``), so batch and loop answers agree."""
+    return Arm(dataclasses.replace(arm.spec, ik=dataclasses.replace(arm.spec.ik, time_limit=NO_CUT, **settings)))
+
+
+def _in_plane_targets(arm: Arm, seed: int, through_y0: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Tool poses the wx250s reaches with its forearm unrolled (elbow and wrist in the arm's plane; with
+    ``through_y0`` also the waist at 0, so in the plane y = 0), and random seeds."""
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(arm.lower, arm.upper, size=(PLANE_ROWS, arm.dof))
+    q[:, 3] = 0.0
+    if through_y0:
+        q[:, 0] = 0.0
+    return arm.fk(q), rng.uniform(arm.lower, arm.upper, size=(PLANE_ROWS, arm.dof))
+
+
+@pytest.mark.parametrize("kind", ["pose", "position"])
+@pytest.mark.parametrize("plane", ["arm", (0.0, 1.0, 0.0, 0.0, 0.0, 0.0)], ids=["arm", "explicit"])
+def test_a_batch_keeps_the_plane_of_each_row_as_ik(kind, plane):
+    arm = _uncut(arm_named("wx250s"))
+    poses, seeds = _in_plane_targets(arm, 34, through_y0=plane != "arm")
+    positions = poses[:, :3, 3]
+    rotations = poses[:, :3, :3] if kind == "pose" else None
+    batch = arm.ik_batch(positions, rotations, seeds=seeds, plane=plane)
+    _rows_equal(arm, batch, positions, rotations, seeds, plane=plane)
+    assert batch.success.all()
+    if kind == "position":  # a full pose of a 6-DOF arm has few solutions, which the plane may not change
+        assert not np.allclose(batch.q, arm.ik_batch(positions, seeds=seeds).q)
+
+
+def test_a_batch_keeps_the_config_default_plane_and_a_call_can_turn_it_off():
+    arm = _uncut(arm_named("wx250s"), plane=PlaneSpec())
+    poses, seeds = _in_plane_targets(arm, 35, through_y0=False)
+    positions, rotations = poses[:, :3, 3], poses[:, :3, :3]
+    _rows_equal(arm, arm.ik_batch(positions, rotations, seeds=seeds), positions, rotations, seeds)
+    off = arm.ik_batch(positions, rotations, seeds=seeds, plane="none")
+    _rows_equal(arm, off, positions, rotations, seeds, plane="none")
+
+
+@pytest.mark.parametrize("kind", ["pose", "position"])
+def test_a_batch_prefers_known_poses_as_ik(kind):
+    arm = _uncut(arm_named("wx250s"))
+    poses, seeds = _targets(arm, 36)
+    known = [arm.rest, np.radians([90.0, 0.0, 0.0, 0.0, 30.0, 0.0]), np.radians([-90.0, 20.0, 10.0, 0.0, 40.0, 0.0])]
+    positions, seeds = poses[:PLANE_ROWS, :3, 3], seeds[:PLANE_ROWS]
+    rotations = poses[:PLANE_ROWS, :3, :3] if kind == "pose" else None
+    batch = arm.ik_batch(positions, rotations, seeds=seeds, prefer="known", known=known)
+    _rows_equal(arm, batch, positions, rotations, seeds, prefer="known", known=known)
+    plain = arm.ik_batch(positions, rotations, seeds=seeds)
+    assert not np.allclose(batch.q, plain.q)  # the reference changed some answers
+
+
+def test_a_bad_batch_plane_or_preference_is_refused_naming_it():
+    arm = arm_named("wx250s")
+    with pytest.raises(IKInputError, match=r"^plane"):
+        arm.ik_batch(np.zeros((2, 3)), plane="sideways")
+    with pytest.raises(IKInputError, match=r"^prefer:"):
+        arm.ik_batch(np.zeros((2, 3)), prefer="nearby")
