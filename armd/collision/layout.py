@@ -27,6 +27,7 @@ from typing import NamedTuple
 import numpy as np
 
 from armd.collision.distance import (
+    TOUCHING,
     Box,
     Contact,
     SegmentSet,
@@ -216,7 +217,7 @@ class ShapeLayout:
     def _refine(self, world: np.ndarray, distance: np.ndarray, cutoff: float | None) -> None:
         """Make exact what the kernels left a bound (in place): box pairs' bounds at or under the threshold,
         and the depth of every core that meets its box."""
-        meets = distance[self.meets] <= -self.radius_sb
+        meets = distance[self.meets] <= TOUCHING - self.radius_sb  # a rounded 1e-17 apart is a meeting too
         columns, rows = np.nonzero(meets)
         found = [(columns + self.meets.start, rows)]
         if self.bounded.start < self.bounded.stop:

@@ -23,12 +23,14 @@ from itertools import combinations
 import numpy as np
 
 from armd.collision.layout import GROUPS, BoxShape, Segment, ShapeLayout
+from armd.collision.single import SingleLayout
 from armd.kinematics.chain import Chain
 from armd.kinematics.transforms import rpy_to_matrix
 from armd.spec import ArmSpec, BoxSpec, CapsuleSpec, ObstacleSpec, Shape, SphereSpec
 
 FLOOR = "floor"
 CHUNK = 256  # configurations evaluated together: the kernels' arrays of a chunk stay in the cache
+ONE_BY_ONE = 8  # batches up to this size run one configuration at a time on floats (``SingleLayout``)
 BOUNDS = "bounds"
 
 
@@ -128,6 +130,7 @@ class CollisionModel:
         planes = [(normal, offset) for _, normal, offset in self._planes]
         base = self.chain.unrolled.frames(np.zeros((1, spec.dof)))[0, :, :, 0]
         self.layout = ShapeLayout(shapes.segments, shapes.boxes, self._frame, groups, planes, base)
+        self._single = SingleLayout(self.layout)
         self._reach = self._link_reach()
         self._pair_reach = self._pair_reaches()
         self._order = np.argsort(self.layout.owner, kind="stable")
@@ -193,7 +196,10 @@ class CollisionModel:
         q = np.atleast_2d(np.asarray(q, dtype=float))
         if not self.pairs:
             return np.zeros((q.shape[0], 0))
-        distance = self._shape_distances(q, cutoff)
+        if q.shape[0] <= ONE_BY_ONE:
+            distance = np.array([self._one_distances(row, cutoff) for row in q]).reshape(q.shape[0], -1)
+        else:
+            distance = self._shape_distances(q, cutoff)
         return np.minimum.reduceat(distance[:, self._order], self._starts, axis=1)
 
     def clearance(self, q: np.ndarray) -> Clearance:
@@ -201,10 +207,28 @@ class CollisionModel:
         q = np.atleast_2d(np.asarray(q, dtype=float))
         if not self.pairs:
             return Clearance(np.full(q.shape[0], np.inf), np.full(q.shape[0], -1))
+        if q.shape[0] <= ONE_BY_ONE:
+            least = [self._one_clearance(row) for row in q]
+            value = np.array([v for v, _ in least]) - self.margin
+            return Clearance(value, self.layout.owner[np.array([column for _, column in least], dtype=int)])
         distance = self._shape_distances(q)
         closest = np.argmin(distance, axis=1)
         value = distance[np.arange(q.shape[0]), closest] - self.margin
         return Clearance(value, self.layout.owner[closest])
+
+    def _one_clearance(self, q: np.ndarray) -> tuple[float, int]:
+        """The least signed distance of one configuration (dof,) and its column, on floats where it can."""
+        found = self._single.clearance(self.chain.unrolled.frame_entries(q))
+        if found is not None:
+            return found
+        distance = self._shape_distances(q[None])[0]
+        closest = int(np.argmin(distance))
+        return float(distance[closest]), closest
+
+    def _one_distances(self, q: np.ndarray, cutoff: float) -> list[float] | np.ndarray:
+        """Each column's signed distance at one configuration (dof,), exact up to ``cutoff`` (floats where it can)."""
+        found = self._single.distances(self.chain.unrolled.frame_entries(q), cutoff)
+        return self._shape_distances(q[None], cutoff)[0] if found is None else found
 
     def clearance_gradient(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """d(q) (N,), its gradient ∂d/∂q (N, dof) and the closest pair (N,), for q (N, dof) or (dof,)."""

@@ -86,16 +86,22 @@ class UnrolledChain:
         the collision check's hot path) walks on floats, a batch on arrays (N,).
         """
         count = q.shape[0]
-        recorded: list[tuple] = []
         if count == 1:
-            self._walk(q[0].tolist(), math.sin, math.cos, recorded)
-            return np.array(recorded).reshape(len(recorded), 3, 4, 1)
-        self._walk(list(q.T), np.sin, np.cos, recorded)
+            one = self.frame_entries(q[0])
+            return np.array(one).reshape(len(one), 3, 4, 1)
+        recorded: list[tuple] = []
+        self._walk(list(q.T), np.sin, np.cos, recorded, jacobian=False)
         frames = np.empty((len(recorded), 12, count))
         for index, frame in enumerate(recorded):
             for entry, value in enumerate(frame):
                 frames[index, entry] = value  # an entry may still be a constant float
         return frames.reshape(len(recorded), 3, 4, count)
+
+    def frame_entries(self, q: np.ndarray) -> list[tuple[float, ...]]:
+        """``frames`` of one configuration q (dof,) as plain floats: per frame its 12 entries, row by row."""
+        recorded: list[tuple] = []
+        self._walk(q.tolist(), math.sin, math.cos, recorded, jacobian=False)
+        return recorded
 
     def pose_and_jacobian_batch(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Tool rotations (N, 3, 3), positions (N, 3) and Jacobians (N, 6, dof) of a batch q (N, dof)."""
@@ -119,10 +125,11 @@ class UnrolledChain:
         _, _, joints = self._joints(q.tolist(), math.sin, math.cos)
         return [(zx, zy, zz, *origin) for zx, zy, zz, origin, _ in joints]
 
-    def _walk(self, values, sin, cos, frames=None):
+    def _walk(self, values, sin, cos, frames=None, jacobian=True):
         """The layered walk on floats or on arrays (the arithmetic is the same): see pose_and_columns.
 
         ``frames``: if given, each frame's [R | p] is appended to it as 12 entries, row by row (see ``frames``).
+        ``jacobian``: False leaves the Jacobian's columns out (empty), for the frames alone.
         """
         (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz), joints = self._joints(values, sin, cos, frames)
         tx, ty, tz = self._tool_position
@@ -132,7 +139,7 @@ class UnrolledChain:
             pz + r20 * tx + r21 * ty + r22 * tz,
         )
         columns = []
-        for zx, zy, zz, origin, slide in joints:
+        for zx, zy, zz, origin, slide in joints if jacobian else ():
             if slide:
                 zero = 0.0 * zx
                 columns.append((zx, zy, zz, zero, zero, zero))
