@@ -242,14 +242,22 @@ def _box_extent(box: Box, axes: np.ndarray) -> np.ndarray:
     return np.einsum("...ki,...i->...k", np.abs(np.einsum("...ki,...ij->...kj", axes, box.rotation)), box.half)
 
 
-def segment_box(a: np.ndarray, b: np.ndarray, box: Box) -> Contact:
-    """Signed distance of segments a–b to boxes (a zero-length segment is a point)."""
+def segment_box_overlap(a: np.ndarray, b: np.ndarray, box: Box) -> tuple[np.ndarray, np.ndarray]:
+    """The separating-axis overlap of segments a–b with boxes: depth (...) (≥ 0: they overlap) and unit normal (...,3).
+
+    Six axes: the box's faces and the cross products of the segment with the box's edges.
+    """
     d = b - a
     box_axes = np.swapaxes(box.rotation, -1, -2)  # rows: the box's axes in the world frame
     axes = np.concatenate([box_axes, np.cross(d[..., None, :], box_axes)], axis=-2)
     segment_extent = 0.5 * np.abs(np.einsum("...ki,...i->...k", axes, d))
     center = 0.5 * (a + b)
-    depth, normal = _penetration(axes, center - box.center, segment_extent, _box_extent(box, axes))
+    return _penetration(axes, center - box.center, segment_extent, _box_extent(box, axes))
+
+
+def segment_box(a: np.ndarray, b: np.ndarray, box: Box) -> Contact:
+    """Signed distance of segments a–b to boxes (a zero-length segment is a point)."""
+    depth, normal = segment_box_overlap(a, b, box)
     start, end = box.edges()
     shape = np.broadcast_shapes(a.shape[:-1], box.center.shape[:-1])
     a12 = np.broadcast_to(a[..., None, :], (*shape, 12, 3))

@@ -6,22 +6,26 @@ Built once per model: every point a distance needs, in homogeneous body-frame co
 the world, x = R p + w o for the frame [R | o], and each kind of shape pair is then one vectorised
 kernel over (pairs × configurations), never a Python loop per pair:
 
+- a broad phase first: each virtual segment (a capsule's core; a box's bounding capsule, along its
+  longest axis, the radius the half diagonal of the other two) has a bounding sphere, so the gap of
+  two spheres bounds a pair's distance from below, and the gap of two capsules' midpoints minus
+  their radii bounds the least distance from above (as does every half-space column, exact at
+  once). Only the (pair, configuration) entries whose lower bound is not above that (or a given
+  cutoff) go on, gathered into one flat batch: no entry left with its bound can be the least;
 - capsule–capsule (a sphere is a capsule of zero length): ``segment_distances`` minus both radii;
-- a box against another shape first meets through its bounding capsule (along its longest axis,
-  the radius the half diagonal of the other two, so the box lies inside): that distance is a lower
-  bound of the exact one. Only the pairs whose bound is not above the configuration's least exact
-  distance (or a given cutoff) get the exact ``segment_box`` / ``box_box``: every distance the
-  caller can see below that is exact;
+- a box against another shape: the capsule distance to its bounding capsule is a lower bound, then,
+  still at or under the threshold, the separating-axis bound along the box's faces, and only then
+  the exact ``segment_box_distances`` (the depth of ``segment_box_overlap`` where a core meets its
+  box) or ``box_box``: every distance the caller can see below the threshold is exact;
 - a shape against a half-space n·x ≥ c: a capsule's lower end, n·p + min(n·d, 0) − c − r, and a
   box's lowest corner, n·x − Σ_i |n·u_i| − c (u_i its half-axes in the world).
 
 Arrays run with the coordinates first and the batch last, (3, shapes, N), so that every operation
-is a pass over contiguous rows; the model feeds a big batch in chunks that stay in the cache.
+is a pass over contiguous rows; the model feeds a big batch in chunks of a few MB.
 """
 
 from __future__ import annotations
 
-from itertools import pairwise
 from typing import NamedTuple
 
 import numpy as np
@@ -35,6 +39,7 @@ from armd.collision.distance import (
     box_halfspace,
     segment_box,
     segment_box_distances,
+    segment_box_overlap,
     segment_distances,
     segment_halfspace,
     segment_segment,
@@ -120,9 +125,10 @@ class ShapeLayout:
         self.carrier = np.array(carriers, dtype=int)
         first_box = len(segments)
         ss, bb, sb, sp, bp = (groups[key] for key in GROUPS)
-        # Capsule columns: (virtual segment a, virtual segment b) for the capsules, then the box pairs' bounds.
-        self.pair_a = np.concatenate([ss[:, 0], first_box + bb[:, 0]]).astype(int)
-        self.pair_b = np.concatenate([ss[:, 1], first_box + bb[:, 1]]).astype(int)
+        # Capsule columns: (virtual segment a, virtual segment b) for the capsules, then the box pairs' bounds
+        # (bounding capsule against bounding capsule, or capsule against the box's bounding capsule).
+        self.pair_a = np.concatenate([ss[:, 0], first_box + bb[:, 0], sb[:, 0]]).astype(int)
+        self.pair_b = np.concatenate([ss[:, 1], first_box + bb[:, 1], first_box + sb[:, 1]]).astype(int)
         self.radii = (self.radius[self.pair_a] + self.radius[self.pair_b])[:, None]
         lengths2 = np.einsum("ij,ij->i", self.local[:, :3], self.local[:, :3])  # a direction's |d|² is its local one
         self.lengths = SegmentSet.of(
@@ -130,9 +136,8 @@ class ShapeLayout:
         )
         self.bounded = slice(len(ss), len(ss) + len(bb))  # the columns that hold a box pair's bound
         self.meets = slice(self.bounded.stop, self.bounded.stop + len(sb))  # the segment–box columns
-        self.inverse_half = (1.0 / self.half[sb[:, 1]]).T[:, :, None]  # (3, columns, 1)
-        self.half_sb = self.half[sb[:, 1]].T[:, :, None]
-        self.radius_sb = self.radius[sb[:, 0]][:, None]
+        self.half_sb = self.half[sb[:, 1]]  # (columns, 3)
+        self.radius_sb = self.radius[sb[:, 0]]
         normals = np.array([n for n, _ in planes], dtype=float).reshape(-1, 3)
         offsets = np.array([c for _, c in planes], dtype=float)
         self.normals, self.offsets = normals, offsets
@@ -140,15 +145,12 @@ class ShapeLayout:
         self.segment_normal, self.box_normal = normals[sp[:, 1]], normals[bp[:, 1]]
         self.segment_floor = (offsets[sp[:, 1]] + self.radius[sp[:, 0]])[:, None]  # c + r: the core's least height
         self.box_floor = offsets[bp[:, 1]][:, None]
-        # One gather takes every point the kernels read; ``_parts`` cuts it into the kernels' arguments.
-        pieces = [
-            self.start[self.pair_a], self.direction[self.pair_a], self.start[self.pair_b],
-            self.direction[self.pair_b], self.start[sp[:, 0]], self.direction[sp[:, 0]],
-            self.start[sb[:, 0]], self.direction[sb[:, 0]], self.center[sb[:, 1]], self.axes[sb[:, 1]].ravel(),
-        ]  # fmt: skip
-        self.gather = np.concatenate(pieces).astype(int)
-        ends = np.cumsum([0, *(len(piece) for piece in pieces)])
-        self._parts = [slice(begin, end) for begin, end in pairwise(ends)]
+        self.plane_segment = sp[:, 0]
+        # Bounding spheres of the virtual segments: the core's midpoint, half its length plus the radius; a box's
+        # own (its centre, the midpoint of its bounding capsule, and half its diagonal) is the tighter one.
+        sphere = 0.5 * np.sqrt(lengths2[self.direction]) + self.radius
+        sphere[first_box:] = np.linalg.norm(self.half, axis=1)
+        self.spheres = (sphere[self.pair_a] + sphere[self.pair_b])[:, None]
         self.kind = np.concatenate([np.full(len(rows), kind) for kind, rows in enumerate((ss, bb, sb, sp, bp))])
         self.rows = np.concatenate([ss, bb, sb, sp, bp]).reshape(-1, 3)  # per column: shape a, shape b or plane, pair
         self.owner = self.rows[:, 2]
@@ -172,66 +174,105 @@ class ShapeLayout:
     def distances(self, world: np.ndarray, cutoff: float | None = None) -> np.ndarray:
         """Signed distance (columns, N) of every shape pair, exact at least up to the least one or ``cutoff``.
 
-        A box pair whose bound stays above the threshold (``cutoff``, or None: the least exact
-        distance of its configuration) may keep that bound, which is above it too.
+        A pair whose bound stays above the threshold (``cutoff``, or None: an upper bound of the least
+        distance of its configuration) may keep that bound, which is above it too. The bounds, from
+        the bounding spheres, take the capsule kernel to the few (column, configuration) entries that
+        could be the least, gathered into one flat batch.
         """
-        points = world[:, self.gather]
-        p1, d1, p2, d2, low, rise, start, direction, center, axes = (points[:, part] for part in self._parts)
-        capsules = segment_distances(p1, d1, p2, d2, self.lengths)
-        capsules -= self.radii
-        height = np.einsum("icn,ci->cn", low, self.segment_normal)
-        height += np.minimum(np.einsum("icn,ci->cn", rise, self.segment_normal), 0.0)
-        height -= self.segment_floor
-        parts = [capsules, height]
-        if len(self.plane_box):
-            box = world[:, self.center[self.plane_box]]
-            spread = np.abs(np.einsum("icmn,ci->cmn", world[:, self.axes[self.plane_box]], self.box_normal)).sum(1)
-            parts.append(np.einsum("icn,ci->cn", box, self.box_normal) - spread - self.box_floor)
-        others = np.concatenate(parts)
-        threshold = cutoff if cutoff is not None else others[: self.bounded.start].min(axis=0, initial=np.inf)
-        threshold = np.minimum(threshold, others[self.bounded.stop :].min(axis=0, initial=np.inf))
-        boxes = self._segment_boxes(start, direction, center, axes, threshold if cutoff is None else cutoff)
-        distance = np.concatenate([others[: self.bounded.stop], boxes, others[self.bounded.stop :]])
+        count = world.shape[-1]
+        starts, directions = world[:, self.start], world[:, self.direction]
+        middles = starts + 0.5 * directions
+        gap = middles[:, self.pair_a] - middles[:, self.pair_b]
+        centres = np.sqrt(np.einsum("icn,icn->cn", gap, gap))
+        distance = np.empty((self.columns, count))
+        capsules = distance[: self.meets.stop]
+        np.subtract(centres, self.spheres, out=capsules)  # every capsule column's lower bound
+        planes = distance[self.meets.stop :]
+        self._half_spaces(world, starts, directions, planes)
+        if cutoff is None:  # the least distance is at most a plane's, or the gap of two capsules' midpoints
+            threshold = np.minimum(
+                planes.min(axis=0, initial=np.inf),
+                (centres[: self.bounded.start] - self.radii[: self.bounded.start]).min(axis=0, initial=np.inf),
+            )
+            columns, rows = np.nonzero(capsules <= threshold)
+        else:
+            columns, rows = np.nonzero(capsules <= cutoff)
+        if columns.size:
+            a, b = self.pair_a[columns], self.pair_b[columns]
+            lengths = SegmentSet(*(term[columns, 0] for term in self.lengths))
+            core = segment_distances(
+                starts[:, a, rows], directions[:, a, rows], starts[:, b, rows], directions[:, b, rows], lengths
+            )
+            capsules[columns, rows] = core - self.radii[columns, 0]
         self._refine(world, distance, cutoff)
         return distance
 
-    def _segment_boxes(self, start, direction, center, axes, threshold) -> np.ndarray:
-        """Capsule–box distances (columns, N) where they are apart; −radius where a core meets its box.
+    def _half_spaces(self, world: np.ndarray, starts: np.ndarray, directions: np.ndarray, out: np.ndarray) -> None:
+        """The half-space columns' signed distances (their lowest points' heights) into ``out`` (columns, N)."""
+        segments = len(self.plane_segment)
+        low, rise = starts[:, self.plane_segment], directions[:, self.plane_segment]
+        height = out[:segments]
+        np.einsum("icn,ci->cn", low, self.segment_normal, out=height)
+        height += np.minimum(np.einsum("icn,ci->cn", rise, self.segment_normal), 0.0)
+        height -= self.segment_floor
+        if len(self.plane_box):
+            box = world[:, self.center[self.plane_box]]
+            spread = np.abs(np.einsum("icmn,ci->cmn", world[:, self.axes[self.plane_box]], self.box_normal)).sum(1)
+            out[segments:] = np.einsum("icn,ci->cn", box, self.box_normal) - spread - self.box_floor
 
-        In the box's frame a point's coordinate along axis m is x_m = U_m·(p − c) / h_m, U_m = h_m u_m
-        the world half-axis (``segment_box_distances``). First the separating-axis bound along the
-        box's faces, max_m (|x0_m + v_m / 2| − |v_m| / 2 − h_m) − r (a projection on a unit axis
-        shortens every distance): when no bound reaches ``threshold`` (N,) the bounds stand, above it.
-        """
-        if start.shape[1] == 0:
-            return start[0]
-        half_axes = axes.reshape(3, -1, 3, axes.shape[-1])  # (coordinate, column, axis, N)
-        x0 = np.einsum("icmn,icn->mcn", half_axes, start - center) * self.inverse_half
-        v = np.einsum("icmn,icn->mcn", half_axes, direction) * self.inverse_half
-        middle, half_length = x0 + 0.5 * v, 0.5 * np.abs(v)
-        bound = (np.abs(middle) - half_length - self.half_sb).max(axis=0) - self.radius_sb
-        if np.all(bound > threshold):
-            return bound
-        return segment_box_distances(x0, v, self.half_sb) - self.radius_sb
+    def _threshold(self, distance: np.ndarray, cutoff: float | None) -> np.ndarray:
+        """Per configuration (N,): ``cutoff``, or the least distance of the columns that are exact so far."""
+        if cutoff is not None:
+            return np.full(distance.shape[1], cutoff)
+        exact = np.concatenate([distance[: self.bounded.start], distance[self.meets.stop :]])
+        return exact.min(axis=0) if len(exact) else np.full(distance.shape[1], np.inf)
 
     def _refine(self, world: np.ndarray, distance: np.ndarray, cutoff: float | None) -> None:
-        """Make exact what the kernels left a bound (in place): box pairs' bounds at or under the threshold,
-        and the depth of every core that meets its box."""
-        meets = distance[self.meets] <= TOUCHING - self.radius_sb  # a rounded 1e-17 apart is a meeting too
-        columns, rows = np.nonzero(meets)
-        found = [(columns + self.meets.start, rows)]
+        """Make exact (in place) the box columns whose bound is at or under the threshold: the segment–box
+        ones first (their exact values lower the threshold for the box pairs), then the box pairs."""
+        if self.meets.start < self.meets.stop:
+            threshold = self._threshold(distance, cutoff)
+            columns, rows = np.nonzero(distance[self.meets] <= threshold)
+            if columns.size:
+                distance[columns + self.meets.start, rows] = self._segment_box(world, columns, rows, threshold[rows])
         if self.bounded.start < self.bounded.stop:
-            if cutoff is None:
-                exact = np.concatenate([distance[: self.bounded.start], distance[self.bounded.stop :]])
-                threshold = exact.min(axis=0) if len(exact) else np.full(distance.shape[1], np.inf)
-            else:
-                threshold = np.full(distance.shape[1], cutoff)
+            threshold = self._threshold(distance, cutoff)
+            if cutoff is None and self.meets.start < self.meets.stop:
+                threshold = np.minimum(threshold, distance[self.meets].min(axis=0))
             columns, rows = np.nonzero(distance[self.bounded] <= threshold)
-            found.append((columns + self.bounded.start, rows))
-        columns = np.concatenate([c for c, _ in found])
-        if columns.size:
-            rows = np.concatenate([r for _, r in found])
-            distance[columns, rows] = self.exact(world, columns, rows).distance
+            if columns.size:
+                columns = columns + self.bounded.start
+                distance[columns, rows] = self.exact(world, columns, rows).distance
+
+    def _segment_box(self, world: np.ndarray, columns: np.ndarray, rows: np.ndarray, threshold: np.ndarray
+                     ) -> np.ndarray:  # fmt: skip
+        """Signed distances (M,) of segment–box columns (counted from the first) at configurations ``rows``:
+        exact, or a lower bound above ``threshold`` (M,).
+
+        In the box's frame a point's coordinate along axis m is x_m = U_m·(p − c) / h_m, U_m = h_m u_m
+        the world half-axis. First the separating-axis bound along the box's faces,
+        max_m (|x0_m + v_m / 2| − |v_m| / 2 − h_m) − r (a projection on a unit axis shortens every
+        distance); under the threshold ``segment_box_distances`` where the core stays out of its box,
+        the separating-axis depth where it meets it (or comes within round-off).
+        """
+        segment, box = self.rows[columns + self.meets.start, 0], self.rows[columns + self.meets.start, 1]
+        half = self.half_sb[columns].T
+        half_axes = world[:, self.axes[box], rows[:, None]]  # (coordinate, M, axis)
+        start = world[:, self.start[segment], rows]
+        x0 = np.einsum("icm,ic->mc", half_axes, start - world[:, self.center[box], rows]) / half
+        v = np.einsum("icm,ic->mc", half_axes, world[:, self.direction[segment], rows]) / half
+        radius = self.radius_sb[columns]
+        value = (np.abs(x0 + 0.5 * v) - 0.5 * np.abs(v) - half).max(axis=0) - radius
+        near = np.flatnonzero(value <= threshold)
+        apart = segment_box_distances(x0[:, near], v[:, near], half[:, near])
+        value[near] = apart - radius[near]
+        meets = near[apart <= TOUCHING]
+        if meets.size:
+            chosen = columns[meets] + self.meets.start
+            a, b = self._segment(world, self.rows[chosen, 0], rows[meets])
+            depth, _ = segment_box_overlap(a, b, self._box(world, self.rows[chosen, 1], rows[meets]))
+            value[meets] = np.where(depth >= 0.0, -depth, apart[apart <= TOUCHING]) - radius[meets]
+        return value
 
     def _segment(self, world: np.ndarray, index: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Start and end (M, 3) of virtual segments ``index`` at configurations ``rows``."""

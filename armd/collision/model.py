@@ -29,7 +29,7 @@ from armd.kinematics.transforms import rpy_to_matrix
 from armd.spec import ArmSpec, BoxSpec, CapsuleSpec, ObstacleSpec, Shape, SphereSpec
 
 FLOOR = "floor"
-CHUNK = 256  # configurations evaluated together: the kernels' arrays of a chunk stay in the cache
+CHUNK = 8192  # configurations evaluated together: NumPy's per-call overhead spread thin, the arrays a few MB
 ONE_BY_ONE = 8  # batches up to this size run one configuration at a time on floats (``SingleLayout``)
 BOUNDS = "bounds"
 
