@@ -123,6 +123,8 @@ class ShapeLayout:
         self.box_body = np.array([b.body for b in boxes], dtype=int)
         self.local = np.array(points, dtype=float).reshape(-1, 4)
         self.carrier = np.array(carriers, dtype=int)
+        carried = [(frame, np.flatnonzero(self.carrier == frame)) for frame in sorted(set(carriers))]
+        self._carried = [(frame, points, self.local[points]) for frame, points in carried]  # per frame, its points
         first_box = len(segments)
         ss, bb, sb, sp, bp = (groups[key] for key in GROUPS)
         # Capsule columns: (virtual segment a, virtual segment b) for the capsules, then the box pairs' bounds
@@ -168,8 +170,12 @@ class ShapeLayout:
         return len(self.kind)
 
     def world(self, frames: np.ndarray) -> np.ndarray:
-        """Every shape point (3, K, N) in the world, from the chain's frames (F, 3, 4, N)."""
-        return np.einsum("kijn,kj->ikn", frames[self.carrier], self.local)
+        """Every shape point (3, K, N) in the world, from the chain's frames (F, 3, 4, N): one product per frame
+        (no copy of a frame per point)."""
+        out = np.empty((3, len(self.carrier), frames.shape[-1]))
+        for frame, points, local in self._carried:
+            out[:, points] = np.einsum("ijn,kj->ikn", frames[frame], local)
+        return out
 
     def distances(self, world: np.ndarray, cutoff: float | None = None) -> np.ndarray:
         """Signed distance (columns, N) of every shape pair, exact at least up to the least one or ``cutoff``.

@@ -75,17 +75,19 @@ def _configurations(trajectory: Trajectory, times: np.ndarray) -> np.ndarray:
     return np.array([trajectory.sample(t)[0] for t in times]).reshape(len(times), -1)
 
 
-def _cleared(model: CollisionModel, speeds: np.ndarray, coarse: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Which coarse intervals (K−1,) are as safe as if sampled finely, pair by pair.
+def _coarse_pass(model: CollisionModel, speeds: np.ndarray, coarse: np.ndarray, q: np.ndarray) -> tuple:
+    """The coarse samples' clearance (K,) and which coarse intervals (K−1,) are as safe as if sampled finely.
 
     Between two samples Δt apart a pair's distance falls by at most its pair speed · Δt below the
     smaller end, so an interval whose ends keep margin + speed · Δt − RESOLUTION for every pair
-    needs no finer look (see ``CollisionModel.pair_speeds``).
+    needs no finer look (see ``CollisionModel.pair_speeds``). One evaluation, exact up to the
+    largest such cutoff, answers both: a sample's clearance above the cutoff may be a lower bound
+    of it, but one above zero, which is all ``_first_refused`` asks of a free sample.
     """
     allowance = model.pair_speeds(speeds) * (coarse[1] - coarse[0]) - RESOLUTION
     distances = model.distances(q, cutoff=model.margin + float(allowance.max(initial=0.0)))
     lowest = np.minimum(distances[:-1], distances[1:]) - model.margin
-    return np.all(lowest >= allowance, axis=1)
+    return distances.min(axis=1) - model.margin, np.all(lowest >= allowance, axis=1)
 
 
 def check_trajectory(arm: Arm, trajectory: Trajectory, kind: str, model: CollisionModel | None = None) -> None:
@@ -99,13 +101,12 @@ def check_trajectory(arm: Arm, trajectory: Trajectory, kind: str, model: Collisi
     speeds = joint_speeds(arm, trajectory)
     speed = float(model.travel_bounds() @ speeds)
     coarse = sample_times(trajectory.duration, speed, RESOLUTION * COARSE)
-    coarse_q = _configurations(trajectory, coarse)
-    coarse_clearance = model.clearance(coarse_q).value
     fine_count = sample_times(trajectory.duration, speed).size
     if fine_count > MAX_SAMPLES:
         raise CollisionError(f"{kind}: the motion is too long to check for collisions; nothing moved", {})
+    coarse_clearance, cleared = _coarse_pass(model, speeds, coarse, _configurations(trajectory, coarse))
     step = trajectory.duration / (fine_count - 1)
-    unclear = np.flatnonzero(~_cleared(model, speeds, coarse, coarse_q)) if len(coarse) > 1 else np.array([], int)
+    unclear = np.flatnonzero(~cleared)
     times, values = [coarse], [coarse_clearance]
     pending = [np.arange(coarse[k] + step, coarse[k + 1], step) for k in unclear] if step > 0 else []
     fine = np.concatenate(pending) if pending else np.zeros(0)

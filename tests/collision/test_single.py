@@ -1,4 +1,4 @@
-"""One configuration on floats (SingleLayout): the broad phase keeps the exhaustive evaluation's least distance and pair."""
+"""One configuration on floats (SingleLayout): its broad phase keeps the exhaustive least distance and pair."""
 
 from __future__ import annotations
 
