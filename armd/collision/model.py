@@ -131,6 +131,7 @@ class CollisionModel:
         base = self.chain.unrolled.frames(np.zeros((1, spec.dof)))[0, :, :, 0]
         self.layout = ShapeLayout(shapes.segments, shapes.boxes, self._frame, groups, planes, base)
         self._single = SingleLayout(self.layout)
+        self._owner = self.layout.owner.tolist()  # each column's checked pair, as plain ints for one configuration
         self._reach = self._link_reach()
         self._pair_reach = self._pair_reaches()
         self._order = np.argsort(self.layout.owner, kind="stable")
@@ -197,7 +198,7 @@ class CollisionModel:
         if not self.pairs:
             return np.zeros((q.shape[0], 0))
         if q.shape[0] <= ONE_BY_ONE:
-            distance = np.array([self._one_distances(row, cutoff) for row in q]).reshape(q.shape[0], -1)
+            distance = np.array([self._one_distances(row, cutoff) for row in q.tolist()]).reshape(q.shape[0], -1)
         else:
             distance = self._shape_distances(q, cutoff)
         return np.minimum.reduceat(distance[:, self._order], self._starts, axis=1)
@@ -208,27 +209,27 @@ class CollisionModel:
         if not self.pairs:
             return Clearance(np.full(q.shape[0], np.inf), np.full(q.shape[0], -1))
         if q.shape[0] <= ONE_BY_ONE:
-            least = [self._one_clearance(row) for row in q]
-            value = np.array([v for v, _ in least]) - self.margin
-            return Clearance(value, self.layout.owner[np.array([column for _, column in least], dtype=int)])
+            least = [self._one_clearance(row) for row in q.tolist()]
+            owner = self._owner
+            return Clearance(np.array([v - self.margin for v, _ in least]), np.array([owner[c] for _, c in least]))
         distance = self._shape_distances(q)
         closest = np.argmin(distance, axis=1)
         value = distance[np.arange(q.shape[0]), closest] - self.margin
         return Clearance(value, self.layout.owner[closest])
 
-    def _one_clearance(self, q: np.ndarray) -> tuple[float, int]:
-        """The least signed distance of one configuration (dof,) and its column, on floats where it can."""
+    def _one_clearance(self, q: list[float]) -> tuple[float, int]:
+        """The least signed distance of one configuration (dof floats) and its column, on floats where it can."""
         found = self._single.clearance(self.chain.unrolled.frame_entries(q))
         if found is not None:
             return found
-        distance = self._shape_distances(q[None])[0]
+        distance = self._shape_distances(np.array([q]))[0]
         closest = int(np.argmin(distance))
         return float(distance[closest]), closest
 
-    def _one_distances(self, q: np.ndarray, cutoff: float) -> list[float] | np.ndarray:
+    def _one_distances(self, q: list[float], cutoff: float) -> list[float] | np.ndarray:
         """Each column's signed distance at one configuration (dof,), exact up to ``cutoff`` (floats where it can)."""
         found = self._single.distances(self.chain.unrolled.frame_entries(q), cutoff)
-        return self._shape_distances(q[None], cutoff)[0] if found is None else found
+        return self._shape_distances(np.array([q]), cutoff)[0] if found is None else found
 
     def clearance_gradient(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """d(q) (N,), its gradient ∂d/∂q (N, dof) and the closest pair (N,), for q (N, dof) or (dof,)."""

@@ -42,20 +42,27 @@ def _clamp(x: float) -> float:
     return 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
 
 
-def segment_distance(p1: Point, d1: Point, p2: Point, d2: Point) -> float:
-    """Distance of segments p1 + s d1 and p2 + t d2, s, t ∈ [0, 1]: ``segment_parameters``' clamps on floats."""
-    rx, ry, rz = p1[0] - p2[0], p1[1] - p2[1], p1[2] - p2[2]
-    a = d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2]
-    e = d2[0] * d2[0] + d2[1] * d2[1] + d2[2] * d2[2]
-    b = d1[0] * d2[0] + d1[1] * d2[1] + d1[2] * d2[2]
-    c = d1[0] * rx + d1[1] * ry + d1[2] * rz
-    f = d2[0] * rx + d2[1] * ry + d2[2] * rz
+def segment_distance(middle_a: Point, d1: Point, middle_b: Point, d2: Point) -> float:
+    """Distance of two segments given by their midpoints and directions: ``segment_parameters``' clamps on floats.
+
+    The segments are m1 + (s − ½) d1 and m2 + (t − ½) d2 for s, t ∈ [0, 1].
+    """
+    ax, ay, az = d1
+    bx, by, bz = d2
+    rx = middle_a[0] - middle_b[0] - 0.5 * (ax - bx)  # r = p1 − p2, the starts' difference
+    ry = middle_a[1] - middle_b[1] - 0.5 * (ay - by)
+    rz = middle_a[2] - middle_b[2] - 0.5 * (az - bz)
+    a = ax * ax + ay * ay + az * az
+    e = bx * bx + by * by + bz * bz
+    b = ax * bx + ay * by + az * bz
+    c = ax * rx + ay * ry + az * rz
+    f = bx * rx + by * ry + bz * rz
     ae = a * e
     denominator = ae - b * b
     s = _clamp((b * f - c * e) / denominator) if denominator > PARALLEL * ae and denominator > SHORTEST else 0.0
     t = _clamp((b * s + f) / e) if e > SHORTEST else 0.0
     s = _clamp((b * t - c) / a) if a > SHORTEST else 0.0
-    gx, gy, gz = rx + s * d1[0] - t * d2[0], ry + s * d1[1] - t * d2[1], rz + s * d1[2] - t * d2[2]
+    gx, gy, gz = rx + s * ax - t * bx, ry + s * ay - t * by, rz + s * az - t * bz
     return math.sqrt(gx * gx + gy * gy + gz * gz)
 
 
@@ -181,7 +188,7 @@ class SingleLayout:
         kind, a, b = self._columns[column]
         if kind == CAPSULES:
             d1, d2 = _rotated(frames, self._direction, directions, a), _rotated(frames, self._direction, directions, b)
-            core = segment_distance(_start(middles[a], d1), d1, _start(middles[b], d2), d2)
+            core = segment_distance(middles[a], d1, middles[b], d2)
             return core - self._radius[a] - self._radius[b]
         if kind == SEGMENT_PLANE:
             d, c, ((nx, ny, nz), offset) = _rotated(frames, self._direction, directions, a), middles[a], self._planes[b]

@@ -87,7 +87,7 @@ class UnrolledChain:
         """
         count = q.shape[0]
         if count == 1:
-            one = self.frame_entries(q[0])
+            one = self.frame_entries(q[0].tolist())
             return np.array(one).reshape(len(one), 3, 4, 1)
         recorded: list[tuple] = []
         self._walk(list(q.T), np.sin, np.cos, recorded, jacobian=False)
@@ -97,10 +97,10 @@ class UnrolledChain:
                 frames[index, entry] = value  # an entry may still be a constant float
         return frames.reshape(len(recorded), 3, 4, count)
 
-    def frame_entries(self, q: np.ndarray) -> list[tuple[float, ...]]:
-        """``frames`` of one configuration q (dof,) as plain floats: per frame its 12 entries, row by row."""
+    def frame_entries(self, q: list[float]) -> list[tuple[float, ...]]:
+        """``frames`` of one configuration (dof floats) as plain floats: per frame its 12 entries, row by row."""
         recorded: list[tuple] = []
-        self._walk(q.tolist(), math.sin, math.cos, recorded, jacobian=False)
+        self._walk(q, math.sin, math.cos, recorded, jacobian=False)
         return recorded
 
     def pose_and_jacobian_batch(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -50,7 +50,7 @@ def test_the_broad_phase_keeps_the_least_distance_and_its_pair(name: str) -> Non
     exact = _exhaustive(model, q)
     near, answered = 0, 0
     for n, row in enumerate(q):
-        found = single.clearance(model.chain.unrolled.frame_entries(row))
+        found = single.clearance(model.chain.unrolled.frame_entries(row.tolist()))
         if found is None:
             continue  # a core inside a box: the batched kernels answer (checked through the model below)
         answered += 1
@@ -80,7 +80,7 @@ def test_distances_are_exact_up_to_the_cutoff_and_lower_bounds_above_it(name: st
     exact = _exhaustive(model, q)
     cutoff = 0.03
     for n, row in enumerate(q):
-        found = single.distances(model.chain.unrolled.frame_entries(row), cutoff)
+        found = single.distances(model.chain.unrolled.frame_entries(row.tolist()), cutoff)
         if found is None:
             continue
         value, truth = np.array(found), exact[:, n]
