@@ -186,9 +186,9 @@ class ShapeLayout:
         could be the least, gathered into one flat batch.
         """
         count = world.shape[-1]
-        starts, directions = world[:, self.start], world[:, self.direction]
+        starts, directions = np.take(world, self.start, axis=1), np.take(world, self.direction, axis=1)  # contiguous
         middles = starts + 0.5 * directions
-        gap = middles[:, self.pair_a] - middles[:, self.pair_b]
+        gap = np.take(middles, self.pair_a, axis=1) - np.take(middles, self.pair_b, axis=1)
         centres = np.sqrt(np.einsum("icn,icn->cn", gap, gap))
         distance = np.empty((self.columns, count))
         capsules = distance[: self.meets.stop]
@@ -204,10 +204,11 @@ class ShapeLayout:
         else:
             columns, rows = np.nonzero(capsules <= cutoff)
         if columns.size:
-            a, b = self.pair_a[columns], self.pair_b[columns]
+            a, b = self.pair_a[columns] * count + rows, self.pair_b[columns] * count + rows
+            starts, directions = starts.reshape(3, -1), directions.reshape(3, -1)
             lengths = SegmentSet(*(term[columns, 0] for term in self.lengths))
             core = segment_distances(
-                starts[:, a, rows], directions[:, a, rows], starts[:, b, rows], directions[:, b, rows], lengths
+                _take(starts, a), _take(directions, a), _take(starts, b), _take(directions, b), lengths
             )
             capsules[columns, rows] = core - self.radii[columns, 0]
         self._refine(world, distance, cutoff)
@@ -216,7 +217,7 @@ class ShapeLayout:
     def _half_spaces(self, world: np.ndarray, starts: np.ndarray, directions: np.ndarray, out: np.ndarray) -> None:
         """The half-space columns' signed distances (their lowest points' heights) into ``out`` (columns, N)."""
         segments = len(self.plane_segment)
-        low, rise = starts[:, self.plane_segment], directions[:, self.plane_segment]
+        low, rise = np.take(starts, self.plane_segment, axis=1), np.take(directions, self.plane_segment, axis=1)
         height = out[:segments]
         np.einsum("icn,ci->cn", low, self.segment_normal, out=height)
         height += np.minimum(np.einsum("icn,ci->cn", rise, self.segment_normal), 0.0)
@@ -263,10 +264,11 @@ class ShapeLayout:
         """
         segment, box = self.rows[columns + self.meets.start, 0], self.rows[columns + self.meets.start, 1]
         half = self.half_sb[columns].T
-        half_axes = world[:, self.axes[box], rows[:, None]]  # (coordinate, M, axis)
-        start = world[:, self.start[segment], rows]
-        x0 = np.einsum("icm,ic->mc", half_axes, start - world[:, self.center[box], rows]) / half
-        v = np.einsum("icm,ic->mc", half_axes, world[:, self.direction[segment], rows]) / half
+        count, flat = world.shape[-1], world.reshape(3, -1)
+        half_axes = _take(flat, self.axes[box] * count + rows[:, None])  # (coordinate, M, axis)
+        start = _take(flat, self.start[segment] * count + rows)
+        x0 = np.einsum("icm,ic->mc", half_axes, start - _take(flat, self.center[box] * count + rows)) / half
+        v = np.einsum("icm,ic->mc", half_axes, _take(flat, self.direction[segment] * count + rows)) / half
         radius = self.radius_sb[columns]
         value = (np.abs(x0 + 0.5 * v) - 0.5 * np.abs(v) - half).max(axis=0) - radius
         near = np.flatnonzero(value <= threshold)
@@ -318,3 +320,8 @@ class ShapeLayout:
             found = segment_halfspace(*self._segment(world, a, rows), normal, offset)
             return found._replace(distance=found.distance - self.radius[a])
         return box_halfspace(self._box(world, a, rows), normal, offset)
+
+
+def _take(flat: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """Entries (3, ...) of a (3, K·N) array at flat indices k·N + n: one take, faster than a 2-D fancy index."""
+    return np.take(flat, index, axis=1)

@@ -17,6 +17,7 @@ distance is flat, have a zero gradient.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from itertools import combinations
 
@@ -179,13 +180,12 @@ class CollisionModel:
         frames = self.chain.unrolled.frames(q)
         return frames, self.layout.world(frames)
 
-    def _shape_distances(self, q: np.ndarray, cutoff: float | None = None) -> np.ndarray:
-        """Every shape pair's signed distance (N, columns), in chunks of CHUNK configurations (see ShapeLayout)."""
-        out = np.empty((q.shape[0], self.layout.columns))
+    def _shape_distances(self, q: np.ndarray, cutoff: float | None = None) -> Iterator[tuple[slice, np.ndarray]]:
+        """Every shape pair's signed distance (columns, n) chunk by chunk of CHUNK configurations (see ShapeLayout),
+        each with its slice of q."""
         for begin in range(0, q.shape[0], CHUNK):
             _, world = self._world(q[begin : begin + CHUNK])
-            out[begin : begin + CHUNK] = self.layout.distances(world, cutoff).T
-        return out
+            yield slice(begin, begin + world.shape[-1]), self.layout.distances(world, cutoff)
 
     # -- public queries ---------------------------------------------------------------------------
 
@@ -199,9 +199,11 @@ class CollisionModel:
             return np.zeros((q.shape[0], 0))
         if q.shape[0] <= ONE_BY_ONE:
             distance = np.array([self._one_distances(row, cutoff) for row in q.tolist()]).reshape(q.shape[0], -1)
-        else:
-            distance = self._shape_distances(q, cutoff)
-        return np.minimum.reduceat(distance[:, self._order], self._starts, axis=1)
+            return np.minimum.reduceat(distance[:, self._order], self._starts, axis=1)
+        out = np.empty((q.shape[0], len(self.pairs)))
+        for rows, distance in self._shape_distances(q, cutoff):
+            out[rows] = np.minimum.reduceat(distance[self._order], self._starts, axis=0).T
+        return out
 
     def clearance(self, q: np.ndarray) -> Clearance:
         """d(q) = least signed distance − margin (N,) and the closest pair's index, for q (N, dof)."""
@@ -212,24 +214,31 @@ class CollisionModel:
             least = [self._one_clearance(row) for row in q.tolist()]
             owner = self._owner
             return Clearance(np.array([v - self.margin for v, _ in least]), np.array([owner[c] for _, c in least]))
-        distance = self._shape_distances(q)
-        closest = np.argmin(distance, axis=1)
-        value = distance[np.arange(q.shape[0]), closest] - self.margin
-        return Clearance(value, self.layout.owner[closest])
+        value, pair = np.empty(q.shape[0]), np.empty(q.shape[0], dtype=int)
+        for rows, distance in self._shape_distances(q):
+            closest = np.argmin(distance, axis=0)
+            value[rows] = np.take_along_axis(distance, closest[None], axis=0)[0] - self.margin
+            pair[rows] = self.layout.owner[closest]
+        return Clearance(value, pair)
 
     def _one_clearance(self, q: list[float]) -> tuple[float, int]:
         """The least signed distance of one configuration (dof floats) and its column, on floats where it can."""
         found = self._single.clearance(self.chain.unrolled.frame_entries(q))
         if found is not None:
             return found
-        distance = self._shape_distances(np.array([q]))[0]
+        distance = self._one_batched(q, None)
         closest = int(np.argmin(distance))
         return float(distance[closest]), closest
 
     def _one_distances(self, q: list[float], cutoff: float) -> list[float] | np.ndarray:
         """Each column's signed distance at one configuration (dof,), exact up to ``cutoff`` (floats where it can)."""
         found = self._single.distances(self.chain.unrolled.frame_entries(q), cutoff)
-        return self._shape_distances(np.array([q]), cutoff)[0] if found is None else found
+        return self._one_batched(q, cutoff) if found is None else found
+
+    def _one_batched(self, q: list[float], cutoff: float | None) -> np.ndarray:
+        """Every column's signed distance (columns,) at one configuration by the batched kernels (see ShapeLayout)."""
+        _, distance = next(self._shape_distances(np.array([q]), cutoff))
+        return distance[:, 0]
 
     def clearance_gradient(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """d(q) (N,), its gradient ∂d/∂q (N, dof) and the closest pair (N,), for q (N, dof) or (dof,)."""
