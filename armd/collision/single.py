@@ -100,11 +100,6 @@ def segment_box_distance(x0: Point, v: Point, half: Point) -> float:
     return math.sqrt(gx * gx + gy * gy + gz * gz)
 
 
-def face_bound(x0: Point, v: Point, half: Point) -> float:
-    """A lower bound of a segment's signed distance to a box (its frame): the widest gap along a face normal."""
-    return max(abs(x0[m] + 0.5 * v[m]) - 0.5 * abs(v[m]) - half[m] for m in range(3))
-
-
 def box_faces_bound(
     centre_a: Point, axes_a: list[Point], half_a: Point, centre_b: Point, axes_b: list[Point], half_b: Point
 ) -> float:
@@ -199,16 +194,19 @@ class SingleLayout:
             spread = sum(abs(nx * u[0] + ny * u[1] + nz * u[2]) for u in self._box_axes(frames, a))
             return nx * c[0] + ny * c[1] + nz * c[2] - spread - offset
         if kind == SEGMENT_BOX:
-            d, half = _rotated(frames, self._direction, directions, a), self._half[b]
-            p, centre = _start(middles[a], d), middles[self._box_segment[b]]
-            r = (p[0] - centre[0], p[1] - centre[1], p[2] - centre[2])
-            axes = self._box_axes(frames, b)
-            x0 = tuple((u[0] * r[0] + u[1] * r[1] + u[2] * r[2]) / h for u, h in zip(axes, half, strict=True))
-            v = tuple((u[0] * d[0] + u[1] * d[1] + u[2] * d[2]) / h for u, h in zip(axes, half, strict=True))
-            bound = face_bound(x0, v, half) - self._radius[a]  # type: ignore[arg-type]
+            d, (hx, hy, hz) = _rotated(frames, self._direction, directions, a), self._half[b]
+            m, c = middles[a], middles[self._box_segment[b]]
+            r = (m[0] - 0.5 * d[0] - c[0], m[1] - 0.5 * d[1] - c[1], m[2] - 0.5 * d[2] - c[2])  # start − centre
+            u, w, n = self._unit_axes(frames, b, directions)
+            x, y, z = _dot(u, r), _dot(w, r), _dot(n, r)  # the start and the direction in the box's frame
+            vx, vy, vz = _dot(u, d), _dot(w, d), _dot(n, d)
+            bound = max(
+                abs(x + 0.5 * vx) - 0.5 * abs(vx) - hx, abs(y + 0.5 * vy) - 0.5 * abs(vy) - hy,
+                abs(z + 0.5 * vz) - 0.5 * abs(vz) - hz,
+            ) - self._radius[a]  # fmt: skip
             if bound > threshold:
-                return bound
-            apart = segment_box_distance(x0, v, half)  # type: ignore[arg-type]
+                return bound  # the widest gap along a face normal (a projection shortens every distance)
+            apart = segment_box_distance((x, y, z), (vx, vy, vz), (hx, hy, hz))
             if apart <= TOUCHING:
                 raise NeedsBatch  # the core meets (or touches) the box: its depth is the separating-axis theorem's
             return apart - self._radius[a]
@@ -221,6 +219,15 @@ class SingleLayout:
         if bound > threshold:
             return bound
         raise NeedsBatch
+
+    def _unit_axes(self, frames: Frames, box: int, done: dict) -> list[Point]:
+        """Box ``box``'s unit axes in the world, turned once per configuration (kept in ``done`` under −1 − box)."""
+        found = done.get(-1 - box)
+        if found is None:
+            found = done[-1 - box] = [
+                (x / h, y / h, z / h) for (x, y, z), h in zip(self._box_axes(frames, box), self._half[box], strict=True)
+            ]
+        return found
 
     def _box_axes(self, frames: Frames, box: int) -> list[Point]:
         """Box ``box``'s half-axes in the world."""
@@ -283,6 +290,6 @@ def _rotated(frames: Frames, local: list, done: dict, segment: int) -> Point:
     return found
 
 
-def _start(middle: Point, direction: Point) -> Point:
-    """A segment's start from its midpoint and direction."""
-    return middle[0] - 0.5 * direction[0], middle[1] - 0.5 * direction[1], middle[2] - 0.5 * direction[2]
+def _dot(u: Point, v: Point) -> float:
+    """u·v."""
+    return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
