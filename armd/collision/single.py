@@ -165,11 +165,8 @@ class SingleLayout:
 
     def _bounds(self, middles: list[Point]) -> list[tuple[float, int]]:
         """(lower bound, column) of every column, from the bounding spheres at their world ``middles``."""
-        bounds = []
-        for column, a, b, reach in self._pair_bounds:
-            ca, cb = middles[a], middles[b]
-            dx, dy, dz = ca[0] - cb[0], ca[1] - cb[1], ca[2] - cb[2]
-            bounds.append((math.sqrt(dx * dx + dy * dy + dz * dz) - reach, column))
+        dist = math.dist
+        bounds = [(dist(middles[a], middles[b]) - reach, column) for column, a, b, reach in self._pair_bounds]
         for column, segment, nx, ny, nz, floor in self._plane_bounds:
             c = middles[segment]
             bounds.append((nx * c[0] + ny * c[1] + nz * c[2] - floor, column))
