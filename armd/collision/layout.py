@@ -231,8 +231,8 @@ class ShapeLayout:
         """Per configuration (N,): ``cutoff``, or the least distance of the columns that are exact so far."""
         if cutoff is not None:
             return np.full(distance.shape[1], cutoff)
-        exact = np.concatenate([distance[: self.bounded.start], distance[self.meets.stop :]])
-        return exact.min(axis=0) if len(exact) else np.full(distance.shape[1], np.inf)
+        capsules = distance[: self.bounded.start].min(axis=0, initial=np.inf)
+        return np.minimum(capsules, distance[self.meets.stop :].min(axis=0, initial=np.inf))
 
     def _refine(self, world: np.ndarray, distance: np.ndarray, cutoff: float | None) -> None:
         """Make exact (in place) the box columns whose bound is at or under the threshold: the segment–box

@@ -30,7 +30,7 @@ from armd.kinematics.transforms import rpy_to_matrix
 from armd.spec import ArmSpec, BoxSpec, CapsuleSpec, ObstacleSpec, Shape, SphereSpec
 
 FLOOR = "floor"
-CHUNK = 8192  # configurations evaluated together: NumPy's per-call overhead spread thin, the arrays a few MB
+CHUNK = 2048  # configurations evaluated together: per-call overhead spread thin, the arrays still in the cache
 ONE_BY_ONE = 8  # batches up to this size run one configuration at a time on floats (``SingleLayout``)
 BOUNDS = "bounds"
 
@@ -246,9 +246,16 @@ class CollisionModel:
         n = q.shape[0]
         if not self.pairs:
             return np.full(n, np.inf), np.zeros((n, self.spec.dof)), np.full(n, -1)
-        frames, world = self._world(q)
         layout = self.layout
-        closest = np.argmin(layout.distances(world), axis=0)
+        if n == 1:  # the closest pair from the floats' broad phase, the contact from the batched kernel
+            entries = self.chain.unrolled.frame_entries(q[0].tolist())
+            frames = np.array(entries).reshape(len(entries), 3, 4, 1)
+            world = layout.world(frames)
+            found = self._single.clearance(entries)
+            closest = np.argmin(layout.distances(world), axis=0) if found is None else np.array([found[1]])
+        else:
+            frames, world = self._world(q)
+            closest = np.argmin(layout.distances(world), axis=0)
         contact = layout.exact(world, closest, np.arange(n))
         velocity_a = self._point_jacobian(frames, contact.point_a, layout.side_a[closest])
         velocity_b = self._point_jacobian(frames, contact.point_b, layout.side_b[closest])
