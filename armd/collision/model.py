@@ -131,7 +131,7 @@ class CollisionModel:
         planes = [(normal, offset) for _, normal, offset in self._planes]
         base = self.chain.unrolled.frames(np.zeros((1, spec.dof)))[0, :, :, 0]
         self.layout = ShapeLayout(shapes.segments, shapes.boxes, self._frame, groups, planes, base)
-        self._single = SingleLayout(self.layout)
+        self._single = SingleLayout(self.layout, self.chain.unrolled.frame_entries([0.0] * spec.dof)[0])
         self._owner = self.layout.owner.tolist()  # each column's checked pair, as plain ints for one configuration
         self._reach = self._link_reach()
         self._pair_reach = self._pair_reaches()

@@ -126,7 +126,7 @@ class SingleLayout:
     its bounding sphere, and the direction is taken to the world only for a column that needs it.
     """
 
-    def __init__(self, layout: ShapeLayout) -> None:
+    def __init__(self, layout: ShapeLayout, base: tuple[float, ...]) -> None:
         self.layout = layout
         local, carrier = layout.local, layout.carrier.tolist()
         middle = local[layout.start, :3] + 0.5 * local[layout.direction, :3]
@@ -142,6 +142,16 @@ class SingleLayout:
         self._box_segment = [first_box + box for box in range(len(layout.half))]
         planes = [(tuple(n), float(c)) for n, c in zip(layout.normals.tolist(), layout.offsets.tolist(), strict=True)]
         self._planes = planes
+        # The static bodies ride on the chain's constant base frame (``base``, 12 floats): their directions and
+        # box axes are turned once here (keys as in ``_rotated`` and ``_unit_axes``).
+        self._static: dict[int, Point | list[Point]] = {}
+        constant = [base]
+        for segment, (carrier, _, _, _) in enumerate(self._direction):
+            if carrier == 0:
+                _rotated(constant, self._direction, self._static, segment)
+        for box, axes in enumerate(self._axes):
+            if all(carrier == 0 for carrier, _, _, _ in axes):
+                self._unit_axes(constant, box, self._static)
         self._columns: list[tuple[int, int, int]] = [
             (kind, a, b) for kind, (a, b, _) in zip(layout.kind.tolist(), layout.rows.tolist(), strict=True)
         ]
@@ -243,7 +253,7 @@ class SingleLayout:
     def clearance(self, frames: Frames) -> tuple[float, int] | None:
         """The least signed distance over the columns and its column (the lowest one of a tie); None: use the batch."""
         middles = self._middles(frames)
-        directions: dict[int, Point] = {}
+        directions = self._static.copy()
         best, where = math.inf, -1
         bounds = self._bounds(middles)
         bounds.sort()
@@ -263,7 +273,7 @@ class SingleLayout:
 
         None: a column needs the batched kernels."""
         middles = self._middles(frames)
-        directions: dict[int, Point] = {}
+        directions = self._static.copy()
         out = [0.0] * len(self._columns)
         try:
             for bound, column in self._bounds(middles):

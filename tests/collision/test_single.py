@@ -36,6 +36,11 @@ def _configurations(model: CollisionModel, rng: np.random.Generator) -> np.ndarr
     return np.vstack([q, low])
 
 
+def _single(model: CollisionModel) -> SingleLayout:
+    """The model's shapes for one configuration on floats (the base frame is the chain's at any q)."""
+    return SingleLayout(model.layout, model.chain.unrolled.frame_entries([0.0] * model.spec.dof)[0])
+
+
 def _exhaustive(model: CollisionModel, q: np.ndarray) -> np.ndarray:
     """Every column's exact signed distance (columns, N): the batched kernels with no threshold."""
     layout = model.layout
@@ -45,7 +50,7 @@ def _exhaustive(model: CollisionModel, q: np.ndarray) -> np.ndarray:
 @pytest.mark.parametrize("name", ARMS)
 def test_the_broad_phase_keeps_the_least_distance_and_its_pair(name: str) -> None:
     model = _model(name)
-    single = SingleLayout(model.layout)
+    single = _single(model)
     q = _configurations(model, np.random.default_rng(11))
     exact = _exhaustive(model, q)
     near, answered = 0, 0
@@ -75,7 +80,7 @@ def test_one_by_one_clearance_equals_the_batch_for_every_configuration(name: str
 @pytest.mark.parametrize("name", ARMS)
 def test_distances_are_exact_up_to_the_cutoff_and_lower_bounds_above_it(name: str) -> None:
     model = _model(name)
-    single = SingleLayout(model.layout)
+    single = _single(model)
     q = _configurations(model, np.random.default_rng(13))[::5]
     exact = _exhaustive(model, q)
     cutoff = 0.03
