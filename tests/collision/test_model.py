@@ -112,3 +112,22 @@ def test_travel_bounds_cover_the_fastest_shape_point() -> None:
                 tool = frames[1 + spec.dof]
                 points.append(tool[:3, :3] @ np.array([0.005, 0.04, 0.012]) + tool[:3, 3])
             assert np.linalg.norm(points[1] - points[0]) / 1e-6 <= bounds[joint] + 1e-6
+
+
+def test_a_core_deep_inside_a_box_gets_its_depth_in_a_batch_and_alone() -> None:
+    spec = _spec("openmanipulator_x")
+    model = CollisionModel(spec)
+    q = np.array([  # seeded draws whose capsule core lies 9 to 22 mm inside the base's box
+        [-0.6788742808103172, 0.4492301020569256, 0.9152782557187482, 1.7606739802412175],
+        [-2.026741262683613, 1.0589211523139639, 0.9215557852459044, 1.256795045134232],
+        [0.099653279607546, -0.5364587574818649, 0.9519135481288243, 1.8524788087876989],
+    ])  # fmt: skip
+    layout = model.layout
+    world = layout.world(model.chain.unrolled.frames(q))
+    columns = np.tile(np.arange(layout.columns), len(q))
+    rows = np.repeat(np.arange(len(q)), layout.columns)
+    exact = layout.exact(world, columns, rows).distance.reshape(len(q), -1).min(axis=1) - spec.collision.margin
+    assert np.all(exact < -spec.collision.margin - 0.025)
+    np.testing.assert_allclose(model.clearance(q).value, exact, atol=1e-12)
+    np.testing.assert_allclose(model.clearance(np.repeat(q, 10, axis=0)).value[::10], exact, atol=1e-12)
+    np.testing.assert_allclose([model.clearance(row[None]).value[0] for row in q], exact, atol=1e-12)
