@@ -188,8 +188,12 @@ class ShapeLayout:
         count = world.shape[-1]
         starts, directions = np.take(world, self.start, axis=1), np.take(world, self.direction, axis=1)  # contiguous
         middles = starts + 0.5 * directions
-        gap = np.take(middles, self.pair_a, axis=1) - np.take(middles, self.pair_b, axis=1)
-        centres = np.sqrt(np.einsum("icn,icn->cn", gap, gap))
+        centres = np.zeros((len(self.pair_a), count))  # |m_a − m_b|, a coordinate at a time (rows gathered)
+        for coordinate in middles:
+            gap = coordinate[self.pair_a] - coordinate[self.pair_b]
+            gap *= gap
+            centres += gap
+        np.sqrt(centres, out=centres)
         distance = np.empty((self.columns, count))
         capsules = distance[: self.meets.stop]
         np.subtract(centres, self.spheres, out=capsules)  # every capsule column's lower bound
