@@ -219,6 +219,25 @@ def segment_box_distances(x0: np.ndarray, v: np.ndarray, half: np.ndarray) -> np
     return np.sqrt(np.einsum("m...,m...->...", gap, gap))
 
 
+def segment_box_depths(x0: np.ndarray, v: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """Separating-axis overlap depths (...) of segments x0 + t v with boxes |x_m| ≤ h_m, in each box's frame.
+
+    Coordinates first, as ``segment_box_distances``; ≥ 0 where they overlap (the signed distance is
+    then −depth), < 0 where an axis separates them. The axes of ``segment_box``: the three faces,
+    and v × e_m, along which the segment has no extent and the box Σ_m h_m |a_m|.
+    """
+    centre = x0 + 0.5 * v
+    depth = (half + 0.5 * np.abs(v) - np.abs(centre)).min(axis=0)
+    for m in range(3):
+        j, k = (m + 1) % 3, (m + 2) % 3
+        a_j, a_k = v[k], -v[j]  # v × e_m has no component m
+        length = np.sqrt(a_j * a_j + a_k * a_k)
+        reach = half[j] * np.abs(a_j) + half[k] * np.abs(a_k) - np.abs(a_j * centre[j] + a_k * centre[k])
+        usable = length > TINY_AXIS
+        depth = np.minimum(depth, np.where(usable, reach / np.where(usable, length, 1.0), np.inf))
+    return depth
+
+
 def _penetration(axes: np.ndarray, offset: np.ndarray, extent_a: np.ndarray, extent_b: np.ndarray) -> tuple:
     """Overlap of two convex sets along each axis (...,K): the SAT's depths, and the least one's direction.
 
@@ -242,22 +261,14 @@ def _box_extent(box: Box, axes: np.ndarray) -> np.ndarray:
     return np.einsum("...ki,...i->...k", np.abs(np.einsum("...ki,...ij->...kj", axes, box.rotation)), box.half)
 
 
-def segment_box_overlap(a: np.ndarray, b: np.ndarray, box: Box) -> tuple[np.ndarray, np.ndarray]:
-    """The separating-axis overlap of segments a–b with boxes: depth (...) (≥ 0: they overlap) and unit normal (...,3).
-
-    Six axes: the box's faces and the cross products of the segment with the box's edges.
-    """
+def segment_box(a: np.ndarray, b: np.ndarray, box: Box) -> Contact:
+    """Signed distance of segments a–b to boxes (a zero-length segment is a point)."""
     d = b - a
     box_axes = np.swapaxes(box.rotation, -1, -2)  # rows: the box's axes in the world frame
     axes = np.concatenate([box_axes, np.cross(d[..., None, :], box_axes)], axis=-2)
     segment_extent = 0.5 * np.abs(np.einsum("...ki,...i->...k", axes, d))
     center = 0.5 * (a + b)
-    return _penetration(axes, center - box.center, segment_extent, _box_extent(box, axes))
-
-
-def segment_box(a: np.ndarray, b: np.ndarray, box: Box) -> Contact:
-    """Signed distance of segments a–b to boxes (a zero-length segment is a point)."""
-    depth, normal = segment_box_overlap(a, b, box)
+    depth, normal = _penetration(axes, center - box.center, segment_extent, _box_extent(box, axes))
     start, end = box.edges()
     shape = np.broadcast_shapes(a.shape[:-1], box.center.shape[:-1])
     a12 = np.broadcast_to(a[..., None, :], (*shape, 12, 3))

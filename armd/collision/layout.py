@@ -15,7 +15,7 @@ kernel over (pairs × configurations), never a Python loop per pair:
 - capsule–capsule (a sphere is a capsule of zero length): ``segment_distances`` minus both radii;
 - a box against another shape: the capsule distance to its bounding capsule is a lower bound, then,
   still at or under the threshold, the separating-axis bound along the box's faces, and only then
-  the exact ``segment_box_distances`` (the depth of ``segment_box_overlap`` where a core meets its
+  the exact ``segment_box_distances`` (the depth of ``segment_box_depths`` where a core meets its
   box) or ``box_box``: every distance the caller can see below the threshold is exact;
 - a shape against a half-space n·x ≥ c: a capsule's lower end, n·p + min(n·d, 0) − c − r, and a
   box's lowest corner, n·x − Σ_i |n·u_i| − c (u_i its half-axes in the world).
@@ -38,8 +38,8 @@ from armd.collision.distance import (
     box_box,
     box_halfspace,
     segment_box,
+    segment_box_depths,
     segment_box_distances,
-    segment_box_overlap,
     segment_distances,
     segment_halfspace,
     segment_segment,
@@ -278,12 +278,11 @@ class ShapeLayout:
         near = np.flatnonzero(value <= threshold)
         apart = segment_box_distances(x0[:, near], v[:, near], half[:, near])
         value[near] = apart - radius[near]
-        meets = near[apart <= TOUCHING]
-        if meets.size:
-            chosen = columns[meets] + self.meets.start
-            a, b = self._segment(world, self.rows[chosen, 0], rows[meets])
-            depth, _ = segment_box_overlap(a, b, self._box(world, self.rows[chosen, 1], rows[meets]))
-            value[meets] = np.where(depth >= 0.0, -depth, apart[apart <= TOUCHING]) - radius[meets]
+        touching = apart <= TOUCHING
+        if touching.any():
+            meets = near[touching]
+            depth = segment_box_depths(x0[:, meets], v[:, meets], half[:, meets])
+            value[meets] = np.where(depth >= 0.0, -depth, apart[touching]) - radius[meets]
         return value
 
     def _segment(self, world: np.ndarray, index: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

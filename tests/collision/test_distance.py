@@ -11,6 +11,7 @@ from armd.collision.distance import (
     box_box,
     box_halfspace,
     segment_box,
+    segment_box_depths,
     segment_box_distances,
     segment_distances,
     segment_halfspace,
@@ -170,3 +171,22 @@ def test_the_batched_capsule_box_kernel_agrees_with_coal_where_apart() -> None:
         else:
             assert ours[index] <= radius + TOLERANCE
     assert checked >= count // 2
+
+
+def test_segment_box_depths_in_the_box_frame_equal_segment_box_where_they_overlap() -> None:
+    rng = np.random.default_rng(21)
+    overlapping = 0
+    for k in range(3000):
+        rotation, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        centre, half = rng.normal(size=3) * 0.1, rng.uniform(0.05, 0.3, 3)
+        a = centre + rng.normal(size=3) * 0.2
+        b = a if k % 5 == 0 else a + rng.normal(size=3) * 0.3  # points too
+        exact = segment_box(a, b, Box(centre, rotation, half)).distance
+        x0, v = rotation.T @ (a - centre), rotation.T @ (b - a)
+        depth = segment_box_depths(x0[:, None], v[:, None], half[:, None])[0]
+        if depth >= 0.0:
+            overlapping += 1
+            assert -depth == pytest.approx(exact, abs=1e-12)
+        else:
+            assert exact > 0.0  # an axis separates them
+    assert overlapping > 300
