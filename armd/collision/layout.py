@@ -150,9 +150,9 @@ class ShapeLayout:
         self.plane_segment = sp[:, 0]
         # Bounding spheres of the virtual segments: the core's midpoint, half its length plus the radius; a box's
         # own (its centre, the midpoint of its bounding capsule, and half its diagonal) is the tighter one.
-        sphere = 0.5 * np.sqrt(lengths2[self.direction]) + self.radius
-        sphere[first_box:] = np.linalg.norm(self.half, axis=1)
-        self.spheres = (sphere[self.pair_a] + sphere[self.pair_b])[:, None]
+        self.sphere = 0.5 * np.sqrt(lengths2[self.direction]) + self.radius  # per virtual segment
+        self.sphere[first_box:] = np.linalg.norm(self.half, axis=1)
+        self.spheres = (self.sphere[self.pair_a] + self.sphere[self.pair_b])[:, None]
         self.kind = np.concatenate([np.full(len(rows), kind) for kind, rows in enumerate((ss, bb, sb, sp, bp))])
         self.rows = np.concatenate([ss, bb, sb, sp, bp]).reshape(-1, 3)  # per column: shape a, shape b or plane, pair
         self.owner = self.rows[:, 2]

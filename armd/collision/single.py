@@ -6,13 +6,14 @@ skips the exact distance of every pair that cannot matter:
 
 - each shape has a bounding sphere (a capsule's: its core's midpoint, half its length plus its
   radius; a box's: its centre and half diagonal), so |c_a − c_b| − ρ_a − ρ_b is a lower bound of a
-  pair's signed distance (it is one of two convex sets inside those balls);
-- the half-space columns are exact at once (a lowest point), so they open the search;
-- for the clearance (least distance) the other columns are visited by increasing bound, and only
+  pair's signed distance (it is one of two convex sets inside those balls), and n·c − ρ − offset
+  one of a shape's height above a half-space n·x ≥ offset;
+- for the clearance (least distance) the columns are visited by increasing bound, and only
   a column whose bound is not above the least exact distance so far gets its exact distance
-  (capsule–capsule: ``segment_parameters``' clamps; capsule–box: the root of the piecewise linear
-  derivative, as ``segment_box_distances``): a column left with its bound cannot be the least, nor
-  tie with it, so the value and the column are those of the exhaustive evaluation;
+  (capsule–capsule: ``segment_parameters``' clamps; capsule–box: a face bound, then the root of
+  the piecewise linear derivative, as ``segment_box_distances``; half-spaces: the lowest point):
+  a column left with its bound cannot be the least, nor tie with it, so the value and the column
+  are those of the exhaustive evaluation;
 - for ``distances`` up to a cutoff, a column whose bound is above the cutoff keeps that bound.
 
 A capsule core that meets a box has an overlap depth from the separating-axis theorem, and two
@@ -23,8 +24,6 @@ batched kernels (``ShapeLayout``). Farther boxes keep the gap along a face norma
 from __future__ import annotations
 
 import math
-
-import numpy as np
 
 from armd.collision.distance import PARALLEL, SHORTEST, STILL, TOUCHING
 from armd.collision.layout import BOX_BOX, BOX_PLANE, CAPSULES, SEGMENT_BOX, SEGMENT_PLANE, ShapeLayout
@@ -127,16 +126,13 @@ class SingleLayout:
     """
 
     def __init__(self, layout: ShapeLayout, base: tuple[float, ...]) -> None:
-        self.layout = layout
         local, carrier = layout.local, layout.carrier.tolist()
         middle = local[layout.start, :3] + 0.5 * local[layout.direction, :3]
         self._middle = [(carrier[k], *m) for k, m in zip(layout.start.tolist(), middle.tolist(), strict=True)]
         self._direction = [(carrier[k], *local[k, :3].tolist()) for k in layout.direction.tolist()]
         self._axes = [[(carrier[k], *local[k, :3].tolist()) for k in axes] for axes in layout.axes.tolist()]
         first_box = len(layout.radius) - len(layout.half)  # the boxes' bounding capsules close the virtual segments
-        sphere = (0.5 * np.linalg.norm(local[layout.direction, :3], axis=1) + layout.radius).tolist()
-        for box, half in enumerate(layout.half):
-            sphere[first_box + box] = float(np.linalg.norm(half))  # the box's own ball: its half diagonal
+        sphere = layout.sphere.tolist()
         self._radius = layout.radius.tolist()
         self._half = [tuple(h) for h in layout.half.tolist()]
         self._box_segment = [first_box + box for box in range(len(layout.half))]
