@@ -262,7 +262,7 @@ class SingleLayout:
                     best, where = value, column
         except NeedsBatch:
             return None
-        return best, where
+        return (best, where) if where >= 0 else None  # none at all compared (NaN): the batch's NaN answers
 
     def distances(self, frames: Frames, cutoff: float) -> list[float] | None:
         """Every column's signed distance, exact up to ``cutoff`` (farther: a lower bound above it).

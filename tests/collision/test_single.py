@@ -122,3 +122,10 @@ def test_the_face_gap_of_two_boxes_never_exceeds_their_distance() -> None:
         assert bound <= exact + 1e-12
         tight += exact > 0.0 and bound > 0.5 * exact
     assert tight > 100  # the bound is a useful one, not -inf
+
+
+def test_a_configuration_with_nan_is_never_free() -> None:
+    model = _model("wx250s")
+    for q in (np.full((1, 6), np.nan), np.array([[0.0, np.nan, 0.0, 0.0, 0.0, 0.0]])):
+        assert not model.clearance(q).value[0] >= 0.0
+        assert not np.all(model.distances(q) >= model.margin)
