@@ -1,7 +1,8 @@
 """IK benchmark: solve rate and time per solve for each bundled arm, method and target kind.
 
-Targets are reachable by construction: the tool pose of seeded random configurations within the
-limits. Each is solved from the rest pose and from a seeded random seed. Then the batched mode
+Targets are reachable by construction: the tool pose of seeded random collision-free
+configurations within the limits (``free_configurations``: a target only colliding poses meet is
+no reachable target). Each is solved from the rest pose and from a seeded random free seed. Then the batched mode
 (``Arm.ik_batch``) on the same kind of targets, in solves per second.
 
     python bench/ik_bench.py                      # everything (a few minutes)
@@ -43,6 +44,7 @@ from tests.support.slsqp import slsqp_nearest  # the same reference the tests ho
 SLOW_METHODS = ("jt", "ccd", "scipy")  # references: they get --n-slow targets
 TARGET_SEED = 2024  # the targets' and the random seeds' generator seed
 MS = 1e3
+LM_SCALE_TARGETS = 1000  # the closed-form table's lm row, for scale, takes at most this many targets
 NEAREST_SLACK = 1e-3  # [rad] armd's weighted distance may exceed SLSQP's by this much
 NEAREST_ROWS = (("wx250s", "position"), ("panda", "pose"))  # the redundant targets of each arm
 SEED_SPREAD = 0.5  # [rad] a nearest-row seed is the target's configuration plus this much noise
@@ -67,10 +69,30 @@ def kinds_of(arm: Arm) -> tuple[str, ...]:
     return ("position", "pose", "axis") if arm.dof >= 6 else ("position", "axis")
 
 
+def free_configurations(arm: Arm, count: int, rng: np.random.Generator) -> np.ndarray:
+    """``count`` random configurations (count, dof) within the limits, each collision-free (the arm's
+    clearance ≥ 0), drawn in blocks of ``count``. An arm without collision pairs, or one whose first
+    block has no free configuration at all (a pair always in contact: its geometry needs an allowed
+    pair, which the bench says on stderr), gets the configurations unfiltered."""
+    found = np.empty((0, arm.dof))
+    while len(found) < count:
+        q = rng.uniform(arm.lower, arm.upper, size=(count, arm.dof))
+        if arm.clearance is not None:
+            free = arm.clearance.values(q) >= 0.0
+            if not free.any() and not len(found):
+                pair = arm.clearance.pair(q[0])
+                warning = f"# {arm.spec.name}: no free configuration in {count} draws ({pair} always in contact?)"
+                print(warning, file=sys.stderr)
+                return q
+            q = q[free]
+        found = np.vstack([found, q])
+    return found[:count]
+
+
 def targets(arm: Arm, count: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Tool poses (count, 4, 4) of random configurations, and random seeds (count, dof)."""
-    q = rng.uniform(arm.lower, arm.upper, size=(count, arm.dof))
-    seeds = rng.uniform(arm.lower, arm.upper, size=(count, arm.dof))
+    """Tool poses (count, 4, 4) of random collision-free configurations, and random free seeds (count, dof)."""
+    q = free_configurations(arm, count, rng)
+    seeds = free_configurations(arm, count, rng)
     return arm.fk(q), seeds
 
 
@@ -122,7 +144,7 @@ def bench_batch(arm: Arm, kind: str, poses: np.ndarray, seeds: np.ndarray | None
 
 def bench_nearest(arm: Arm, kind: str, count: int, rng: np.random.Generator) -> dict:
     """armd against SLSQP on redundant targets from seeds near a solution: share within the slack, times."""
-    q = rng.uniform(arm.lower, arm.upper, size=(count, arm.dof))
+    q = free_configurations(arm, count, rng)
     seeds = np.clip(q + rng.normal(0.0, SEED_SPREAD, q.shape), arm.lower, arm.upper)
     weights = arm.model.distance_weights
     within = compared = solved = 0
@@ -204,13 +226,15 @@ def print_closed_form(count: int) -> None:
     }
     for name, call in rows.items():
         times, solved = [], 0
-        for pose in poses:
+        row_poses = poses[:LM_SCALE_TARGETS] if name == "lm" else poses
+        for pose in row_poses:
             start = time.perf_counter()
             answer = call(pose)
             times.append(time.perf_counter() - start)
             solved += bool(getattr(answer, "success", True))
         micro = np.array(times) * 1e6
-        print(f"{name:<24} {solved / count * 100:>7.2f}% {np.median(micro):>9.1f} {np.percentile(micro, 99):>9.1f}")
+        label, rate = f"{name} ({len(row_poses)})", solved / len(row_poses) * 100
+        print(f"{label:<24} {rate:>7.2f}% {np.median(micro):>9.1f} {np.percentile(micro, 99):>9.1f}")
     for start, seeds in (("rest", None), ("random", targets(arm, count, np.random.default_rng(TARGET_SEED))[1])):
         row = bench_batch(arm, "pose", poses, seeds)
         print(f"ik_batch, from {start}: {row['per_second']:,.0f} solves/s, {row['rate'] * 100:.2f}% solved")
@@ -249,11 +273,15 @@ def print_oracle(count: int) -> None:
 
 def print_unreachable(names: list[str], count: int) -> None:
     """Positions 5 % to 100 % beyond each arm's reach bound, in random directions, from rest: time per
-    solve [ms] and restarts, then the same with the full 50 restarts for the closest-approach check."""
+    solve [ms] and restarts, then the same with the full 50 restarts (no early end on agreeing attempts)
+    for the closest-approach check."""
     import armd.ik.model as model_module
 
-    print(f"\n## out of reach: {count} positions per arm beyond its reach bound, from rest (ms)")
-    print(f"{'arm':<18} {'restarts':<8} {'median':>8} {'p99':>8} {'within 1 mm of 50 restarts':>27}")
+    print(f"\n## out of reach: {count} positions per arm beyond its reach bound, from rest (ms; cpu: process time)")
+    print(
+        f"{'arm':<18} {'restarts':<8} {'median':>8} {'p99':>8} {'cpu med':>8} {'cpu p99':>8} "
+        f"{'within 1 mm of 50 restarts':>27}"
+    )
     for name in names:
         arm = load_bench_arm(name)
         rng = np.random.default_rng(TARGET_SEED)
@@ -261,20 +289,24 @@ def print_unreachable(names: list[str], count: int) -> None:
         directions /= np.linalg.norm(directions, axis=1)[:, None]
         points = arm.model.base_point + directions * arm.model.reach * rng.uniform(1.05, 2.0, size=(count, 1))
         rows = {}
-        for restarts in (model_module.UNREACHABLE_RESTARTS, arm.model.settings.restarts):
-            saved, model_module.UNREACHABLE_RESTARTS = model_module.UNREACHABLE_RESTARTS, restarts
-            times, errors = [], []
+        early = model_module.UNREACHABLE_RESTARTS, model_module.UNREACHABLE_AGREEING
+        for restarts, agreeing in (early, (arm.model.settings.restarts, 0)):  # early, then the full search
+            saved = model_module.UNREACHABLE_RESTARTS, model_module.UNREACHABLE_AGREEING
+            model_module.UNREACHABLE_RESTARTS, model_module.UNREACHABLE_AGREEING = restarts, agreeing
+            times, cpu, errors = [], [], []
             for point in points:
-                start = time.perf_counter()
+                start, start_cpu = time.perf_counter(), time.process_time()
                 errors.append(arm.ik(point).position_error)
                 times.append(time.perf_counter() - start)
-            model_module.UNREACHABLE_RESTARTS = saved
-            rows[restarts] = (np.array(times) * MS, np.array(errors))
-        (early_times, early), (_, full) = rows.values()
+                cpu.append(time.process_time() - start_cpu)
+            model_module.UNREACHABLE_RESTARTS, model_module.UNREACHABLE_AGREEING = saved
+            rows[restarts] = (np.array(times) * MS, np.array(cpu) * MS, np.array(errors))
+        (early_times, _, early), (_, _, full) = rows.values()
         within = float(np.mean(early <= full + 1e-3)) * 100
-        for restarts, (times_ms, _) in rows.items():
+        for restarts, (times_ms, cpu_ms, _) in rows.items():
             print(
                 f"{arm.spec.name:<18} {restarts:<8} {np.median(times_ms):>8.2f} {np.percentile(times_ms, 99):>8.2f} "
+                f"{np.median(cpu_ms):>8.2f} {np.percentile(cpu_ms, 99):>8.2f} "
                 f"{(f'{within:.1f} %' if times_ms is early_times else ''):>27}",
                 flush=True,
             )

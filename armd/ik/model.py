@@ -23,8 +23,8 @@ RESTART_SEED = 20_241_212  # the random restarts' generator seed: fixed, so solv
 SPREAD_CHUNK = 64  # restart points made at once
 ROLL_WEIGHT = 100.0  # a roll joint's share of the distance to q_ref: 1° of twist weighs as 10° of a bend
 PARALLEL = 1e-9  # |sin| of the angle under which a joint axis runs along its link
-UNREACHABLE_RESTARTS = 5  # restarts for a position beyond the chain's reach bound: no start can meet it
-
+UNREACHABLE_RESTARTS = 5  # restarts for a position beyond the chain's reach bound: no start can meet it,
+UNREACHABLE_AGREEING = 4  # and attempts ending at the same closest distance that end the search (0: never)
 
 
 class KinematicModel:
@@ -44,19 +44,26 @@ class KinematicModel:
         self.distance_weights = distance_weights(spec)
         self.closed_form: Skeleton | None = detect(self.chain)  # the skeleton with an analytic IK, if any
         self.base_point, self.reach = reach_bound(spec)
+        self.inner_reach = inner_reach_bound(spec)
         self._limits: dict[float, JointLimits] = {}
         self._spread = np.empty((0, self.dof))
 
     def out_of_reach(self, position: np.ndarray) -> bool:
         """Whether no configuration can put the tool at ``position``: it lies beyond ``reach`` of
-        the first joint's origin (a proof, not a guess: see ``reach_bound``)."""
+        the first joint's origin, or nearer it than ``inner_reach`` (proofs, not guesses: see
+        ``reach_bound`` and ``inner_reach_bound``)."""
         x, y, z = (position - self.base_point).tolist()
-        return math.sqrt(x * x + y * y + z * z) > self.reach
+        distance = math.sqrt(x * x + y * y + z * z)
+        return distance > self.reach or distance < self.inner_reach
 
-    def restarts_for(self, position: np.ndarray, restarts: int) -> int:
-        """How many restarts a target deserves: none beyond UNREACHABLE_RESTARTS when it is out of
-        reach (they cannot meet it, and the closest pose is the stretched arm any start finds)."""
-        return min(restarts, UNREACHABLE_RESTARTS) if self.out_of_reach(position) else restarts
+    def restarts_for(self, position: np.ndarray, restarts: int) -> tuple[int, int]:
+        """How many restarts a target deserves, and after how many attempts agreeing on the closest
+        distance the search ends (0: never; ``armd.ik.solve.run_attempts``). A target out of reach gets
+        none beyond UNREACHABLE_RESTARTS and ends at UNREACHABLE_AGREEING agreeing attempts: no start
+        can meet it, and the closest pose is the stretched arm that most starts find."""
+        if self.out_of_reach(position):
+            return min(restarts, UNREACHABLE_RESTARTS), UNREACHABLE_AGREEING
+        return restarts, 0
 
     def limits(self, margin: float) -> JointLimits:
         """The JointLimits with this margin band (one per margin value, built once)."""
@@ -125,6 +132,21 @@ def reach_bound(spec: ArmSpec) -> tuple[np.ndarray, float]:
         if joint.type != "revolute":
             reach += max(abs(joint.limits.lower), abs(joint.limits.upper))
     return point, reach
+
+
+def inner_reach_bound(spec: ArmSpec) -> float:
+    """A bound the tool's distance from the first joint's origin never falls under (0 for most arms).
+
+    With revolute joints only, the links from one joint's origin to the next (and to the tool) keep
+    their lengths l_i whatever the joint values, so the distance is at least the longest link less
+    all the others: max(0, 2 max l_i − Σ l_i) (the triangle inequality). A prismatic joint changes
+    a length: then 0, no bound.
+    """
+    if any(joint.type != "revolute" for joint in spec.joints):
+        return 0.0
+    lengths = [float(np.linalg.norm(joint.origin.xyz)) for joint in spec.joints[1:]]
+    lengths.append(float(np.linalg.norm(spec.tool.origin.xyz)))
+    return max(0.0, 2.0 * max(lengths) - sum(lengths))
 
 
 def roll_joints(spec: ArmSpec) -> np.ndarray:

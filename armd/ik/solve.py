@@ -2,7 +2,10 @@
 
 Restarts are what make a local method a solver: a stalled attempt (a local minimum, a singular
 start) is retried from the config's named poses, then from random configurations within the
-limits drawn from a generator with a fixed seed, up to ``restarts`` more attempts. Everything is
+limits drawn from a generator with a fixed seed, up to ``restarts`` more attempts; once an attempt's
+solution collides (the clearance becomes active, ``armd.ik.clearance``), BLOCKED_RESTARTS more at
+most: a free solution near the target is found in those, and a target whose every solution collides
+does not pay for all the restarts with the clearance's gradient at each step. Everything is
 counted, nothing depends on the clock, so the same inputs give the same q on any machine. The
 wall-clock cap ``time_limit`` only cuts pathological cases short, and the result says so.
 
@@ -29,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from armd.ik.ccd import solve_ccd
-from armd.ik.clearance import admitted, blocking, settle
+from armd.ik.clearance import admitted, blocking, settle, violated
 from armd.ik.closed_form import best_branch
 from armd.ik.jt import solve_jt
 from armd.ik.least_squares import import_least_squares, solve_scipy
@@ -60,6 +63,7 @@ CLOSEST_IMPROVEMENT = 1e-3  # [m] a pose farther from q_ref must come this much 
 COMFORT_RESTARTS = 10  # restarts within the comfortable range when the first answer is uncomfortable
 COMFORT_SLACK = 1e-9  # [rad or m] how far outside its comfortable range a joint may be and still count as inside
 PREFER_SEED, PREFER_KNOWN = "seed", "known"
+BLOCKED_RESTARTS = 10  # attempts after the one whose solution collided: a free solution, if any, is found in them
 
 
 def _distance(evaluation: Evaluation, q_ref: np.ndarray) -> float:
@@ -105,7 +109,13 @@ def preferred(candidate: Evaluation, incumbent: Evaluation, objective: Objective
 
 
 def finish(
-    objective: Objective, first: Evaluation, best: Evaluation, local: LocalMethod, max_iterations: int, deadline: float
+    objective: Objective,
+    first: Evaluation,
+    best: Evaluation,
+    local: LocalMethod,
+    max_iterations: int,
+    deadline: float,
+    closest_only: bool = False,
 ) -> tuple[Evaluation, int, bool]:
     """The answer to a target no attempt met, from the first attempt's pose and the closest one.
 
@@ -113,12 +123,13 @@ def finish(
     A target with an orientation or a plane then also gets the prioritised stage (``armd.ik.priority``:
     the position met first, the orientation and the plane as close as they then go) from the seed and from
     both polished poses. ``preferred`` picks among all of them, the polished first attempt being
-    the incumbent. Returns the chosen evaluation, the iterations spent and whether the deadline cut in.
+    the incumbent. ``closest_only`` (restarts agreed on the closest pose): that pose alone is polished.
+    Returns the chosen evaluation, the iterations spent and whether the deadline cut in.
     """
     iterations = 0
     timed_out = False
     polished = []
-    for candidate in (first,) if best is first else (first, best):
+    for candidate in (best,) if closest_only or best is first else (first, best):
         attempt = local(objective, candidate.q, max_iterations, deadline, polish=True)
         iterations += attempt.iterations
         timed_out |= attempt.timed_out
@@ -143,12 +154,14 @@ def finish(
 
 @dataclass
 class Outcome:
-    """The best pose over a sequence of attempts, and what it took."""
+    """The best pose over a sequence of attempts, and what it took; ``ends``: where the attempts that met
+    no target ended (the free ones among them are a fall-back for an answer in contact)."""
 
     best: Evaluation
     iterations: int
     attempts: int
     timed_out: bool
+    ends: tuple[Evaluation, ...] = ()
 
 
 def run_attempts(
@@ -157,6 +170,7 @@ def run_attempts(
     local: LocalMethod,
     max_iterations: int,
     earlier: tuple[Evaluation, Evaluation] | None = None,
+    agreeing: int = 0,
 ) -> Outcome:
     """Run ``local`` from each start in turn until one meets the tolerances; keep the best pose.
 
@@ -164,20 +178,30 @@ def run_attempts(
     and inside them; it ends the sequence early and the outcome says so. ``earlier``: where
     earlier attempts (the batch's) left off, (the first attempt's pose, the closest pose), taken
     in as if ``starts`` continued them; by default the first of ``starts`` is the first attempt.
+    ``agreeing`` (0: never): that many attempts ending as near the target as the closest one (within
+    the position tolerance) end the sequence: restarts converging on the same closest approach.
     """
     deadline = time.perf_counter() + objective.settings.time_limit
     first, best = earlier or (None, None)
+    ends: list[Evaluation] = []
     iterations = attempts = 0
+    blocked_at: int | None = None  # the attempt whose solution collided (the constraints became active)
+    distances: list[float] = []  # each attempt's end's position error, for ``agreeing``
+    agreed = False
     timed_out = False
     for q0 in starts:
         if attempts and time.perf_counter() > deadline:
             timed_out = True
             break
+        if blocked_at is not None and attempts - blocked_at >= BLOCKED_RESTARTS:
+            break
         attempts += 1
         active = objective.rows
         attempt = admitted(objective, local(objective, q0, max_iterations, deadline), local, max_iterations, deadline)
-        if objective.rows is not active and first is not None and best is not None:
-            first, best = objective.evaluate(first.q), objective.evaluate(best.q)  # judged with the constraints now
+        if objective.rows is not active:
+            blocked_at = attempts
+            if first is not None and best is not None:
+                first, best = objective.evaluate(first.q), objective.evaluate(best.q)  # judged with the constraints now
         iterations += attempt.iterations
         timed_out = attempt.timed_out
         found = attempt.evaluation
@@ -186,12 +210,18 @@ def run_attempts(
             best = found
         if found.converged or timed_out:
             break
+        ends.append(found)
+        distances.append(found.position_error)
+        closest = min(distances) + objective.position_tolerance
+        agreed = agreeing > 0 and sum(distance <= closest for distance in distances) >= agreeing
+        if agreed:
+            break
     if first is None or best is None:
         raise ValueError("starts: no start configuration given")
     if not best.converged and not timed_out:
-        best, extra, timed_out = finish(objective, first, best, local, max_iterations, deadline)
+        best, extra, timed_out = finish(objective, first, best, local, max_iterations, deadline, agreed)
         iterations += extra
-    return Outcome(best, iterations, attempts, timed_out)
+    return Outcome(best, iterations, attempts, timed_out, tuple(ends))
 
 
 def solve(
@@ -266,13 +296,15 @@ def solve(
     if local is solve_scipy:
         import_least_squares()  # before run_attempts starts the clock
     budget = settings.max_iterations * iteration_factor
-    restarts = model.restarts_for(target.position, settings.restarts)
-    outcome = run_attempts(objective, model.starts(start, restarts), local, budget)
+    restarts, agreeing = model.restarts_for(target.position, settings.restarts)
+    outcome = run_attempts(objective, model.starts(start, restarts), local, budget, agreeing=agreeing)
     best = outcome.best
     if best.converged:
         best = nearest(objective, best, model.distance_weights, constraints)
     restarts_made = outcome.attempts - 1
-    return _answer(model, objective, constraints, best, outcome.iterations, restarts_made, method, outcome.timed_out)
+    return _answer(
+        model, objective, constraints, best, outcome.iterations, restarts_made, method, outcome.timed_out, outcome.ends
+    )
 
 
 def reference(model: KinematicModel, position: np.ndarray, known: Sequence[np.ndarray]) -> np.ndarray:
@@ -365,13 +397,17 @@ def _answer(
     restarts: int,
     method: str,
     timed_out: bool,
+    ends: Sequence[Evaluation] = (),
 ) -> IKResult:
     """The IKResult of the solve's answer, made comfortable where it can be (``comfortable``; the closed
-    form's answer already is, see ``closed_form_answer``), then out of contact (``armd.ik.clearance.settle``):
-    which joints are left uncomfortable, and why it fell short if a constraint kept it from the target."""
+    form's answer already is, see ``closed_form_answer``), then out of contact (``armd.ik.clearance.settle``,
+    with the attempts' ``ends`` to fall back on): which joints are left uncomfortable, and
+    why it fell short if a constraint kept it from the target (an answer in contact: the pair that binds there)."""
     chosen, spent = (found, 0) if method == CLOSED_FORM else comfortable(model, objective, found, constraints)
-    best = settle(objective, chosen)
+    best = settle(objective, chosen, ends)
     reason, pair = (None, None) if best.converged else blocking(best.q, objective.constraints)
+    if not best.converged and reason is None and best is not chosen and violated(chosen.q, objective.constraints):
+        reason, pair = blocking(chosen.q, objective.constraints)  # moved out of contact, then far from it
     outside = outside_comfort(model.comfort, best.q)
     uncomfortable = tuple(name for name, out in zip(model.joint_names, outside.tolist(), strict=True) if out)
     return IKResult(
