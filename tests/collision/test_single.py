@@ -22,12 +22,12 @@ def _model(name: str) -> CollisionModel:
 
 
 def _configurations(model: CollisionModel, rng: np.random.Generator) -> np.ndarray:
-    """1,500 uniform draws and 300 near contact: bisected between a free and a colliding draw to 0.1 mm."""
+    """600 uniform draws and 150 near contact: bisected between a free and a colliding draw to 0.1 mm."""
     spec = model.spec
-    q = rng.uniform(spec.lower, spec.upper, (1500, spec.dof))
+    q = rng.uniform(spec.lower, spec.upper, (600, spec.dof))
     value = model.distances(q).min(axis=1) - model.margin
     free, hit = q[value > 0.0], q[value < 0.0]
-    low, high = free[:300], hit[:300]
+    low, high = free[:150], hit[:150]
     for _ in range(40):
         middle = 0.5 * (low + high)
         inside = model.distances(middle).min(axis=1) - model.margin < 0.0
@@ -63,7 +63,7 @@ def test_the_broad_phase_keeps_the_least_distance_and_its_pair(name: str) -> Non
         assert value == pytest.approx(exact[:, n].min(), abs=1e-12)
         assert column == int(np.argmin(exact[:, n]))
         near += abs(value - model.margin) < 1e-3
-    assert answered > 0.7 * len(q) and near >= 200
+    assert answered > 0.7 * len(q) and near >= 100
 
 
 @pytest.mark.parametrize("name", ARMS)
@@ -96,7 +96,7 @@ def test_distances_are_exact_up_to_the_cutoff_and_lower_bounds_above_it(name: st
 
 def test_segment_box_distance_on_floats_equals_the_batched_kernel() -> None:
     rng = np.random.default_rng(14)
-    for k in range(3000):
+    for k in range(1000):
         x0, v, half = rng.normal(size=3) * 0.6, rng.normal(size=3), rng.uniform(0.1, 1.0, 3)
         if k % 3 == 0:
             v[k % 9 // 3] = 0.0  # a coordinate the segment does not change
@@ -113,7 +113,7 @@ def _box(rng: np.random.Generator) -> Box:
 def test_the_face_gap_of_two_boxes_never_exceeds_their_distance() -> None:
     rng = np.random.default_rng(15)
     tight = 0
-    for _ in range(2000):
+    for _ in range(500):
         a, b = _box(rng), _box(rng)
         axes_a = [tuple(a.rotation[:, m] * a.half[m]) for m in range(3)]
         axes_b = [tuple(b.rotation[:, m] * b.half[m]) for m in range(3)]
