@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import os
 import re
 import selectors
@@ -28,7 +29,6 @@ import sys
 import tempfile
 import threading
 import time
-from collections import deque
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -245,7 +245,6 @@ STOP_TRIALS = 25
 STOP_MOVE_S = 0.4  # how long the arm moves before each stop [s]
 FLOOD_CONNECTIONS = 150
 FLOOD_PIPELINED = 3000
-WATCHED_CYCLES = 1000  # the control cycles a BrakeWatch keeps (10 s at 100 Hz)
 GOAL_TOLERANCE = 1e-6  # [rad]
 
 FLOOD_SCRIPT = r"""
@@ -306,15 +305,15 @@ FLOODS = {
 
 
 class TimedWrites:
-    """The bus, with the time of every joint-goal write kept (the moment a setpoint left for the servos)."""
+    """The bus, with the time of its latest joint-goal write (the moment a setpoint left for the servos)."""
 
     def __init__(self, bus: Any) -> None:
         self._bus = bus
-        self.times: deque[float] = deque(maxlen=WATCHED_CYCLES)
+        self.last = math.nan
 
     def write_positions(self, q: Any) -> Any:
         sent = self._bus.write_positions(q)
-        self.times.append(time.monotonic())
+        self.last = time.monotonic()
         return sent
 
     def __getattr__(self, name: str) -> Any:
@@ -322,30 +321,43 @@ class TimedWrites:
 
 
 class BrakeWatch:
-    """A tick listener on the controller: when each cycle ended and the joint goal it published.
+    """A tick listener on the controller that notices, in the loop thread, the first braking setpoint.
 
     The cycle that takes a stop plans the brake, writes its first (decelerating) setpoint and then
-    publishes the brake's end as the goal: the first cycle after a stop whose goal is no longer
+    publishes the brake's end as the goal: the first cycle after ``expect`` whose goal is no longer
     the move's target is the one that told the servos to brake, and its write is the last one
-    before it ended (such a cycle writes before it reads the bus).
+    before it ended (such a cycle writes before it reads the bus). The bench's thread waits on an
+    event meanwhile, so watching takes no time from the service's threads.
     """
 
     def __init__(self, controller: Any, writes: TimedWrites) -> None:
         self._controller = controller
         self._writes = writes
-        self.cycles: deque[tuple[float, Any]] = deque(maxlen=WATCHED_CYCLES)
+        self._target: list[float] | None = None
+        self._braked: float | None = None
+        self._seen = threading.Event()
         controller.add_tick_listener(self._tick)
 
-    def _tick(self) -> None:
-        """After each cycle (loop thread): its time and goal."""
-        self.cycles.append((time.monotonic(), self._controller.state().q_goal))
+    def expect(self, target: list[float]) -> None:
+        """From now on, watch for the first cycle whose goal is no longer ``target``."""
+        self._braked = None
+        self._seen.clear()
+        self._target = target
 
-    def braked(self, after: float, target: list[float]) -> float | None:
-        """When the first braking setpoint after ``after`` was written (None: none yet)."""
-        for when, goal in list(self.cycles):
-            if when > after and goal is not None and abs(goal[0] - target[0]) > GOAL_TOLERANCE:
-                return max(t for t in list(self._writes.times) if t <= when)
-        return None
+    def _tick(self) -> None:
+        """After each cycle (loop thread): the braking write's time, once the goal has left the target."""
+        target = self._target
+        if target is None:
+            return
+        goal = self._controller.state().q_goal
+        if goal is not None and abs(goal[0] - target[0]) > GOAL_TOLERANCE:
+            self._braked = self._writes.last
+            self._target = None
+            self._seen.set()
+
+    def braked(self, timeout: float) -> float | None:
+        """When the first braking setpoint was written (None: none within ``timeout``)."""
+        return self._braked if self._seen.wait(timeout) else None
 
 
 def recover(client: ArmClient, attempts: int = 20) -> None:
@@ -373,11 +385,10 @@ def stop_latencies(watch: BrakeWatch, path: str, arm: Any, trials: int) -> list[
                 recover(client)
                 continue
             time.sleep(STOP_MOVE_S)
+            watch.expect(far)
             sent = time.monotonic()
             client.stop()
-            deadline = sent + 2.0
-            while (braked := watch.braked(sent, far)) is None and time.monotonic() < deadline:
-                time.sleep(0.005)
+            braked = watch.braked(timeout=2.0)
             if braked is not None:
                 latencies.append((braked - sent) * 1000.0)
             while client.state()["moving"]:

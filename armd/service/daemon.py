@@ -41,9 +41,11 @@ log = logging.getLogger("armd")
 LOG_FORMAT = "%(levelname)s %(name)s: %(message)s"
 REPLY_GRACE_S = 1.0  # on shutdown, how long interrupted waits get to receive their reply
 # How long a thread may hold the GIL while another wants it (Python's default is 5 ms). The control
-# loop gives the GIL up at every bus read and write and needs it back at once: with the default, an
-# event loop busy with other clients would delay each cycle, and so a stop, by several switches.
-SWITCH_INTERVAL_S = 0.0005
+# loop gives the GIL up at every bus read and write and needs it back at once: a busy event loop
+# delays each cycle, and so a stop, by one switch per syscall. Under a client sending 64-entry
+# batches back to back, the loop's bus reads took 14-73 ms at 0.5 ms and 4-8 ms at 0.1 ms
+# (bench/service_bench.py --stop, README).
+SWITCH_INTERVAL_S = 0.0001
 
 
 def configure_logging(level: int = logging.INFO) -> None:
