@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 
+import pytest
+
 from armd import load_arm
 from armd.service.daemon import SWITCH_INTERVAL_S, start_controller
 from tests.support.fake_bus import FakeBus
@@ -16,7 +18,7 @@ def test_starting_the_controller_shortens_the_gil_switch_interval() -> None:
         sys.setswitchinterval(0.005)  # Python's default: a busy event loop delays the loop thread by this, per switch
         controller = start_controller(arm, FakeBus(arm.spec))
         try:
-            assert sys.getswitchinterval() == SWITCH_INTERVAL_S <= 0.001
+            assert sys.getswitchinterval() == pytest.approx(SWITCH_INTERVAL_S, rel=1e-6) and SWITCH_INTERVAL_S <= 0.001
         finally:
             controller.close("hold")
     finally:
