@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from armd.collision.model import CollisionModel
+from armd.description.contact_survey import SAMPLED_POSES, pair_names, pose_collision, survey_contacts
 from armd.dynamixel.control_table import BAUD_RATES as BAUD_REGISTER
 from armd.spec import ArmSpec, JointSpec, ServoSpec
 
@@ -111,35 +110,14 @@ def _loop_rate_lines(spec: ArmSpec) -> list[str]:
     return lines
 
 
-SAMPLED_POSES = 4096  # the fixed, seeded set of joint configurations `armd check` samples
-SAMPLE_SEED = 12
-
-
-def sampled_poses(spec: ArmSpec) -> np.ndarray:
-    """SAMPLED_POSES configurations drawn uniformly within the joint limits, the same every run."""
-    rng = np.random.default_rng(SAMPLE_SEED)
-    return rng.uniform(spec.lower, spec.upper, (SAMPLED_POSES, spec.dof))
-
-
-def _pair_names(pairs: list[tuple[str, str]]) -> str:
-    """``a–b, c–d`` or ``none``."""
-    return ", ".join(f"{a}–{b}" for a, b in pairs) or "none"
-
-
 def colliding_poses(spec: ArmSpec, model: CollisionModel) -> list[str]:
     """A sentence for each of the rest and named poses that comes closer than the margin."""
     named = {"rest pose": spec.rest, **{f"pose {name!r}": q for name, q in spec.poses.items()}}
     problems = []
     for label, q in named.items():
-        if not q:
-            continue
-        clearance = model.clearance(np.array([q]))
-        if clearance.value[0] < 0.0:
-            a, b = model.pairs[int(clearance.pair[0])]
-            problems.append(
-                f"{spec.source}: {label} collides: {a} with {b} "
-                f"({-clearance.value[0] * 1000:.1f} mm inside the {model.margin * 1000:g} mm margin)"
-            )
+        collision = pose_collision(model, q) if q else None
+        if collision is not None:
+            problems.append(f"{spec.source}: {label} collides: {collision}")
     return problems
 
 
@@ -147,12 +125,10 @@ def collision_summary(spec: ArmSpec, model: CollisionModel) -> str:
     """Which checked pairs touch in every sampled pose (allow them?) and which in none."""
     if not model.pairs:
         return "collision: no shapes configured, nothing is checked"
-    touching = model.distances(sampled_poses(spec), cutoff=model.margin) < model.margin
-    always = [pair for pair, column in zip(model.pairs, touching.T, strict=True) if column.all()]
-    never = [pair for pair, column in zip(model.pairs, touching.T, strict=True) if not column.any()]
+    survey = survey_contacts(model)
     return "\n".join([
         f"collision: {len(model.pairs)} pairs checked over {SAMPLED_POSES} sampled poses "
         f"(margin {model.margin * 1000:g} mm)",
-        f"  always in contact (candidates for collision.allow): {_pair_names(always)}",
-        f"  never in contact: {_pair_names(never)}",
+        f"  always in contact (candidates for collision.allow): {pair_names(survey.always)}",
+        f"  never in contact: {pair_names(survey.never)}",
     ])

@@ -55,6 +55,8 @@ def run_urdf2yaml(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     for note in imported.notes:
         sys.stderr.write(f"armd: note: {note}\n")
+    for warning in imported.contacts.warnings():
+        sys.stderr.write(f"armd: warning: {warning}\n")
     if args.servo_ids is None:
         sys.stderr.write("armd: note: servo mapping left for you: fill in each 'TODO servo' line\n")
     return _write(args, text)

@@ -34,6 +34,7 @@ import numpy as np
 
 from armd.description.safe_xml import Element, XmlError, parse_file
 from armd.description.urdf_collision import link_shapes
+from armd.description.urdf_contacts import ContactReview, review_contacts
 from armd.description.urdf_inertial import body_inertials
 from armd.errors import ConfigError
 from armd.kinematics.transforms import matrix_to_rpy, transform
@@ -56,12 +57,14 @@ DID_YOU_MEAN_CUTOFF = 0.6  # difflib similarity above which a link name is offer
 
 @dataclass(frozen=True)
 class UrdfImport:
-    """An imported chain: the spec, notes on the whole import, and notes per joint name and on the tool."""
+    """An imported chain: the spec, notes on the whole import, notes per joint name and on the tool, and
+    what its collision model touches (pairs allowed for the mesh stand-ins, a colliding rest pose)."""
 
     spec: ArmSpec
     notes: tuple[str, ...] = ()
     joint_notes: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     tool_notes: tuple[str, ...] = ()
+    contacts: ContactReview = field(default_factory=ContactReview)
 
 
 @dataclass(frozen=True)
@@ -140,10 +143,13 @@ class _Reader:
 
 
 def load_urdf(path: str | Path, *, base: str, tip: str) -> ArmSpec:
-    """The armd arm of the chain from link ``base`` to link ``tip`` of a URDF file (notes go to the log)."""
+    """The armd arm of the chain from link ``base`` to link ``tip`` of a URDF file (notes go to the log,
+    what the user must look at in the collision model as warnings)."""
     imported = read_urdf(path, base=base, tip=tip)
     for note in imported.notes:
         log.info("%s: %s", path, note)
+    for warning in imported.contacts.warnings():
+        log.warning("%s: %s", path, warning)
     return imported.spec
 
 
@@ -346,7 +352,7 @@ class _Importer:
         chain = [
             (j.name, j.type, self.reader.origin(j.element, f"joint '{j.name}'") or Origin(), j.child) for j in path
         ]
-        shapes, shape_notes = link_shapes(links, chain, base, self.reader.origin, compose)
+        shapes = link_shapes(links, chain, base, self.reader.origin, compose)
         inertials = body_inertials(links, chain, self.reader)
         self._raise_problems()
         arm = ArmSpec(
@@ -356,9 +362,10 @@ class _Importer:
             tool=ToolSpec(name=tip, origin=tool_origin, approach=approach_of(tool_origin)),
             rest=rest,
             source=self.source,
-            collision=CollisionSpec(shapes=shapes),
+            collision=CollisionSpec(shapes=shapes.shapes),
         )
-        return UrdfImport(arm, (*self._left_out(path, joints), *shape_notes), joint_notes, tool_notes)
+        arm, contacts = review_contacts(arm, shapes.real)
+        return UrdfImport(arm, (*self._left_out(path, joints), *shapes.notes), joint_notes, tool_notes, contacts)
 
     def _moving(self, joint: _Joint, where: str, origin: Origin) -> JointSpec | None:
         """The armd joint of a URDF joint on the chain that is not fixed, or None after recording why not."""

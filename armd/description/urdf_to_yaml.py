@@ -46,6 +46,7 @@ def import_to_yaml(
         header=_yaml_header(imported, servo_ids),
         joint_notes=imported.joint_notes,
         tool_notes=imported.tool_notes,
+        allow_notes=[imported.contacts.allow_comment] if imported.contacts.allowed else [],
     )
 
 
@@ -104,6 +105,10 @@ def _yaml_header(imported: UrdfImport, servo_ids: Sequence[int] | None) -> list[
         "- rest: every joint at 0, clipped into its limits; make it a safe pose of your arm.",
         f"- tool approach axis: {approach}.",
     ]
+    warnings = imported.contacts.warnings()
+    if warnings:
+        lines += ["", "Look at these in the collision model (`armd check` on this file shows it):"]
+        lines += [f"- {warning}." for warning in warnings]
     if imported.notes:
         lines += [
             "",

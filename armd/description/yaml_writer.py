@@ -15,7 +15,18 @@ import re
 from collections.abc import Iterable, Mapping, Sequence
 
 from armd.description.exact_text import exact_text
-from armd.spec import ArmSpec, BusSpec, CapsuleSpec, JointSpec, Origin, ServoSpec, Shape, SphereSpec
+from armd.spec import (
+    DEFAULT_COLLISION_MARGIN,
+    ArmSpec,
+    BusSpec,
+    CapsuleSpec,
+    CollisionSpec,
+    JointSpec,
+    Origin,
+    ServoSpec,
+    Shape,
+    SphereSpec,
+)
 
 TODO_SERVO = "TODO servo"
 DEFAULT_SERVO_MODEL = "XM430-W350"  # the servo of the OpenMANIPULATOR-X and many Dynamixel builds
@@ -29,8 +40,10 @@ def spec_to_yaml(
     header: Sequence[str] = (),
     joint_notes: Mapping[str, Sequence[str]] | None = None,
     tool_notes: Sequence[str] = (),
+    allow_notes: Sequence[str] = (),
 ) -> str:
-    """The YAML text of an arm; ``header`` lines open the file as comments, notes go beside their section."""
+    """The YAML text of an arm; ``header`` lines open the file as comments, notes go beside their section
+    (``allow_notes`` above ``collision.allow``)."""
     joint_notes = joint_notes or {}
     lines = [*_comments(header, ""), *([""] if header else []), f"name: {_text(spec.name)}"]
     shapes = spec.collision.shapes
@@ -48,6 +61,7 @@ def spec_to_yaml(
     lines += ["", f"rest: {_pose(spec, spec.rest)}"]
     if spec.poses:
         lines += ["", "poses:", *(f"  {_text(name)}: {_pose(spec, q)}" for name, q in spec.poses.items())]
+    lines += _collision_settings(spec.collision, allow_notes)
     bus = BusSpec()
     lines += ["", f"# bus: {{port: {bus.port}, baudrate: {bus.baudrate}, protocol: {exact_text(bus.protocol)}}}"]
     return "\n".join(lines) + "\n"
@@ -116,6 +130,17 @@ def _collision(shapes: Sequence[Shape], indent: str) -> list[str]:
             text = f"type: box, {placed}, size: {_vector(shape.size)}"
         items.append(f"{indent}  - {{{text}}}")
     return [f"{indent}collision:", *items]
+
+
+def _collision_settings(collision: CollisionSpec, allow_notes: Sequence[str]) -> list[str]:
+    """The top-level ``collision:`` section (margin when not the default, allowed pairs), or nothing."""
+    lines = []
+    if collision.margin != DEFAULT_COLLISION_MARGIN:
+        lines.append(f"  margin: {exact_text(collision.margin)}")
+    if collision.allow:
+        pairs = (f"    - [{_text(a)}, {_text(b)}]" for a, b in collision.allow)
+        lines += [*_comments(allow_notes, "  "), "  allow:", *pairs]
+    return ["", "collision:", *lines] if lines else []
 
 
 def _servo(servo: ServoSpec) -> str:

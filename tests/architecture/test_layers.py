@@ -20,7 +20,7 @@ ALLOWED: dict[str, set[str]] = {
     "spec": {"errors"},
     "kinematics": {"errors", "spec"},
     "dynamixel": {"errors", "spec"},
-    "description": {"errors", "spec", "kinematics", "dynamixel"},
+    "description": {"errors", "spec", "kinematics", "dynamixel", "collision"},  # the import surveys its model
     "collision": {"errors", "spec", "kinematics"},
     "ik": {"errors", "spec", "kinematics", "collision"},
     "arm": {"errors", "spec", "description", "kinematics", "ik"},
