@@ -13,6 +13,9 @@ What is taken from the URDF, walking the joints from ``base`` down to ``tip``:
   reported in ``UrdfImport.notes``; a mimic, floating or planar joint *on* the chain is refused;
 - each moving joint's ``inertial`` is the mass and centre of mass of its child link and the links
   fixed below it (``armd.description.urdf_inertial``), for the simulator's load model.
+- the links' ``<collision>`` become shapes, a mesh a capsule standing in for it
+  (``armd.description.urdf_collision``); pairs only the stand-ins keep in contact in every sampled
+  pose are allowed, and those and a colliding rest pose reported (``armd.description.urdf_contacts``).
 
 Every problem is reported as ``file:line:column: where: what is wrong``, all of them at once, in
 one ``ConfigError``. The file is read with ``armd.description.safe_xml`` (expat with DTDs refused: no entity
