@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
+from armd.collision.contact_survey import SAMPLED_POSES, pair_names, pose_collision, survey_contacts
 from armd.collision.model import CollisionModel
-from armd.description.contact_survey import SAMPLED_POSES, pair_names, pose_collision, survey_contacts
 from armd.dynamixel.control_table import BAUD_RATES as BAUD_REGISTER
 from armd.spec import ArmSpec, JointSpec, ServoSpec
 

@@ -3,7 +3,7 @@
 A mesh becomes a capsule standing in for it (``armd.description.urdf_collision``), and a stand-in
 can keep two bodies in contact in every pose; then every IK answer and every motion is refused for
 a collision the real arm does not have. So the import surveys its model over the fixed sample
-``armd check`` uses (``armd.description.contact_survey``). A pair in contact in every sampled pose
+``armd check`` uses (``armd.collision.contact_survey``). A pair in contact in every sampled pose
 is allowed (added to ``collision.allow``) when the URDF's own shapes alone (its cylinders, spheres
 and boxes, on the same floor) are not: a stand-in keeps it in contact. A pair the URDF's own shapes
 keep in contact is left checked and reported. Then the rest pose is checked, with those pairs
@@ -15,8 +15,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from armd.collision.contact_survey import SAMPLED_POSES, Pair, pair_names, pose_collision, survey_contacts
 from armd.collision.model import CollisionModel
-from armd.description.contact_survey import SAMPLED_POSES, Pair, pair_names, pose_collision, survey_contacts
 from armd.spec import ArmSpec, Shape
 
 STAND_IN_CONTACT = f"in contact in every one of {SAMPLED_POSES} sampled poses because of the mesh stand-ins"

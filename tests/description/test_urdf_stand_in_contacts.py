@@ -10,7 +10,7 @@ import pytest
 
 from armd import load_arm
 from armd.cli.main import main
-from armd.description.contact_survey import SAMPLED_POSES
+from armd.collision.contact_survey import SAMPLED_POSES
 from armd.description.urdf_reader import read_urdf
 from armd.description.urdf_to_yaml import urdf_to_yaml
 from armd.description.yaml_reader import load_spec
