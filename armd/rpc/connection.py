@@ -33,6 +33,7 @@ MAX_PENDING_OUTPUT = 1 << 20  # a client whose unread replies would pass this is
 OUTPUT_PAUSE_BYTES = 64 << 10  # while more is unread, the client's next requests wait (and notifications are skipped)
 MAX_PENDING_REQUESTS = 64  # per connection, batch entries each: requests queued or running before its next line waits
 INPUT_BACKLOG_BYTES = 256 << 10  # received bytes waiting to be parsed before the socket is not read
+READ_BYTES = 16 << 10  # read from one client at a time: what a stop may wait for of each client sending at once
 WARNINGS_PER_WINDOW = 10  # per-client warnings logged per window; the rest are counted, then summed up
 WARNING_WINDOW_S = 60.0
 
@@ -262,12 +263,17 @@ class Connection:
         self._writer.close()
 
 
-class SocketProtocol(asyncio.Protocol):
-    """A Unix-socket client: frames its bytes into lines in the data callback, where the server runs stops at
-    once; as the connection's ``Writer``, writes nothing once the transport is closing."""
+class SocketProtocol(asyncio.BufferedProtocol):
+    """A Unix-socket client: frames its bytes into lines as they are read, where the server runs stops at
+    once; as the connection's ``Writer``, writes nothing once the transport is closing.
+
+    Reads are ``READ_BYTES`` at most (asyncio's own are 256 KiB): when many clients send at once, one pass of
+    the event loop reads from each of them before it comes back to the socket a stop arrives on.
+    """
 
     def __init__(self, server: Server) -> None:
         self._server = server
+        self._buffer = bytearray(READ_BYTES)
         self._framer = LineFramer(server.max_message_bytes)
         self._transport: asyncio.Transport | None = None
         self.connection: Connection | None = None
@@ -279,9 +285,12 @@ class SocketProtocol(asyncio.Protocol):
         self.connection = Connection(self._server, self, reading=transport)
         self._server.connections.add(self.connection)
 
-    def data_received(self, data: bytes) -> None:
+    def get_buffer(self, sizehint: int) -> memoryview:
+        return memoryview(self._buffer)
+
+    def buffer_updated(self, nbytes: int) -> None:
         assert self.connection is not None
-        chunk = self._framer.feed(data)
+        chunk = self._framer.feed(bytes(self._buffer[:nbytes]))
         for _ in range(chunk.overlong):
             message = f"invalid request: message longer than {self._server.max_message_bytes} bytes"
             self.connection.send(jsonrpc.error_response(None, RPCError(INVALID_REQUEST, message)))
