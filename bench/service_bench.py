@@ -381,7 +381,7 @@ def stop_latencies(watch: BrakeWatch, path: str, arm: Any, trials: int) -> list[
             far[0] = arm.upper[0] * 0.8 if trial % 2 == 0 else arm.lower[0] * 0.8
             try:
                 client.move_joints(far, speed=1.0, wait=False)
-            except FaultLatchedError:  # a simulated servo timed out on a loaded machine: clear, skip this trial
+            except FaultLatchedError:  # a simulated servo overheated or timed out: clear, skip this trial
                 recover(client)
                 continue
             time.sleep(STOP_MOVE_S)
@@ -389,10 +389,13 @@ def stop_latencies(watch: BrakeWatch, path: str, arm: Any, trials: int) -> list[
             sent = time.monotonic()
             client.stop()
             braked = watch.braked(timeout=2.0)
-            if braked is not None:
+            faulted = bool(client.state()["faults"])  # a fault, not the stop, ended this move: not a stop's time
+            if braked is not None and not faulted:
                 latencies.append((braked - sent) * 1000.0)
             while client.state()["moving"]:
                 time.sleep(0.02)
+            if faulted:  # the waist overheats after about 60 full-speed moves (the simulator's thermal model)
+                recover(client)
     return latencies
 
 
