@@ -13,6 +13,7 @@ import argparse
 import signal
 import sys
 import threading
+import time
 from collections.abc import Iterable
 from typing import TextIO
 
@@ -84,8 +85,10 @@ def sim_bus_main(spec: ArmSpec, faults: Iterable[FaultCommand], realtime_wire: b
     stdout = sys.stdout if stdout is None else stdout
     bus = make_bus(spec, faults=faults)
     raise_priority()
-    stop = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: stop.set())
+    stopping: list[int] = []  # the signal that asked to stop; the handler takes no lock (see below)
+    # A handler runs in the main thread between two of its bytecodes: setting an Event there could wait
+    # forever on the lock that the interrupted Event.wait holds.
+    previous = {sig: signal.signal(sig, lambda signum, _frame: stopping.append(signum))
                 for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         with PtyBus(bus, wire_timing=realtime_wire, poll_after_reply=True) as pty:
@@ -94,9 +97,10 @@ def sim_bus_main(spec: ArmSpec, faults: Iterable[FaultCommand], realtime_wire: b
             reader = threading.Thread(target=_obey_commands, args=(bus, spec, stdin, stdout),
                                       name="armd-sim-bus-stdin", daemon=True)
             reader.start()
-            while not stop.wait(STOP_POLL_S):
+            while not stopping:
                 if pty.error is not None:
                     raise pty.error
+                time.sleep(STOP_POLL_S)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)

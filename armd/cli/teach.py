@@ -43,11 +43,11 @@ def _teach(args: argparse.Namespace, client: ArmClient) -> int:
         else:
             print(f"teaching: {', '.join(started['teaching'])} limp; `armd teach --stop` holds them")
         return EXIT_OK
-    if not args.json:
-        print(f"teaching: {', '.join(started['teaching'])} limp; move the arm by hand, Ctrl-C to hold it there")
-    names = client.config()["joint_names"]
     live = sys.stderr.isatty() and not args.json
-    try:
+    try:  # from here on a Ctrl-C holds the joints, however early it comes
+        if not args.json:
+            print(f"teaching: {', '.join(started['teaching'])} limp; move the arm by hand, Ctrl-C to hold it there")
+        names = client.config()["joint_names"]
         client.subscribe(WATCH_HZ)
         for state in client.states():
             if not state.get("teaching"):
