@@ -34,6 +34,8 @@ import numpy as np
 from armd.ik.ccd import solve_ccd
 from armd.ik.clearance import admitted, blocking, settle, violated
 from armd.ik.closed_form import best_branch
+from armd.ik.closed_form.check import PoseCheck
+from armd.ik.closed_form.choice import Met, box_of, exact_branch
 from armd.ik.jt import solve_jt
 from armd.ik.least_squares import import_least_squares, solve_scipy
 from armd.ik.limits import JointLimits
@@ -44,7 +46,8 @@ from armd.ik.objective import Attempt, Evaluation, Objective
 from armd.ik.plane import plane_task
 from armd.ik.priority import prioritise
 from armd.ik.result import IKResult
-from armd.ik.target import POSITION, IKInputError, make_seed, make_settings, make_target
+from armd.ik.target import POSE, POSITION, IKInputError, Target, make_seed, make_settings, make_target
+from armd.spec import IKSettings
 
 LocalMethod = Callable[..., Attempt]  # (objective, q0, max_iterations, deadline, polish=False)
 
@@ -276,15 +279,13 @@ def solve(
     if settings.prefer == PREFER_KNOWN:
         start = reference(model, target.position, model.named if known is None else known)
     limits = model.limits(settings.limit_margin)
-    plane = None
-    if settings.plane is not None:
-        plane = plane_task(model.chain, settings.plane, model.joint_names, target.position)
-    objective = Objective(model.chain, target, settings, limits, q_ref=start, comfort=model.comfort, plane=plane)
-    objective.constraints = tuple(constraints)
-    if method == AUTO and not model.out_of_reach(target.position):
-        branch = closed_form_answer(model, objective, constraints)
-        if branch is not None:
-            return _answer(model, objective, constraints, branch, 0, 0, CLOSED_FORM, False)
+    reachable = not model.out_of_reach(target.position)
+    if method == AUTO and reachable:
+        answer = closed_form_answer(model, target, settings, start, limits, constraints)
+        if answer is not None:
+            return answer
+    objective = _objective(model, target, settings, limits, start, constraints)
+    if method == AUTO and reachable:
         found, spent = approach(objective, np.sqrt(model.distance_weights))
         if found is not None:
             found = nearest(objective, found, model.distance_weights, constraints)
@@ -320,23 +321,61 @@ def reference(model: KinematicModel, position: np.ndarray, known: Sequence[np.nd
     return poses[int(np.argmin(np.linalg.norm(tools - position, axis=1)))]
 
 
+def _objective(
+    model: KinematicModel,
+    target: Target,
+    settings: IKSettings,
+    limits: JointLimits,
+    start: np.ndarray,
+    constraints: Sequence[Inequality],
+) -> Objective:
+    """The solve's objective: the target, the limits, q_ref = ``start``, the comfortable ranges, the plane
+    (``settings.plane``, if any) and the constraints."""
+    plane = None
+    if settings.plane is not None:
+        plane = plane_task(model.chain, settings.plane, model.joint_names, target.position)
+    objective = Objective(model.chain, target, settings, limits, q_ref=start, comfort=model.comfort, plane=plane)
+    objective.constraints = tuple(constraints)
+    return objective
+
+
 def closed_form_answer(
-    model: KinematicModel, objective: Objective, constraints: Sequence[Inequality]
-) -> Evaluation | None:
+    model: KinematicModel,
+    target: Target,
+    settings: IKSettings,
+    start: np.ndarray,
+    limits: JointLimits,
+    constraints: Sequence[Inequality],
+) -> IKResult | None:
     """The closed form's answer where the arm has one for the target's kind (``armd.ik.closed_form``), else None:
     the best branch within the comfortable ranges when one meets the target, else the best within the limits.
-    All branches are enumerated, so a comfortable one is found if any exists."""
+    All branches are enumerated, so a comfortable one is found if any exists.
+
+    A full pose whose branches meet it exactly (no plane asked) is answered on floats (``exact_branch``:
+    the FK check, the constraints, no Objective); the rest, and a branch that needs the polish, through
+    ``best_branch``.
+    """
     if model.closed_form is None:
         return None
-    solutions = model.closed_form.solutions(objective.target, objective.q_ref.tolist())
+    solutions = model.closed_form.solutions(target, start.tolist())
     if solutions is None:
         return None
     weights = model.distance_weights
+    if target.kind == POSE and settings.plane is None and not (solutions.closest or solutions.family):
+        passes = [box_of(limits)] if model.comfort is None else [box_of(model.comfort), box_of(limits)]
+        check = PoseCheck(model.chain, target, settings)
+        met = exact_branch(solutions.branches, passes, start, weights.tolist(), check, constraints)
+        if met is None:
+            return None
+        if isinstance(met, Met):
+            return _result(model, met.q, met.position_error, met.rotation_error, CLOSED_FORM)
+    objective = _objective(model, target, settings, limits, start, constraints)
+    branch = None
     if model.comfort is not None:
         branch = best_branch(objective.within(model.comfort), solutions, weights, constraints)
-        if branch is not None and branch.converged:
-            return branch
-    return best_branch(objective, solutions, weights, constraints)
+    if branch is None or not branch.converged:
+        branch = best_branch(objective, solutions, weights, constraints)
+    return None if branch is None else _answer(model, objective, constraints, branch, 0, 0, CLOSED_FORM, False)
 
 
 def outside_comfort(comfort: JointLimits | None, q: np.ndarray) -> np.ndarray:
@@ -408,19 +447,25 @@ def _answer(
     reason, pair = (None, None) if best.converged else blocking(best.q, objective.constraints)
     if not best.converged and reason is None and best is not chosen and violated(chosen.q, objective.constraints):
         reason, pair = blocking(chosen.q, objective.constraints)  # moved out of contact, then far from it
-    outside = outside_comfort(model.comfort, best.q)
-    uncomfortable = tuple(name for name, out in zip(model.joint_names, outside.tolist(), strict=True) if out)
-    return IKResult(
-        q=best.q.copy(),
-        success=bool(best.converged),
-        position_error=float(best.position_error),
-        rotation_error=float(best.rotation_error),
-        plane_error=float(best.plane_error),
-        iterations=iterations + spent,
-        restarts=restarts,
-        method=method,
-        timed_out=timed_out,
-        uncomfortable=uncomfortable,
-        reason=reason,
-        pair=pair,
-    )
+    return _result(
+        model, best.q.copy(), float(best.position_error), float(best.rotation_error), method,
+        success=bool(best.converged), plane_error=float(best.plane_error), iterations=iterations + spent,
+        restarts=restarts, timed_out=timed_out, reason=reason, pair=pair,
+    )  # fmt: skip
+
+
+def _result(
+    model: KinematicModel, q: np.ndarray, position_error: float, rotation_error: float, method: str, **outcome: Any
+) -> IKResult:
+    """The IKResult of an answer q: a success met by ``method`` unless ``outcome`` (IKResult's other fields)
+    says otherwise; ``uncomfortable`` names the joints q puts outside their comfortable range (as
+    ``outside_comfort``, on floats)."""
+    uncomfortable: tuple[str, ...] = ()
+    if model.comfort is not None:
+        box = box_of(model.comfort)
+        joints = zip(model.joint_names, q.tolist(), box.lower, box.upper, strict=True)
+        slack = COMFORT_SLACK
+        uncomfortable = tuple(name for name, x, low, high in joints if x < low - slack or x > high + slack)
+    arguments = {"success": True, "iterations": 0, **outcome}
+    return IKResult(q, position_error=position_error, rotation_error=rotation_error, method=method,
+                    uncomfortable=uncomfortable, **arguments)  # fmt: skip

@@ -9,17 +9,26 @@ constraints, e.g. a clearance; a comfort range belongs there too). A family of s
 (``Solutions.family``) then slides to the nearest one; a target the arm can only come close to
 (``Solutions.closest``) with no branch meeting it gets the branch turned closest, the position met,
 refined by the prioritised stage (``armd.ik.priority``).
+
+``exact_branch`` is the same choice for the common case, on floats: branches that meet the target
+exactly (no family, nothing closest), checked by FK alone (``check.PoseCheck``) where they are
+settled, each judged once over the passes (the comfortable ranges, then the limits).
 """
 
 from __future__ import annotations
 
 import time
+import weakref
 from collections.abc import Sequence
+from dataclasses import dataclass
+from operator import itemgetter
 
 import numpy as np
 
-from armd.ik.closed_form.geometry import into_limits
+from armd.ik.closed_form.check import PoseCheck
+from armd.ik.closed_form.geometry import Box, into_limits
 from armd.ik.closed_form.solutions import Solutions
+from armd.ik.limits import JointLimits
 from armd.ik.nearest import Inequality, feasible, nearest, retract
 from armd.ik.objective import Evaluation, Objective
 from armd.ik.priority import prioritise
@@ -32,18 +41,34 @@ def acceptable(evaluation: Evaluation, constraints: Sequence[Inequality]) -> boo
     return feasible(evaluation.q, constraints)
 
 
-def ranked(solutions: Solutions, objective: Objective, weights: np.ndarray) -> list[tuple[float, list[float]]]:
-    """The branches within the limits (moved by whole turns) with their squared weighted distances
-    to q_ref, nearest first."""
-    lower, upper, seed = objective.limits.lower.tolist(), objective.limits.upper.tolist(), objective.q_ref.tolist()
-    w = weights.tolist()
+_BOXES: weakref.WeakKeyDictionary[JointLimits, Box] = weakref.WeakKeyDictionary()
+
+
+def box_of(limits: JointLimits) -> Box:
+    """The Box of a JointLimits (the model's, long-lived), made once."""
+    box = _BOXES.get(limits)
+    if box is None:
+        box = _BOXES[limits] = Box.of(limits.lower.tolist(), limits.upper.tolist())
+    return box
+
+
+def placements(
+    branches: list[list[float]], box: Box, seed: list[float], weights: list[float]
+) -> list[tuple[float, list[float]]]:
+    """The branches within the box's limits (moved by whole turns) with their squared weighted distances
+    to the seed, nearest first."""
     placed = []
-    for branch in solutions.branches:
-        q = into_limits(branch, lower, upper, seed)
+    for branch in branches:
+        q = into_limits(branch, box, seed)
         if q is not None:
-            placed.append((sum(wi * (x - x_ref) ** 2 for wi, x, x_ref in zip(w, q, seed, strict=True)), q))
-    placed.sort(key=lambda entry: entry[0])
+            placed.append((sum([wi * (x - x_ref) ** 2 for wi, x, x_ref in zip(weights, q, seed, strict=True)]), q))
+    placed.sort(key=itemgetter(0))
     return placed
+
+
+def ranked(solutions: Solutions, objective: Objective, weights: np.ndarray) -> list[tuple[float, list[float]]]:
+    """The branches within the objective's limits with their squared weighted distances to q_ref, nearest first."""
+    return placements(solutions.branches, box_of(objective.limits), objective.q_ref.tolist(), weights.tolist())
 
 
 def at_seed(objective: Objective, nearest_distance: float) -> Evaluation | None:
@@ -86,3 +111,59 @@ def best_branch(
     refined = prioritise(objective, closest.q, objective.settings.max_iterations, deadline).evaluation
     better = refined.position_error <= objective.position_tolerance and refined.rotation_error < closest.rotation_error
     return refined if better and acceptable(refined, constraints) else closest
+
+
+@dataclass(frozen=True)
+class Met:
+    """A configuration that meets the target, and its errors: ``exact_branch``'s answer."""
+
+    q: np.ndarray
+    position_error: float
+    rotation_error: float
+
+
+class Unsettled:
+    """``exact_branch``'s word that a branch needs the polish: ``best_branch`` decides then."""
+
+
+UNSETTLED = Unsettled()
+
+
+def exact_branch(
+    branches: list[list[float]],
+    passes: Sequence[Box],
+    seed: np.ndarray,
+    weights: list[float],
+    check: PoseCheck,
+    constraints: Sequence[Inequality],
+) -> Met | Unsettled | None:
+    """``best_branch`` over each of ``passes`` in turn (the comfortable ranges, then the limits) for
+    branches that meet the target exactly: the seed when it meets the target near the nearest branch
+    (``at_seed``), else the nearest branch the constraints accept. A branch is checked by FK alone
+    (``check``) and answers as it is when settled; one that is not needs the polish, and then the
+    answer is UNSETTLED (``best_branch``'s to give). None: no branch within any pass's limits qualifies.
+
+    Each configuration is judged once: one a pass refused is refused in the next as well.
+    """
+    seed_list = seed.tolist()
+    refused: set[tuple[float, ...]] = set()
+    seed_judged = False
+    for box in passes:
+        placed = placements(branches, box, seed_list, weights)
+        if placed and placed[0][0] <= SEED_BAND * SEED_BAND and not seed_judged:
+            seed_judged = True
+            errors = check.errors(seed)
+            if check.met(*errors) and feasible(seed, constraints):
+                return Met(seed, *errors)
+        for _, q in placed:
+            key = tuple(q)
+            if key in refused:
+                continue
+            array = np.array(q)
+            errors = check.errors(array)
+            if not check.settled(*errors):
+                return UNSETTLED
+            if feasible(array, constraints):
+                return Met(array, *errors)
+            refused.add(key)
+    return None

@@ -11,6 +11,7 @@ from __future__ import annotations
 import cmath
 import math
 from dataclasses import dataclass
+from operator import le
 
 import numpy as np
 
@@ -48,6 +49,17 @@ def apply_transposed(m: Rotation, v: Vector) -> Vector:
         m[1] * v[0] + m[4] * v[1] + m[7] * v[2],
         m[2] * v[0] + m[5] * v[1] + m[8] * v[2],
     )
+
+
+def times(a: Rotation, b: Rotation) -> Rotation:
+    """A B of two row-major rotations."""
+    a00, a01, a02, a10, a11, a12, a20, a21, a22 = a
+    b00, b01, b02, b10, b11, b12, b20, b21, b22 = b
+    return (
+        a00 * b00 + a01 * b10 + a02 * b20, a00 * b01 + a01 * b11 + a02 * b21, a00 * b02 + a01 * b12 + a02 * b22,
+        a10 * b00 + a11 * b10 + a12 * b20, a10 * b01 + a11 * b11 + a12 * b21, a10 * b02 + a11 * b12 + a12 * b22,
+        a20 * b00 + a21 * b10 + a22 * b20, a20 * b01 + a21 * b11 + a22 * b21, a20 * b02 + a21 * b12 + a22 * b22,
+    )  # fmt: skip
 
 
 def rotation_about(axis: Vector, angle: float) -> Rotation:
@@ -141,43 +153,88 @@ class ArmPlane:
         return (yaw, complex(reach, -height)), (yaw + math.pi, complex(-reach, -height))
 
 
-def two_link(first: complex, second: complex, target: complex, elbow_sign: float) -> list[tuple[float, float]]:
-    """(q2, q3) of the planar two-link arm e^{i q2}(first + e^{i s q3} second) = target: 0 to 2 branches.
+@dataclass(frozen=True)
+class TwoLink:
+    """The planar two-link arm e^{i q2}(first + e^{i s q3} second), its constants computed once (``of``)."""
 
-    ``elbow_sign`` s is +1 when the elbow turns the same way as the shoulder, −1 when its axis is reversed.
-    """
-    product = first.conjugate() * second
-    rho, beta = abs(product), cmath.phase(product)
-    if rho < DEGENERATE:
-        return []
-    cosine = (abs(target) ** 2 - abs(first) ** 2 - abs(second) ** 2) / (2.0 * rho)
-    if abs(cosine) > 1.0 + GEOMETRY_TOLERANCE:
-        return []
-    bend = math.acos(max(-1.0, min(1.0, cosine)))
-    found = []
-    for phi in {bend - beta, -bend - beta}:
-        reached = first + cmath.exp(1j * phi) * second
-        q2 = cmath.phase(target) - cmath.phase(reached)
-        found.append((q2, elbow_sign * phi))
-    return found
+    first: complex  # the first link (shoulder → elbow) at q2 = q3 = 0, x − i z
+    second: complex  # the second link (elbow → its end)
+    rho: float  # |first̄ second|: the law of cosines' cross term, halved
+    beta: float  # the phase of first̄ second
+    lengths: float  # |first|² + |second|²
+
+    @classmethod
+    def of(cls, first: complex, second: complex) -> TwoLink:
+        """The arm of two links."""
+        product = first.conjugate() * second
+        return cls(first, second, abs(product), cmath.phase(product), abs(first) ** 2 + abs(second) ** 2)
+
+    def solve(self, target: complex, elbow_sign: float) -> list[tuple[float, float]]:
+        """(q2, q3) in (−π, π] with e^{i q2}(first + e^{i s q3} second) = target: 0 to 2 branches.
+
+        ``elbow_sign`` s is +1 when the elbow turns the same way as the shoulder, −1 when its axis is reversed.
+        """
+        if self.rho < DEGENERATE:
+            return []
+        cosine = (target.real * target.real + target.imag * target.imag - self.lengths) / (2.0 * self.rho)
+        if abs(cosine) > 1.0 + GEOMETRY_TOLERANCE:
+            return []
+        bend = math.acos(max(-1.0, min(1.0, cosine)))
+        heading, first, second = cmath.phase(target), self.first, self.second
+        found = []
+        for phi in (bend - self.beta, -bend - self.beta) if bend > 0.0 else (-self.beta,):
+            reached = first + complex(math.cos(phi), math.sin(phi)) * second
+            found.append((turned_in(heading - cmath.phase(reached)), elbow_sign * turned_in(phi)))
+        return found
 
 
-def into_limits(q: list[float], lower: list[float], upper: list[float], seed: list[float]) -> list[float] | None:
-    """q with each angle moved by whole turns into [lower, upper], nearest the seed; None if one cannot be."""
-    placed = []
-    for angle, low, high, near in zip(q, lower, upper, seed, strict=True):
-        alone = angle - TURN < low - GEOMETRY_TOLERANCE and angle + TURN > high + GEOMETRY_TOLERANCE
-        if alone and low <= angle <= high:
-            placed.append(angle)  # within the limits, and no other turn is: the usual case, at once
-            continue
-        candidate = angle + TURN * math.ceil((low - angle) / TURN - GEOMETRY_TOLERANCE)
-        best = None
-        while candidate <= high + GEOMETRY_TOLERANCE:
-            value = min(max(candidate, low), high)
-            if best is None or abs(value - near) < abs(best - near):
-                best = value
-            candidate += TURN
-        if best is None:
-            return None
-        placed.append(best)
+def turned_in(angle: float) -> float:
+    """The angle by a whole turn into (−π, π] if it lies within a turn of it."""
+    if angle > math.pi:
+        return angle - TURN
+    return angle + TURN if angle <= -math.pi else angle
+
+
+@dataclass(frozen=True)
+class Box:
+    """Joint limits as floats, with the range where an angle is the only turn of itself within them (``of``)."""
+
+    lower: list[float]
+    upper: list[float]
+    first: list[float]  # an angle from ``first`` to ``last`` (both included) is within the limits, and a
+    last: list[float]  # turn more or less lies beyond them by over GEOMETRY_TOLERANCE: it is the answer
+
+    @classmethod
+    def of(cls, lower: list[float], upper: list[float]) -> Box:
+        """The box of the limits [lower, upper]."""
+        above = [high + GEOMETRY_TOLERANCE - TURN for high in upper]  # a turn less is beyond the upper limit
+        below = [low - GEOMETRY_TOLERANCE + TURN for low in lower]  # and a turn more beyond the lower one
+        first = [max(low, math.nextafter(edge, math.inf)) for low, edge in zip(lower, above, strict=True)]
+        last = [min(high, math.nextafter(edge, -math.inf)) for high, edge in zip(upper, below, strict=True)]
+        return cls(lower, upper, first, last)
+
+
+def into_limits(q: list[float], box: Box, seed: list[float]) -> list[float] | None:
+    """q with each angle moved by whole turns into the box's limits, nearest the seed; None if one cannot be."""
+    if all(map(le, box.first, q)) and all(map(le, q, box.last)):
+        return q  # every angle within the limits, and no other turn of it: the usual case, at once
+    placed = list(q)
+    for index, (angle, first, last) in enumerate(zip(q, box.first, box.last, strict=True)):
+        if not first <= angle <= last:
+            turned = _nearest_turn(angle, box.lower[index], box.upper[index], seed[index])
+            if turned is None:
+                return None
+            placed[index] = turned
     return placed
+
+
+def _nearest_turn(angle: float, low: float, high: float, near: float) -> float | None:
+    """The turn of ``angle`` within [low, high] (within GEOMETRY_TOLERANCE, clipped) nearest ``near``, or None."""
+    candidate = angle + TURN * math.ceil((low - angle) / TURN - GEOMETRY_TOLERANCE)
+    best = None
+    while candidate <= high + GEOMETRY_TOLERANCE:
+        value = min(max(candidate, low), high)
+        if best is None or abs(value - near) < abs(best - near):
+            best = value
+        candidate += TURN
+    return best

@@ -41,6 +41,7 @@ from armd.ik.closed_form.geometry import (
     TURN,
     ArmPlane,
     Rotation,
+    TwoLink,
     Vector,
     apply,
     apply_transposed,
@@ -49,8 +50,8 @@ from armd.ik.closed_form.geometry import (
     line_distance,
     parallel,
     rotation_about,
+    times,
     turn_angle,
-    two_link,
     vector,
 )
 from armd.ik.closed_form.solutions import Solutions
@@ -76,17 +77,8 @@ def closest_angle(axis: Vector, matrix: Rotation) -> float:
 
 def _angle_between(a: Rotation, b: Rotation) -> float:
     """The angle of the rotation taking ``a`` to ``b`` (from the trace of aᵀ b)."""
-    m = _times(_transposed(a), b)
+    m = times(_transposed(a), b)
     return math.atan2(0.5 * math.hypot(m[7] - m[5], m[2] - m[6], m[3] - m[1]), 0.5 * (m[0] + m[4] + m[8] - 1.0))
-
-
-def _times(a: Rotation, b: Rotation) -> Rotation:
-    """A B for two row-major rotations."""
-    return tuple(
-        a[3 * row] * b[col] + a[3 * row + 1] * b[3 + col] + a[3 * row + 2] * b[6 + col]
-        for row in range(3)
-        for col in range(3)
-    )  # type: ignore[return-value]
 
 
 def _transposed(m: Rotation) -> Rotation:
@@ -100,8 +92,7 @@ class PlanarPitches:
 
     plane: ArmPlane  # the arm's plane at the zero pose
     shoulder: complex  # joint 2's point in the plane, x − i z from the plane's base
-    upper_arm: complex  # joint 2 → joint 3
-    forearm: complex  # joint 3 → joint 4
+    links: TwoLink  # joint 2 → joint 3 → joint 4
     hand: complex  # joint 4 → the tool point
     signs: tuple[float, float]  # s3, s4: how joints 3 and 4 turn relative to joint 2
     roll: Vector | None  # the wrist roll's axis at the zero pose (5 DOF), else None
@@ -144,7 +135,8 @@ class PlanarPitches:
         lies in an interval, and φ in up to two arcs.
         """
         target = at - self.shoulder
-        inner, outer = abs(abs(self.upper_arm) - abs(self.forearm)), abs(self.upper_arm) + abs(self.forearm)
+        upper_arm, forearm = abs(self.links.first), abs(self.links.second)
+        inner, outer = abs(upper_arm - forearm), upper_arm + forearm
         product = 2.0 * abs(target) * abs(self.hand)
         base = abs(target) ** 2 + abs(self.hand) ** 2
         if product < DEGENERATE:  # the pitch does not move the wrist point: every pitch reaches, or none
@@ -169,21 +161,19 @@ class PlanarPitches:
         """(q1, q2, q3, q4) putting the tool point at ``at`` (its coordinate in the yaw's plane) with ``pitch``."""
         s3, s4 = self.signs
         wrist = at - self.shoulder - complex(math.cos(pitch), math.sin(pitch)) * self.hand
-        return [
-            [q1, q2, q3, s4 * (pitch - q2 - s3 * q3)] for q2, q3 in two_link(self.upper_arm, self.forearm, wrist, s3)
-        ]
+        return [[q1, q2, q3, s4 * (pitch - q2 - s3 * q3)] for q2, q3 in self.links.solve(wrist, s3)]
 
     def _pose(self, target: Target, q1: float, seed_pitch: float, roll: list[float]) -> Oriented:
         """The pitch (and roll) turning the tool closest to the target's rotation at yaw q1, and the angle missed."""
         assert target.rotation is not None  # a POSE target has one
-        wanted = _times(tuple(target.rotation.ravel().tolist()), _transposed(self.tool_rotation))
-        left = _times(_transposed(rotation_about(self.plane.yaw_axis, q1)), wanted)  # P(φ) E₅(q5)
+        wanted = times(tuple(target.rotation.ravel().tolist()), _transposed(self.tool_rotation))
+        left = times(_transposed(rotation_about(self.plane.yaw_axis, q1)), wanted)  # P(φ) E₅(q5)
         pitch_axis = self.plane.pitch_axis
         if self.roll is None:
             pitch = closest_angle(pitch_axis, left)
             return pitch, [], _angle_between(rotation_about(pitch_axis, pitch), left)
         pitch = turn_angle(pitch_axis, self.roll, apply(left, self.roll), seed_pitch)
-        rest = _times(_transposed(rotation_about(pitch_axis, pitch)), left)  # E₅(q5), or close to it
+        rest = times(_transposed(rotation_about(pitch_axis, pitch)), left)  # E₅(q5), or close to it
         twist = closest_angle(self.roll, rest)
         return pitch, [twist], _angle_between(rotation_about(self.roll, twist), rest)
 
@@ -225,8 +215,7 @@ def detect_planar(chain: Chain) -> PlanarPitches | None:
     return PlanarPitches(
         plane=plane,
         shoulder=plane.coordinate(origins[1] - origins[0]),
-        upper_arm=plane.coordinate(origins[2] - origins[1]),
-        forearm=plane.coordinate(origins[3] - origins[2]),
+        links=TwoLink.of(plane.coordinate(origins[2] - origins[1]), plane.coordinate(origins[3] - origins[2])),
         hand=plane.coordinate(tool - origins[3]),
         signs=(1.0 if float(axes[2].dot(axes[1])) > 0.0 else -1.0, 1.0 if float(axes[3].dot(axes[1])) > 0.0 else -1.0),
         roll=roll,

@@ -55,11 +55,11 @@ def branches(skeleton: SphericalWrist, positions: np.ndarray, rotations: np.ndar
     yaw = np.where(reach > DEGENERATE, np.arctan2(y, x), seeds[:, 0])
     q1 = np.stack([yaw, yaw + np.pi], axis=1)  # (N, 2): facing the wrist centre, reaching over backwards
     target = np.stack([reach, -reach], axis=1) - 1j * height[:, None] - skeleton.shoulder
-    first, second = skeleton.upper_arm, skeleton.forearm
-    product = first.conjugate() * second
-    cosine = (np.abs(target) ** 2 - abs(first) ** 2 - abs(second) ** 2) / (2.0 * abs(product))
+    links = skeleton.links
+    first, second = links.first, links.second
+    cosine = (np.abs(target) ** 2 - links.lengths) / (2.0 * links.rho)
     bend = np.arccos(np.clip(cosine, -1.0, 1.0))
-    phi = np.stack([bend, -bend], axis=2) - np.angle(product)  # (N, 2, 2): yaw × elbow
+    phi = np.stack([bend, -bend], axis=2) - links.beta  # (N, 2, 2): yaw × elbow
     reached = first + np.exp(1j * phi) * second
     q2 = np.angle(target)[:, :, None] - np.angle(reached)
     q3 = skeleton.elbow_sign * phi
