@@ -2,11 +2,12 @@
 
 The method choice is the single solve's (``method="auto"`` by default): where the closed form
 applies to every row at once (full poses on a spherical-wrist arm, the wx250s) it runs vectorised
-over the batch (``armd.ik.closed_form.spherical_batch``: the same branches, the same choice) from
-VECTORISED_ROWS rows on (below, its fixed cost exceeds the solves'); the rows it leaves (out of
-reach, outside the limits, or outside a comfortable range, where ``solve`` looks for a comfortable
-branch) and every row on other arms or target kinds go through ``solve`` one by one, so a batch is
-never slower than the same solves in a loop, and gives the same answers.
+over the batch (``armd.ik.closed_form.spherical_batch``: the same branches, the same choice, the
+comfortable ranges first and the constraints checked batched) from VECTORISED_ROWS rows on (below,
+its fixed cost exceeds the solves'); the rows it leaves (out of reach, no branch that qualifies, a
+branch that needs the polish, a wrist singularity) and every row on other arms or target kinds go
+through ``solve`` one by one, so a batch is never slower than the same solves in a loop, and gives
+the same answers.
 ``method="lm"`` instead runs LM vectorised over the batch (``armd.ik.batch_lm``: the rows are LM's
 first solutions, without the slide to the nearest), for large workspace maps. Targets are positions
 only (``rotations=None``) or full poses. A plane (the call's ``plane`` or the config's ``ik.plane``)
@@ -22,16 +23,15 @@ from typing import Any
 import numpy as np
 
 from armd.ik.batch_lm import solve_lm_batch
-from armd.ik.clearance import violating_rows
 from armd.ik.closed_form import SphericalWrist
-from armd.ik.closed_form.spherical_batch import solve_poses
+from armd.ik.closed_form.spherical_batch import choose
 from armd.ik.model import KinematicModel
 from armd.ik.result import BatchIKResult
-from armd.ik.solve import AUTO, METHODS, PREFER_SEED, outside_comfort, solve
+from armd.ik.solve import AUTO, METHODS, PREFER_SEED, solve
 from armd.ik.target import ROTATION_TOLERANCE, IKInputError, make_settings
 
 VECTORISED_LM = "lm"  # the method ik_batch runs vectorised over the batch instead of row by row
-VECTORISED_ROWS = 64  # from this many rows the vectorised closed form beats solving them one by one (not at 16)
+VECTORISED_ROWS = 16  # from this many rows the vectorised closed form beats solving them one by one (not at 4)
 
 
 def _array(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
@@ -47,6 +47,12 @@ def _array(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
     return array
 
 
+def _determinants(matrices: np.ndarray) -> np.ndarray:
+    """det of 3×3 matrices (N, 3, 3) by cofactors: numpy's LU per matrix costs far more at this size."""
+    (a, b, c), (d, e, f), (g, h, i) = np.moveaxis(matrices, 0, -1)
+    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+
+
 def _validate(
     model: KinematicModel, positions: Any, rotations: Any, seeds: Any
 ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
@@ -57,7 +63,7 @@ def _validate(
     if rotations is not None:
         matrices = _array(rotations, (count, 3, 3), "rotations")
         residue = np.abs(matrices @ matrices.transpose(0, 2, 1) - np.eye(3)).reshape(count, 9).max(axis=1, initial=0.0)
-        bad = np.flatnonzero((residue > ROTATION_TOLERANCE) | (np.linalg.det(matrices) <= 0.0))
+        bad = np.flatnonzero((residue > ROTATION_TOLERANCE) | (_determinants(matrices) <= 0.0))
         if bad.size:
             raise IKInputError("rotations", f"not rotation matrices at rows {bad[:10].tolist()}")
     dof = model.dof
@@ -107,20 +113,19 @@ def solve_batch(
     if method == VECTORISED_LM:
         return solve_lm_batch(model, points, matrices, q_ref, seeds is None, constraints)
     assert matrices is not None and isinstance(model.closed_form, SphericalWrist)  # the vectorised case
-    limits = model.limits(model.settings.limit_margin)
-    q, answered, position_error, rotation_error = solve_poses(
-        model.closed_form, model.chain, settings, (limits.lower, limits.upper), model.distance_weights,
-        points, matrices, q_ref,
+    limits = model.limits(settings.limit_margin)
+    passes = [(limits.lower, limits.upper)]
+    if model.comfort is not None:  # ``solve`` looks for a comfortable branch first
+        passes.insert(0, (model.comfort.lower, model.comfort.upper))
+    q, answered, position_error, rotation_error = choose(
+        model.closed_form, model.chain, settings, passes, model.distance_weights, points, matrices, q_ref,
+        constraints,
     )  # fmt: skip
-    if model.comfort is not None and answered.any():  # ``solve`` looks for a comfortable branch
-        kept = np.flatnonzero(answered)
-        answered[kept[outside_comfort(model.comfort, q[kept]).any(axis=1)]] = False
-    if constraints and answered.any():
-        kept = np.flatnonzero(answered)
-        answered[kept[violating_rows(q[kept], constraints)]] = False
+    distance = np.linalg.norm(points - model.base_point, axis=1)
+    answered &= (distance <= model.reach) & (distance >= model.inner_reach)  # ``model.out_of_reach``: lm's rows
     success = answered.copy()
     iterations = np.zeros(len(points), dtype=int)
-    for row in np.flatnonzero(~answered):  # out of reach, outside the limits or comfort: as ``solve`` decides
+    for row in np.flatnonzero(~answered):  # out of reach, no branch that qualifies, one to polish: ``solve``'s
         result = solve(
             model, points[row], matrices[row], seed=q_ref[row], method=method, constraints=constraints, **options
         )

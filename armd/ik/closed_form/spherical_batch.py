@@ -1,106 +1,107 @@
-"""The spherical-wrist closed form on a batch of full poses at once, on numpy arrays (N, ...).
+"""The spherical-wrist closed form on a batch of full poses at once, on arrays: the same branches, the same choice.
 
-The same arithmetic as ``SphericalWrist.branches`` (see ``armd.ik.closed_form.spherical``) with one
-array axis over the targets and one over the 8 branches, and the same choice as
-``armd.ik.closed_form.choice`` for a batch without constraints: each branch moved into the limits
-by whole turns nearest the seed (or dropped), the nearest the seed (weighted) taken, FK confirming
-it; a seed that meets its pose, near the nearest branch, kept as it is (``choice.at_seed``). Rows
-left without an answer (out of reach, outside the limits, a branch that would need polishing) are
-for the caller to solve one by one.
+``branches`` is ``SphericalWrist.branches`` (see ``armd.ik.closed_form.spherical``) with the
+targets along the last array axis and the branches (yaw × elbow × wrist) in front of it: the same
+products of complex numbers in the arm plane's and the wrist's frames. ``choose`` is
+``choice.exact_branch`` for every row: per pass (the comfortable ranges, then the limits) the seed
+when it meets its pose near the pass's nearest branch, then the branches nearest the seed first;
+the first a row's FK check settles and the constraints accept answers it. The rows go through their
+candidates in rounds, the k-th candidate of every row still open at once, so each constraint is
+evaluated batched (``values``) on the candidates that need it only. Rows left open (a branch that
+needs the polish, a wrist singularity, no branch that qualifies) are for the caller to solve one by one.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
+from armd.ik.clearance import violating_rows
 from armd.ik.closed_form.choice import SEED_BAND
 from armd.ik.closed_form.geometry import DEGENERATE, GEOMETRY_TOLERANCE, TURN
 from armd.ik.closed_form.spherical import SphericalWrist
+from armd.ik.nearest import SETTLED
 from armd.ik.rotations import rotation_vectors
 from armd.kinematics.chain import Chain
 from armd.spec import IKSettings
 
-SETTLED = 1e-2  # a branch is taken as it is when both errors are within this fraction of the tolerances
+
+def _turned_in(angle: np.ndarray) -> np.ndarray:
+    """``geometry.turned_in`` on arrays: angles within a turn of (−π, π] turned into it."""
+    return np.where(angle > np.pi, angle - TURN, np.where(angle <= -np.pi, angle + TURN, angle))
 
 
-def _turned_back(axis: np.ndarray, angle: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rot(axis, angle)ᵀ v for vectors v (..., 3) and angles (...) (Rodrigues, turning by −angle)."""
-    c, s = np.cos(angle)[..., None], np.sin(angle)[..., None]
-    across = np.cross(np.broadcast_to(axis, v.shape), v)
-    return v * c - across * s + axis * ((v @ axis)[..., None] * (1.0 - c))
-
-
-def _turn_angles(axis: np.ndarray, start: np.ndarray, end: np.ndarray, default: np.ndarray) -> np.ndarray:
-    """``geometry.turn_angle`` on arrays (..., 3): the angle about ``axis`` turning start toward end."""
-    start = start - np.einsum("...i,i->...", start, axis)[..., None] * axis
-    end = end - np.einsum("...i,i->...", end, axis)[..., None] * axis
-    sine = np.einsum("...i,i->...", np.cross(start, end), axis)
-    angle = np.arctan2(sine, np.einsum("...i,...i->...", start, end))
-    degenerate = (np.einsum("...i,...i->...", start, start) < DEGENERATE**2) | (
-        np.einsum("...i,...i->...", end, end) < DEGENERATE**2
-    )
-    return np.where(degenerate, default, angle)
-
-
-def branches(skeleton: SphericalWrist, positions: np.ndarray, rotations: np.ndarray, seeds: np.ndarray):
-    """Every branch (N, 8, 6) of N poses, and which exist (N, 8): yaw × elbow × wrist, as ``branches``."""
-    plane = skeleton.plane
-    axes = np.array(skeleton.axes)
-    a1, a2, _, a4, a5, a6 = axes
-    base, forward = np.array(plane.base), np.array(plane.forward)
-    total = rotations @ skeleton.tool_rotation.T  # R R₀ᵀ
-    offset = positions + rotations @ np.array(skeleton.wrist_in_tool) - base
-    x, y, height = offset @ forward, offset @ a2, offset @ a1
+def branches(
+    skeleton: SphericalWrist, positions: np.ndarray, rotations: np.ndarray, seeds: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every branch (N, 8, 6) of N poses, which exist (N, 8), and which rows meet a wrist singularity (N,)
+    (their wrist angles are not ``branches``' there: those rows are the caller's to solve one by one)."""
+    to_plane = np.array(skeleton.to_plane).reshape(3, 3)
+    in_plane = to_plane @ rotations  # (N, 3, 3)
+    sx, sy, sz = (in_plane @ np.array(skeleton.sixth_in_tool)).T
+    rx, ry, rz = (in_plane @ np.array(skeleton.reference_in_tool)).T
+    x, y, height = (positions @ to_plane.T + in_plane @ np.array(skeleton.wrist_in_tool) - skeleton.base_in_plane).T
     reach = np.hypot(x, y)
-    yaw = np.where(reach > DEGENERATE, np.arctan2(y, x), seeds[:, 0])
-    q1 = np.stack([yaw, yaw + np.pi], axis=1)  # (N, 2): facing the wrist centre, reaching over backwards
-    target = np.stack([reach, -reach], axis=1) - 1j * height[:, None] - skeleton.shoulder
+    regular = reach > DEGENERATE
+    yaw = np.where(regular, np.arctan2(y, x), seeds[:, 0])
+    safe = np.where(regular, reach, 1.0)
+    undo_yaw = np.where(regular, x / safe, np.cos(yaw)) - 1j * np.where(regular, y / safe, np.sin(yaw))
+    side = np.array([1.0, -1.0])[:, None]  # (2, 1): facing the wrist centre, reaching over backwards
+    q1 = np.stack([yaw, _turned_in(yaw + np.pi)])  # (2, N)
+    u = side * ((sx + 1j * sy) * undo_yaw)
+    v = side * ((rx + 1j * ry) * undo_yaw)
+    point = side * reach - 1j * height - skeleton.shoulder
     links = skeleton.links
-    first, second = links.first, links.second
-    cosine = (np.abs(target) ** 2 - links.lengths) / (2.0 * links.rho)
+    cosine = (point.real**2 + point.imag**2 - links.lengths) / (2.0 * links.rho)
+    arm_exists = np.abs(cosine) <= 1.0 + GEOMETRY_TOLERANCE
     bend = np.arccos(np.clip(cosine, -1.0, 1.0))
-    phi = np.stack([bend, -bend], axis=2) - links.beta  # (N, 2, 2): yaw × elbow
-    reached = first + np.exp(1j * phi) * second
-    q2 = np.angle(target)[:, :, None] - np.angle(reached)
-    q3 = skeleton.elbow_sign * phi
-    arm_exists = np.broadcast_to((np.abs(cosine) <= 1.0 + GEOMETRY_TOLERANCE)[:, :, None], phi.shape)
-    q1 = np.broadcast_to(q1[:, :, None], phi.shape)
-    # The wrist: Q = (E₁E₂E₃)ᵀ R R₀ᵀ = E₄E₅E₆ for each of the 4 arm branches, applied to a6 and the reference.
-    reference = np.array(skeleton.roll_reference)
-    pitch = q2 + skeleton.elbow_sign * q3
-
-    def undone(v: np.ndarray) -> np.ndarray:
-        """Q v (N, 2, 2, 3) for one vector v."""
-        yawed = _turned_back(a1, q1[:, :, 0], np.broadcast_to((total @ v)[:, None], (len(total), 2, 3)))
-        return _turned_back(a2, pitch, np.broadcast_to(yawed[:, :, None], (*pitch.shape, 3)))
-
-    pointing, wanted = undone(a6), undone(reference)
-    normal = np.cross(a4, a5)
-    gram, sixth = float(a4 @ a5), float(a5 @ a6)
-    along = pointing @ a4
-    determinant = 1.0 - gram * gram
-    alpha = (along - gram * sixth) / determinant
-    beta = (sixth - gram * along) / determinant
-    squared = (1.0 - alpha * alpha - beta * beta - 2.0 * alpha * beta * gram) / float(normal @ normal)
-    gamma = np.sqrt(np.maximum(squared, 0.0))
-    signs = np.array([1.0, -1.0])
-    middle = (alpha[..., None, None] * a4 + beta[..., None, None] * a5) + (gamma[..., None] * signs)[
-        ..., None
-    ] * normal  # (N, 2, 2, 2, 3)
-    pointing = np.broadcast_to(pointing[..., None, :], middle.shape)
-    shape = middle.shape[:-1]
-    seed = seeds[:, :, None, None, None]  # singular joints take the seed's value, as ``branches``
-    q4 = _turn_angles(a4, middle, pointing, seed[:, 3])
-    q5 = _turn_angles(a5, a6, middle, seed[:, 4])
-    wanted = np.broadcast_to(wanted[..., None, :], middle.shape)
-    turned = _turned_back(a5, q5, _turned_back(a4, q4, wanted))
-    q6 = _turn_angles(a6, reference, turned, seed[:, 5])
-    exists = arm_exists[..., None] & (squared >= -GEOMETRY_TOLERANCE)[..., None]
-    # A wrist exactly at its singularity (γ = 0) has one branch, not two: the copy stays as a twin.
-    exists = np.broadcast_to(exists, shape)
-    stacked = [np.broadcast_to(q[..., None], shape) for q in (q1, q2, q3)] + [q4, q5, q6]
+    phi = np.stack([bend - links.beta, -bend - links.beta], axis=1)  # (2, 2, N): yaw × elbow
+    reached = links.first + np.exp(1j * phi) * links.second
+    q2 = _turned_in(np.angle(point)[:, None] - np.angle(reached))
+    q3 = skeleton.elbow_sign * _turned_in(phi)
+    undo_pitch = np.exp(1j * (q2 + skeleton.elbow_sign * q3))
+    pointing = (u.real[:, None] + 1j * sz) * undo_pitch
+    wanted = (v.real[:, None] + 1j * rz) * undo_pitch
+    q4, q5, q6, wrist_exists, singular = _wrist(
+        skeleton,
+        (pointing.real, np.broadcast_to(u.imag[:, None], pointing.shape), pointing.imag),
+        (wanted.real, np.broadcast_to(v.imag[:, None], wanted.shape), wanted.imag),
+    )
+    shape = q4.shape  # (2, 2, 2, N): yaw × elbow × wrist
+    arm = [np.broadcast_to(q[..., None, :], shape) for q in (q1[:, None], q2, q3)]
+    found = np.stack([*arm, q4, q5, q6], axis=-1)  # (2, 2, 2, N, 6)
+    exists = arm_exists[:, None, None] & wrist_exists
     count = len(positions)
-    return np.stack(stacked, axis=-1).reshape(count, 8, 6), exists.reshape(count, 8)
+    return (
+        np.moveaxis(found, 3, 0).reshape(count, 8, 6),
+        np.moveaxis(np.broadcast_to(exists, shape), 3, 0).reshape(count, 8),
+        (singular & exists).reshape(8, count).any(axis=0),
+    )
+
+
+def _wrist(skeleton: SphericalWrist, pointing: tuple, wanted: tuple) -> tuple:
+    """``WristFrame.angles`` on arrays (2, 2, N) of the pointing and wanted vectors (x, y, z in the arm
+    plane's coordinates): q4, q5, q6 and which exist (2, 2, 2, N), and which are singular (the seed's)."""
+    frame = skeleton.wrist
+    to_wrist = np.array(frame.to_wrist).reshape(3, 3)
+    p1, p2, p3 = (sum(to_wrist[row, col] * pointing[col] for col in range(3)) for row in range(3))
+    w1, w2, w3 = (sum(to_wrist[row, col] * wanted[col] for col in range(3)) for row in range(3))
+    m2 = (frame.sixth_along_fifth - frame.gram * p1) / frame.across
+    across_fourth = p2 * p2 + p3 * p3
+    rest = across_fourth - m2 * m2
+    exists = np.broadcast_to(rest >= -GEOMETRY_TOLERANCE * frame.across * frame.across, (2, *rest.shape))
+    height = np.sqrt(np.maximum(rest, 0.0))
+    m3 = np.stack([height, -height])  # (2, 2, 2, N), the wrist's two branches first
+    z1, z2, z3 = frame.fifth_turn
+    turn = z1 * p1 + z2 * m2 + z3 * m3
+    q5 = np.angle(turn)
+    q4 = np.angle((m2 - 1j * m3) * (p2 + 1j * p3))
+    unit = turn / np.maximum(np.abs(turn), DEGENERATE)  # never that short where the wrist exists
+    a, b, c = frame.sixth_turn
+    q6 = np.angle((w1 - 1j * (p2 * w3 - p3 * w2)) * (a + b * unit.real + c * unit.imag))
+    singular = (across_fourth < DEGENERATE * DEGENERATE) | (m2 * m2 + m3 * m3 < DEGENERATE * DEGENERATE)
+    return tuple(np.moveaxis(array, 0, 2) for array in (q4, q5, q6, exists, singular))  # yaw × elbow × wrist
 
 
 def into_limits(q: np.ndarray, lower: np.ndarray, upper: np.ndarray, seeds: np.ndarray):
@@ -118,37 +119,73 @@ def into_limits(q: np.ndarray, lower: np.ndarray, upper: np.ndarray, seeds: np.n
     return np.clip(nearest, lower, upper), inside.all(axis=-1)
 
 
-def solve_poses(
+def _candidates(found, exists, passes, weights, seeds):
+    """Each row's candidates in the order ``exact_branch`` judges them: per pass the seed (slot 0, where
+    the pass's nearest branch lies within SEED_BAND of it and no pass before judged it), then its branches
+    within the pass's limits, nearest the seed first. Returns the candidate configurations (N, S, dof),
+    each row's slots in that order (N, S), how many it has (N,), and which slots are seeds (S,)."""
+    count, width = len(found), found.shape[1] + 1
+    blocks, orders, valid = [], [], []
+    seed_judged = np.zeros(count, dtype=bool)
+    for index, (lower, upper) in enumerate(passes):
+        placed, fits = into_limits(found, lower, upper, seeds)
+        offset = placed - seeds[:, None]
+        distance = np.where(exists & fits, np.einsum("nbi,i,nbi->nb", offset, weights, offset), np.inf)
+        seed_slot = (distance.min(axis=1) <= SEED_BAND * SEED_BAND) & ~seed_judged
+        seed_judged |= seed_slot
+        keys = np.concatenate([np.where(seed_slot, -1.0, np.inf)[:, None], distance], axis=1)
+        order = np.argsort(keys, axis=1, kind="stable")
+        blocks.append(np.concatenate([seeds[:, None], placed], axis=1))
+        orders.append(order + index * width)
+        valid.append(np.isfinite(np.take_along_axis(keys, order, axis=1)))
+    order, valid_slots = np.concatenate(orders, axis=1), np.concatenate(valid, axis=1)
+    packed = np.argsort(~valid_slots, axis=1, kind="stable")  # the valid slots first, in order
+    is_seed = np.zeros(len(passes) * width, dtype=bool)
+    is_seed[::width] = True
+    return np.concatenate(blocks, axis=1), np.take_along_axis(order, packed, axis=1), valid_slots.sum(axis=1), is_seed
+
+
+def choose(
     skeleton: SphericalWrist,
     chain: Chain,
     settings: IKSettings,
-    limits: tuple[np.ndarray, np.ndarray],
+    passes: Sequence[tuple[np.ndarray, np.ndarray]],
     weights: np.ndarray,
     positions: np.ndarray,
     rotations: np.ndarray,
     seeds: np.ndarray,
+    constraints: Sequence,
 ):
-    """The chosen branch per row (N, dof), which rows have one (N,), and their errors (N,), (N,)."""
-    lower, upper = limits
-    found, exists = branches(skeleton, positions, rotations, seeds)
-    placed, fits = into_limits(found, lower, upper, seeds)
-    offset = placed - seeds[:, None]
-    distance = np.where(exists & fits, np.einsum("nbi,i,nbi->nb", offset, weights, offset), np.inf)
-    rows = np.arange(len(placed))
-    chosen = np.argmin(distance, axis=1)
-    q, nearest = placed[rows, chosen], distance[rows, chosen]
-    position_error, rotation_error = errors(chain, q, positions, rotations)
-    # As ``choice.at_seed``: a seed near the nearest branch that meets its pose is kept as it is.
-    near = np.flatnonzero(nearest <= SEED_BAND * SEED_BAND)
-    seed_position, seed_rotation = errors(chain, seeds[near], positions[near], rotations[near])
-    kept = near[(seed_position <= settings.position_tolerance) & (seed_rotation <= settings.rotation_tolerance)]
-    met = (seed_position <= settings.position_tolerance) & (seed_rotation <= settings.rotation_tolerance)
-    q[kept], position_error[kept], rotation_error[kept] = seeds[kept], seed_position[met], seed_rotation[met]
-    settled = (position_error <= SETTLED * settings.position_tolerance) & (
-        rotation_error <= SETTLED * settings.rotation_tolerance
-    )
-    answered = np.isfinite(nearest) & settled
-    answered[kept] = True
+    """The chosen configuration per row (N, dof), which rows have one (N,), and their errors (N,), (N,):
+    ``exact_branch``'s answer for each row (see the module doc); an open row's entries are unset."""
+    count = len(positions)
+    found, exists, singular = branches(skeleton, positions, rotations, seeds)
+    configurations, order, available, is_seed = _candidates(found, exists, passes, weights, seeds)
+    q = np.zeros((count, found.shape[2]))
+    position_error, rotation_error = np.zeros(count), np.zeros(count)
+    answered = np.zeros(count, dtype=bool)
+    open_rows = np.flatnonzero(~singular & (available > 0))
+    rank = 0
+    while open_rows.size:
+        slots = order[open_rows, rank]
+        trial = configurations[open_rows, slots]
+        missed_position, missed_rotation = errors(chain, trial, positions[open_rows], rotations[open_rows])
+        seed = is_seed[slots]
+        met = (missed_position <= settings.position_tolerance) & (missed_rotation <= settings.rotation_tolerance)
+        settled = (missed_position <= SETTLED * settings.position_tolerance) & (
+            missed_rotation <= SETTLED * settings.rotation_tolerance
+        )
+        # A seed that misses its pose is passed over; a branch that needs the polish leaves the row open.
+        checked = np.where(seed, met, settled)
+        accepted = checked.copy()
+        if constraints and checked.any():
+            accepted[checked] = ~violating_rows(trial[checked], constraints)
+        done = open_rows[accepted]
+        q[done], answered[done] = trial[accepted], True
+        position_error[done], rotation_error[done] = missed_position[accepted], missed_rotation[accepted]
+        rank += 1
+        keep = ~accepted & (seed | settled) & (available[open_rows] > rank)
+        open_rows = open_rows[keep]
     return q, answered, position_error, rotation_error
 
 
