@@ -72,13 +72,16 @@ class JointLimits:
         """Whether any joint of q sits on one of its limits."""
         return bool(((q <= self.lower) | (q >= self.upper)).any())
 
+    def pushed_out(self, q: np.ndarray, step: np.ndarray) -> np.ndarray:
+        """Joints sitting on a limit that ``step`` pushes outward, wrapping or not: clipping would undo their move."""
+        return ((q <= self.lower) & (step < 0.0)) | ((q >= self.upper) & (step > 0.0))
+
     def held(self, q: np.ndarray, step: np.ndarray) -> np.ndarray:
         """Joints sitting on a limit that ``step`` pushes outward: the projection would undo their move.
 
-        A joint that wraps is never held: it goes round instead.
+        A joint that wraps is never held: ``project`` turns it round instead.
         """
-        outward = ((q <= self.lower) & (step < 0.0)) | ((q >= self.upper) & (step > 0.0))
-        return outward & ~self.wraps
+        return self.pushed_out(q, step) & ~self.wraps
 
     def violation(self, q: np.ndarray) -> np.ndarray | None:
         """v(q): how far each joint is inside its margin band (signed), or None without a margin."""

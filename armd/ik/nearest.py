@@ -11,14 +11,17 @@ retraction:
 1. The tangent step: with A = Jr/√w, the motions that keep the task to first order are the null
    space of A, and the step to the nearest point of that tangent plane is g = N (u_ref − u),
    N = I − Aᵀ(A Aᵀ)⁻¹A (the projection onto it, written with the small Gram matrix A Aᵀ).
-   Joints on a limit that g pushes outward are held (their columns dropped),
+   Joints on a limit that g pushes outward are held (their columns dropped; a joint that wraps
+   too, since the slide clips and never goes round),
    and so are the directions of active caller constraints that g would violate (see below).
 2. The retraction: back onto the task's solutions with up to RETRACTIONS minimum-norm
    Gauss–Newton steps du = (Jr/√w)⁺ r (quadratic convergence, so one or two suffice).
    Steps are clipped into the limits, never wrapped round (``unwrapped`` undoes, once, a wrap
    a solver made on the way to the first solution).
-3. Accepted if the task is met again, every constraint holds and q came nearer q_ref; else the
-   step is halved (at most MAX_HALVINGS times).
+3. Accepted if the task is met again well within its tolerances (``_settled``: a point merely
+   within them can lie nearer q_ref than the optimum on the solutions proper, and then no true
+   step seems to gain), every constraint holds and q came nearer q_ref; else the step is halved
+   (at most MAX_HALVINGS times).
 
 It ends when the projected gradient ‖g‖ falls under GRADIENT_TOLERANCE, or a step gains under
 GAIN_TOLERANCE: a local optimum of the distance on the task's solutions, within the limits and
@@ -100,7 +103,7 @@ def tangent_step(
     for _ in range(q.size + len(constraints)):  # each pass holds at least one more joint or direction
         felt = np.vstack([evaluation.jacobian / scale * free, *(row / scale * free for row in blocked)])
         step = (wanted - _shortest(felt, felt.dot(wanted))) * free / scale
-        held = objective.limits.held(q, step) & free
+        held = objective.limits.pushed_out(q, step) & free  # a wrapping joint too: the slide clips, never wraps
         newly_blocked = [
             constraint.gradient(q)
             for constraint in constraints
@@ -222,7 +225,7 @@ def _descend(
         return _minimum_norm(evaluation.jacobian * free, evaluation.residual, scale)
 
     step = direction(np.ones(q.size, dtype=bool))
-    held = objective.limits.held(q, step)
+    held = objective.limits.pushed_out(q, step)  # clipped below, so a wrapping joint is held too
     if held.any():
         step = direction(~held)
     longest = float(np.max(np.abs(step)))
@@ -276,7 +279,7 @@ def _slide(
         for _ in range(MAX_HALVINGS + 1):
             trial = retract(objective, _clip(objective, current.q + alpha * step), scale)
             trial_distance = weighted_distance(trial.q, objective.q_ref, weights)
-            if trial.converged and trial_distance < distance and feasible(trial.q, constraints):
+            if _settled(objective, trial) and trial_distance < distance and feasible(trial.q, constraints):
                 accepted = trial
                 break
             alpha *= 0.5

@@ -84,6 +84,37 @@ def test_a_panda_pose_from_a_nearby_seed_keeps_the_seed_s_family_as_slsqp_does()
         assert weighted_distance(arm, result.q, seed) <= weighted_distance(arm, reference, seed) + SLACK
 
 
+# Targets of bench/ik_bench.py's nearest table (wx250s, position) whose nearest solution has the waist
+# on its lower limit: (position, seed). The waist's range is a full turn, so it "wraps"; the slide,
+# which clips and never wraps, did not hold it there, and its steps pushed the waist out of the
+# limit, were clipped back, and stalled 0.003 to 0.015 rad short of SLSQP's optimum. (Its slide also
+# compared distances at points merely within the tolerance, which can seem nearer than the optimum.)
+WAIST_ON_ITS_LIMIT = (
+    ((-0.09934443962070966, 0.1208996549509754, 0.4004410347368255),
+     (-2.291380592807515, -0.8900522583915415, 0.21397759457506849, -0.37518778560571, 0.9837401943681398,
+      1.5661951788356197)),
+    ((-0.0586390200443328, 0.07739833238565821, 0.09983049792894542),
+     (-3.139847324337799, -1.2126988639088123, 1.5769760008678002, -0.05151541793344916, 1.3630203664623128,
+      -1.0554416733102512)),
+    ((-0.11524887476157222, 0.06735656146330907, 0.2697013901690686),
+     (-2.9515007639085113, -1.8849555921538759, 1.5192494023075658, 3.020034924130721, -1.0843080783821084,
+      2.7319066687979054)),
+)  # fmt: skip
+
+
+@pytest.mark.parametrize(("position", "seed"), WAIST_ON_ITS_LIMIT)
+def test_a_wrapping_joint_on_its_limit_is_held_while_sliding_to_the_nearest(position, seed):
+    arm = wx250s()
+    seed = np.array(seed)
+    pose = np.eye(4)
+    pose[:3, 3] = position
+    reference = slsqp_nearest(arm, pose, "position", seed)
+    result = arm.ik(position, seed=seed)
+    assert result.success and reference is not None
+    assert result.q[0] <= arm.lower[0] + 1e-3  # on its limit, as SLSQP's
+    assert weighted_distance(arm, result.q, seed) <= weighted_distance(arm, reference, seed) + SLACK
+
+
 class KeepWaistBelow:
     """A caller's inequality: waist ≤ bound (as a clearance would be: value ≥ 0 where allowed)."""
 
