@@ -13,12 +13,20 @@ skips the exact distance of every pair that cannot matter:
   (capsule–capsule: ``segment_parameters``' clamps; capsule–box: a face bound, then the root of
   the piecewise linear derivative, as ``segment_box_distances``; half-spaces: the lowest point):
   a column left with its bound cannot be the least, nor tie with it, so the value and the column
-  are those of the exhaustive evaluation;
+  are those of the exhaustive evaluation. The box columns, whose exact distance costs most, wait
+  until the others' visit is over: every one whose bound is not above the least so far is then
+  visited in turn, and by then that least is low enough for the face gap to spare most of them;
 - for ``distances`` up to a cutoff, a column whose bound is above the cutoff keeps that bound.
 
 A capsule core that meets a box has an overlap depth from the separating-axis theorem, and two
 boxes closer than the threshold need the batched polytope kernel: those rare cases go back to the
-batched kernels (``ShapeLayout``). Farther boxes keep the gap along a face normal, a lower bound.
+batched kernels (``ShapeLayout``), as does a configuration whose bounds are not all finite (a NaN
+joint value: the batch's answer is NaN). Farther boxes keep the gap along a face normal, a lower bound.
+
+Every step is written for the interpreter: the bounds are one list of floats in column order
+(sorted by a key, not as tuples), the static shapes' midpoints are placed once, a world direction
+or a box's axes are turned only for a column whose exact distance is taken, and a segment's
+squared length is its constant local one.
 """
 
 from __future__ import annotations
@@ -30,6 +38,7 @@ from armd.collision.layout import BOX_BOX, BOX_PLANE, CAPSULES, SEGMENT_BOX, SEG
 
 Frames = list[tuple[float, ...]]  # per chain frame its [R | p], 12 floats row by row (``UnrolledChain.frame_entries``)
 Point = tuple[float, float, float]
+Turned = list  # per configuration: each virtual segment's world direction, then each box's unit axes (None: not yet)
 
 
 class NeedsBatch(Exception):
@@ -41,8 +50,9 @@ def _clamp(x: float) -> float:
     return 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
 
 
-def segment_distance(middle_a: Point, d1: Point, middle_b: Point, d2: Point) -> float:
-    """Distance of two segments given by their midpoints and directions: ``segment_parameters``' clamps on floats.
+def segment_distance(middle_a: Point, d1: Point, a: float, middle_b: Point, d2: Point, e: float) -> float:
+    """Distance of two segments given by their midpoints, directions and squared lengths a = d1·d1, e = d2·d2:
+    ``segment_parameters``' clamps on floats.
 
     The segments are m1 + (s − ½) d1 and m2 + (t − ½) d2 for s, t ∈ [0, 1].
     """
@@ -51,8 +61,6 @@ def segment_distance(middle_a: Point, d1: Point, middle_b: Point, d2: Point) -> 
     rx = middle_a[0] - middle_b[0] - 0.5 * (ax - bx)  # r = p1 − p2, the starts' difference
     ry = middle_a[1] - middle_b[1] - 0.5 * (ay - by)
     rz = middle_a[2] - middle_b[2] - 0.5 * (az - bz)
-    a = ax * ax + ay * ay + az * az
-    e = bx * bx + by * by + bz * bz
     b = ax * bx + ay * by + az * bz
     c = ax * rx + ay * ry + az * rz
     f = bx * rx + by * ry + bz * rz
@@ -117,6 +125,20 @@ def box_faces_bound(
     return widest
 
 
+def _place(frame: tuple[float, ...], local: Point) -> Point:
+    """A point given in a frame placed in the world (the frame as 12 floats [R | p], row by row)."""
+    r00, r01, r02, px, r10, r11, r12, py, r20, r21, r22, pz = frame
+    x, y, z = local
+    return r00 * x + r01 * y + r02 * z + px, r10 * x + r11 * y + r12 * z + py, r20 * x + r21 * y + r22 * z + pz
+
+
+def _turn(frame: tuple[float, ...], local: Point) -> Point:
+    """A direction given in a frame turned into the world by the frame's rotation (12 floats [R | p])."""
+    r00, r01, r02, _, r10, r11, r12, _, r20, r21, r22, _ = frame
+    x, y, z = local
+    return r00 * x + r01 * y + r02 * z, r10 * x + r11 * y + r12 * z, r20 * x + r21 * y + r22 * z
+
+
 class SingleLayout:
     """``ShapeLayout``'s shapes and columns for one configuration on floats (see the module doc).
 
@@ -127,92 +149,134 @@ class SingleLayout:
 
     def __init__(self, layout: ShapeLayout, base: tuple[float, ...]) -> None:
         local, carrier = layout.local, layout.carrier.tolist()
-        middle = local[layout.start, :3] + 0.5 * local[layout.direction, :3]
-        self._middle = [(carrier[k], *m) for k, m in zip(layout.start.tolist(), middle.tolist(), strict=True)]
-        self._direction = [(carrier[k], *local[k, :3].tolist()) for k in layout.direction.tolist()]
-        self._axes = [[(carrier[k], *local[k, :3].tolist()) for k in axes] for axes in layout.axes.tolist()]
         first_box = len(layout.radius) - len(layout.half)  # the boxes' bounding capsules close the virtual segments
-        sphere = layout.sphere.tolist()
-        self._radius = layout.radius.tolist()
+        # Virtual segments in slots: the moving ones first, then the static ones (on the chain's constant base
+        # frame ``base``, frame 0), whose midpoints and directions are placed once here.
+        frame_of = [carrier[k] for k in layout.start.tolist()]
+        slots = sorted(range(len(frame_of)), key=lambda k: frame_of[k] == 0)  # stable: the moving ones first
+        slot = {segment: index for index, segment in enumerate(slots)}
+        middle = (local[layout.start, :3] + 0.5 * local[layout.direction, :3]).tolist()
+        direction = local[layout.direction, :3].tolist()
+        radius, sphere = layout.radius.tolist(), layout.sphere.tolist()
+        self._carrier = [frame_of[k] for k in slots]
+        middles: list[Point] = [tuple(middle[k]) for k in slots]
+        self._direction: list[Point] = [tuple(direction[k]) for k in slots]
+        self._length2 = [x * x + y * y + z * z for x, y, z in self._direction]  # |d|², kept by a rotation
+        self._radius = [radius[k] for k in slots]
+        moving = sum(frame != 0 for frame in frame_of)
+        self._moving_carrier, self._moving_middle = self._carrier[:moving], middles[:moving]
+        self._static_middles = [_place(base, m) for m in middles[moving:]]
+        self._axes = [[(carrier[k], tuple(local[k, :3].tolist())) for k in axes] for axes in layout.axes.tolist()]
         self._half = [tuple(h) for h in layout.half.tolist()]
-        self._box_segment = [first_box + box for box in range(len(layout.half))]
+        self._box_segment = [slot[first_box + box] for box in range(len(layout.half))]
         planes = [(tuple(n), float(c)) for n, c in zip(layout.normals.tolist(), layout.offsets.tolist(), strict=True)]
         self._planes = planes
-        # The static bodies ride on the chain's constant base frame (``base``, 12 floats): their directions and
-        # box axes are turned once here (keys as in ``_rotated`` and ``_unit_axes``).
-        self._static: dict[int, Point | list[Point]] = {}
-        constant = [base]
-        for segment, (carrier, _, _, _) in enumerate(self._direction):
-            if carrier == 0:
-                _rotated(constant, self._direction, self._static, segment)
-        for box, axes in enumerate(self._axes):
-            if all(carrier == 0 for carrier, _, _, _ in axes):
-                self._unit_axes(constant, box, self._static)
+        kinds = layout.kind.tolist()
+        # Per column (kind, a, b): a capsule's index is its slot; a box's and a half-space's their own index.
         self._columns: list[tuple[int, int, int]] = [
-            (kind, a, b) for kind, (a, b, _) in zip(layout.kind.tolist(), layout.rows.tolist(), strict=True)
+            (kind, slot[a] if kind in (CAPSULES, SEGMENT_BOX, SEGMENT_PLANE) else a, slot[b] if kind == CAPSULES else b)
+            for kind, (a, b, _) in zip(kinds, layout.rows.tolist(), strict=True)
         ]
-        # Bounds per column: (column, segment a, segment b, ρ_a + ρ_b) for shape pairs, (column, segment,
-        # normal, offset + ρ) for a half-space (n·c − ρ − offset bounds the lowest point from below).
-        self._pair_bounds: list[tuple[int, int, int, float]] = []
-        self._plane_bounds: list[tuple[int, int, float, float, float, float]] = []
-        for column, (kind, a, b) in enumerate(self._columns):
+        self._order = range(len(self._columns))
+        self._boxed = [kind in (BOX_BOX, SEGMENT_BOX) for kind in kinds]  # an exact that a face gap can spare
+        # Bounds per column, the shape pairs' first (their kinds come first in column order): (slot a, slot b,
+        # ρ_a + ρ_b), then the half-spaces' (slot, (n_x, n_y, n_z, offset + ρ)): n·c − ρ − offset bounds the
+        # lowest point from below.
+        pairs = sum(kind not in (SEGMENT_PLANE, BOX_PLANE) for kind in kinds)
+        if any(kind in (SEGMENT_PLANE, BOX_PLANE) for kind in kinds[:pairs]):
+            raise ValueError("the layout's half-space columns must follow its shape-pair columns")
+        self._pair_bounds: list[tuple[int, int, float]] = []
+        self._plane_segment: list[int] = []
+        self._plane_floor: list[tuple[float, float, float, float]] = []
+        for kind, (a, b, _) in zip(kinds, layout.rows.tolist(), strict=True):
             if kind in (SEGMENT_PLANE, BOX_PLANE):
                 segment = a if kind == SEGMENT_PLANE else first_box + a
                 (nx, ny, nz), offset = planes[b]
-                self._plane_bounds.append((column, segment, nx, ny, nz, offset + sphere[segment]))
+                self._plane_segment.append(slot[segment])
+                self._plane_floor.append((nx, ny, nz, offset + sphere[segment]))
                 continue
             if kind == BOX_BOX:
                 a, b = first_box + a, first_box + b
             elif kind == SEGMENT_BOX:
                 b = first_box + b
-            self._pair_bounds.append((column, a, b, sphere[a] + sphere[b]))
+            self._pair_bounds.append((slot[a], slot[b], sphere[a] + sphere[b]))
+        # A static direction, or a static box's axes, is turned once here too.
+        self._turned: Turned = [None] * (len(slots) + len(self._half))
+        for index in range(moving, len(slots)):
+            self._turned[index] = _turn(base, self._direction[index])
+        for box, axes in enumerate(self._axes):
+            if all(frame == 0 for frame, _ in axes):
+                self._turned[len(slots) + box] = self._turn_axes([base], box)
 
-    # -- per column -----------------------------------------------------------------------------
+    # -- per configuration ------------------------------------------------------------------------
 
-    def _bounds(self, middles: list[Point]) -> list[tuple[float, int]]:
-        """(lower bound, column) of every column, from the bounding spheres at their world ``middles``."""
+    def _middles(self, frames: Frames) -> list[Point]:
+        """Every virtual segment's midpoint in the world, by slot."""
+        return [
+            (r00 * x + r01 * y + r02 * z + px, r10 * x + r11 * y + r12 * z + py, r20 * x + r21 * y + r22 * z + pz)
+            for (r00, r01, r02, px, r10, r11, r12, py, r20, r21, r22, pz), (x, y, z) in zip(
+                map(frames.__getitem__, self._moving_carrier), self._moving_middle, strict=True
+            )
+        ] + self._static_middles  # fmt: skip  (``_place`` written out: a call per point costs more than its arithmetic)
+
+    def _bounds(self, middles: list[Point]) -> list[float]:
+        """Every column's lower bound, in column order, from the bounding spheres at their world ``middles``."""
         dist = math.dist
-        bounds = [(dist(middles[a], middles[b]) - reach, column) for column, a, b, reach in self._pair_bounds]
-        for column, segment, nx, ny, nz, floor in self._plane_bounds:
-            c = middles[segment]
-            bounds.append((nx * c[0] + ny * c[1] + nz * c[2] - floor, column))
+        bounds = [dist(middles[a], middles[b]) - reach for a, b, reach in self._pair_bounds]
+        bounds += [
+            nx * x + ny * y + nz * z - floor
+            for (x, y, z), (nx, ny, nz, floor) in zip(
+                map(middles.__getitem__, self._plane_segment), self._plane_floor, strict=True
+            )
+        ]
         return bounds
 
-    def _exact(self, column: int, frames: Frames, middles: list[Point], directions: dict, threshold: float) -> float:
+    def _direction_of(self, frames: Frames, turned: Turned, segment: int) -> Point:
+        """Virtual segment ``segment``'s direction in the world, turned once per configuration (kept in ``turned``)."""
+        found = turned[segment]
+        if found is None:
+            found = turned[segment] = _turn(frames[self._carrier[segment]], self._direction[segment])
+        return found
+
+    def _unit_axes(self, frames: Frames, turned: Turned, box: int) -> list[Point]:
+        """Box ``box``'s unit axes in the world, turned once per configuration (kept in ``turned``)."""
+        key = len(self._direction) + box
+        found = turned[key]
+        if found is None:
+            found = turned[key] = self._turn_axes(frames, box)
+        return found
+
+    def _turn_axes(self, frames: Frames, box: int) -> list[Point]:
+        """Box ``box``'s unit axes in the world."""
+        return [
+            (x / h, y / h, z / h) for (x, y, z), h in zip(self._box_axes(frames, box), self._half[box], strict=True)
+        ]
+
+    def _box_axes(self, frames: Frames, box: int) -> list[Point]:
+        """Box ``box``'s half-axes in the world."""
+        return [_turn(frames[frame], axis) for frame, axis in self._axes[box]]
+
+    def _exact(self, column: int, frames: Frames, middles: list[Point], turned: Turned, threshold: float) -> float:
         """A column's exact signed distance, or a lower bound of it above ``threshold``.
 
         NeedsBatch where the exact one takes an overlap depth (a core inside a box, a box pair).
         """
         kind, a, b = self._columns[column]
         if kind == CAPSULES:
-            d1, d2 = _rotated(frames, self._direction, directions, a), _rotated(frames, self._direction, directions, b)
-            core = segment_distance(middles[a], d1, middles[b], d2)
+            d1, d2 = self._direction_of(frames, turned, a), self._direction_of(frames, turned, b)
+            core = segment_distance(middles[a], d1, self._length2[a], middles[b], d2, self._length2[b])
             return core - self._radius[a] - self._radius[b]
         if kind == SEGMENT_PLANE:
-            d, c, ((nx, ny, nz), offset) = _rotated(frames, self._direction, directions, a), middles[a], self._planes[b]
-            lowest = nx * c[0] + ny * c[1] + nz * c[2] - 0.5 * abs(nx * d[0] + ny * d[1] + nz * d[2])
+            (dx, dy, dz), (x, y, z) = self._direction_of(frames, turned, a), middles[a]
+            (nx, ny, nz), offset = self._planes[b]
+            lowest = nx * x + ny * y + nz * z - 0.5 * abs(nx * dx + ny * dy + nz * dz)
             return lowest - offset - self._radius[a]
         if kind == BOX_PLANE:
-            c, ((nx, ny, nz), offset) = middles[self._box_segment[a]], self._planes[b]
-            spread = sum(abs(nx * u[0] + ny * u[1] + nz * u[2]) for u in self._box_axes(frames, a))
-            return nx * c[0] + ny * c[1] + nz * c[2] - spread - offset
+            (x, y, z), ((nx, ny, nz), offset) = middles[self._box_segment[a]], self._planes[b]
+            spread = sum(abs(nx * ux + ny * uy + nz * uz) for ux, uy, uz in self._box_axes(frames, a))
+            return nx * x + ny * y + nz * z - spread - offset
         if kind == SEGMENT_BOX:
-            d, (hx, hy, hz) = _rotated(frames, self._direction, directions, a), self._half[b]
-            m, c = middles[a], middles[self._box_segment[b]]
-            r = (m[0] - 0.5 * d[0] - c[0], m[1] - 0.5 * d[1] - c[1], m[2] - 0.5 * d[2] - c[2])  # start − centre
-            u, w, n = self._unit_axes(frames, b, directions)
-            x, y, z = _dot(u, r), _dot(w, r), _dot(n, r)  # the start and the direction in the box's frame
-            vx, vy, vz = _dot(u, d), _dot(w, d), _dot(n, d)
-            bound = max(
-                abs(x + 0.5 * vx) - 0.5 * abs(vx) - hx, abs(y + 0.5 * vy) - 0.5 * abs(vy) - hy,
-                abs(z + 0.5 * vz) - 0.5 * abs(vz) - hz,
-            ) - self._radius[a]  # fmt: skip
-            if bound > threshold:
-                return bound  # the widest gap along a face normal (a projection shortens every distance)
-            apart = segment_box_distance((x, y, z), (vx, vy, vz), (hx, hy, hz))
-            if apart <= TOUCHING:
-                raise NeedsBatch  # the core meets (or touches) the box: its depth is the separating-axis theorem's
-            return apart - self._radius[a]
+            return self._segment_box(a, b, frames, middles, turned, threshold)
         # box–box: a face axis's gap bounds the distance from below (``box_faces_bound``); near, the batched kernel
         first, second = self._box_segment[a], self._box_segment[b]
         bound = box_faces_bound(
@@ -223,76 +287,64 @@ class SingleLayout:
             return bound
         raise NeedsBatch
 
-    def _unit_axes(self, frames: Frames, box: int, done: dict) -> list[Point]:
-        """Box ``box``'s unit axes in the world, turned once per configuration (kept in ``done`` under −1 − box)."""
-        found = done.get(-1 - box)
-        if found is None:
-            found = done[-1 - box] = [
-                (x / h, y / h, z / h) for (x, y, z), h in zip(self._box_axes(frames, box), self._half[box], strict=True)
-            ]
-        return found
-
-    def _box_axes(self, frames: Frames, box: int) -> list[Point]:
-        """Box ``box``'s half-axes in the world."""
-        return [_rotate(frames[carrier], x, y, z) for carrier, x, y, z in self._axes[box]]
-
-    def _middles(self, frames: Frames) -> list[Point]:
-        """Every virtual segment's midpoint in the world."""
-        return [
-            (f[0] * x + f[1] * y + f[2] * z + f[3], f[4] * x + f[5] * y + f[6] * z + f[7],
-             f[8] * x + f[9] * y + f[10] * z + f[11])
-            for f, x, y, z in ((frames[carrier], x, y, z) for carrier, x, y, z in self._middle)
-        ]  # fmt: skip
+    def _segment_box(
+        self, segment: int, box: int, frames: Frames, middles: list[Point], turned: Turned, threshold: float
+    ) -> float:
+        """A capsule's exact distance to a box, or the widest gap along a face normal where that is above
+        ``threshold`` (a projection shortens every distance). NeedsBatch where the core meets the box."""
+        dx, dy, dz = self._direction_of(frames, turned, segment)
+        (mx, my, mz), (cx, cy, cz) = middles[segment], middles[self._box_segment[box]]
+        rx, ry, rz = mx - cx, my - cy, mz - cz  # the midpoint from the centre
+        (ux, uy, uz), (wx, wy, wz), (nx, ny, nz) = self._unit_axes(frames, turned, box)
+        vx, vy, vz = ux * dx + uy * dy + uz * dz, wx * dx + wy * dy + wz * dz, nx * dx + ny * dy + nz * dz
+        x, y, z = ux * rx + uy * ry + uz * rz, wx * rx + wy * ry + wz * rz, nx * rx + ny * ry + nz * rz
+        hx, hy, hz = self._half[box]
+        radius = self._radius[segment]
+        bound = max(abs(x) - 0.5 * abs(vx) - hx, abs(y) - 0.5 * abs(vy) - hy, abs(z) - 0.5 * abs(vz) - hz) - radius
+        if bound > threshold:
+            return bound
+        apart = segment_box_distance((x - 0.5 * vx, y - 0.5 * vy, z - 0.5 * vz), (vx, vy, vz), (hx, hy, hz))
+        if apart <= TOUCHING:
+            raise NeedsBatch  # the core meets (or touches) the box: its depth is the separating-axis theorem's
+        return apart - radius
 
     # -- queries --------------------------------------------------------------------------------
 
     def clearance(self, frames: Frames) -> tuple[float, int] | None:
         """The least signed distance over the columns and its column (the lowest one of a tie); None: use the batch."""
         middles = self._middles(frames)
-        directions = self._static.copy()
-        best, where = math.inf, -1
         bounds = self._bounds(middles)
-        bounds.sort()
+        if not math.isfinite(sum(bounds)):
+            return None  # a NaN joint value: the batch's NaN answer
+        turned = self._turned.copy()
+        best, where = math.inf, -1
+        boxed, deferred = self._boxed, list[int]()
         try:
-            for bound, column in bounds:
-                if bound > best:
-                    break
-                value = self._exact(column, frames, middles, directions, best)
-                if value < best or (value == best and column < where):
-                    best, where = value, column
+            # By increasing bound; a box column waits for the others' least, which its face gap then often beats.
+            for visits, defer in ((sorted(self._order, key=bounds.__getitem__), True), (deferred, False)):
+                for column in visits:
+                    if bounds[column] > best:
+                        break
+                    if defer and boxed[column]:
+                        deferred.append(column)
+                        continue
+                    value = self._exact(column, frames, middles, turned, best)
+                    if value < best or (value == best and column < where):
+                        best, where = value, column
         except NeedsBatch:
             return None
-        return (best, where) if where >= 0 else None  # none at all compared (NaN): the batch's NaN answers
+        return best, where
 
     def distances(self, frames: Frames, cutoff: float) -> list[float] | None:
         """Every column's signed distance, exact up to ``cutoff`` (farther: a lower bound above it).
 
         None: a column needs the batched kernels."""
         middles = self._middles(frames)
-        directions = self._static.copy()
-        out = [0.0] * len(self._columns)
+        turned = self._turned.copy()
         try:
-            for bound, column in self._bounds(middles):
-                out[column] = bound if bound > cutoff else self._exact(column, frames, middles, directions, cutoff)
+            return [
+                bound if bound > cutoff else self._exact(column, frames, middles, turned, cutoff)
+                for column, bound in enumerate(self._bounds(middles))
+            ]
         except NeedsBatch:
             return None
-        return out
-
-
-def _rotate(f: tuple[float, ...], x: float, y: float, z: float) -> Point:
-    """A direction (x, y, z) turned by the frame f's rotation."""
-    return f[0] * x + f[1] * y + f[2] * z, f[4] * x + f[5] * y + f[6] * z, f[8] * x + f[9] * y + f[10] * z
-
-
-def _rotated(frames: Frames, local: list, done: dict, segment: int) -> Point:
-    """Virtual segment ``segment``'s direction in the world, turned once per configuration (kept in ``done``)."""
-    found = done.get(segment)
-    if found is None:
-        carrier, x, y, z = local[segment]
-        found = done[segment] = _rotate(frames[carrier], x, y, z)
-    return found
-
-
-def _dot(u: Point, v: Point) -> float:
-    """u·v."""
-    return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]

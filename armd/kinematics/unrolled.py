@@ -62,8 +62,10 @@ class UnrolledChain:
             if is_revolute and nonzero.size == 1 and abs(axis[nonzero[0]]) == 1.0:
                 coordinate, sign = int(nonzero[0]), float(axis[nonzero[0]])
             kind = ("x", "y", "z")[coordinate] if coordinate >= 0 else ("axis" if is_revolute else "slide")
+            shift = np.flatnonzero(origin[:3, 3])
+            along = int(shift[0]) if shift.size == 1 else -1  # the offset runs along one axis: one column moves p
             self._steps.append(
-                (kind, constant, tuple(float(v) for v in origin[:3, 3]), tuple(float(v) for v in axis), sign)
+                (kind, constant, tuple(float(v) for v in origin[:3, 3]), along, tuple(float(v) for v in axis), sign)
             )
         self._tool_rotation = (
             None if np.allclose(tool_rotation, np.eye(3), rtol=0, atol=_EXACT) else _matrix9(tool_rotation)
@@ -122,7 +124,8 @@ class UnrolledChain:
     def axes_and_origins(self, q: np.ndarray) -> list[tuple[float, float, float, float, float, float]]:
         """Per joint of q (dof,), its world axis and origin: (ax, ay, az, ox, oy, oz); a prismatic
         joint's origin after its own slide, as ``Chain.pose`` gives it."""
-        _, _, joints = self._joints(q.tolist(), math.sin, math.cos)
+        joints: list[tuple] = []
+        self._joints(q.tolist(), math.sin, math.cos, joints=joints)
         return [(zx, zy, zz, *origin) for zx, zy, zz, origin, _ in joints]
 
     def _walk(self, values, sin, cos, frames=None, jacobian=True):
@@ -131,7 +134,10 @@ class UnrolledChain:
         ``frames``: if given, each frame's [R | p] is appended to it as 12 entries, row by row (see ``frames``).
         ``jacobian``: False leaves the Jacobian's columns out (empty), for the frames alone.
         """
-        (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz), joints = self._joints(values, sin, cos, frames)
+        joints: list[tuple] = []
+        (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz) = self._joints(
+            values, sin, cos, frames, joints if jacobian else None
+        )
         tx, ty, tz = self._tool_position
         px, py, pz = (
             px + r00 * tx + r01 * ty + r02 * tz,
@@ -139,35 +145,42 @@ class UnrolledChain:
             pz + r20 * tx + r21 * ty + r22 * tz,
         )
         columns = []
-        for zx, zy, zz, origin, slide in joints if jacobian else ():
+        for zx, zy, zz, origin, slide in joints:
             if slide:
                 zero = 0.0 * zx
                 columns.append((zx, zy, zz, zero, zero, zero))
                 continue
             lx, ly, lz = px - origin[0], py - origin[1], pz - origin[2]
             columns.append((zy * lz - zz * ly, zz * lx - zx * lz, zx * ly - zy * lx, zx, zy, zz))
-        rotation = (r00, r01, r02, r10, r11, r12, r20, r21, r22)
         if self._tool_rotation is not None:
-            rotation = _product(rotation, self._tool_rotation)
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = _product(
+                (r00, r01, r02, r10, r11, r12, r20, r21, r22), self._tool_rotation
+            )
         if frames is not None:
-            frames.append((*rotation[:3], px, *rotation[3:6], py, *rotation[6:], pz))
-        return rotation, (px, py, pz), columns
+            frames.append((r00, r01, r02, px, r10, r11, r12, py, r20, r21, r22, pz))
+        return (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz), columns
 
-    def _joints(self, values, sin, cos, frames=None):
-        """The walk up to the last joint's frame: its rotation (nine entries) and position, and per
-        joint (axis x, y, z, origin, whether it slides); the base's and each joint's frame go to
-        ``frames`` if given (see ``_walk``)."""
+    def _joints(self, values, sin, cos, frames=None, joints=None):
+        """The walk up to the last joint's frame: its rotation (nine entries) and position. Per joint
+        (axis x, y, z, origin, whether it slides) goes to ``joints`` and the base's and each joint's
+        frame to ``frames``, each if given (see ``_walk``)."""
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._base_rotation
         px, py, pz = self._base_position
         if frames is not None:
             frames.append((r00, r01, r02, px, r10, r11, r12, py, r20, r21, r22, pz))
-        joints = []
-        for (kind, constant, offset, axis, sign), value in zip(self._steps, values, strict=True):
+        for (kind, constant, offset, along, axis, sign), value in zip(self._steps, values, strict=True):
             ox, oy, oz = offset
             # New objects, never in-place: for a batch the arrays are kept as the joint origins.
-            px = px + r00 * ox + r01 * oy + r02 * oz
-            py = py + r10 * ox + r11 * oy + r12 * oz
-            pz = pz + r20 * ox + r21 * oy + r22 * oz
+            if along == 0:
+                px, py, pz = px + r00 * ox, py + r10 * ox, pz + r20 * ox
+            elif along == 1:
+                px, py, pz = px + r01 * oy, py + r11 * oy, pz + r21 * oy
+            elif along == 2:
+                px, py, pz = px + r02 * oz, py + r12 * oz, pz + r22 * oz
+            else:
+                px = px + r00 * ox + r01 * oy + r02 * oz
+                py = py + r10 * ox + r11 * oy + r12 * oz
+                pz = pz + r20 * ox + r21 * oy + r22 * oz
             if constant is not None:
                 r00, r01, r02, r10, r11, r12, r20, r21, r22 = _product(
                     (r00, r01, r02, r10, r11, r12, r20, r21, r22), constant
@@ -180,7 +193,8 @@ class UnrolledChain:
                     r20 * ax + r21 * ay + r22 * az,
                 )
                 px, py, pz = px + zx * value, py + zy * value, pz + zz * value
-                joints.append((zx, zy, zz, (px, py, pz), True))
+                if joints is not None:
+                    joints.append((zx, zy, zz, (px, py, pz), True))
                 if frames is not None:
                     frames.append((r00, r01, r02, px, r10, r11, r12, py, r20, r21, r22, pz))
                 continue
@@ -216,10 +230,11 @@ class UnrolledChain:
                 r00, r01, r02, r10, r11, r12, r20, r21, r22 = _product(
                     (r00, r01, r02, r10, r11, r12, r20, r21, r22), motion
                 )
-            joints.append((zx, zy, zz, (px, py, pz), False))
+            if joints is not None:
+                joints.append((zx, zy, zz, (px, py, pz), False))
             if frames is not None:
                 frames.append((r00, r01, r02, px, r10, r11, r12, py, r20, r21, r22, pz))
-        return (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz), joints
+        return (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz)
 
     def pose_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Tool rotation (3, 3), position (3,) and geometric Jacobian (6, dof), linear rows first."""
