@@ -129,3 +129,13 @@ def test_a_configuration_with_nan_is_never_free() -> None:
     for q in (np.full((1, 6), np.nan), np.array([[0.0, np.nan, 0.0, 0.0, 0.0, 0.0]])):
         assert not model.clearance(q).value[0] >= 0.0
         assert not np.all(model.distances(q) >= model.margin)
+
+
+def test_a_nan_in_any_joint_is_never_free() -> None:
+    # A NaN in a late joint leaves the shapes before it finite: the least of those is no clearance.
+    model = _model("wx250s")
+    for joint in range(6):
+        q = np.zeros((1, 6))
+        q[0, joint] = np.nan
+        assert not model.clearance(q).value[0] >= 0.0, joint
+        assert np.isnan(model.clearance(np.repeat(q, 9, axis=0)).value).all(), joint

@@ -116,3 +116,23 @@ def test_unrolled_chain_agrees_with_the_layered_fk_for_every_joint_kind():
     for q, rotation, position, jacobian in zip(qs, rotations, positions, jacobians, strict=True):
         for single, batched in zip(arm.chain.pose_and_jacobian(q), (rotation, position, jacobian), strict=True):
             assert np.allclose(single, batched)
+
+
+def test_origins_offset_along_one_axis_place_every_frame_as_the_layered_fk():
+    # The walk's short cut for an offset along one axis (x, y or z, either sign, with and without a tilted
+    # origin, before a revolute or a prismatic joint) against the layered chain, for the floats and a batch.
+    joints = (
+        revolute("x", xyz=(0.1, 0.0, 0.0), axis=(0, 0, 1)),
+        revolute("y", xyz=(0.0, -0.07, 0.0), axis=(0, 1, 0), rpy=(0.3, 0.0, -0.2)),
+        revolute("z", xyz=(0.0, 0.0, 0.12), axis=(1, 0, 0)),
+        prismatic("slide", xyz=(0.0, 0.05, 0.0), axis=(0, 0, 1), lower=-0.1, upper=0.1),
+        revolute("skew", xyz=(-0.04, 0.0, 0.0), axis=(0.0, 0.6, 0.8)),
+        revolute("none", axis=(0, 1, 0)),
+    )
+    arm = Arm(ArmSpec("offsets", joints, tool=ToolSpec(origin=Origin((0.0, 0.0, 0.03)))))
+    qs = np.random.default_rng(9).uniform(arm.lower, arm.upper, size=(20, arm.dof))
+    layered = arm.chain.joint_frames(qs)[:, :, :3, :]  # (N, frames, 3, 4)
+    assert np.allclose(arm.chain.unrolled.frames(qs).transpose(3, 0, 1, 2), layered, atol=1e-12)
+    for q, expected in zip(qs, layered, strict=True):
+        entries = np.array(arm.chain.unrolled.frame_entries(q.tolist())).reshape(-1, 3, 4)
+        assert np.allclose(entries, expected, atol=1e-12)
