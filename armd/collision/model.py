@@ -133,6 +133,7 @@ class CollisionModel:
         self.layout = ShapeLayout(shapes.segments, shapes.boxes, self._frame, groups, planes, base)
         self._single = SingleLayout(self.layout, self.chain.unrolled.frame_entries([0.0] * spec.dof)[0])
         self._owner = self.layout.owner.tolist()  # each column's checked pair, as plain ints for one configuration
+        self._frame_entries = self.chain.unrolled.frame_entries  # one configuration's frames on floats
         self._reach = self._link_reach()
         self._pair_reach = self._pair_reaches()
         self._order = np.argsort(self.layout.owner, kind="stable")
@@ -207,13 +208,14 @@ class CollisionModel:
 
     def clearance(self, q: np.ndarray) -> Clearance:
         """d(q) = least signed distance − margin (N,) and the closest pair's index, for q (N, dof)."""
-        q = np.atleast_2d(np.asarray(q, dtype=float))
+        q = np.asarray(q, dtype=float)
+        if q.ndim != 2:  # (atleast_2d alone costs a streamed check's configuration about a microsecond)
+            q = np.atleast_2d(q)
         if not self.pairs:
             return Clearance(np.full(q.shape[0], np.inf), np.full(q.shape[0], -1))
         if q.shape[0] <= ONE_BY_ONE:
             least = [self._one_clearance(row) for row in q.tolist()]
-            owner = self._owner
-            return Clearance(np.array([v - self.margin for v, _ in least]), np.array([owner[c] for _, c in least]))
+            return Clearance(np.array([value for value, _ in least]), np.array([pair for _, pair in least]))
         value, pair = np.empty(q.shape[0]), np.empty(q.shape[0], dtype=int)
         for rows, distance in self._shape_distances(q):
             closest = np.argmin(distance, axis=0)
@@ -222,17 +224,17 @@ class CollisionModel:
         return Clearance(value, pair)
 
     def _one_clearance(self, q: list[float]) -> tuple[float, int]:
-        """The least signed distance of one configuration (dof floats) and its column, on floats where it can."""
-        found = self._single.clearance(self.chain.unrolled.frame_entries(q))
-        if found is not None:
-            return found
-        distance = self._one_batched(q, None)
-        closest = int(np.argmin(distance))
-        return float(distance[closest]), closest
+        """d(q) of one configuration (dof floats) and its closest pair, on floats where it can."""
+        found = self._single.clearance(self._frame_entries(q))
+        if found is None:
+            distance = self._one_batched(q, None)
+            closest = int(np.argmin(distance))
+            found = float(distance[closest]), closest
+        return found[0] - self.margin, self._owner[found[1]]
 
     def _one_distances(self, q: list[float], cutoff: float) -> list[float] | np.ndarray:
         """Each column's signed distance at one configuration (dof,), exact up to ``cutoff`` (floats where it can)."""
-        found = self._single.distances(self.chain.unrolled.frame_entries(q), cutoff)
+        found = self._single.distances(self._frame_entries(q), cutoff)
         return self._one_batched(q, cutoff) if found is None else found
 
     def _one_batched(self, q: list[float], cutoff: float | None) -> np.ndarray:
