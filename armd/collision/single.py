@@ -38,7 +38,8 @@ from armd.collision.layout import BOX_BOX, BOX_PLANE, CAPSULES, SEGMENT_BOX, SEG
 
 Frames = list[tuple[float, ...]]  # per chain frame its [R | p], 12 floats row by row (``UnrolledChain.frame_entries``)
 Point = tuple[float, float, float]
-Turned = list  # per configuration: each virtual segment's world direction, then each box's unit axes (None: not yet)
+Turned = list  # per configuration: each virtual segment's world direction, then each box's unit axes (None: not yet;
+# a turned one is a non-empty tuple or list, so ``turned[k] or ...`` turns it only once)
 
 
 class NeedsBatch(Exception):
@@ -66,9 +67,13 @@ def segment_distance(middle_a: Point, d1: Point, a: float, middle_b: Point, d2: 
     f = bx * rx + by * ry + bz * rz
     ae = a * e
     denominator = ae - b * b
-    s = _clamp((b * f - c * e) / denominator) if denominator > PARALLEL * ae and denominator > SHORTEST else 0.0
-    t = _clamp((b * s + f) / e) if e > SHORTEST else 0.0
-    s = _clamp((b * t - c) / a) if a > SHORTEST else 0.0
+    # The clamps into [0, 1] written out: this runs for most columns that get an exact distance.
+    s = (b * f - c * e) / denominator if denominator > PARALLEL * ae and denominator > SHORTEST else 0.0
+    s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+    t = (b * s + f) / e if e > SHORTEST else 0.0
+    t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+    s = (b * t - c) / a if a > SHORTEST else 0.0
+    s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
     gx, gy, gz = rx + s * ax - t * bx, ry + s * ay - t * by, rz + s * az - t * bz
     return math.sqrt(gx * gx + gy * gy + gz * gz)
 
@@ -231,11 +236,10 @@ class SingleLayout:
         ]
         return bounds
 
-    def _direction_of(self, frames: Frames, turned: Turned, segment: int) -> Point:
-        """Virtual segment ``segment``'s direction in the world, turned once per configuration (kept in ``turned``)."""
-        found = turned[segment]
-        if found is None:
-            found = turned[segment] = _turn(frames[self._carrier[segment]], self._direction[segment])
+    def _turn_direction(self, frames: Frames, turned: Turned, segment: int) -> Point:
+        """Virtual segment ``segment``'s direction in the world, kept in ``turned`` for the configuration's other
+        columns (callers look there first: ``turned[segment] or self._turn_direction(...)``)."""
+        found = turned[segment] = _turn(frames[self._carrier[segment]], self._direction[segment])
         return found
 
     def _unit_axes(self, frames: Frames, turned: Turned, box: int) -> list[Point]:
@@ -263,11 +267,12 @@ class SingleLayout:
         """
         kind, a, b = self._columns[column]
         if kind == CAPSULES:
-            d1, d2 = self._direction_of(frames, turned, a), self._direction_of(frames, turned, b)
+            d1 = turned[a] or self._turn_direction(frames, turned, a)
+            d2 = turned[b] or self._turn_direction(frames, turned, b)
             core = segment_distance(middles[a], d1, self._length2[a], middles[b], d2, self._length2[b])
             return core - self._radius[a] - self._radius[b]
         if kind == SEGMENT_PLANE:
-            (dx, dy, dz), (x, y, z) = self._direction_of(frames, turned, a), middles[a]
+            (dx, dy, dz), (x, y, z) = turned[a] or self._turn_direction(frames, turned, a), middles[a]
             (nx, ny, nz), offset = self._planes[b]
             lowest = nx * x + ny * y + nz * z - 0.5 * abs(nx * dx + ny * dy + nz * dz)
             return lowest - offset - self._radius[a]
@@ -292,7 +297,7 @@ class SingleLayout:
     ) -> float:
         """A capsule's exact distance to a box, or the widest gap along a face normal where that is above
         ``threshold`` (a projection shortens every distance). NeedsBatch where the core meets the box."""
-        dx, dy, dz = self._direction_of(frames, turned, segment)
+        dx, dy, dz = turned[segment] or self._turn_direction(frames, turned, segment)
         (mx, my, mz), (cx, cy, cz) = middles[segment], middles[self._box_segment[box]]
         rx, ry, rz = mx - cx, my - cy, mz - cz  # the midpoint from the centre
         (ux, uy, uz), (wx, wy, wz), (nx, ny, nz) = self._unit_axes(frames, turned, box)
