@@ -17,6 +17,7 @@ distance is flat, have a zero gradient.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 from itertools import combinations
@@ -64,6 +65,11 @@ def base_bottom(spec: ArmSpec) -> float:
             rotation = rpy_to_matrix(*shape.origin.rpy)
             lows.append(shape.origin.xyz[2] - 0.5 * float(np.abs(rotation[2]) @ np.asarray(shape.size)))
     return min(lows, default=0.0)
+
+
+def _finite(q: list[float]) -> bool:
+    """Whether every joint value is finite: the floats' path needs it (NaN or ±inf: the batch's NaN answer)."""
+    return math.isfinite(sum(q))
 
 
 class _Shapes:
@@ -225,7 +231,7 @@ class CollisionModel:
 
     def _one_clearance(self, q: list[float]) -> tuple[float, int]:
         """d(q) of one configuration (dof floats) and its closest pair, on floats where it can."""
-        found = self._single.clearance(self._frame_entries(q))
+        found = self._single.clearance(self._frame_entries(q)) if _finite(q) else None
         if found is None:
             distance = self._one_batched(q, None)
             closest = int(np.argmin(distance))
@@ -234,7 +240,7 @@ class CollisionModel:
 
     def _one_distances(self, q: list[float], cutoff: float) -> list[float] | np.ndarray:
         """Each column's signed distance at one configuration (dof,), exact up to ``cutoff`` (floats where it can)."""
-        found = self._single.distances(self._frame_entries(q), cutoff)
+        found = self._single.distances(self._frame_entries(q), cutoff) if _finite(q) else None
         return self._one_batched(q, cutoff) if found is None else found
 
     def _one_batched(self, q: list[float], cutoff: float | None) -> np.ndarray:
@@ -249,8 +255,8 @@ class CollisionModel:
         if not self.pairs:
             return np.full(n, np.inf), np.zeros((n, self.spec.dof)), np.full(n, -1)
         layout = self.layout
-        if n == 1:  # the closest pair from the floats' broad phase, the contact from the batched kernel
-            entries = self.chain.unrolled.frame_entries(q[0].tolist())
+        if n == 1 and _finite(q[0].tolist()):  # the closest pair from the floats' broad phase, the contact batched
+            entries = self._frame_entries(q[0].tolist())
             frames = np.array(entries).reshape(len(entries), 3, 4, 1)
             world = layout.world(frames)
             found = self._single.clearance(entries)

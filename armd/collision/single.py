@@ -20,24 +20,23 @@ skips the exact distance of every pair that cannot matter:
 
 A capsule core that meets a box has an overlap depth from the separating-axis theorem, and two
 boxes closer than the threshold need the batched polytope kernel: those rare cases go back to the
-batched kernels (``ShapeLayout``), as does a configuration whose bounds are not all finite (a NaN
-joint value: the batch's answer is NaN). Farther boxes keep the gap along a face normal, a lower bound.
+batched kernels (``ShapeLayout``). Farther boxes keep the gap along a face normal, a lower bound.
+The frames must be a finite configuration's (the model sends one with NaN or ±inf to the batch).
 
-Every step is written for the interpreter: the bounds are one list of floats in column order
-(sorted by a key, not as tuples), the static shapes' midpoints are placed once, a world direction
-or a box's axes are turned only for a column whose exact distance is taken, and a segment's
-squared length is its constant local one.
+Every step is written for the interpreter: the midpoints and the bounds come from one straight-line
+function written for the layout (``broad_phase``), the bounds are one list of floats in column
+order (sorted by a key, not as tuples), a world direction or a box's axes are turned only for a
+column whose exact distance is taken, and a segment's squared length is its constant local one.
 """
 
 from __future__ import annotations
 
 import math
 
+from armd.collision.broad_phase import Frames, Point, broad_phase
 from armd.collision.distance import PARALLEL, SHORTEST, STILL, TOUCHING
 from armd.collision.layout import BOX_BOX, BOX_PLANE, CAPSULES, SEGMENT_BOX, SEGMENT_PLANE, ShapeLayout
 
-Frames = list[tuple[float, ...]]  # per chain frame its [R | p], 12 floats row by row (``UnrolledChain.frame_entries``)
-Point = tuple[float, float, float]
 Turned = list  # per configuration: each virtual segment's world direction, then each box's unit axes (None: not yet;
 # a turned one is a non-empty tuple or list, so ``turned[k] or ...`` turns it only once)
 
@@ -169,8 +168,6 @@ class SingleLayout:
         self._length2 = [x * x + y * y + z * z for x, y, z in self._direction]  # |d|², kept by a rotation
         self._radius = [radius[k] for k in slots]
         moving = sum(frame != 0 for frame in frame_of)
-        self._moving_carrier, self._moving_middle = self._carrier[:moving], middles[:moving]
-        self._static_middles = [_place(base, m) for m in middles[moving:]]
         self._axes = [[(carrier[k], tuple(local[k, :3].tolist())) for k in axes] for axes in layout.axes.tolist()]
         self._half = [tuple(h) for h in layout.half.tolist()]
         self._box_segment = [slot[first_box + box] for box in range(len(layout.half))]
@@ -185,26 +182,26 @@ class SingleLayout:
         self._order = range(len(self._columns))
         self._boxed = [kind in (BOX_BOX, SEGMENT_BOX) for kind in kinds]  # an exact that a face gap can spare
         # Bounds per column, the shape pairs' first (their kinds come first in column order): (slot a, slot b,
-        # ρ_a + ρ_b), then the half-spaces' (slot, (n_x, n_y, n_z, offset + ρ)): n·c − ρ − offset bounds the
-        # lowest point from below.
+        # ρ_a + ρ_b), then the half-spaces' (slot, n, offset + ρ): n·c − ρ − offset bounds the lowest point from below.
         pairs = sum(kind not in (SEGMENT_PLANE, BOX_PLANE) for kind in kinds)
         if any(kind in (SEGMENT_PLANE, BOX_PLANE) for kind in kinds[:pairs]):
             raise ValueError("the layout's half-space columns must follow its shape-pair columns")
-        self._pair_bounds: list[tuple[int, int, float]] = []
-        self._plane_segment: list[int] = []
-        self._plane_floor: list[tuple[float, float, float, float]] = []
+        pair_bounds: list[tuple[int, int, float]] = []
+        plane_bounds: list[tuple[int, Point, float]] = []
         for kind, (a, b, _) in zip(kinds, layout.rows.tolist(), strict=True):
             if kind in (SEGMENT_PLANE, BOX_PLANE):
                 segment = a if kind == SEGMENT_PLANE else first_box + a
-                (nx, ny, nz), offset = planes[b]
-                self._plane_segment.append(slot[segment])
-                self._plane_floor.append((nx, ny, nz, offset + sphere[segment]))
+                normal, offset = planes[b]
+                plane_bounds.append((slot[segment], normal, offset + sphere[segment]))
                 continue
             if kind == BOX_BOX:
                 a, b = first_box + a, first_box + b
             elif kind == SEGMENT_BOX:
                 b = first_box + b
-            self._pair_bounds.append((slot[a], slot[b], sphere[a] + sphere[b]))
+            pair_bounds.append((slot[a], slot[b], sphere[a] + sphere[b]))
+        moving_middles = list(zip(self._carrier[:moving], middles[:moving], strict=True))
+        static_middles = [_place(base, m) for m in middles[moving:]]
+        self._broad_phase = broad_phase(moving_middles, static_middles, pair_bounds, plane_bounds)
         # A static direction, or a static box's axes, is turned once here too.
         self._turned: Turned = [None] * (len(slots) + len(self._half))
         for index in range(moving, len(slots)):
@@ -214,27 +211,6 @@ class SingleLayout:
                 self._turned[len(slots) + box] = self._turn_axes([base], box)
 
     # -- per configuration ------------------------------------------------------------------------
-
-    def _middles(self, frames: Frames) -> list[Point]:
-        """Every virtual segment's midpoint in the world, by slot."""
-        return [
-            (r00 * x + r01 * y + r02 * z + px, r10 * x + r11 * y + r12 * z + py, r20 * x + r21 * y + r22 * z + pz)
-            for (r00, r01, r02, px, r10, r11, r12, py, r20, r21, r22, pz), (x, y, z) in zip(
-                map(frames.__getitem__, self._moving_carrier), self._moving_middle, strict=True
-            )
-        ] + self._static_middles  # fmt: skip  (``_place`` written out: a call per point costs more than its arithmetic)
-
-    def _bounds(self, middles: list[Point]) -> list[float]:
-        """Every column's lower bound, in column order, from the bounding spheres at their world ``middles``."""
-        dist = math.dist
-        bounds = [dist(middles[a], middles[b]) - reach for a, b, reach in self._pair_bounds]
-        bounds += [
-            nx * x + ny * y + nz * z - floor
-            for (x, y, z), (nx, ny, nz, floor) in zip(
-                map(middles.__getitem__, self._plane_segment), self._plane_floor, strict=True
-            )
-        ]
-        return bounds
 
     def _turn_direction(self, frames: Frames, turned: Turned, segment: int) -> Point:
         """Virtual segment ``segment``'s direction in the world, kept in ``turned`` for the configuration's other
@@ -317,10 +293,7 @@ class SingleLayout:
 
     def clearance(self, frames: Frames) -> tuple[float, int] | None:
         """The least signed distance over the columns and its column (the lowest one of a tie); None: use the batch."""
-        middles = self._middles(frames)
-        bounds = self._bounds(middles)
-        if not math.isfinite(sum(bounds)):
-            return None  # a NaN joint value: the batch's NaN answer
+        middles, bounds = self._broad_phase(frames)
         turned = self._turned.copy()
         best, where = math.inf, -1
         boxed, deferred = self._boxed, list[int]()
@@ -344,12 +317,12 @@ class SingleLayout:
         """Every column's signed distance, exact up to ``cutoff`` (farther: a lower bound above it).
 
         None: a column needs the batched kernels."""
-        middles = self._middles(frames)
+        middles, bounds = self._broad_phase(frames)
         turned = self._turned.copy()
         try:
             return [
                 bound if bound > cutoff else self._exact(column, frames, middles, turned, cutoff)
-                for column, bound in enumerate(self._bounds(middles))
+                for column, bound in enumerate(bounds)
             ]
         except NeedsBatch:
             return None

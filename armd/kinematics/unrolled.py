@@ -88,8 +88,8 @@ class UnrolledChain:
         the collision check's hot path) walks on floats, a batch on arrays (N,).
         """
         count = q.shape[0]
-        if count == 1:
-            one = self.frame_entries(q[0].tolist())
+        if count == 1 and math.isfinite(sum(row := q[0].tolist())):  # (math.sin refuses ±inf: the arrays give NaN)
+            one = self.frame_entries(row)
             return np.array(one).reshape(len(one), 3, 4, 1)
         recorded: list[tuple] = []
         self._walk(list(q.T), np.sin, np.cos, recorded, jacobian=False)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from armd.collision.broad_phase import broad_phase
 from armd.collision.distance import Box, box_box, segment_box_distances
 from armd.collision.model import CollisionModel
 from armd.collision.single import SingleLayout, box_faces_bound, segment_box_distance
@@ -139,3 +140,30 @@ def test_a_nan_in_any_joint_is_never_free() -> None:
         q[0, joint] = np.nan
         assert not model.clearance(q).value[0] >= 0.0, joint
         assert np.isnan(model.clearance(np.repeat(q, 9, axis=0)).value).all(), joint
+
+
+def test_an_infinite_joint_is_never_free_and_raises_nothing() -> None:
+    model = _model("wx250s")
+    q = np.array([[np.inf, 0.0, 0.0, 0.0, 0.0, 0.0]])
+    with np.errstate(invalid="ignore"):
+        assert not model.clearance(q).value[0] >= 0.0
+        assert not np.all(model.distances(q) >= model.margin)
+        assert not model.clearance_gradient(q)[0][0] >= 0.0
+
+
+def test_the_written_out_broad_phase_places_the_points_and_bounds_of_its_tables() -> None:
+    # Zero, unit and negative local coordinates and normal components, a negative offset, a fixed midpoint.
+    rng = np.random.default_rng(16)
+    rotations = [np.linalg.qr(rng.normal(size=(3, 3)))[0] for _ in range(3)]
+    frames = [tuple(np.hstack([r, rng.normal(size=(3, 1))]).ravel().tolist()) for r in rotations]
+    moving = [(1, (0.0, 0.0, 0.02)), (2, (1.0, -0.3, 0.0)), (1, (0.0, 0.0, 0.0)), (2, (0.1, 0.2, 0.3))]
+    fixed = [(0.5, -0.25, 0.125)]
+    pairs = [(0, 1, 0.05), (2, 4, 0.0), (3, 0, 0.2)]
+    planes = [(1, (0.0, 0.0, 1.0), 0.03), (3, (0.0, -1.0, 0.0), -0.05), (4, (0.6, 0.0, 0.8), 0.0)]
+    middles, bounds = broad_phase(moving, fixed, pairs, planes)(frames)
+    frame = [np.array(f).reshape(3, 4) for f in frames]
+    expected = [frame[k][:, :3] @ p + frame[k][:, 3] for k, p in moving] + [np.array(p) for p in fixed]
+    np.testing.assert_allclose(middles, expected, atol=1e-15)
+    expected_bounds = [np.linalg.norm(expected[a] - expected[b]) - reach for a, b, reach in pairs]
+    expected_bounds += [np.dot(normal, expected[slot]) - floor for slot, normal, floor in planes]
+    np.testing.assert_allclose(bounds, expected_bounds, atol=1e-15)

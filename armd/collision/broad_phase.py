@@ -1,0 +1,69 @@
+"""One configuration's broad phase written out: the shapes' midpoints and every column's bound, as one
+straight-line function of the chain's frames (``SingleLayout``'s first step).
+
+Per configuration ``SingleLayout`` needs each virtual segment's midpoint in the world, R m + p of its
+frame [R | p], and every column's lower bound from the bounding spheres: |c_a − c_b| − ρ_a − ρ_b
+for a shape pair, n·c − (offset + ρ) for a half-space. Over tables, comprehensions cost the
+interpreter a loop step, a 12-float unpacking and all nine products per point; the same arithmetic
+written out once for a layout, its constants in the source, takes a fraction of that. A term whose
+constant factor is zero (a local coordinate, a normal's component) is left out and a unit factor is
+not multiplied: every kept term is the comprehensions' product, summed in the same order, so the
+values are theirs (a ±0 term changes no sum but a zero's sign). A NaN frame entry that only a zero
+factor would have carried is not spread, though: a configuration with NaN goes to the batch first.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+Frames = list[tuple[float, ...]]  # per chain frame its [R | p], 12 floats row by row (``UnrolledChain.frame_entries``)
+Point = tuple[float, float, float]
+BroadPhase = Callable[[Frames], tuple[list[Point], list[float]]]  # frames -> (midpoints, bounds in column order)
+
+
+def _sum(terms: list[tuple[float, str]], last: str | None = None) -> str:
+    """Source of Σ factor · term (+ last), left to right, without the zero factors' terms and the unit factors."""
+    kept = [term if factor == 1.0 else f"{term} * {factor!r}" for factor, term in terms if factor != 0.0]
+    kept += [] if last is None else [last]
+    return " + ".join(kept) or "0.0"
+
+
+def _placed(frame: int, point: Point) -> str:
+    """Source of a point fixed in frame ``frame`` placed in the world: R p + o, row by row (frame ``f<frame>``)."""
+    rows = [_sum([(x, f"f{frame}[{4 * row + k}]") for k, x in enumerate(point)], f"f{frame}[{4 * row + 3}]")
+            for row in range(3)]  # fmt: skip
+    return f"({', '.join(rows)})"
+
+
+def _height(slot: int, normal: Point, floor: float) -> str:
+    """Source of n·c − floor for the midpoint in slot ``slot``."""
+    return f"{_sum([(n, f'm{slot}[{k}]') for k, n in enumerate(normal)])} - {floor!r}"
+
+
+def broad_phase(
+    moving: list[tuple[int, Point]],
+    fixed: list[Point],
+    pairs: list[tuple[int, int, float]],
+    planes: list[tuple[int, Point, float]],
+) -> BroadPhase:
+    """The broad phase of one layout as a function of the frames.
+
+    Args:
+        moving: per moving slot (the first ones), its frame and its midpoint in that frame.
+        fixed: the midpoints of the remaining slots, in the world already.
+        pairs: per shape-pair column (the first columns), its two slots and ρ_a + ρ_b.
+        planes: per half-space column (the rest), its slot, the normal n and offset + ρ.
+    """
+    frames = sorted({frame for frame, _ in moving})
+    lines = ["def broad_phase(frames):"]
+    lines += [f"    f{frame} = frames[{frame}]" for frame in frames]
+    lines += [f"    m{slot} = {_placed(frame, point)}" for slot, (frame, point) in enumerate(moving)]
+    lines += [f"    m{len(moving) + k} = {point!r}" for k, point in enumerate(fixed)]
+    middles = ", ".join(f"m{slot}" for slot in range(len(moving) + len(fixed)))
+    bounds = [f"dist(m{a}, m{b}) - {reach!r}" for a, b, reach in pairs]
+    bounds += [_height(slot, normal, floor) for slot, normal, floor in planes]
+    lines.append(f"    return [{middles}], [{', '.join(bounds)}]")
+    namespace: dict = {"dist": math.dist}
+    exec(compile("\n".join(lines), "<broad phase>", "exec"), namespace)  # the source is built above from floats
+    return namespace["broad_phase"]
