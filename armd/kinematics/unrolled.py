@@ -15,6 +15,8 @@ import math
 
 import numpy as np
 
+from armd.kinematics.traced import written_out
+
 Columns = list[tuple[float, float, float, float, float, float]]  # per joint; arrays (N,) for a batch
 _EXACT = 0.0  # constant rotations and axes are matched exactly: a short cut must not change a result
 
@@ -71,6 +73,7 @@ class UnrolledChain:
             None if np.allclose(tool_rotation, np.eye(3), rtol=0, atol=_EXACT) else _matrix9(tool_rotation)
         )
         self._tool_position = tuple(float(v) for v in tool_position)
+        self._frame_entries = written_out(self._frames, len(self._steps))
 
     def pose_and_columns(self, q: np.ndarray) -> tuple[tuple[float, ...], tuple[float, float, float], Columns]:
         """Tool rotation (nine floats, row by row), tool position, and the Jacobian's columns of q (dof,).
@@ -91,8 +94,7 @@ class UnrolledChain:
         if count == 1 and math.isfinite(sum(row := q[0].tolist())):  # (math.sin refuses ±inf: the arrays give NaN)
             one = self.frame_entries(row)
             return np.array(one).reshape(len(one), 3, 4, 1)
-        recorded: list[tuple] = []
-        self._walk(list(q.T), np.sin, np.cos, recorded, jacobian=False)
+        recorded = self._frames(list(q.T), np.sin, np.cos)
         frames = np.empty((len(recorded), 12, count))
         for index, frame in enumerate(recorded):
             for entry, value in enumerate(frame):
@@ -100,9 +102,14 @@ class UnrolledChain:
         return frames.reshape(len(recorded), 3, 4, count)
 
     def frame_entries(self, q: list[float]) -> list[tuple[float, ...]]:
-        """``frames`` of one configuration (dof floats) as plain floats: per frame its 12 entries, row by row."""
+        """``frames`` of one finite configuration (dof floats) as plain floats: per frame its 12 entries, row by
+        row (the walk written out once for this chain, ``traced``)."""
+        return self._frame_entries(q)
+
+    def _frames(self, values, sin, cos) -> list[tuple]:
+        """Every frame's 12 entries (see ``frames``) walked on ``values``: floats, arrays (N,) or traced values."""
         recorded: list[tuple] = []
-        self._walk(q, math.sin, math.cos, recorded, jacobian=False)
+        self._walk(values, sin, cos, recorded, jacobian=False)
         return recorded
 
     def pose_and_jacobian_batch(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -9,6 +9,7 @@ import pytest
 
 from armd import Arm, load_arm
 from armd.description.yaml_reader import bundled_configs
+from armd.kinematics.traced import written_out
 from armd.kinematics.transforms import rotation_log
 from armd.spec import ArmSpec, Origin, ToolSpec
 from tests.support.chains import planar_two_link, prismatic, revolute, skewed_six
@@ -136,3 +137,28 @@ def test_origins_offset_along_one_axis_place_every_frame_as_the_layered_fk():
     for q, expected in zip(qs, layered, strict=True):
         entries = np.array(arm.chain.unrolled.frame_entries(q.tolist())).reshape(-1, 3, 4)
         assert np.allclose(entries, expected, atol=1e-12)
+
+
+def test_the_written_out_walk_equals_the_float_walk_for_every_joint_kind():
+    # frame_entries is the walk traced once (armd.kinematics.traced): the chain of every short cut, and a toy walk.
+    joints = (
+        revolute("a", axis=(0, 0, -1)),
+        revolute("b", xyz=(0.0, 0.02, 0.1), axis=(0, -1, 0)),
+        revolute("c", xyz=(0.2, 0.0, 0.0), axis=(0.0, 0.6, 0.8), rpy=(0.2, -0.1, 0.3)),
+        prismatic("d", xyz=(0.05, 0.0, 0.0), axis=(-1, 0, 0), lower=-0.1, upper=0.1),
+        revolute("e", xyz=(0.1, 0.0, 0.01), axis=(-1, 0, 0), rpy=(0.0, 0.4, 0.0)),
+    )
+    arm = Arm(ArmSpec("kinds", joints, tool=ToolSpec(origin=Origin((0.04, 0.01, 0.0), (0.1, 0.2, -0.3)))))
+    qs = np.random.default_rng(10).uniform(arm.lower, arm.upper, size=(25, arm.dof))
+    layered = arm.chain.joint_frames(qs)[:, :, :3, :]
+    for q, expected in zip(qs, layered, strict=True):
+        entries = np.array(arm.chain.unrolled.frame_entries(q.tolist())).reshape(-1, 3, 4)
+        assert np.allclose(entries, expected, atol=1e-12)
+
+    def walk(values, sin, cos):
+        x, y = values
+        return [(x * 0.0 + y, 1.0 * x - 2.0, sin(x) * cos(y) + 0.0, 3.0), (0.5 - y * x, 2.0 * (x - 0.0))]
+
+    written = written_out(walk, 2)
+    for x, y in np.random.default_rng(11).normal(size=(20, 2)).tolist():
+        assert written([x, y]) == walk([x, y], math.sin, math.cos)
