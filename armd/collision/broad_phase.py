@@ -20,6 +20,8 @@ from collections.abc import Callable
 Frames = list[tuple[float, ...]]  # per chain frame its [R | p], 12 floats row by row (``UnrolledChain.frame_entries``)
 Point = tuple[float, float, float]
 BroadPhase = Callable[[Frames], tuple[list[Point], list[float]]]  # frames -> (midpoints, bounds in column order)
+PairBound = tuple[int, int, float]  # a shape-pair column's segments a and b and ρ_a + ρ_b
+PlaneBound = tuple[int, Point, float]  # a half-space column's segment, normal n and offset + ρ
 
 
 def _sum(terms: list[tuple[float, str]], last: str | None = None) -> str:
@@ -36,34 +38,34 @@ def _placed(frame: int, point: Point) -> str:
     return f"({', '.join(rows)})"
 
 
-def _height(slot: int, normal: Point, floor: float) -> str:
-    """Source of n·c − floor for the midpoint in slot ``slot``."""
-    return f"{_sum([(n, f'm{slot}[{k}]') for k, n in enumerate(normal)])} - {floor!r}"
+def _height(segment: int, normal: Point, floor: float) -> str:
+    """Source of n·c − floor for segment ``segment``'s midpoint."""
+    return f"{_sum([(n, f'm{segment}[{k}]') for k, n in enumerate(normal)])} - {floor!r}"
 
 
 def broad_phase(
-    moving: list[tuple[int, Point]],
-    fixed: list[Point],
-    pairs: list[tuple[int, int, float]],
-    planes: list[tuple[int, Point, float]],
+    middles: list[tuple[int | None, Point]],
+    pairs: list[PairBound],
+    planes: list[PlaneBound],
 ) -> BroadPhase:
     """The broad phase of one layout as a function of the frames.
 
     Args:
-        moving: per moving slot (the first ones), its frame and its midpoint in that frame.
-        fixed: the midpoints of the remaining slots, in the world already.
-        pairs: per shape-pair column (the first columns), its two slots and ρ_a + ρ_b.
-        planes: per half-space column (the rest), its slot, the normal n and offset + ρ.
+        middles: per virtual segment, its frame and its midpoint in that frame (frame None: a constant
+            midpoint, in the world already).
+        pairs: per shape-pair column (the first columns), its two segments and ρ_a + ρ_b.
+        planes: per half-space column (the rest), its segment, the normal n and offset + ρ.
     """
-    frames = sorted({frame for frame, _ in moving})
+    frames = sorted({frame for frame, _ in middles if frame is not None})
     lines = ["def broad_phase(frames):"]
     lines += [f"    f{frame} = frames[{frame}]" for frame in frames]
-    lines += [f"    m{slot} = {_placed(frame, point)}" for slot, (frame, point) in enumerate(moving)]
-    lines += [f"    m{len(moving) + k} = {point!r}" for k, point in enumerate(fixed)]
-    middles = ", ".join(f"m{slot}" for slot in range(len(moving) + len(fixed)))
+    lines += [
+        f"    m{k} = {point!r}" if frame is None else f"    m{k} = {_placed(frame, point)}"
+        for k, (frame, point) in enumerate(middles)
+    ]
     bounds = [f"dist(m{a}, m{b}) - {reach!r}" for a, b, reach in pairs]
-    bounds += [_height(slot, normal, floor) for slot, normal, floor in planes]
-    lines.append(f"    return [{middles}], [{', '.join(bounds)}]")
+    bounds += [_height(k, normal, floor) for k, normal, floor in planes]
+    lines.append(f"    return [{', '.join(f'm{k}' for k in range(len(middles)))}], [{', '.join(bounds)}]")
     namespace: dict = {"dist": math.dist}
     exec(compile("\n".join(lines), "<broad phase>", "exec"), namespace)  # the source is built above from floats
     return namespace["broad_phase"]

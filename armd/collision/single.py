@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 
-from armd.collision.broad_phase import Frames, Point, broad_phase
+from armd.collision.broad_phase import Frames, PairBound, PlaneBound, Point, broad_phase
 from armd.collision.distance import PARALLEL, SHORTEST, STILL, TOUCHING
 from armd.collision.layout import BOX_BOX, BOX_PLANE, CAPSULES, SEGMENT_BOX, SEGMENT_PLANE, ShapeLayout
 
@@ -153,62 +153,59 @@ class SingleLayout:
 
     def __init__(self, layout: ShapeLayout, base: tuple[float, ...]) -> None:
         local, carrier = layout.local, layout.carrier.tolist()
-        first_box = len(layout.radius) - len(layout.half)  # the boxes' bounding capsules close the virtual segments
-        # Virtual segments in slots: the moving ones first, then the static ones (on the chain's constant base
-        # frame ``base``, frame 0), whose midpoints and directions are placed once here.
-        frame_of = [carrier[k] for k in layout.start.tolist()]
-        slots = sorted(range(len(frame_of)), key=lambda k: frame_of[k] == 0)  # stable: the moving ones first
-        slot = {segment: index for index, segment in enumerate(slots)}
-        middle = (local[layout.start, :3] + 0.5 * local[layout.direction, :3]).tolist()
-        direction = local[layout.direction, :3].tolist()
-        radius, sphere = layout.radius.tolist(), layout.sphere.tolist()
-        self._carrier = [frame_of[k] for k in slots]
-        middles: list[Point] = [tuple(middle[k]) for k in slots]
-        self._direction: list[Point] = [tuple(direction[k]) for k in slots]
+        self._carrier = [carrier[k] for k in layout.start.tolist()]  # each virtual segment's frame (0: static)
+        self._direction: list[Point] = [tuple(d) for d in local[layout.direction, :3].tolist()]
         self._length2 = [x * x + y * y + z * z for x, y, z in self._direction]  # |d|², kept by a rotation
-        self._radius = [radius[k] for k in slots]
-        moving = sum(frame != 0 for frame in frame_of)
         self._axes = [[(carrier[k], tuple(local[k, :3].tolist())) for k in axes] for axes in layout.axes.tolist()]
+        self._radius = layout.radius.tolist()
         self._half = [tuple(h) for h in layout.half.tolist()]
-        self._box_segment = [slot[first_box + box] for box in range(len(layout.half))]
-        planes = [(tuple(n), float(c)) for n, c in zip(layout.normals.tolist(), layout.offsets.tolist(), strict=True)]
-        self._planes = planes
+        first_box = len(self._radius) - len(self._half)  # the boxes' bounding capsules close the virtual segments
+        self._box_segment = [first_box + box for box in range(len(self._half))]
+        self._planes = [(tuple(n), c) for n, c in zip(layout.normals.tolist(), layout.offsets.tolist(), strict=True)]
         kinds = layout.kind.tolist()
-        # Per column (kind, a, b): a capsule's index is its slot; a box's and a half-space's their own index.
         self._columns: list[tuple[int, int, int]] = [
-            (kind, slot[a] if kind in (CAPSULES, SEGMENT_BOX, SEGMENT_PLANE) else a, slot[b] if kind == CAPSULES else b)
-            for kind, (a, b, _) in zip(kinds, layout.rows.tolist(), strict=True)
+            (kind, a, b) for kind, (a, b, _) in zip(kinds, layout.rows.tolist(), strict=True)
         ]
         self._order = range(len(self._columns))
         self._boxed = [kind in (BOX_BOX, SEGMENT_BOX) for kind in kinds]  # an exact that a face gap can spare
-        # Bounds per column, the shape pairs' first (their kinds come first in column order): (slot a, slot b,
-        # ρ_a + ρ_b), then the half-spaces' (slot, n, offset + ρ): n·c − ρ − offset bounds the lowest point from below.
+        # Each midpoint in its frame, or for a static one (on the chain's constant base frame ``base``, frame 0)
+        # in the world already; a static direction, or a static box's axes, is turned once here too.
+        middle = (local[layout.start, :3] + 0.5 * local[layout.direction, :3]).tolist()
+        middles = [
+            (None, _place(base, tuple(m))) if frame == 0 else (frame, tuple(m))
+            for frame, m in zip(self._carrier, middle, strict=True)
+        ]
+        self._broad_phase = broad_phase(middles, *self._column_bounds(layout))
+        self._turned: Turned = [
+            _turn(base, d) if frame == 0 else None for frame, d in zip(self._carrier, self._direction, strict=True)
+        ]
+        self._turned += [
+            self._turn_axes([base], box) if all(frame == 0 for frame, _ in axes) else None
+            for box, axes in enumerate(self._axes)
+        ]
+
+    def _column_bounds(self, layout: ShapeLayout) -> tuple[list[PairBound], list[PlaneBound]]:
+        """The bounds' terms per column: the shape pairs' (segment a, segment b, ρ_a + ρ_b), then the half-spaces'
+        (segment, n, offset + ρ), as n·c − ρ − offset bounds the lowest point from below. The shape pairs' kinds
+        come first in column order: ``broad_phase`` keeps that order."""
+        kinds, sphere = layout.kind.tolist(), layout.sphere.tolist()
         pairs = sum(kind not in (SEGMENT_PLANE, BOX_PLANE) for kind in kinds)
         if any(kind in (SEGMENT_PLANE, BOX_PLANE) for kind in kinds[:pairs]):
             raise ValueError("the layout's half-space columns must follow its shape-pair columns")
-        pair_bounds: list[tuple[int, int, float]] = []
-        plane_bounds: list[tuple[int, Point, float]] = []
-        for kind, (a, b, _) in zip(kinds, layout.rows.tolist(), strict=True):
+        pair_bounds: list[PairBound] = []
+        plane_bounds: list[PlaneBound] = []
+        for kind, a, b in self._columns:
             if kind in (SEGMENT_PLANE, BOX_PLANE):
-                segment = a if kind == SEGMENT_PLANE else first_box + a
-                normal, offset = planes[b]
-                plane_bounds.append((slot[segment], normal, offset + sphere[segment]))
+                segment = a if kind == SEGMENT_PLANE else self._box_segment[a]
+                normal, offset = self._planes[b]
+                plane_bounds.append((segment, normal, offset + sphere[segment]))
                 continue
             if kind == BOX_BOX:
-                a, b = first_box + a, first_box + b
+                a, b = self._box_segment[a], self._box_segment[b]
             elif kind == SEGMENT_BOX:
-                b = first_box + b
-            pair_bounds.append((slot[a], slot[b], sphere[a] + sphere[b]))
-        moving_middles = list(zip(self._carrier[:moving], middles[:moving], strict=True))
-        static_middles = [_place(base, m) for m in middles[moving:]]
-        self._broad_phase = broad_phase(moving_middles, static_middles, pair_bounds, plane_bounds)
-        # A static direction, or a static box's axes, is turned once here too.
-        self._turned: Turned = [None] * (len(slots) + len(self._half))
-        for index in range(moving, len(slots)):
-            self._turned[index] = _turn(base, self._direction[index])
-        for box, axes in enumerate(self._axes):
-            if all(frame == 0 for frame, _ in axes):
-                self._turned[len(slots) + box] = self._turn_axes([base], box)
+                b = self._box_segment[b]
+            pair_bounds.append((a, b, sphere[a] + sphere[b]))
+        return pair_bounds, plane_bounds
 
     # -- per configuration ------------------------------------------------------------------------
 

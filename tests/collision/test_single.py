@@ -156,13 +156,13 @@ def test_the_written_out_broad_phase_places_the_points_and_bounds_of_its_tables(
     rng = np.random.default_rng(16)
     rotations = [np.linalg.qr(rng.normal(size=(3, 3)))[0] for _ in range(3)]
     frames = [tuple(np.hstack([r, rng.normal(size=(3, 1))]).ravel().tolist()) for r in rotations]
-    moving = [(1, (0.0, 0.0, 0.02)), (2, (1.0, -0.3, 0.0)), (1, (0.0, 0.0, 0.0)), (2, (0.1, 0.2, 0.3))]
-    fixed = [(0.5, -0.25, 0.125)]
+    points = [(1, (0.0, 0.0, 0.02)), (2, (1.0, -0.3, 0.0)), (None, (0.5, -0.25, 0.125)), (1, (0.0, 0.0, 0.0))]
+    points.append((2, (0.1, 0.2, 0.3)))
     pairs = [(0, 1, 0.05), (2, 4, 0.0), (3, 0, 0.2)]
-    planes = [(1, (0.0, 0.0, 1.0), 0.03), (3, (0.0, -1.0, 0.0), -0.05), (4, (0.6, 0.0, 0.8), 0.0)]
-    middles, bounds = broad_phase(moving, fixed, pairs, planes)(frames)
+    planes = [(1, (0.0, 0.0, 1.0), 0.03), (3, (0.0, -1.0, 0.0), -0.05), (2, (0.6, 0.0, 0.8), 0.0)]
+    middles, bounds = broad_phase(points, pairs, planes)(frames)
     frame = [np.array(f).reshape(3, 4) for f in frames]
-    expected = [frame[k][:, :3] @ p + frame[k][:, 3] for k, p in moving] + [np.array(p) for p in fixed]
+    expected = [np.array(p) if k is None else frame[k][:, :3] @ p + frame[k][:, 3] for k, p in points]
     np.testing.assert_allclose(middles, expected, atol=1e-15)
     expected_bounds = [np.linalg.norm(expected[a] - expected[b]) - reach for a, b, reach in pairs]
     expected_bounds += [np.dot(normal, expected[slot]) - floor for slot, normal, floor in planes]

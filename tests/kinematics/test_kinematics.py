@@ -98,9 +98,9 @@ def test_batched_fk_of_bundled_arms_equals_per_configuration(name):
     assert np.allclose(arm.fk(qs), np.stack([arm.fk(q) for q in qs]), atol=1e-12)
 
 
-def test_unrolled_chain_agrees_with_the_layered_fk_for_every_joint_kind():
-    # Negative coordinate axes, a skew revolute axis, tilted origins, a prismatic joint, a tilted tool:
-    # every short cut of the entry-wise walk against the general batch path.
+def _every_kind() -> Arm:
+    """Negative coordinate axes, a skew revolute axis, tilted origins, a prismatic joint, a tilted tool:
+    every short cut of the entry-wise walk."""
     joints = (
         revolute("a", axis=(0, 0, -1)),
         revolute("b", xyz=(0.0, 0.02, 0.1), axis=(0, -1, 0)),
@@ -108,7 +108,12 @@ def test_unrolled_chain_agrees_with_the_layered_fk_for_every_joint_kind():
         prismatic("d", xyz=(0.05, 0.0, 0.0), axis=(-1, 0, 0), lower=-0.1, upper=0.1),
         revolute("e", xyz=(0.1, 0.0, 0.01), axis=(-1, 0, 0), rpy=(0.0, 0.4, 0.0)),
     )
-    arm = Arm(ArmSpec("kinds", joints, tool=ToolSpec(origin=Origin((0.04, 0.01, 0.0), (0.1, 0.2, -0.3)))))
+    return Arm(ArmSpec("kinds", joints, tool=ToolSpec(origin=Origin((0.04, 0.01, 0.0), (0.1, 0.2, -0.3)))))
+
+
+def test_unrolled_chain_agrees_with_the_layered_fk_for_every_joint_kind():
+    # Every short cut of the entry-wise walk against the general batch path.
+    arm = _every_kind()
     qs = np.random.default_rng(8).uniform(arm.lower, arm.upper, size=(25, arm.dof))
     pose = arm.chain.pose(qs)
     rotations, positions, jacobians = arm.chain.unrolled.pose_and_jacobian_batch(qs)
@@ -141,14 +146,7 @@ def test_origins_offset_along_one_axis_place_every_frame_as_the_layered_fk():
 
 def test_the_written_out_walk_equals_the_float_walk_for_every_joint_kind():
     # frame_entries is the walk traced once (armd.kinematics.traced): the chain of every short cut, and a toy walk.
-    joints = (
-        revolute("a", axis=(0, 0, -1)),
-        revolute("b", xyz=(0.0, 0.02, 0.1), axis=(0, -1, 0)),
-        revolute("c", xyz=(0.2, 0.0, 0.0), axis=(0.0, 0.6, 0.8), rpy=(0.2, -0.1, 0.3)),
-        prismatic("d", xyz=(0.05, 0.0, 0.0), axis=(-1, 0, 0), lower=-0.1, upper=0.1),
-        revolute("e", xyz=(0.1, 0.0, 0.01), axis=(-1, 0, 0), rpy=(0.0, 0.4, 0.0)),
-    )
-    arm = Arm(ArmSpec("kinds", joints, tool=ToolSpec(origin=Origin((0.04, 0.01, 0.0), (0.1, 0.2, -0.3)))))
+    arm = _every_kind()
     qs = np.random.default_rng(10).uniform(arm.lower, arm.upper, size=(25, arm.dof))
     layered = arm.chain.joint_frames(qs)[:, :, :3, :]
     for q, expected in zip(qs, layered, strict=True):
