@@ -12,6 +12,8 @@ two columns of the running rotation (12 products instead of 27 for a 3×3 produc
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from functools import cached_property
 
 import numpy as np
 
@@ -73,7 +75,6 @@ class UnrolledChain:
             None if np.allclose(tool_rotation, np.eye(3), rtol=0, atol=_EXACT) else _matrix9(tool_rotation)
         )
         self._tool_position = tuple(float(v) for v in tool_position)
-        self._frame_entries = written_out(self._frames, len(self._steps))
 
     def pose_and_columns(self, q: np.ndarray) -> tuple[tuple[float, ...], tuple[float, float, float], Columns]:
         """Tool rotation (nine floats, row by row), tool position, and the Jacobian's columns of q (dof,).
@@ -104,7 +105,12 @@ class UnrolledChain:
     def frame_entries(self, q: list[float]) -> list[tuple[float, ...]]:
         """``frames`` of one finite configuration (dof floats) as plain floats: per frame its 12 entries, row by
         row (the walk written out once for this chain, ``traced``)."""
-        return self._frame_entries(q)
+        return self._written_frames(q)
+
+    @cached_property
+    def _written_frames(self) -> Callable[[list[float]], list[tuple[float, ...]]]:
+        """``_frames`` on floats written out, on the first call (most chains never take one configuration's frames)."""
+        return written_out(self._frames, len(self._steps))
 
     def _frames(self, values, sin, cos) -> list[tuple]:
         """Every frame's 12 entries (see ``frames``) walked on ``values``: floats, arrays (N,) or traced values."""
