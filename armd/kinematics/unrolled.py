@@ -6,7 +6,12 @@ very same code runs on a batch with one NumPy array (N,) per matrix entry ("stru
 arrays"), which avoids stacks of tiny 3×3 products and is several times faster than them too.
 The constant parts are folded in advance, and the common joint kinds take short cuts: a revolute
 joint about a coordinate axis whose origin has no rotation (nearly every arm's URDF) changes only
-two columns of the running rotation (12 products instead of 27 for a 3×3 product).
+two columns of the running rotation (12 products instead of 27 for a 3×3 product), and an origin
+offset along one axis moves the position by one column (3 products instead of 9).
+
+One configuration's frames alone (the collision check's hot path) go further: the same walk is
+traced once into straight-line Python (``traced``), the loop over the joints and every product
+with a constant zero gone, for a finite configuration.
 """
 
 from __future__ import annotations
