@@ -220,8 +220,8 @@ class CollisionModel:
         if not self.pairs:
             return Clearance(np.full(q.shape[0], np.inf), np.full(q.shape[0], -1))
         if q.shape[0] <= ONE_BY_ONE:
-            least = [self._one_clearance(row) for row in q.tolist()]
-            return Clearance(np.array([value for value, _ in least]), np.array([pair for _, pair in least]))
+            values, pairs = zip(*map(self._one_clearance, q.tolist()), strict=True) if len(q) else ((), ())
+            return Clearance(np.array(values), np.array(pairs))
         value, pair = np.empty(q.shape[0]), np.empty(q.shape[0], dtype=int)
         for rows, distance in self._shape_distances(q):
             closest = np.argmin(distance, axis=0)
