@@ -293,7 +293,8 @@ class SingleLayout:
         middles, bounds = self._broad_phase(frames)
         turned = self._turned.copy()
         best, where = math.inf, -1
-        boxed, deferred = self._boxed, list[int]()
+        boxed, exact = self._boxed, self._exact
+        deferred: list[int] = []
         try:
             # By increasing bound; a box column waits for the others' least, which its face gap then often beats.
             for visits, defer in ((sorted(self._order, key=bounds.__getitem__), True), (deferred, False)):
@@ -303,7 +304,7 @@ class SingleLayout:
                     if defer and boxed[column]:
                         deferred.append(column)
                         continue
-                    value = self._exact(column, frames, middles, turned, best)
+                    value = exact(column, frames, middles, turned, best)
                     if value < best or (value == best and column < where):
                         best, where = value, column
         except NeedsBatch:
