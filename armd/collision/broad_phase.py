@@ -1,5 +1,6 @@
 """One configuration's broad phase written out: the shapes' midpoints and every column's bound, as one
-straight-line function of the chain's frames (``SingleLayout``'s first step).
+straight-line function of the chain's frames (``SingleLayout``'s first step), and a segment's
+direction in the world, as one for each segment (for the columns that get an exact distance).
 
 Per configuration ``SingleLayout`` needs each virtual segment's midpoint in the world, R m + p of its
 frame [R | p], and every column's lower bound from the bounding spheres: |c_a − c_b| − ρ_a − ρ_b
@@ -67,6 +68,17 @@ def broad_phase(
     bounds = [f"dist(m{a}, m{b}) - {reach!r}" for a, b, reach in pairs]
     bounds += [_height(k, normal, floor) for k, normal, floor in planes]
     lines.append(f"    return [{', '.join(f'm{k}' for k in range(len(middles)))}], [{', '.join(bounds)}]")
+    return _compiled("\n".join(lines), "broad_phase")
+
+
+def turner(frame: int, direction: Point) -> Callable[[Frames], Point]:
+    """A direction fixed in frame ``frame`` turned into the world, R d, written out as the midpoints are."""
+    rows = [_sum([(x, f"f{frame}[{4 * row + k}]") for k, x in enumerate(direction)]) for row in range(3)]
+    return _compiled(f"def turn(frames):\n    f{frame} = frames[{frame}]\n    return ({', '.join(rows)})", "turn")
+
+
+def _compiled(source: str, name: str) -> Callable:
+    """The function ``name`` that ``source`` defines (built in this module from floats)."""
     namespace: dict = {"dist": math.dist}
-    exec(compile("\n".join(lines), "<broad phase>", "exec"), namespace)  # the source is built above from floats
-    return namespace["broad_phase"]
+    exec(compile(source, f"<{name}>", "exec"), namespace)
+    return namespace[name]

@@ -25,15 +25,16 @@ The frames must be a finite configuration's (the model sends one with NaN or ±i
 
 Every step is written for the interpreter: the midpoints and the bounds come from one straight-line
 function written for the layout (``broad_phase``), the bounds are one list of floats in column
-order (sorted by a key, not as tuples), a world direction or a box's axes are turned only for a
-column whose exact distance is taken, and a segment's squared length is its constant local one.
+order (sorted by a key, not as tuples), a world direction is turned (by a function written out for
+its segment, ``turner``) or a box's axes are turned only for a column whose exact distance is
+taken, and a segment's squared length is its constant local one.
 """
 
 from __future__ import annotations
 
 import math
 
-from armd.collision.broad_phase import Frames, PairBound, PlaneBound, Point, broad_phase
+from armd.collision.broad_phase import Frames, PairBound, PlaneBound, Point, broad_phase, turner
 from armd.collision.distance import PARALLEL, SHORTEST, STILL, TOUCHING
 from armd.collision.layout import BOX_BOX, BOX_PLANE, CAPSULES, SEGMENT_BOX, SEGMENT_PLANE, ShapeLayout
 
@@ -176,6 +177,7 @@ class SingleLayout:
             for frame, m in zip(self._carrier, middle, strict=True)
         ]
         self._broad_phase = broad_phase(middles, *self._column_bounds(layout))
+        self._turners = [turner(frame, d) for frame, d in zip(self._carrier, self._direction, strict=True)]
         self._turned: Turned = [
             _turn(base, d) if frame == 0 else None for frame, d in zip(self._carrier, self._direction, strict=True)
         ]
@@ -212,7 +214,7 @@ class SingleLayout:
     def _turn_direction(self, frames: Frames, turned: Turned, segment: int) -> Point:
         """Virtual segment ``segment``'s direction in the world, kept in ``turned`` for the configuration's other
         columns (callers look there first: ``turned[segment] or self._turn_direction(...)``)."""
-        found = turned[segment] = _turn(frames[self._carrier[segment]], self._direction[segment])
+        found = turned[segment] = self._turners[segment](frames)
         return found
 
     def _unit_axes(self, frames: Frames, turned: Turned, box: int) -> list[Point]:

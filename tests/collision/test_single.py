@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from armd.collision.broad_phase import broad_phase
+from armd.collision.broad_phase import broad_phase, turner
 from armd.collision.distance import Box, box_box, segment_box_distances
 from armd.collision.model import CollisionModel
 from armd.collision.single import SingleLayout, box_faces_bound, segment_box_distance
@@ -151,7 +151,7 @@ def test_an_infinite_joint_is_never_free_and_raises_nothing() -> None:
         assert not model.clearance_gradient(q)[0][0] >= 0.0
 
 
-def test_the_written_out_broad_phase_places_the_points_and_bounds_of_its_tables() -> None:
+def test_the_written_out_broad_phase_places_the_points_bounds_and_directions_of_its_tables() -> None:
     # Zero, unit and negative local coordinates and normal components, a negative offset, a fixed midpoint.
     rng = np.random.default_rng(16)
     rotations = [np.linalg.qr(rng.normal(size=(3, 3)))[0] for _ in range(3)]
@@ -167,3 +167,5 @@ def test_the_written_out_broad_phase_places_the_points_and_bounds_of_its_tables(
     expected_bounds = [np.linalg.norm(expected[a] - expected[b]) - reach for a, b, reach in pairs]
     expected_bounds += [np.dot(normal, expected[slot]) - floor for slot, normal, floor in planes]
     np.testing.assert_allclose(bounds, expected_bounds, atol=1e-15)
+    for k, direction in ((1, (0.0, 0.06, 0.0)), (2, (0.04, 0.0, -0.2)), (0, (1.0, 0.0, 0.0)), (2, (0.1, 0.2, 0.3))):
+        np.testing.assert_allclose(turner(k, direction)(frames), frame[k][:, :3] @ direction, atol=1e-15)
