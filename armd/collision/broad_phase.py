@@ -79,6 +79,6 @@ def turner(frame: int, direction: Point) -> Callable[[Frames], Point]:
 
 def _compiled(source: str, name: str) -> Callable:
     """The function ``name`` that ``source`` defines (built in this module from floats)."""
-    namespace: dict = {"dist": math.dist}
+    namespace: dict = {"dist": math.dist, "inf": math.inf, "nan": math.nan}  # (what repr writes for those floats)
     exec(compile(source, f"<{name}>", "exec"), namespace)
     return namespace[name]

@@ -84,6 +84,6 @@ def written_out(walk: Callable[[list[Value], Callable, Callable], list[tuple[Val
     out = walk(names, traced_call("sin"), traced_call("cos"))
     rows = ", ".join(f"({', '.join(_source(v) for v in row)},)" for row in out)
     lines = ["def walk(q):", f"    {', '.join(v.name for v in names)}, = q", *tape.lines, f"    return [{rows}]"]
-    namespace: dict = {"sin": math.sin, "cos": math.cos}
+    namespace: dict = {"sin": math.sin, "cos": math.cos, "inf": math.inf, "nan": math.nan}  # (repr's names for those)
     exec(compile("\n".join(lines), "<traced walk>", "exec"), namespace)  # the source is built above from floats
     return namespace["walk"]
