@@ -13,23 +13,33 @@ skips the exact distance of every pair that cannot matter:
   (capsule–capsule: ``segment_parameters``' clamps; capsule–box: a face bound, then the root of
   the piecewise linear derivative, as ``segment_box_distances``; half-spaces: the lowest point):
   a column left with its bound cannot be the least, nor tie with it, so the value and the column
-  are those of the exhaustive evaluation;
+  are those of the exhaustive evaluation. The box columns, whose exact distance costs most, wait
+  until the others' visit is over: every one whose bound is not above the least so far is then
+  visited in turn, and by then that least is low enough for the face gap to spare most of them;
 - for ``distances`` up to a cutoff, a column whose bound is above the cutoff keeps that bound.
 
 A capsule core that meets a box has an overlap depth from the separating-axis theorem, and two
 boxes closer than the threshold need the batched polytope kernel: those rare cases go back to the
 batched kernels (``ShapeLayout``). Farther boxes keep the gap along a face normal, a lower bound.
+The frames must be a finite configuration's (the model sends one with NaN or ±inf to the batch).
+
+Every step is written for the interpreter: the midpoints and the bounds come from one straight-line
+function written for the layout (``broad_phase``), the bounds are one list of floats in column
+order (sorted by a key, not as tuples), a world direction is turned (by a function written out for
+its segment, ``turner``) or a box's axes are turned only for a column whose exact distance is
+taken, and a segment's squared length is its constant local one.
 """
 
 from __future__ import annotations
 
 import math
 
+from armd.collision.broad_phase import Frames, PairBound, PlaneBound, Point, broad_phase, turner
 from armd.collision.distance import PARALLEL, SHORTEST, STILL, TOUCHING
 from armd.collision.layout import BOX_BOX, BOX_PLANE, CAPSULES, SEGMENT_BOX, SEGMENT_PLANE, ShapeLayout
 
-Frames = list[tuple[float, ...]]  # per chain frame its [R | p], 12 floats row by row (``UnrolledChain.frame_entries``)
-Point = tuple[float, float, float]
+Turned = list  # per configuration: each virtual segment's world direction, then each box's unit axes (None: not yet;
+# a turned one is a non-empty tuple or list, so ``turned[k] or ...`` turns it only once)
 
 
 class NeedsBatch(Exception):
@@ -41,8 +51,9 @@ def _clamp(x: float) -> float:
     return 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
 
 
-def segment_distance(middle_a: Point, d1: Point, middle_b: Point, d2: Point) -> float:
-    """Distance of two segments given by their midpoints and directions: ``segment_parameters``' clamps on floats.
+def segment_distance(middle_a: Point, d1: Point, a: float, middle_b: Point, d2: Point, e: float) -> float:
+    """Distance of two segments given by their midpoints, directions and squared lengths a = d1·d1, e = d2·d2:
+    ``segment_parameters``' clamps on floats.
 
     The segments are m1 + (s − ½) d1 and m2 + (t − ½) d2 for s, t ∈ [0, 1].
     """
@@ -51,16 +62,18 @@ def segment_distance(middle_a: Point, d1: Point, middle_b: Point, d2: Point) -> 
     rx = middle_a[0] - middle_b[0] - 0.5 * (ax - bx)  # r = p1 − p2, the starts' difference
     ry = middle_a[1] - middle_b[1] - 0.5 * (ay - by)
     rz = middle_a[2] - middle_b[2] - 0.5 * (az - bz)
-    a = ax * ax + ay * ay + az * az
-    e = bx * bx + by * by + bz * bz
     b = ax * bx + ay * by + az * bz
     c = ax * rx + ay * ry + az * rz
     f = bx * rx + by * ry + bz * rz
     ae = a * e
     denominator = ae - b * b
-    s = _clamp((b * f - c * e) / denominator) if denominator > PARALLEL * ae and denominator > SHORTEST else 0.0
-    t = _clamp((b * s + f) / e) if e > SHORTEST else 0.0
-    s = _clamp((b * t - c) / a) if a > SHORTEST else 0.0
+    # The clamps into [0, 1] written out: this runs for most columns that get an exact distance.
+    s = (b * f - c * e) / denominator if denominator > PARALLEL * ae and denominator > SHORTEST else 0.0
+    s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+    t = (b * s + f) / e if e > SHORTEST else 0.0
+    t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+    s = (b * t - c) / a if a > SHORTEST else 0.0
+    s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
     gx, gy, gz = rx + s * ax - t * bx, ry + s * ay - t * by, rz + s * az - t * bz
     return math.sqrt(gx * gx + gy * gy + gz * gz)
 
@@ -117,6 +130,20 @@ def box_faces_bound(
     return widest
 
 
+def _place(frame: tuple[float, ...], local: Point) -> Point:
+    """A point given in a frame placed in the world (the frame as 12 floats [R | p], row by row)."""
+    r00, r01, r02, px, r10, r11, r12, py, r20, r21, r22, pz = frame
+    x, y, z = local
+    return r00 * x + r01 * y + r02 * z + px, r10 * x + r11 * y + r12 * z + py, r20 * x + r21 * y + r22 * z + pz
+
+
+def _turn(frame: tuple[float, ...], local: Point) -> Point:
+    """A direction given in a frame turned into the world by the frame's rotation (12 floats [R | p])."""
+    r00, r01, r02, _, r10, r11, r12, _, r20, r21, r22, _ = frame
+    x, y, z = local
+    return r00 * x + r01 * y + r02 * z, r10 * x + r11 * y + r12 * z, r20 * x + r21 * y + r22 * z
+
+
 class SingleLayout:
     """``ShapeLayout``'s shapes and columns for one configuration on floats (see the module doc).
 
@@ -127,92 +154,109 @@ class SingleLayout:
 
     def __init__(self, layout: ShapeLayout, base: tuple[float, ...]) -> None:
         local, carrier = layout.local, layout.carrier.tolist()
-        middle = local[layout.start, :3] + 0.5 * local[layout.direction, :3]
-        self._middle = [(carrier[k], *m) for k, m in zip(layout.start.tolist(), middle.tolist(), strict=True)]
-        self._direction = [(carrier[k], *local[k, :3].tolist()) for k in layout.direction.tolist()]
-        self._axes = [[(carrier[k], *local[k, :3].tolist()) for k in axes] for axes in layout.axes.tolist()]
-        first_box = len(layout.radius) - len(layout.half)  # the boxes' bounding capsules close the virtual segments
-        sphere = layout.sphere.tolist()
+        self._carrier = [carrier[k] for k in layout.start.tolist()]  # each virtual segment's frame (0: static)
+        self._direction: list[Point] = [tuple(d) for d in local[layout.direction, :3].tolist()]
+        self._length2 = [x * x + y * y + z * z for x, y, z in self._direction]  # |d|², kept by a rotation
+        self._axes = [[(carrier[k], tuple(local[k, :3].tolist())) for k in axes] for axes in layout.axes.tolist()]
         self._radius = layout.radius.tolist()
         self._half = [tuple(h) for h in layout.half.tolist()]
-        self._box_segment = [first_box + box for box in range(len(layout.half))]
-        planes = [(tuple(n), float(c)) for n, c in zip(layout.normals.tolist(), layout.offsets.tolist(), strict=True)]
-        self._planes = planes
-        # The static bodies ride on the chain's constant base frame (``base``, 12 floats): their directions and
-        # box axes are turned once here (keys as in ``_rotated`` and ``_unit_axes``).
-        self._static: dict[int, Point | list[Point]] = {}
-        constant = [base]
-        for segment, (carrier, _, _, _) in enumerate(self._direction):
-            if carrier == 0:
-                _rotated(constant, self._direction, self._static, segment)
-        for box, axes in enumerate(self._axes):
-            if all(carrier == 0 for carrier, _, _, _ in axes):
-                self._unit_axes(constant, box, self._static)
+        first_box = len(self._radius) - len(self._half)  # the boxes' bounding capsules close the virtual segments
+        self._box_segment = [first_box + box for box in range(len(self._half))]
+        self._planes = [(tuple(n), c) for n, c in zip(layout.normals.tolist(), layout.offsets.tolist(), strict=True)]
+        kinds = layout.kind.tolist()
         self._columns: list[tuple[int, int, int]] = [
-            (kind, a, b) for kind, (a, b, _) in zip(layout.kind.tolist(), layout.rows.tolist(), strict=True)
+            (kind, a, b) for kind, (a, b, _) in zip(kinds, layout.rows.tolist(), strict=True)
         ]
-        # Bounds per column: (column, segment a, segment b, ρ_a + ρ_b) for shape pairs, (column, segment,
-        # normal, offset + ρ) for a half-space (n·c − ρ − offset bounds the lowest point from below).
-        self._pair_bounds: list[tuple[int, int, int, float]] = []
-        self._plane_bounds: list[tuple[int, int, float, float, float, float]] = []
-        for column, (kind, a, b) in enumerate(self._columns):
+        self._order = range(len(self._columns))
+        self._boxed = [kind in (BOX_BOX, SEGMENT_BOX) for kind in kinds]  # an exact that a face gap can spare
+        # Each midpoint in its frame, or for a static one (on the chain's constant base frame ``base``, frame 0)
+        # in the world already; a static direction, or a static box's axes, is turned once here too.
+        middle = (local[layout.start, :3] + 0.5 * local[layout.direction, :3]).tolist()
+        middles = [
+            (None, _place(base, tuple(m))) if frame == 0 else (frame, tuple(m))
+            for frame, m in zip(self._carrier, middle, strict=True)
+        ]
+        self._broad_phase = broad_phase(middles, *self._column_bounds(layout))
+        self._turners = [turner(frame, d) for frame, d in zip(self._carrier, self._direction, strict=True)]
+        self._turned: Turned = [
+            _turn(base, d) if frame == 0 else None for frame, d in zip(self._carrier, self._direction, strict=True)
+        ]
+        self._turned += [
+            self._turn_axes([base], box) if all(frame == 0 for frame, _ in axes) else None
+            for box, axes in enumerate(self._axes)
+        ]
+
+    def _column_bounds(self, layout: ShapeLayout) -> tuple[list[PairBound], list[PlaneBound]]:
+        """The bounds' terms per column: the shape pairs' (segment a, segment b, ρ_a + ρ_b), then the half-spaces'
+        (segment, n, offset + ρ), as n·c − ρ − offset bounds the lowest point from below. The shape pairs' kinds
+        come first in column order: ``broad_phase`` keeps that order."""
+        kinds, sphere = layout.kind.tolist(), layout.sphere.tolist()
+        pairs = sum(kind not in (SEGMENT_PLANE, BOX_PLANE) for kind in kinds)
+        if any(kind in (SEGMENT_PLANE, BOX_PLANE) for kind in kinds[:pairs]):
+            raise ValueError("the layout's half-space columns must follow its shape-pair columns")
+        pair_bounds: list[PairBound] = []
+        plane_bounds: list[PlaneBound] = []
+        for kind, a, b in self._columns:
             if kind in (SEGMENT_PLANE, BOX_PLANE):
-                segment = a if kind == SEGMENT_PLANE else first_box + a
-                (nx, ny, nz), offset = planes[b]
-                self._plane_bounds.append((column, segment, nx, ny, nz, offset + sphere[segment]))
+                segment = a if kind == SEGMENT_PLANE else self._box_segment[a]
+                normal, offset = self._planes[b]
+                plane_bounds.append((segment, normal, offset + sphere[segment]))
                 continue
             if kind == BOX_BOX:
-                a, b = first_box + a, first_box + b
+                a, b = self._box_segment[a], self._box_segment[b]
             elif kind == SEGMENT_BOX:
-                b = first_box + b
-            self._pair_bounds.append((column, a, b, sphere[a] + sphere[b]))
+                b = self._box_segment[b]
+            pair_bounds.append((a, b, sphere[a] + sphere[b]))
+        return pair_bounds, plane_bounds
 
-    # -- per column -----------------------------------------------------------------------------
+    # -- per configuration ------------------------------------------------------------------------
 
-    def _bounds(self, middles: list[Point]) -> list[tuple[float, int]]:
-        """(lower bound, column) of every column, from the bounding spheres at their world ``middles``."""
-        dist = math.dist
-        bounds = [(dist(middles[a], middles[b]) - reach, column) for column, a, b, reach in self._pair_bounds]
-        for column, segment, nx, ny, nz, floor in self._plane_bounds:
-            c = middles[segment]
-            bounds.append((nx * c[0] + ny * c[1] + nz * c[2] - floor, column))
-        return bounds
+    def _turn_direction(self, frames: Frames, turned: Turned, segment: int) -> Point:
+        """Virtual segment ``segment``'s direction in the world, kept in ``turned`` for the configuration's other
+        columns (callers look there first: ``turned[segment] or self._turn_direction(...)``)."""
+        found = turned[segment] = self._turners[segment](frames)
+        return found
 
-    def _exact(self, column: int, frames: Frames, middles: list[Point], directions: dict, threshold: float) -> float:
+    def _unit_axes(self, frames: Frames, turned: Turned, box: int) -> list[Point]:
+        """Box ``box``'s unit axes in the world, turned once per configuration (kept in ``turned``)."""
+        key = len(self._direction) + box
+        found = turned[key]
+        if found is None:
+            found = turned[key] = self._turn_axes(frames, box)
+        return found
+
+    def _turn_axes(self, frames: Frames, box: int) -> list[Point]:
+        """Box ``box``'s unit axes in the world."""
+        return [
+            (x / h, y / h, z / h) for (x, y, z), h in zip(self._box_axes(frames, box), self._half[box], strict=True)
+        ]
+
+    def _box_axes(self, frames: Frames, box: int) -> list[Point]:
+        """Box ``box``'s half-axes in the world."""
+        return [_turn(frames[frame], axis) for frame, axis in self._axes[box]]
+
+    def _exact(self, column: int, frames: Frames, middles: list[Point], turned: Turned, threshold: float) -> float:
         """A column's exact signed distance, or a lower bound of it above ``threshold``.
 
         NeedsBatch where the exact one takes an overlap depth (a core inside a box, a box pair).
         """
         kind, a, b = self._columns[column]
         if kind == CAPSULES:
-            d1, d2 = _rotated(frames, self._direction, directions, a), _rotated(frames, self._direction, directions, b)
-            core = segment_distance(middles[a], d1, middles[b], d2)
+            d1 = turned[a] or self._turn_direction(frames, turned, a)
+            d2 = turned[b] or self._turn_direction(frames, turned, b)
+            core = segment_distance(middles[a], d1, self._length2[a], middles[b], d2, self._length2[b])
             return core - self._radius[a] - self._radius[b]
         if kind == SEGMENT_PLANE:
-            d, c, ((nx, ny, nz), offset) = _rotated(frames, self._direction, directions, a), middles[a], self._planes[b]
-            lowest = nx * c[0] + ny * c[1] + nz * c[2] - 0.5 * abs(nx * d[0] + ny * d[1] + nz * d[2])
+            (dx, dy, dz), (x, y, z) = turned[a] or self._turn_direction(frames, turned, a), middles[a]
+            (nx, ny, nz), offset = self._planes[b]
+            lowest = nx * x + ny * y + nz * z - 0.5 * abs(nx * dx + ny * dy + nz * dz)
             return lowest - offset - self._radius[a]
         if kind == BOX_PLANE:
-            c, ((nx, ny, nz), offset) = middles[self._box_segment[a]], self._planes[b]
-            spread = sum(abs(nx * u[0] + ny * u[1] + nz * u[2]) for u in self._box_axes(frames, a))
-            return nx * c[0] + ny * c[1] + nz * c[2] - spread - offset
+            (x, y, z), ((nx, ny, nz), offset) = middles[self._box_segment[a]], self._planes[b]
+            spread = sum(abs(nx * ux + ny * uy + nz * uz) for ux, uy, uz in self._box_axes(frames, a))
+            return nx * x + ny * y + nz * z - spread - offset
         if kind == SEGMENT_BOX:
-            d, (hx, hy, hz) = _rotated(frames, self._direction, directions, a), self._half[b]
-            m, c = middles[a], middles[self._box_segment[b]]
-            r = (m[0] - 0.5 * d[0] - c[0], m[1] - 0.5 * d[1] - c[1], m[2] - 0.5 * d[2] - c[2])  # start − centre
-            u, w, n = self._unit_axes(frames, b, directions)
-            x, y, z = _dot(u, r), _dot(w, r), _dot(n, r)  # the start and the direction in the box's frame
-            vx, vy, vz = _dot(u, d), _dot(w, d), _dot(n, d)
-            bound = max(
-                abs(x + 0.5 * vx) - 0.5 * abs(vx) - hx, abs(y + 0.5 * vy) - 0.5 * abs(vy) - hy,
-                abs(z + 0.5 * vz) - 0.5 * abs(vz) - hz,
-            ) - self._radius[a]  # fmt: skip
-            if bound > threshold:
-                return bound  # the widest gap along a face normal (a projection shortens every distance)
-            apart = segment_box_distance((x, y, z), (vx, vy, vz), (hx, hy, hz))
-            if apart <= TOUCHING:
-                raise NeedsBatch  # the core meets (or touches) the box: its depth is the separating-axis theorem's
-            return apart - self._radius[a]
+            return self._segment_box(a, b, frames, middles, turned, threshold)
         # box–box: a face axis's gap bounds the distance from below (``box_faces_bound``); near, the batched kernel
         first, second = self._box_segment[a], self._box_segment[b]
         bound = box_faces_bound(
@@ -223,76 +267,62 @@ class SingleLayout:
             return bound
         raise NeedsBatch
 
-    def _unit_axes(self, frames: Frames, box: int, done: dict) -> list[Point]:
-        """Box ``box``'s unit axes in the world, turned once per configuration (kept in ``done`` under −1 − box)."""
-        found = done.get(-1 - box)
-        if found is None:
-            found = done[-1 - box] = [
-                (x / h, y / h, z / h) for (x, y, z), h in zip(self._box_axes(frames, box), self._half[box], strict=True)
-            ]
-        return found
-
-    def _box_axes(self, frames: Frames, box: int) -> list[Point]:
-        """Box ``box``'s half-axes in the world."""
-        return [_rotate(frames[carrier], x, y, z) for carrier, x, y, z in self._axes[box]]
-
-    def _middles(self, frames: Frames) -> list[Point]:
-        """Every virtual segment's midpoint in the world."""
-        return [
-            (f[0] * x + f[1] * y + f[2] * z + f[3], f[4] * x + f[5] * y + f[6] * z + f[7],
-             f[8] * x + f[9] * y + f[10] * z + f[11])
-            for f, x, y, z in ((frames[carrier], x, y, z) for carrier, x, y, z in self._middle)
-        ]  # fmt: skip
+    def _segment_box(
+        self, segment: int, box: int, frames: Frames, middles: list[Point], turned: Turned, threshold: float
+    ) -> float:
+        """A capsule's exact distance to a box, or the widest gap along a face normal where that is above
+        ``threshold`` (a projection shortens every distance). NeedsBatch where the core meets the box."""
+        dx, dy, dz = turned[segment] or self._turn_direction(frames, turned, segment)
+        (mx, my, mz), (cx, cy, cz) = middles[segment], middles[self._box_segment[box]]
+        rx, ry, rz = mx - cx, my - cy, mz - cz  # the midpoint from the centre
+        (ux, uy, uz), (wx, wy, wz), (nx, ny, nz) = self._unit_axes(frames, turned, box)
+        vx, vy, vz = ux * dx + uy * dy + uz * dz, wx * dx + wy * dy + wz * dz, nx * dx + ny * dy + nz * dz
+        x, y, z = ux * rx + uy * ry + uz * rz, wx * rx + wy * ry + wz * rz, nx * rx + ny * ry + nz * rz
+        hx, hy, hz = self._half[box]
+        radius = self._radius[segment]
+        bound = max(abs(x) - 0.5 * abs(vx) - hx, abs(y) - 0.5 * abs(vy) - hy, abs(z) - 0.5 * abs(vz) - hz) - radius
+        if bound > threshold:
+            return bound
+        apart = segment_box_distance((x - 0.5 * vx, y - 0.5 * vy, z - 0.5 * vz), (vx, vy, vz), (hx, hy, hz))
+        if apart <= TOUCHING:
+            raise NeedsBatch  # the core meets (or touches) the box: its depth is the separating-axis theorem's
+        return apart - radius
 
     # -- queries --------------------------------------------------------------------------------
 
     def clearance(self, frames: Frames) -> tuple[float, int] | None:
         """The least signed distance over the columns and its column (the lowest one of a tie); None: use the batch."""
-        middles = self._middles(frames)
-        directions = self._static.copy()
+        middles, bounds = self._broad_phase(frames)
+        turned = self._turned.copy()
         best, where = math.inf, -1
-        bounds = self._bounds(middles)
-        bounds.sort()
+        boxed, exact = self._boxed, self._exact
+        deferred: list[int] = []
         try:
-            for bound, column in bounds:
-                if bound > best:
-                    break
-                value = self._exact(column, frames, middles, directions, best)
-                if value < best or (value == best and column < where):
-                    best, where = value, column
+            # By increasing bound; a box column waits for the others' least, which its face gap then often beats.
+            for visits, defer in ((sorted(self._order, key=bounds.__getitem__), True), (deferred, False)):
+                for column in visits:
+                    if bounds[column] > best:
+                        break
+                    if defer and boxed[column]:
+                        deferred.append(column)
+                        continue
+                    value = exact(column, frames, middles, turned, best)
+                    if value < best or (value == best and column < where):
+                        best, where = value, column
         except NeedsBatch:
             return None
-        return (best, where) if where >= 0 else None  # none at all compared (NaN): the batch's NaN answers
+        return best, where
 
     def distances(self, frames: Frames, cutoff: float) -> list[float] | None:
         """Every column's signed distance, exact up to ``cutoff`` (farther: a lower bound above it).
 
         None: a column needs the batched kernels."""
-        middles = self._middles(frames)
-        directions = self._static.copy()
-        out = [0.0] * len(self._columns)
+        middles, bounds = self._broad_phase(frames)
+        turned = self._turned.copy()
         try:
-            for bound, column in self._bounds(middles):
-                out[column] = bound if bound > cutoff else self._exact(column, frames, middles, directions, cutoff)
+            return [
+                bound if bound > cutoff else self._exact(column, frames, middles, turned, cutoff)
+                for column, bound in enumerate(bounds)
+            ]
         except NeedsBatch:
             return None
-        return out
-
-
-def _rotate(f: tuple[float, ...], x: float, y: float, z: float) -> Point:
-    """A direction (x, y, z) turned by the frame f's rotation."""
-    return f[0] * x + f[1] * y + f[2] * z, f[4] * x + f[5] * y + f[6] * z, f[8] * x + f[9] * y + f[10] * z
-
-
-def _rotated(frames: Frames, local: list, done: dict, segment: int) -> Point:
-    """Virtual segment ``segment``'s direction in the world, turned once per configuration (kept in ``done``)."""
-    found = done.get(segment)
-    if found is None:
-        carrier, x, y, z = local[segment]
-        found = done[segment] = _rotate(frames[carrier], x, y, z)
-    return found
-
-
-def _dot(u: Point, v: Point) -> float:
-    """u·v."""
-    return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
