@@ -15,6 +15,8 @@ import math
 
 import numpy as np
 
+from armd.kinematics.frame_columns import FrameColumns
+
 Columns = list[tuple[float, float, float, float, float, float]]  # per joint; arrays (N,) for a batch
 _EXACT = 0.0  # constant rotations and axes are matched exactly: a short cut must not change a result
 
@@ -69,6 +71,9 @@ class UnrolledChain:
             None if np.allclose(tool_rotation, np.eye(3), rtol=0, atol=_EXACT) else _matrix9(tool_rotation)
         )
         self._tool_position = tuple(float(v) for v in tool_position)
+        self._columns = FrameColumns(
+            self._base_rotation, self._base_position, self._steps, self._tool_rotation, self._tool_position
+        )
 
     def pose_and_columns(self, q: np.ndarray) -> tuple[tuple[float, ...], tuple[float, float, float], Columns]:
         """Tool rotation (nine floats, row by row), tool position, and the Jacobian's columns of q (dof,).
@@ -78,24 +83,18 @@ class UnrolledChain:
         """
         return self._walk(q.tolist(), math.sin, math.cos)
 
-    def frames(self, q: np.ndarray) -> np.ndarray:
+    def frames(self, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """World frames [R | p] of the base, each joint (after its motion) and the tool for a batch q (N, dof).
 
-        Shape (dof + 2, 3, 4, N): the batch runs last, so each matrix entry is one contiguous row
-        over the configurations (what the collision kernels consume). One configuration (N = 1,
-        the collision check's hot path) walks on floats, a batch on arrays (N,).
+        Shape (dof + 2, 3, 4, N): the batch runs last, so each matrix entry is one row over the
+        configurations (what the collision kernels consume). One configuration (N = 1, the collision
+        check's hot path) walks on floats; a batch walks on column blocks (``FrameColumns``), into
+        ``out`` (dof + 2, 4, 3, N) if given: the frames are then a view of it.
         """
-        count = q.shape[0]
-        if count == 1:
+        if q.shape[0] == 1 and out is None:
             one = self.frame_entries(q[0].tolist())
             return np.array(one).reshape(len(one), 3, 4, 1)
-        recorded: list[tuple] = []
-        self._walk(list(q.T), np.sin, np.cos, recorded, jacobian=False)
-        frames = np.empty((len(recorded), 12, count))
-        for index, frame in enumerate(recorded):
-            for entry, value in enumerate(frame):
-                frames[index, entry] = value  # an entry may still be a constant float
-        return frames.reshape(len(recorded), 3, 4, count)
+        return self._columns.columns(q, out).transpose(0, 2, 1, 3)
 
     def frame_entries(self, q: list[float]) -> list[tuple[float, ...]]:
         """``frames`` of one configuration (dof floats) as plain floats: per frame its 12 entries, row by row."""

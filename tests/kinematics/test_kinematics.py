@@ -116,3 +116,9 @@ def test_unrolled_chain_agrees_with_the_layered_fk_for_every_joint_kind():
     for q, rotation, position, jacobian in zip(qs, rotations, positions, jacobians, strict=True):
         for single, batched in zip(arm.chain.pose_and_jacobian(q), (rotation, position, jacobian), strict=True):
             assert np.allclose(single, batched)
+    # The batch's frames (walked on column blocks) are the floats' walk to the bit, NaN where it has NaN.
+    qs[3, 2] = np.nan
+    frames = arm.chain.unrolled.frames(qs)
+    entries = [np.array(arm.chain.unrolled.frame_entries(q.tolist())).reshape(-1, 3, 4) for q in qs]
+    np.testing.assert_array_equal(frames, np.stack(entries, axis=-1))
+    np.testing.assert_allclose(frames[:, :, :, 0], arm.joint_frames(qs[0])[:, :3], atol=1e-12)
