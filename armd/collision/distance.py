@@ -106,19 +106,22 @@ class SegmentSet(NamedTuple):
 
 
 def segment_distances(
-    p1: np.ndarray, d1: np.ndarray, p2: np.ndarray, d2: np.ndarray, lengths: SegmentSet
+    p1: np.ndarray, d1: np.ndarray, p2: np.ndarray, d2: np.ndarray, lengths: SegmentSet, scratch: bool = False
 ) -> np.ndarray:
     """Distances (...) between segments p1 + s d1 and p2 + t d2, coordinates first: each point (3, ...).
 
     ``lengths`` holds the terms of a = d1·d1 and e = d2·d2 (broadcasting to (...)): a rigid body's
     segment keeps its length. The distance is |r + s d1 − t d2| with (s, t) from
     ``segment_parameters``, the difference vector formed explicitly (not from the dot products,
-    whose cancellation would cost precision near contact).
+    whose cancellation would cost precision near contact). ``scratch``: the four arrays are the
+    caller's copies, overwritten here instead of allocating temporaries of their size.
     """
-    r = p1 - p2
+    r = np.subtract(p1, p2, out=p1 if scratch else None)
     b = np.einsum("i...,i...->...", d1, d2)
     s, t = _clamped_parameters(*lengths, b, np.einsum("i...,i...->...", d1, r), np.einsum("i...,i...->...", d2, r))
-    gap = r + s * d1 - t * d2
+    gap = r if scratch else r.copy()
+    gap += np.multiply(s, d1, out=d1 if scratch else None)
+    gap -= np.multiply(t, d2, out=d2 if scratch else None)
     return np.sqrt(np.einsum("i...,i...->...", gap, gap))
 
 

@@ -26,6 +26,7 @@ is a pass over contiguous rows; the model feeds a big batch in chunks of a few M
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -75,6 +76,25 @@ def bounding_capsule(box: BoxShape) -> tuple[np.ndarray, np.ndarray, float]:
     return box.center - along, 2.0 * along, radius
 
 
+class Buffers:
+    """Arrays a batch reuses chunk after chunk, each C-contiguous over the first entries of a named flat buffer.
+
+    Allocated afresh for every chunk, megabyte arrays made the allocator hand their pages back to the
+    system and fault them in again (over a thousand page faults a batch of 10,000, a fifth of its time).
+    """
+
+    def __init__(self) -> None:
+        self._flat: dict[str, np.ndarray] = {}
+
+    def get(self, name: str, shape: tuple[int, ...]) -> np.ndarray:
+        """An uninitialised array of ``shape`` in buffer ``name`` (grown if too small), valid until its next ``get``."""
+        size = math.prod(shape)
+        flat = self._flat.get(name)
+        if flat is None or flat.size < size:
+            flat = self._flat[name] = np.empty(size)
+        return flat[:size].reshape(shape)
+
+
 class ShapeLayout:
     """Every shape point of a model in one array, and the shape pairs as index arrays by kind (see the module doc).
 
@@ -113,6 +133,8 @@ class ShapeLayout:
         capsules += [(*bounding_capsule(b), b.body) for b in boxes]
         self.start = np.array([add(body, start, 1.0) for start, _, _, body in capsules], dtype=int)
         self.direction = np.array([add(body, d, 0.0) for _, d, _, body in capsules], dtype=int)
+        self._starts = slice(0, len(capsules))  # added first, then the directions: the batch takes slices of them
+        self._directions = slice(len(capsules), 2 * len(capsules))
         self.radius = np.array([c[2] for c in capsules], dtype=float)
         self.body = np.array([c[3] for c in capsules], dtype=int)
         self.center = np.array([add(b.body, b.center, 1.0) for b in boxes], dtype=int)
@@ -169,16 +191,20 @@ class ShapeLayout:
         """How many shape pairs there are (the rows of ``distances``)."""
         return len(self.kind)
 
-    def world(self, frames: np.ndarray) -> np.ndarray:
+    def world(self, frames: np.ndarray, buffers: Buffers | None = None) -> np.ndarray:
         """Every shape point (3, K, N) in the world, from the chain's frames (F, 3, 4, N): one product per frame
-        (no copy of a frame per point)."""
-        out = np.empty((3, len(self.carrier), frames.shape[-1]))
+        (no copy of a frame per point); in ``buffers`` if given."""
+        shape = (3, len(self.carrier), frames.shape[-1])
+        out = np.empty(shape) if buffers is None else buffers.get("world", shape)
         for frame, points, local in self._carried:
-            out[:, points] = np.einsum("ijn,kj->ikn", frames[frame], local)
+            carried = (3, len(points), frames.shape[-1])
+            place = None if buffers is None else buffers.get("carried", carried)
+            out[:, points] = np.einsum("ijn,kj->ikn", frames[frame], local, out=place)
         return out
 
-    def distances(self, world: np.ndarray, cutoff: float | None = None) -> np.ndarray:
-        """Signed distance (columns, N) of every shape pair, exact at least up to the least one or ``cutoff``.
+    def distances(self, world: np.ndarray, cutoff: float | None = None, buffers: Buffers | None = None) -> np.ndarray:
+        """Signed distance (columns, N) of every shape pair, exact at least up to the least one or ``cutoff``
+        (in ``buffers`` if given: valid until their next use).
 
         A pair whose bound stays above the threshold (``cutoff``, or None: an upper bound of the least
         distance of its configuration) may keep that bound, which is above it too. The bounds, from
@@ -186,24 +212,30 @@ class ShapeLayout:
         could be the least, gathered into one flat batch.
         """
         count = world.shape[-1]
-        starts, directions = np.take(world, self.start, axis=1), np.take(world, self.direction, axis=1)  # contiguous
-        middles = starts + 0.5 * directions
-        centres = np.zeros((len(self.pair_a), count))  # |m_a − m_b|, a coordinate at a time (rows gathered)
-        for coordinate in middles:
-            gap = coordinate[self.pair_a] - coordinate[self.pair_b]
-            gap *= gap
-            centres += gap
+        buffers = Buffers() if buffers is None else buffers
+        starts, directions = world[:, self._starts], world[:, self._directions]
+        middles = np.multiply(directions, 0.5, out=buffers.get("middles", directions.shape))
+        middles += starts
+        pairs = (len(self.pair_a), count)
+        centres, gap, other = (buffers.get(name, pairs) for name in ("centres", "gap", "other"))
+        for axis, coordinate in enumerate(middles):  # |m_a − m_b|, a coordinate at a time (rows gathered)
+            np.take(coordinate, self.pair_a, axis=0, out=gap, mode="clip")  # "clip": straight into out
+            gap -= np.take(coordinate, self.pair_b, axis=0, out=other, mode="clip")
+            if axis:
+                gap *= gap
+                centres += gap
+            else:
+                np.multiply(gap, gap, out=centres)
         np.sqrt(centres, out=centres)
-        distance = np.empty((self.columns, count))
+        distance = buffers.get("distance", (self.columns, count))
         capsules = distance[: self.meets.stop]
         np.subtract(centres, self.spheres, out=capsules)  # every capsule column's lower bound
         planes = distance[self.meets.stop :]
-        self._half_spaces(world, starts, directions, planes)
+        self._half_spaces(world, starts, directions, planes, buffers)
         if cutoff is None:  # the least distance is at most a plane's, or the gap of two capsules' midpoints
-            threshold = np.minimum(
-                planes.min(axis=0, initial=np.inf),
-                (centres[: self.bounded.start] - self.radii[: self.bounded.start]).min(axis=0, initial=np.inf),
-            )
+            midpoints = np.subtract(centres[: self.bounded.start], self.radii[: self.bounded.start],
+                                    out=gap[: self.bounded.start])  # fmt: skip
+            threshold = np.minimum(planes.min(axis=0, initial=np.inf), midpoints.min(axis=0, initial=np.inf))
             columns, rows = np.nonzero(capsules <= threshold)
         else:
             columns, rows = np.nonzero(capsules <= cutoff)
@@ -211,20 +243,26 @@ class ShapeLayout:
             a, b = self.pair_a[columns] * count + rows, self.pair_b[columns] * count + rows
             starts, directions = starts.reshape(3, -1), directions.reshape(3, -1)
             lengths = SegmentSet(*(term[columns, 0] for term in self.lengths))
-            core = segment_distances(
-                _take(starts, a), _take(directions, a), _take(starts, b), _take(directions, b), lengths
-            )
-            capsules[columns, rows] = core - self.radii[columns, 0]
+            size = (3, columns.size)
+            p1, d1 = _take(starts, a, buffers.get("p1", size)), _take(directions, a, buffers.get("d1", size))
+            p2, d2 = _take(starts, b, buffers.get("p2", size)), _take(directions, b, buffers.get("d2", size))
+            core = segment_distances(p1, d1, p2, d2, lengths, scratch=True)
+            core -= self.radii[columns, 0]
+            capsules[columns, rows] = core
         self._refine(world, distance, cutoff)
         return distance
 
-    def _half_spaces(self, world: np.ndarray, starts: np.ndarray, directions: np.ndarray, out: np.ndarray) -> None:
+    def _half_spaces(self, world: np.ndarray, starts: np.ndarray, directions: np.ndarray, out: np.ndarray,
+                     buffers: Buffers) -> None:  # fmt: skip
         """The half-space columns' signed distances (their lowest points' heights) into ``out`` (columns, N)."""
         segments = len(self.plane_segment)
-        low, rise = np.take(starts, self.plane_segment, axis=1), np.take(directions, self.plane_segment, axis=1)
+        shape = (3, segments, world.shape[-1])
+        low = np.take(starts, self.plane_segment, axis=1, out=buffers.get("low", shape), mode="clip")
+        rise = np.take(directions, self.plane_segment, axis=1, out=buffers.get("rise", shape), mode="clip")
         height = out[:segments]
         np.einsum("icn,ci->cn", low, self.segment_normal, out=height)
-        height += np.minimum(np.einsum("icn,ci->cn", rise, self.segment_normal), 0.0)
+        lift = np.einsum("icn,ci->cn", rise, self.segment_normal, out=buffers.get("lift", shape[1:]))
+        height += np.minimum(lift, 0.0, out=lift)
         height -= self.segment_floor
         if len(self.plane_box):
             box = world[:, self.center[self.plane_box]]
@@ -325,6 +363,7 @@ class ShapeLayout:
         return box_halfspace(self._box(world, a, rows), normal, offset)
 
 
-def _take(flat: np.ndarray, index: np.ndarray) -> np.ndarray:
-    """Entries (3, ...) of a (3, K·N) array at flat indices k·N + n: one take, faster than a 2-D fancy index."""
-    return np.take(flat, index, axis=1)
+def _take(flat: np.ndarray, index: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Entries (3, ...) of a (3, K·N) array at flat indices k·N + n: one take, faster than a 2-D fancy index
+    (into ``out`` if given: the indices are in range, and "clip" writes there without a buffer)."""
+    return np.take(flat, index, axis=1, out=out, mode="clip")

@@ -17,13 +17,14 @@ distance is flat, have a zero gradient.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
 from itertools import combinations
 
 import numpy as np
 
-from armd.collision.layout import GROUPS, BoxShape, Segment, ShapeLayout
+from armd.collision.layout import GROUPS, BoxShape, Buffers, Segment, ShapeLayout
 from armd.collision.single import SingleLayout
 from armd.kinematics.chain import Chain
 from armd.kinematics.transforms import rpy_to_matrix
@@ -135,6 +136,7 @@ class CollisionModel:
         self._owner = self.layout.owner.tolist()  # each column's checked pair, as plain ints for one configuration
         self._reach = self._link_reach()
         self._pair_reach = self._pair_reaches()
+        self._buffers = threading.local()  # the batch path's arrays, one set per thread (``_batch_buffers``)
         self._order = np.argsort(self.layout.owner, kind="stable")
         self._starts = np.searchsorted(self.layout.owner[self._order], np.arange(len(self.pairs)))
 
@@ -180,12 +182,23 @@ class CollisionModel:
         frames = self.chain.unrolled.frames(q)
         return frames, self.layout.world(frames)
 
+    def _batch_buffers(self) -> Buffers:
+        """This thread's arrays for the batch path: reused call after call, chunk after chunk (see ``Buffers``)."""
+        found = getattr(self._buffers, "buffers", None)
+        if found is None:
+            found = self._buffers.buffers = Buffers()
+        return found
+
     def _shape_distances(self, q: np.ndarray, cutoff: float | None = None) -> Iterator[tuple[slice, np.ndarray]]:
         """Every shape pair's signed distance (columns, n) chunk by chunk of CHUNK configurations (see ShapeLayout),
-        each with its slice of q."""
+        each with its slice of q; a chunk's array is valid until the next one, or the thread's next batch."""
+        buffers = self._batch_buffers()
         for begin in range(0, q.shape[0], CHUNK):
-            _, world = self._world(q[begin : begin + CHUNK])
-            yield slice(begin, begin + world.shape[-1]), self.layout.distances(world, cutoff)
+            chunk = q[begin : begin + CHUNK]
+            columns = buffers.get("frames", (self.spec.dof + 2, 4, 3, chunk.shape[0]))
+            frames = self.chain.unrolled.frames(chunk, out=columns)
+            world = self.layout.world(frames, buffers)
+            yield slice(begin, begin + world.shape[-1]), self.layout.distances(world, cutoff, buffers)
 
     # -- public queries ---------------------------------------------------------------------------
 
@@ -238,7 +251,7 @@ class CollisionModel:
     def _one_batched(self, q: list[float], cutoff: float | None) -> np.ndarray:
         """Every column's signed distance (columns,) at one configuration by the batched kernels (see ShapeLayout)."""
         _, distance = next(self._shape_distances(np.array([q]), cutoff))
-        return distance[:, 0]
+        return distance[:, 0].copy()  # out of the reused buffer
 
     def clearance_gradient(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """d(q) (N,), its gradient ∂d/∂q (N, dof) and the closest pair (N,), for q (N, dof) or (dof,)."""

@@ -141,6 +141,9 @@ def test_the_batched_capsule_kernel_agrees_with_coal() -> None:
     d1, d2 = q1 - p1, q2 - p2
     lengths = SegmentSet.of(np.einsum("im,im->m", d1, d1), np.einsum("im,im->m", d2, d2))
     ours = segment_distances(p1, d1, p2, d2, lengths)
+    contiguous = [np.ascontiguousarray(x) for x in (p1, d1, p2, d2)]  # as gathered (einsum's order follows the layout)
+    overwritten = segment_distances(*(x.copy() for x in contiguous), lengths, scratch=True)
+    np.testing.assert_array_equal(overwritten, segment_distances(*contiguous, lengths))  # the same arithmetic in place
     radii = rng.uniform(0.005, 0.08, (len(cases), 2))
     for index, (a, b, c, d) in enumerate(cases):
         reference = _reference(_coal_capsule(a, b, radii[index, 0]), _coal_capsule(c, d, radii[index, 1]))

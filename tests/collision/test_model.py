@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import threading
 
 import numpy as np
 import pytest
@@ -131,3 +132,16 @@ def test_a_core_deep_inside_a_box_gets_its_depth_in_a_batch_and_alone() -> None:
     np.testing.assert_allclose(model.clearance(q).value, exact, atol=1e-12)
     np.testing.assert_allclose(model.clearance(np.repeat(q, 10, axis=0)).value[::10], exact, atol=1e-12)
     np.testing.assert_allclose([model.clearance(row[None]).value[0] for row in q], exact, atol=1e-12)
+    # A few configurations go one by one; these fall back to the batched kernels, whose arrays are reused:
+    # each row keeps its own distances.
+    np.testing.assert_array_equal(model.distances(q), np.vstack([model.distances(np.repeat(row[None], 10, 0))[:1]
+                                                                 for row in q]))  # fmt: skip
+
+
+def test_each_thread_has_its_own_batch_buffers() -> None:
+    model = CollisionModel(_spec("wx250s"))
+    found: list = []
+    worker = threading.Thread(target=lambda: found.append(model._batch_buffers()))
+    worker.start()
+    worker.join()
+    assert found[0] is not model._batch_buffers() and model._batch_buffers() is model._batch_buffers()
