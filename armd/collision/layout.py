@@ -146,7 +146,9 @@ class ShapeLayout:
         self.local = np.array(points, dtype=float).reshape(-1, 4)
         self.carrier = np.array(carriers, dtype=int)
         carried = [(frame, np.flatnonzero(self.carrier == frame)) for frame in sorted(set(carriers))]
-        self._carried = [(frame, points, self.local[points]) for frame, points in carried]  # per frame, its points
+        self._carried = [(frame, points, self.local[points]) for frame, points in carried if frame]  # moving frames
+        static = np.flatnonzero(self.carrier == 0)  # the base frame's points: the same at every configuration
+        self._static = static, np.einsum("ijn,kj->ikn", np.repeat(base[:, :, None], 2, axis=2), self.local[static])
         first_box = len(segments)
         ss, bb, sb, sp, bp = (groups[key] for key in GROUPS)
         # Capsule columns: (virtual segment a, virtual segment b) for the capsules, then the box pairs' bounds
@@ -196,6 +198,8 @@ class ShapeLayout:
         (no copy of a frame per point); in ``buffers`` if given."""
         shape = (3, len(self.carrier), frames.shape[-1])
         out = np.empty(shape) if buffers is None else buffers.get("world", shape)
+        static, place = self._static
+        out[:, static] = place[:, :, :1]
         for frame, points, local in self._carried:
             carried = (3, len(points), frames.shape[-1])
             place = None if buffers is None else buffers.get("carried", carried)

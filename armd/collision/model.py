@@ -229,8 +229,9 @@ class CollisionModel:
             return Clearance(np.array([v - self.margin for v, _ in least]), np.array([owner[c] for _, c in least]))
         value, pair = np.empty(q.shape[0]), np.empty(q.shape[0], dtype=int)
         for rows, distance in self._shape_distances(q):
-            closest = np.argmin(distance, axis=0)
-            value[rows] = np.take_along_axis(distance, closest[None], axis=0)[0] - self.margin
+            least = distance.min(axis=0)  # a reduction over rows, and then the first column at it: argmin's
+            closest = np.argmin(distance, axis=0) if np.isnan(least).any() else np.argmax(distance == least, axis=0)
+            value[rows] = least - self.margin
             pair[rows] = self.layout.owner[closest]
         return Clearance(value, pair)
 
