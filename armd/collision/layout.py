@@ -160,6 +160,9 @@ class ShapeLayout:
         self.lengths = SegmentSet.of(
             lengths2[self.direction[self.pair_a]][:, None], lengths2[self.direction[self.pair_b]][:, None]
         )
+        # Per capsule column, its segments' length terms and the radii, one row each: one take for the gathered entries.
+        self._column_terms = np.vstack([*(term[:, 0] for term in self.lengths), self.radii[:, 0]])
+        self._column_index = np.arange(len(self.pair_a))
         self.bounded = slice(len(ss), len(ss) + len(bb))  # the columns that hold a box pair's bound
         self.meets = slice(self.bounded.stop, self.bounded.stop + len(sb))  # the segment–box columns
         self.half_sb = self.half[sb[:, 1]]  # (columns, 3)
@@ -240,19 +243,21 @@ class ShapeLayout:
             midpoints = np.subtract(centres[: self.bounded.start], self.radii[: self.bounded.start],
                                     out=gap[: self.bounded.start])  # fmt: skip
             threshold = np.minimum(planes.min(axis=0, initial=np.inf), midpoints.min(axis=0, initial=np.inf))
-            columns, rows = np.nonzero(capsules <= threshold)
+            entries = np.flatnonzero(capsules <= threshold)
         else:
-            columns, rows = np.nonzero(capsules <= cutoff)
-        if columns.size:
-            a, b = self.pair_a[columns] * count + rows, self.pair_b[columns] * count + rows
+            entries = np.flatnonzero(capsules <= cutoff)
+        if entries.size:  # entry k = column · N + configuration; its segments' points at pair · N + configuration
+            columns = entries // count
+            a = entries + ((self.pair_a - self._column_index) * count)[columns]
+            b = entries + ((self.pair_b - self._column_index) * count)[columns]
             starts, directions = starts.reshape(3, -1), directions.reshape(3, -1)
-            lengths = SegmentSet(*(term[columns, 0] for term in self.lengths))
-            size = (3, columns.size)
+            *terms, radii = np.take(self._column_terms, columns, axis=1)
+            size = (3, entries.size)
             p1, d1 = _take(starts, a, buffers.get("p1", size)), _take(directions, a, buffers.get("d1", size))
             p2, d2 = _take(starts, b, buffers.get("p2", size)), _take(directions, b, buffers.get("d2", size))
-            core = segment_distances(p1, d1, p2, d2, lengths, scratch=True)
-            core -= self.radii[columns, 0]
-            capsules[columns, rows] = core
+            core = segment_distances(p1, d1, p2, d2, SegmentSet(*terms), scratch=True)
+            core -= radii
+            capsules.reshape(-1)[entries] = core
         self._refine(world, distance, cutoff)
         return distance
 
