@@ -165,8 +165,11 @@ class ShapeLayout:
         self._column_index = np.arange(len(self.pair_a))
         self.bounded = slice(len(ss), len(ss) + len(bb))  # the columns that hold a box pair's bound
         self.meets = slice(self.bounded.stop, self.bounded.stop + len(sb))  # the segment–box columns
-        self.half_sb = self.half[sb[:, 1]]  # (columns, 3)
-        self.radius_sb = self.radius[sb[:, 0]]
+        # Per segment–box column: the world points it takes (segment start, direction, box centre, half-axes), and
+        # the box's half edges and the core's radius.
+        self._sb_points = np.vstack([self.start[sb[:, 0]], self.direction[sb[:, 0]], self.center[sb[:, 1]],
+                                     self.axes[sb[:, 1]].T]).reshape(6, -1)  # fmt: skip
+        self._sb_terms = np.vstack([self.half[sb[:, 1]].T, self.radius[sb[:, 0]]]).reshape(4, -1)
         normals = np.array([n for n, _ in planes], dtype=float).reshape(-1, 3)
         offsets = np.array([c for _, c in planes], dtype=float)
         self.normals, self.offsets = normals, offsets
@@ -290,9 +293,12 @@ class ShapeLayout:
         ones first (their exact values lower the threshold for the box pairs), then the box pairs."""
         if self.meets.start < self.meets.stop:
             threshold = self._threshold(distance, cutoff)
-            columns, rows = np.nonzero(distance[self.meets] <= threshold)
-            if columns.size:
-                distance[columns + self.meets.start, rows] = self._segment_box(world, columns, rows, threshold[rows])
+            meets = distance[self.meets]
+            entries = np.flatnonzero(meets <= threshold)  # column · N + configuration, columns from the first
+            if entries.size:
+                columns = entries // meets.shape[1]
+                rows = entries - columns * meets.shape[1]
+                meets.reshape(-1)[entries] = self._segment_box(world, columns, rows, threshold[rows])
         if self.bounded.start < self.bounded.stop:
             threshold = self._threshold(distance, cutoff)
             if cutoff is None and self.meets.start < self.meets.stop:
@@ -313,14 +319,16 @@ class ShapeLayout:
         distance); under the threshold ``segment_box_distances`` where the core stays out of its box,
         the separating-axis depth where it meets it (or comes within round-off).
         """
-        segment, box = self.rows[columns + self.meets.start, 0], self.rows[columns + self.meets.start, 1]
-        half = self.half_sb[columns].T
-        count, flat = world.shape[-1], world.reshape(3, -1)
-        half_axes = _take(flat, self.axes[box] * count + rows[:, None])  # (coordinate, M, axis)
-        start = _take(flat, self.start[segment] * count + rows)
-        x0 = np.einsum("icm,ic->mc", half_axes, start - _take(flat, self.center[box] * count + rows)) / half
-        v = np.einsum("icm,ic->mc", half_axes, _take(flat, self.direction[segment] * count + rows)) / half
-        radius = self.radius_sb[columns]
+        count = world.shape[-1]
+        points = np.take(self._sb_points, columns, axis=1)
+        points *= count
+        points += rows  # (6, M) flat indices: the segment's start and direction, the box's centre and half-axes
+        gathered = _take(world.reshape(3, -1), points)
+        start, direction, centre, half_axes = gathered[:, 0], gathered[:, 1], gathered[:, 2], gathered[:, 3:]
+        terms = np.take(self._sb_terms, columns, axis=1)
+        half, radius = terms[:3], terms[3]
+        x0 = np.einsum("imc,ic->mc", half_axes, start - centre) / half  # half_axes: (coordinate, axis, M)
+        v = np.einsum("imc,ic->mc", half_axes, direction) / half
         value = (np.abs(x0 + 0.5 * v) - 0.5 * np.abs(v) - half).max(axis=0) - radius
         near = np.flatnonzero(value <= threshold)
         apart = segment_box_distances(x0[:, near], v[:, near], half[:, near])
