@@ -21,7 +21,9 @@ kernel over (pairs × configurations), never a Python loop per pair:
   box's lowest corner, n·x − Σ_i |n·u_i| − c (u_i its half-axes in the world).
 
 Arrays run with the coordinates first and the batch last, (3, shapes, N), so that every operation
-is a pass over contiguous rows; the model feeds a big batch in chunks of a few MB.
+is a pass over contiguous rows; the model feeds a big batch in chunks of a few MB, and the large
+arrays of a chunk live in ``Buffers`` that the next chunk (and the thread's next batch) writes over.
+The gathered entries go by flat index, column · N + configuration.
 """
 
 from __future__ import annotations
