@@ -8,6 +8,7 @@ import threading
 import numpy as np
 import pytest
 
+from armd.collision.layout import CAPSULES, SEGMENT_BOX, SEGMENT_PLANE
 from armd.collision.model import FLOOR, CollisionModel
 from armd.description.yaml_reader import load_spec
 from armd.spec import BoxSpec, ObstacleSpec, Origin, WorkspaceSpec
@@ -136,6 +137,34 @@ def test_a_core_deep_inside_a_box_gets_its_depth_in_a_batch_and_alone() -> None:
     # each row keeps its own distances.
     np.testing.assert_array_equal(model.distances(q), np.vstack([model.distances(np.repeat(row[None], 10, 0))[:1]
                                                                  for row in q]))  # fmt: skip
+
+
+@pytest.mark.parametrize("name", (*BUNDLED, "koch_follower"))
+def test_batched_distances_are_each_columns_exact_contact(name: str) -> None:
+    # The broad phase's flat entries and the segment-box gathers against the contact kernels, column by column.
+    crate = ObstacleSpec("crate", BoxSpec(size=(0.1, 0.2, 0.1), origin=Origin(xyz=(0.25, 0.0, 0.05))))
+    model = CollisionModel(_spec(name)).with_obstacles((crate,))
+    spec, layout = model.spec, model.layout
+    q = np.random.default_rng(21).uniform(spec.lower, spec.upper, (300, spec.dof))
+    world = layout.world(model.chain.unrolled.frames(q))
+    columns, rows = np.tile(np.arange(layout.columns), len(q)), np.repeat(np.arange(len(q)), layout.columns)
+    contact = layout.exact(world, columns, rows).distance.reshape(len(q), -1).T
+    np.testing.assert_allclose(layout.distances(world, np.inf), contact, atol=1e-9)
+    assert {CAPSULES, SEGMENT_BOX, SEGMENT_PLANE} <= set(layout.kind.tolist())  # the crate adds capsule-box pairs
+
+
+def test_a_batch_does_not_depend_on_the_batches_before_it() -> None:
+    spec = _spec("wx250s")
+    model = CollisionModel(spec)  # its arrays are reused from call to call
+    rng = np.random.default_rng(22)
+    for count, cutoff in ((20, None), (3000, None), (9, 0.05), (2500, 0.02), (40, None)):
+        q = rng.uniform(spec.lower, spec.upper, (count, spec.dof))
+        fresh = CollisionModel(spec)
+        found, expected = model.clearance(q), fresh.clearance(q)
+        np.testing.assert_array_equal(found.value, expected.value)
+        np.testing.assert_array_equal(found.pair, expected.pair)
+        if cutoff is not None:
+            np.testing.assert_array_equal(model.distances(q, cutoff), fresh.distances(q, cutoff))
 
 
 def test_each_thread_has_its_own_batch_buffers() -> None:
