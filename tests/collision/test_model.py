@@ -167,6 +167,18 @@ def test_a_batch_does_not_depend_on_the_batches_before_it() -> None:
             np.testing.assert_array_equal(model.distances(q, cutoff), fresh.distances(q, cutoff))
 
 
+def test_a_configuration_with_nan_in_a_batch_is_never_free() -> None:
+    spec = _spec("wx250s")
+    model = CollisionModel(spec)
+    q = np.random.default_rng(23).uniform(spec.lower, spec.upper, (20, spec.dof))
+    q[[3, 11], [1, 4]] = np.nan
+    clearance, layout = model.clearance(q), model.layout
+    assert not np.any(clearance.value[[3, 11]] >= 0.0)
+    exhaustive = layout.distances(layout.world(model.chain.unrolled.frames(q)), np.inf)
+    np.testing.assert_array_equal(clearance.pair, layout.owner[np.argmin(exhaustive, axis=0)])  # NaN rows too
+    np.testing.assert_array_equal(np.isnan(clearance.value), np.isnan(exhaustive).any(axis=0))
+
+
 def test_each_thread_has_its_own_batch_buffers() -> None:
     model = CollisionModel(_spec("wx250s"))
     found: list = []
