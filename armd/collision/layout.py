@@ -82,7 +82,8 @@ class Buffers:
     """Arrays a batch reuses chunk after chunk, each C-contiguous over the first entries of a named flat buffer.
 
     Allocated afresh for every chunk, megabyte arrays made the allocator hand their pages back to the
-    system and fault them in again (over a thousand page faults a batch of 10,000, a fifth of its time).
+    system and fault them in again: 1,500 to 2,800 page faults a batch of 10,000 configurations, which
+    took 20-45 % less CPU time without them. The large temporaries of a chunk go here too.
     """
 
     def __init__(self) -> None:
