@@ -21,11 +21,14 @@ kernel over (pairs × configurations), never a Python loop per pair:
   box's lowest corner, n·x − Σ_i |n·u_i| − c (u_i its half-axes in the world).
 
 Arrays run with the coordinates first and the batch last, (3, shapes, N), so that every operation
-is a pass over contiguous rows; the model feeds a big batch in chunks of a few MB.
+is a pass over contiguous rows; the model feeds a big batch in chunks of a few MB, and the large
+arrays of a chunk live in ``Buffers`` that the next chunk (and the thread's next batch) writes over.
+The gathered entries go by flat index, column · N + configuration.
 """
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -75,6 +78,26 @@ def bounding_capsule(box: BoxShape) -> tuple[np.ndarray, np.ndarray, float]:
     return box.center - along, 2.0 * along, radius
 
 
+class Buffers:
+    """Arrays a batch reuses chunk after chunk, each C-contiguous over the first entries of a named flat buffer.
+
+    Allocated afresh for every chunk, megabyte arrays made the allocator hand their pages back to the
+    system and fault them in again: 1,500 to 2,800 page faults a batch of 10,000 configurations, which
+    took 20-45 % less CPU time without them. The large temporaries of a chunk go here too.
+    """
+
+    def __init__(self) -> None:
+        self._flat: dict[str, np.ndarray] = {}
+
+    def get(self, name: str, shape: tuple[int, ...]) -> np.ndarray:
+        """An uninitialised array of ``shape`` in buffer ``name`` (grown if too small), valid until its next ``get``."""
+        size = math.prod(shape)
+        flat = self._flat.get(name)
+        if flat is None or flat.size < size:
+            flat = self._flat[name] = np.empty(size)
+        return flat[:size].reshape(shape)
+
+
 class ShapeLayout:
     """Every shape point of a model in one array, and the shape pairs as index arrays by kind (see the module doc).
 
@@ -113,6 +136,8 @@ class ShapeLayout:
         capsules += [(*bounding_capsule(b), b.body) for b in boxes]
         self.start = np.array([add(body, start, 1.0) for start, _, _, body in capsules], dtype=int)
         self.direction = np.array([add(body, d, 0.0) for _, d, _, body in capsules], dtype=int)
+        self._starts = slice(0, len(capsules))  # added first, then the directions: the batch takes slices of them
+        self._directions = slice(len(capsules), 2 * len(capsules))
         self.radius = np.array([c[2] for c in capsules], dtype=float)
         self.body = np.array([c[3] for c in capsules], dtype=int)
         self.center = np.array([add(b.body, b.center, 1.0) for b in boxes], dtype=int)
@@ -124,7 +149,9 @@ class ShapeLayout:
         self.local = np.array(points, dtype=float).reshape(-1, 4)
         self.carrier = np.array(carriers, dtype=int)
         carried = [(frame, np.flatnonzero(self.carrier == frame)) for frame in sorted(set(carriers))]
-        self._carried = [(frame, points, self.local[points]) for frame, points in carried]  # per frame, its points
+        self._carried = [(frame, points, self.local[points]) for frame, points in carried if frame]  # moving frames
+        static = np.flatnonzero(self.carrier == 0)  # the base frame's points: the same at every configuration
+        self._static = static, np.einsum("ijn,kj->ikn", np.repeat(base[:, :, None], 2, axis=2), self.local[static])
         first_box = len(segments)
         ss, bb, sb, sp, bp = (groups[key] for key in GROUPS)
         # Capsule columns: (virtual segment a, virtual segment b) for the capsules, then the box pairs' bounds
@@ -136,10 +163,16 @@ class ShapeLayout:
         self.lengths = SegmentSet.of(
             lengths2[self.direction[self.pair_a]][:, None], lengths2[self.direction[self.pair_b]][:, None]
         )
+        # Per capsule column, its segments' length terms and the radii, one row each: one take for the gathered entries.
+        self._column_terms = np.vstack([*(term[:, 0] for term in self.lengths), self.radii[:, 0]])
+        self._column_index = np.arange(len(self.pair_a))
         self.bounded = slice(len(ss), len(ss) + len(bb))  # the columns that hold a box pair's bound
         self.meets = slice(self.bounded.stop, self.bounded.stop + len(sb))  # the segment–box columns
-        self.half_sb = self.half[sb[:, 1]]  # (columns, 3)
-        self.radius_sb = self.radius[sb[:, 0]]
+        # Per segment–box column: the world points it takes (segment start, direction, box centre, half-axes), and
+        # the box's half edges and the core's radius.
+        self._sb_points = np.vstack([self.start[sb[:, 0]], self.direction[sb[:, 0]], self.center[sb[:, 1]],
+                                     self.axes[sb[:, 1]].T]).reshape(6, -1)  # fmt: skip
+        self._sb_terms = np.vstack([self.half[sb[:, 1]].T, self.radius[sb[:, 0]]]).reshape(4, -1)
         normals = np.array([n for n, _ in planes], dtype=float).reshape(-1, 3)
         offsets = np.array([c for _, c in planes], dtype=float)
         self.normals, self.offsets = normals, offsets
@@ -169,16 +202,22 @@ class ShapeLayout:
         """How many shape pairs there are (the rows of ``distances``)."""
         return len(self.kind)
 
-    def world(self, frames: np.ndarray) -> np.ndarray:
+    def world(self, frames: np.ndarray, buffers: Buffers | None = None) -> np.ndarray:
         """Every shape point (3, K, N) in the world, from the chain's frames (F, 3, 4, N): one product per frame
-        (no copy of a frame per point)."""
-        out = np.empty((3, len(self.carrier), frames.shape[-1]))
+        (no copy of a frame per point); in ``buffers`` if given."""
+        shape = (3, len(self.carrier), frames.shape[-1])
+        out = np.empty(shape) if buffers is None else buffers.get("world", shape)
+        static, place = self._static
+        out[:, static] = place[:, :, :1]
         for frame, points, local in self._carried:
-            out[:, points] = np.einsum("ijn,kj->ikn", frames[frame], local)
+            carried = (3, len(points), frames.shape[-1])
+            place = None if buffers is None else buffers.get("carried", carried)
+            out[:, points] = np.einsum("ijn,kj->ikn", frames[frame], local, out=place)
         return out
 
-    def distances(self, world: np.ndarray, cutoff: float | None = None) -> np.ndarray:
-        """Signed distance (columns, N) of every shape pair, exact at least up to the least one or ``cutoff``.
+    def distances(self, world: np.ndarray, cutoff: float | None = None, buffers: Buffers | None = None) -> np.ndarray:
+        """Signed distance (columns, N) of every shape pair, exact at least up to the least one or ``cutoff``
+        (in ``buffers`` if given: valid until their next use).
 
         A pair whose bound stays above the threshold (``cutoff``, or None: an upper bound of the least
         distance of its configuration) may keep that bound, which is above it too. The bounds, from
@@ -186,45 +225,59 @@ class ShapeLayout:
         could be the least, gathered into one flat batch.
         """
         count = world.shape[-1]
-        starts, directions = np.take(world, self.start, axis=1), np.take(world, self.direction, axis=1)  # contiguous
-        middles = starts + 0.5 * directions
-        centres = np.zeros((len(self.pair_a), count))  # |m_a − m_b|, a coordinate at a time (rows gathered)
-        for coordinate in middles:
-            gap = coordinate[self.pair_a] - coordinate[self.pair_b]
-            gap *= gap
-            centres += gap
+        buffers = Buffers() if buffers is None else buffers
+        starts, directions = world[:, self._starts], world[:, self._directions]
+        middles = np.multiply(directions, 0.5, out=buffers.get("middles", directions.shape))
+        middles += starts
+        pairs = (len(self.pair_a), count)
+        centres, gap, other = (buffers.get(name, pairs) for name in ("centres", "gap", "other"))
+        for axis, coordinate in enumerate(middles):  # |m_a − m_b|, a coordinate at a time (rows gathered)
+            np.take(coordinate, self.pair_a, axis=0, out=gap, mode="clip")  # "clip": straight into out
+            gap -= np.take(coordinate, self.pair_b, axis=0, out=other, mode="clip")
+            if axis:
+                gap *= gap
+                centres += gap
+            else:
+                np.multiply(gap, gap, out=centres)
         np.sqrt(centres, out=centres)
-        distance = np.empty((self.columns, count))
+        distance = buffers.get("distance", (self.columns, count))
         capsules = distance[: self.meets.stop]
         np.subtract(centres, self.spheres, out=capsules)  # every capsule column's lower bound
         planes = distance[self.meets.stop :]
-        self._half_spaces(world, starts, directions, planes)
+        self._half_spaces(world, starts, directions, planes, buffers)
         if cutoff is None:  # the least distance is at most a plane's, or the gap of two capsules' midpoints
-            threshold = np.minimum(
-                planes.min(axis=0, initial=np.inf),
-                (centres[: self.bounded.start] - self.radii[: self.bounded.start]).min(axis=0, initial=np.inf),
-            )
-            columns, rows = np.nonzero(capsules <= threshold)
+            midpoints = np.subtract(centres[: self.bounded.start], self.radii[: self.bounded.start],
+                                    out=gap[: self.bounded.start])  # fmt: skip
+            threshold = np.minimum(planes.min(axis=0, initial=np.inf), midpoints.min(axis=0, initial=np.inf))
+            entries = np.flatnonzero(capsules <= threshold)
         else:
-            columns, rows = np.nonzero(capsules <= cutoff)
-        if columns.size:
-            a, b = self.pair_a[columns] * count + rows, self.pair_b[columns] * count + rows
+            entries = np.flatnonzero(capsules <= cutoff)
+        if entries.size:  # entry k = column · N + configuration; its segments' points at pair · N + configuration
+            columns = entries // count
+            a = entries + ((self.pair_a - self._column_index) * count)[columns]
+            b = entries + ((self.pair_b - self._column_index) * count)[columns]
             starts, directions = starts.reshape(3, -1), directions.reshape(3, -1)
-            lengths = SegmentSet(*(term[columns, 0] for term in self.lengths))
-            core = segment_distances(
-                _take(starts, a), _take(directions, a), _take(starts, b), _take(directions, b), lengths
-            )
-            capsules[columns, rows] = core - self.radii[columns, 0]
+            *terms, radii = np.take(self._column_terms, columns, axis=1)
+            size = (3, entries.size)
+            p1, d1 = _take(starts, a, buffers.get("p1", size)), _take(directions, a, buffers.get("d1", size))
+            p2, d2 = _take(starts, b, buffers.get("p2", size)), _take(directions, b, buffers.get("d2", size))
+            core = segment_distances(p1, d1, p2, d2, SegmentSet(*terms), scratch=True)
+            core -= radii
+            capsules.reshape(-1)[entries] = core
         self._refine(world, distance, cutoff)
         return distance
 
-    def _half_spaces(self, world: np.ndarray, starts: np.ndarray, directions: np.ndarray, out: np.ndarray) -> None:
+    def _half_spaces(self, world: np.ndarray, starts: np.ndarray, directions: np.ndarray, out: np.ndarray,
+                     buffers: Buffers) -> None:  # fmt: skip
         """The half-space columns' signed distances (their lowest points' heights) into ``out`` (columns, N)."""
         segments = len(self.plane_segment)
-        low, rise = np.take(starts, self.plane_segment, axis=1), np.take(directions, self.plane_segment, axis=1)
+        shape = (3, segments, world.shape[-1])
+        low = np.take(starts, self.plane_segment, axis=1, out=buffers.get("low", shape), mode="clip")
+        rise = np.take(directions, self.plane_segment, axis=1, out=buffers.get("rise", shape), mode="clip")
         height = out[:segments]
         np.einsum("icn,ci->cn", low, self.segment_normal, out=height)
-        height += np.minimum(np.einsum("icn,ci->cn", rise, self.segment_normal), 0.0)
+        lift = np.einsum("icn,ci->cn", rise, self.segment_normal, out=buffers.get("lift", shape[1:]))
+        height += np.minimum(lift, 0.0, out=lift)
         height -= self.segment_floor
         if len(self.plane_box):
             box = world[:, self.center[self.plane_box]]
@@ -243,9 +296,12 @@ class ShapeLayout:
         ones first (their exact values lower the threshold for the box pairs), then the box pairs."""
         if self.meets.start < self.meets.stop:
             threshold = self._threshold(distance, cutoff)
-            columns, rows = np.nonzero(distance[self.meets] <= threshold)
-            if columns.size:
-                distance[columns + self.meets.start, rows] = self._segment_box(world, columns, rows, threshold[rows])
+            meets = distance[self.meets]
+            entries = np.flatnonzero(meets <= threshold)  # column · N + configuration, columns from the first
+            if entries.size:
+                columns = entries // meets.shape[1]
+                rows = entries - columns * meets.shape[1]
+                meets.reshape(-1)[entries] = self._segment_box(world, columns, rows, threshold[rows])
         if self.bounded.start < self.bounded.stop:
             threshold = self._threshold(distance, cutoff)
             if cutoff is None and self.meets.start < self.meets.stop:
@@ -266,14 +322,16 @@ class ShapeLayout:
         distance); under the threshold ``segment_box_distances`` where the core stays out of its box,
         the separating-axis depth where it meets it (or comes within round-off).
         """
-        segment, box = self.rows[columns + self.meets.start, 0], self.rows[columns + self.meets.start, 1]
-        half = self.half_sb[columns].T
-        count, flat = world.shape[-1], world.reshape(3, -1)
-        half_axes = _take(flat, self.axes[box] * count + rows[:, None])  # (coordinate, M, axis)
-        start = _take(flat, self.start[segment] * count + rows)
-        x0 = np.einsum("icm,ic->mc", half_axes, start - _take(flat, self.center[box] * count + rows)) / half
-        v = np.einsum("icm,ic->mc", half_axes, _take(flat, self.direction[segment] * count + rows)) / half
-        radius = self.radius_sb[columns]
+        count = world.shape[-1]
+        points = np.take(self._sb_points, columns, axis=1)
+        points *= count
+        points += rows  # (6, M) flat indices: the segment's start and direction, the box's centre and half-axes
+        gathered = _take(world.reshape(3, -1), points)
+        start, direction, centre, half_axes = gathered[:, 0], gathered[:, 1], gathered[:, 2], gathered[:, 3:]
+        terms = np.take(self._sb_terms, columns, axis=1)
+        half, radius = terms[:3], terms[3]
+        x0 = np.einsum("imc,ic->mc", half_axes, start - centre) / half  # half_axes: (coordinate, axis, M)
+        v = np.einsum("imc,ic->mc", half_axes, direction) / half
         value = (np.abs(x0 + 0.5 * v) - 0.5 * np.abs(v) - half).max(axis=0) - radius
         near = np.flatnonzero(value <= threshold)
         apart = segment_box_distances(x0[:, near], v[:, near], half[:, near])
@@ -325,6 +383,7 @@ class ShapeLayout:
         return box_halfspace(self._box(world, a, rows), normal, offset)
 
 
-def _take(flat: np.ndarray, index: np.ndarray) -> np.ndarray:
-    """Entries (3, ...) of a (3, K·N) array at flat indices k·N + n: one take, faster than a 2-D fancy index."""
-    return np.take(flat, index, axis=1)
+def _take(flat: np.ndarray, index: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Entries (3, ...) of a (3, K·N) array at flat indices k·N + n: one take, faster than a 2-D fancy index
+    (into ``out`` if given: the indices are in range, and "clip" writes there without a buffer)."""
+    return np.take(flat, index, axis=1, out=out, mode="clip")

@@ -122,6 +122,14 @@ def test_unrolled_chain_agrees_with_the_layered_fk_for_every_joint_kind():
     for q, rotation, position, jacobian in zip(qs, rotations, positions, jacobians, strict=True):
         for single, batched in zip(arm.chain.pose_and_jacobian(q), (rotation, position, jacobian), strict=True):
             assert np.allclose(single, batched)
+    # The batch's frames (walked on column blocks) are the floats' walk to the bit, NaN where it has NaN.
+    qs[3, 2] = np.nan
+    frames = arm.chain.unrolled.frames(qs)
+    finite = [k for k in range(len(qs)) if k != 3]
+    entries = [np.array(arm.chain.unrolled.frame_entries(qs[k].tolist())).reshape(-1, 3, 4) for k in finite]
+    np.testing.assert_array_equal(frames[..., finite], np.stack(entries, axis=-1))
+    assert np.isnan(frames[-1, :, :, 3]).any() and np.isfinite(frames[:3, :, :, 3]).all()
+    np.testing.assert_allclose(frames[:, :, :, 0], arm.joint_frames(qs[0])[:, :3], atol=1e-12)
 
 
 def test_origins_offset_along_one_axis_place_every_frame_as_the_layered_fk():
