@@ -17,13 +17,15 @@ distance is flat, have a zero gradient.
 
 from __future__ import annotations
 
+import math
+import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
 from itertools import combinations
 
 import numpy as np
 
-from armd.collision.layout import GROUPS, BoxShape, Segment, ShapeLayout
+from armd.collision.layout import GROUPS, BoxShape, Buffers, Segment, ShapeLayout
 from armd.collision.single import SingleLayout
 from armd.kinematics.chain import Chain
 from armd.kinematics.transforms import rpy_to_matrix
@@ -64,6 +66,11 @@ def base_bottom(spec: ArmSpec) -> float:
             rotation = rpy_to_matrix(*shape.origin.rpy)
             lows.append(shape.origin.xyz[2] - 0.5 * float(np.abs(rotation[2]) @ np.asarray(shape.size)))
     return min(lows, default=0.0)
+
+
+def _finite(q: list[float]) -> bool:
+    """Whether every joint value is finite: the floats' path needs it (NaN or ±inf: the batch's NaN answer)."""
+    return math.isfinite(sum(q))
 
 
 class _Shapes:
@@ -133,8 +140,10 @@ class CollisionModel:
         self.layout = ShapeLayout(shapes.segments, shapes.boxes, self._frame, groups, planes, base)
         self._single = SingleLayout(self.layout, self.chain.unrolled.frame_entries([0.0] * spec.dof)[0])
         self._owner = self.layout.owner.tolist()  # each column's checked pair, as plain ints for one configuration
+        self._frame_entries = self.chain.unrolled.frame_entries  # one configuration's frames on floats
         self._reach = self._link_reach()
         self._pair_reach = self._pair_reaches()
+        self._buffers = threading.local()  # the batch path's arrays, one set per thread (``_batch_buffers``)
         self._order = np.argsort(self.layout.owner, kind="stable")
         self._starts = np.searchsorted(self.layout.owner[self._order], np.arange(len(self.pairs)))
 
@@ -180,12 +189,23 @@ class CollisionModel:
         frames = self.chain.unrolled.frames(q)
         return frames, self.layout.world(frames)
 
+    def _batch_buffers(self) -> Buffers:
+        """This thread's arrays for the batch path: reused call after call, chunk after chunk (see ``Buffers``)."""
+        found = getattr(self._buffers, "buffers", None)
+        if found is None:
+            found = self._buffers.buffers = Buffers()
+        return found
+
     def _shape_distances(self, q: np.ndarray, cutoff: float | None = None) -> Iterator[tuple[slice, np.ndarray]]:
         """Every shape pair's signed distance (columns, n) chunk by chunk of CHUNK configurations (see ShapeLayout),
-        each with its slice of q."""
+        each with its slice of q; a chunk's array is valid until the next one, or the thread's next batch."""
+        buffers = self._batch_buffers()
         for begin in range(0, q.shape[0], CHUNK):
-            _, world = self._world(q[begin : begin + CHUNK])
-            yield slice(begin, begin + world.shape[-1]), self.layout.distances(world, cutoff)
+            chunk = q[begin : begin + CHUNK]
+            columns = buffers.get("frames", (self.spec.dof + 2, 4, 3, chunk.shape[0]))
+            frames = self.chain.unrolled.frames(chunk, out=columns)
+            world = self.layout.world(frames, buffers)
+            yield slice(begin, begin + world.shape[-1]), self.layout.distances(world, cutoff, buffers)
 
     # -- public queries ---------------------------------------------------------------------------
 
@@ -207,38 +227,40 @@ class CollisionModel:
 
     def clearance(self, q: np.ndarray) -> Clearance:
         """d(q) = least signed distance − margin (N,) and the closest pair's index, for q (N, dof)."""
-        q = np.atleast_2d(np.asarray(q, dtype=float))
+        q = np.asarray(q, dtype=float)
+        if q.ndim != 2:  # (atleast_2d alone costs a streamed check's configuration about a microsecond)
+            q = np.atleast_2d(q)
         if not self.pairs:
             return Clearance(np.full(q.shape[0], np.inf), np.full(q.shape[0], -1))
         if q.shape[0] <= ONE_BY_ONE:
-            least = [self._one_clearance(row) for row in q.tolist()]
-            owner = self._owner
-            return Clearance(np.array([v - self.margin for v, _ in least]), np.array([owner[c] for _, c in least]))
+            values, pairs = zip(*map(self._one_clearance, q.tolist()), strict=True) if len(q) else ((), ())
+            return Clearance(np.array(values), np.array(pairs))
         value, pair = np.empty(q.shape[0]), np.empty(q.shape[0], dtype=int)
         for rows, distance in self._shape_distances(q):
-            closest = np.argmin(distance, axis=0)
-            value[rows] = np.take_along_axis(distance, closest[None], axis=0)[0] - self.margin
+            least = distance.min(axis=0)  # a reduction over rows, and then the first column at it: argmin's
+            closest = np.argmin(distance, axis=0) if np.isnan(least).any() else np.argmax(distance == least, axis=0)
+            value[rows] = least - self.margin
             pair[rows] = self.layout.owner[closest]
         return Clearance(value, pair)
 
     def _one_clearance(self, q: list[float]) -> tuple[float, int]:
-        """The least signed distance of one configuration (dof floats) and its column, on floats where it can."""
-        found = self._single.clearance(self.chain.unrolled.frame_entries(q))
-        if found is not None:
-            return found
-        distance = self._one_batched(q, None)
-        closest = int(np.argmin(distance))
-        return float(distance[closest]), closest
+        """d(q) of one configuration (dof floats) and its closest pair, on floats where it can."""
+        found = self._single.clearance(self._frame_entries(q)) if _finite(q) else None
+        if found is None:
+            distance = self._one_batched(q, None)
+            closest = int(np.argmin(distance))
+            found = float(distance[closest]), closest
+        return found[0] - self.margin, self._owner[found[1]]
 
     def _one_distances(self, q: list[float], cutoff: float) -> list[float] | np.ndarray:
         """Each column's signed distance at one configuration (dof,), exact up to ``cutoff`` (floats where it can)."""
-        found = self._single.distances(self.chain.unrolled.frame_entries(q), cutoff)
+        found = self._single.distances(self._frame_entries(q), cutoff) if _finite(q) else None
         return self._one_batched(q, cutoff) if found is None else found
 
     def _one_batched(self, q: list[float], cutoff: float | None) -> np.ndarray:
         """Every column's signed distance (columns,) at one configuration by the batched kernels (see ShapeLayout)."""
         _, distance = next(self._shape_distances(np.array([q]), cutoff))
-        return distance[:, 0]
+        return distance[:, 0].copy()  # out of the reused buffer
 
     def clearance_gradient(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """d(q) (N,), its gradient ∂d/∂q (N, dof) and the closest pair (N,), for q (N, dof) or (dof,)."""
@@ -247,8 +269,8 @@ class CollisionModel:
         if not self.pairs:
             return np.full(n, np.inf), np.zeros((n, self.spec.dof)), np.full(n, -1)
         layout = self.layout
-        if n == 1:  # the closest pair from the floats' broad phase, the contact from the batched kernel
-            entries = self.chain.unrolled.frame_entries(q[0].tolist())
+        if n == 1 and _finite(q[0].tolist()):  # the closest pair from the floats' broad phase, the contact batched
+            entries = self._frame_entries(q[0].tolist())
             frames = np.array(entries).reshape(len(entries), 3, 4, 1)
             world = layout.world(frames)
             found = self._single.clearance(entries)
