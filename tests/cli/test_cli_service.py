@@ -290,6 +290,16 @@ def test_subscribed_states_arrive(socket_path: str) -> None:
         assert [next(states)["state"] for _ in range(3)] == ["holding"] * 3
 
 
+def test_the_processes_the_tests_interrupt_take_ctrl_c() -> None:
+    # Started from a shell without job control (a background CI step), the suite and its children had
+    # SIGINT ignored, and every Ctrl-C test hung until its timeout (tests/conftest.py restores it).
+    child = subprocess.run(
+        [sys.executable, "-c", "import signal; print(signal.getsignal(signal.SIGINT) is signal.default_int_handler)"],
+        capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    assert child.stdout.strip() == "True"
+
+
 def test_ctrl_c_during_reach_sends_stop_and_exits_130(socket_path: str, fake: FakeController) -> None:
     fake.hold = True
     process = subprocess.Popen(
