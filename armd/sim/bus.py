@@ -54,6 +54,7 @@ from armd.dynamixel.protocol import (
 from armd.sim.clock import SimClock
 from armd.sim.codec import CorruptPacket, Frame, InstructionPacket
 from armd.sim.injection import ALL, FaultCommand, ServoFaults, apply_fault, hardware_error_bits
+from armd.sim.reply_memo import ReplyMemo
 from armd.sim.servo import MAX_SUBSTEP_S, SimServo
 
 if TYPE_CHECKING:
@@ -69,6 +70,8 @@ BULK_ENTRY = 5
 FAST_READ_GAPS = ("truncate", "omit")
 FRESH_S = MAX_SUBSTEP_S
 """How old the physics may be when a frame is executed [s of simulated time]: one integration step."""
+KEPT_READS = 4
+"""How many distinct read frames keep their replies (``ReplyMemo``): a host polls with one or two."""
 
 
 class Reply(NamedTuple):
@@ -110,6 +113,11 @@ class SimBus:
         self._listening_now: list[SimServo] = []
         self._by_id: dict[int, SimServo] = {}
         self._reached: dict[int, list[SimServo]] = {}
+        self._kept: dict[InstructionPacket, ReplyMemo] = {}
+        self._deferred: list[tuple[InstructionPacket, float]] = []
+        """Sync writes received but not yet applied, with when they arrived (see ``replies_to``)."""
+        self._deferred_footprint: dict[SimServo, set[int]] = {}
+        """The memory addresses the deferred writes can change, per servo."""
         self._now = 0.0
         self._updated_at = -math.inf
         self._handlers: dict[int, Callable[[InstructionPacket], Iterable[Reply]]] = {
@@ -132,21 +140,39 @@ class SimBus:
     # ----- public API ------------------------------------------------------------------------
 
     def servo(self, dxl_id: int) -> SimServo:
-        """The servo whose ID register is ``dxl_id``."""
-        for servo in self.servos:
-            if servo.id == dxl_id:
-                return servo
+        """The servo whose ID register is ``dxl_id``, with every write received applied."""
+        with self.lock:
+            self.settle()
+            for servo in self.servos:
+                if servo.id == dxl_id:
+                    return servo
         raise KeyError(f"no simulated servo with ID {dxl_id}")
 
-    def update(self) -> None:
-        """Bring every servo's physics up to the clock's present time."""
+    def settle(self) -> None:
+        """Apply the sync writes ``replies_to`` deferred, in the order they arrived."""
         with self.lock:
+            deferred, self._deferred = self._deferred, []
+            self._deferred_footprint.clear()
+            for frame, now in deferred:  # routed and executed as they would have been when they arrived
+                self._route(now)
+                for servo in self._listening():
+                    servo.note_instruction(now)
+                self._sync_write(frame)
+
+    def update(self) -> None:
+        """Bring every servo's physics up to the clock's present time (deferred writes applied first)."""
+        with self.lock:
+            self.settle()
             now = self.clock.now()
             if self.load is not None:
                 self.load.apply(now)
             for servo in self.servos:
                 servo.advance(now)
             self._updated_at = now
+
+    def physics_age(self) -> float:
+        """How long ago the physics last ran [s of simulated time]."""
+        return self.clock.now() - self._updated_at
 
     def catch_up(self) -> None:
         """``update``, then the Present registers of every servo: the work a frame may skip, done after its replies."""
@@ -161,9 +187,26 @@ class SimBus:
             self.clock.advance(seconds)
             self.update()
 
+    def prepare(self) -> None:
+        """Rebuild the kept replies that no longer hold (the physics ran): the next identical read is answered at once.
+
+        Reads change nothing but the Bus Watchdog's clock, which is fed only when a read arrives.
+        """
+        with self.lock:
+            self.settle()
+            if self._dropping():
+                return
+            now = self.clock.now()
+            for frame, memo in list(self._kept.items()):
+                if not memo.valid(self.servos, self.options, now):
+                    self._route(now)
+                    for _ in self._keep(frame, self._addressed(frame.dxl_id), now):
+                        pass
+
     def inject(self, command: FaultCommand) -> None:
         """Switch on a fault for one servo (by ID) or for ``all``."""
         with self.lock:
+            self.settle()
             for servo in self._targets(command.target):
                 if command.kind == "hardware_error":
                     servo.raise_hardware_error(hardware_error_bits(command))
@@ -173,36 +216,104 @@ class SimBus:
     def clear_faults(self, target: int | str = ALL) -> None:
         """Remove injected faults (latched hardware errors stay until the servo reboots)."""
         with self.lock:
+            self.settle()
             for servo in self._targets(target):
                 servo.faults = ServoFaults()
 
     def handle(self, frame: Frame) -> list[Reply]:
-        """Execute one frame from the host; return the replies in bus order."""
-        return list(self.replies_to(frame))
+        """Execute one frame from the host, every write applied; return the replies in bus order."""
+        with self.lock:
+            replies = [reply for burst in self.replies_to(frame) for reply in burst]
+            self.settle()
+        return replies
 
-    def replies_to(self, frame: Frame) -> Iterator[Reply]:
-        """Execute one frame from the host, yielding each reply as soon as it is built (bus order).
+    def replies_to(self, frame: Frame) -> Iterator[list[Reply]]:
+        """Execute one frame from the host, yielding its replies in bus order, in bursts: lists ready at once.
 
         The servos answer from their physics as of the last ``update`` when that is at most
         ``FRESH_S`` old, else the physics is brought up to date first: a frame is executed at the
         time of the last physics tick, as a servo's firmware samples and applies on its control
         period. The serving thread calls ``update`` once the replies are out, where it costs the
         host nothing. The frame must be consumed whole (the bus stays locked until then).
+
+        What is not needed for a reply waits until the reply is out, invisibly to the host:
+        - A read the host repeats is answered from the replies kept for it (``ReplyMemo``) when
+          everything they were built from still holds: one burst, built before the frame came.
+        - A sync write whose every entry is a goal register (``SimServo.goal_write_footprint``) is
+          deferred: applied before any other frame, physics or call into the bus, except a read
+          answered from kept replies that none of the deferred writes can change, which is answered
+          first. A servo would answer that read the same either way.
         """
         with self.lock:
             now = self.clock.now()
             if now - self._updated_at > FRESH_S:
                 self.update()
-            self._now = now
-            self._listening_now = self._find_listening(now)
-            self._index_listening()
+            if isinstance(frame, InstructionPacket):
+                kept = self._kept.get(frame)
+                if (kept is not None and self._unchanged_by_deferred(kept)
+                        and kept.valid(self.servos, self.options, now)):
+                    yield kept.replies
+                    self.settle()
+                    for servo in kept.addressed:
+                        servo.note_instruction(now)
+                    return
+                if self._defer(frame, now):
+                    return
+            self.settle()
+            self._route(now)
             if isinstance(frame, CorruptPacket):
-                yield from self._corrupt(frame)
+                yield from ([reply] for reply in self._corrupt(frame))
                 return
-            for servo in self._addressed(frame.dxl_id):
+            addressed = self._addressed(frame.dxl_id)
+            for servo in addressed:
                 servo.note_instruction(now)
+            if frame.instruction in READ_INSTRUCTIONS and not self._dropping():
+                yield from self._keep(frame, addressed, now)
+                return
             handler = self._handlers.get(frame.instruction)
-            yield from (self._unknown(frame) if handler is None else handler(frame))
+            yield from ([reply] for reply in (self._unknown(frame) if handler is None else handler(frame)))
+
+    # ----- replies kept and writes deferred --------------------------------------------------
+
+    def _keep(self, frame: InstructionPacket, addressed: list[SimServo], now: float) -> Iterator[list[Reply]]:
+        """Build the replies to read ``frame`` (routed at ``now``), yielding each as it is made, and keep them."""
+        memo = ReplyMemo(addressed, self.servos, self.options, now, _read_ranges(frame))
+        for reply in self._handlers[frame.instruction](frame):
+            memo.replies.append(reply)
+            yield [reply]
+        self._kept.pop(frame, None)
+        if len(self._kept) >= KEPT_READS:
+            del self._kept[next(iter(self._kept))]
+        self._kept[frame] = memo
+
+    def _dropping(self) -> bool:
+        """Whether a ``drop`` fault is on: its replies are random, so none are kept."""
+        if any(servo.faults.drop > 0.0 for servo in self.servos):
+            self._kept.clear()
+            return True
+        return False
+
+    def _defer(self, frame: InstructionPacket, now: float) -> bool:
+        """Defer ``frame``, arriving at ``now``, if it is a sync write of one goal register; whether it was.
+
+        Who hears it is settled when it is applied (nothing that decides it can change before), so
+        here every servo's footprint counts, addressed or not.
+        """
+        if frame.instruction != Instruction.SYNC_WRITE or len(frame.params) <= ADDRESS_AND_LENGTH:
+            return False
+        address, length = _address_length(frame.params)
+        footprints = [(servo, servo.goal_write_footprint(address, length)) for servo in self.servos]
+        if not _sync_writes(frame) or any(addresses is None for _, addresses in footprints):
+            return False
+        self._deferred.append((frame, now))
+        for servo, addresses in footprints:
+            self._deferred_footprint.setdefault(servo, set()).update(addresses or ())
+        return True
+
+    def _unchanged_by_deferred(self, memo: ReplyMemo) -> bool:
+        """Whether no deferred write can change what ``memo``'s replies were built from."""
+        return all(memo.watched.get(servo, frozenset()).isdisjoint(addresses)
+                   for servo, addresses in self._deferred_footprint.items())
 
     # ----- routing ---------------------------------------------------------------------------
 
@@ -215,6 +326,12 @@ class SimBus:
     def _listening(self) -> list[SimServo]:
         """Servos that heard the frame being handled (found once per frame)."""
         return self._listening_now
+
+    def _route(self, now: float) -> None:
+        """Settle who hears a frame arriving at ``now``: the listening servos, by ID and Secondary ID."""
+        self._now = now
+        self._listening_now = self._find_listening(now)
+        self._index_listening()
 
     def _find_listening(self, now: float) -> list[SimServo]:
         """Servos that can hear the bus now: connected, booted, at the bus's baud rate."""
@@ -422,16 +539,7 @@ class SimBus:
 
     def _sync_write(self, packet: InstructionPacket) -> list[Reply]:
         """Sync Write: one address range, per-ID data, applied to each ID and its shadows."""
-        params = packet.params
-        if packet.dxl_id != BROADCAST_ID or len(params) <= ADDRESS_AND_LENGTH:
-            return []
-        address, length = _address_length(params)
-        entry = 1 + length
-        body = params[ADDRESS_AND_LENGTH:]
-        if length == 0 or len(body) % entry:
-            return []
-        writes = [(body[i], address, body[i + 1 : i + entry]) for i in range(0, len(body), entry)]
-        self._group_write(writes)
+        self._group_write(_sync_writes(packet))
         return []
 
     def _bulk_write(self, packet: InstructionPacket) -> list[Reply]:
@@ -499,6 +607,28 @@ class SimBus:
             data = _corrupt_crc(data)
         delay = sum(delays) if self.options.fast_read_slot_delay else delays[0]
         return [Reply(data, delay, late)]
+
+
+def _sync_writes(packet: InstructionPacket) -> list[tuple[int, int, bytes]]:
+    """A Sync Write's (id, address, data) entries; none if it is not broadcast or is malformed."""
+    params = packet.params
+    if packet.dxl_id != BROADCAST_ID or len(params) <= ADDRESS_AND_LENGTH:
+        return []
+    address, length = _address_length(params)
+    entry = 1 + length
+    body = params[ADDRESS_AND_LENGTH:]
+    if length == 0 or len(body) % entry:
+        return []
+    return [(body[i], address, body[i + 1 : i + entry]) for i in range(0, len(body), entry)]
+
+
+def _read_ranges(packet: InstructionPacket) -> list[tuple[int, int]]:
+    """The (address, length) ranges a read instruction asks for (any servo's; empty if it is malformed)."""
+    params = packet.params
+    if packet.instruction in (Instruction.BULK_READ, Instruction.FAST_BULK_READ):
+        entries = range(0, len(params) - BULK_ENTRY + 1, BULK_ENTRY)
+        return [_address_length(params[i + 1 : i + BULK_ENTRY]) for i in entries]
+    return [_address_length(params)] if len(params) >= ADDRESS_AND_LENGTH else []
 
 
 def _address_length(params: bytes) -> tuple[int, int]:

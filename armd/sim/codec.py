@@ -29,6 +29,9 @@ from armd.dynamixel.protocol import (
 
 BYTE_TIMEOUT_S = 0.0015
 """A gap longer than this inside a packet makes a servo drop it (e-Manual "Byte to Byte Time")."""
+KNOWN_PACKETS = 64
+"""How many distinct well-formed packets the reader remembers: a host repeats the same few
+(a sync read's bytes are the same every cycle), and the same bytes always frame the same way."""
 
 
 @dataclass(frozen=True)
@@ -60,9 +63,14 @@ class InstructionReader:
         self._buffer = bytearray()
         self._byte_timeout = byte_timeout
         self._last_byte_at: float | None = None
+        self._known: dict[bytes, InstructionPacket] = {}
+        """Packet bytes -> the frame they made, for packets seen before (their CRC is already checked)."""
 
     def feed(self, data: bytes, now: float) -> list[Frame]:
         """Take bytes received at time ``now`` [s]; return the frames they complete."""
+        if not self._buffer and (known := self._known.get(data)) is not None:
+            self._last_byte_at = now
+            return [known]  # one whole packet seen before, nothing pending: it frames as it did then
         frames = self.expire(now)
         self._buffer += data
         if data:
@@ -112,6 +120,11 @@ class InstructionReader:
             if len(buf) < total:
                 return frames
             packet = bytes(buf[:total])
+            known = self._known.get(packet)
+            if known is not None:
+                del buf[:total]
+                frames.append(known)
+                continue
             received_crc = packet[-2] | (packet[-1] << 8)
             if crc16(packet[:-CRC_SIZE]) != received_crc:
                 frames.append(CorruptPacket(packet[ID_INDEX], packet[INSTRUCTION_INDEX], total))
@@ -121,7 +134,15 @@ class InstructionReader:
             if packet[INSTRUCTION_INDEX] == STATUS:
                 continue
             body = unstuff(packet[INSTRUCTION_INDEX:-CRC_SIZE])
-            frames.append(InstructionPacket(packet[ID_INDEX], body[0], body[1:], total))
+            frame = InstructionPacket(packet[ID_INDEX], body[0], body[1:], total)
+            self._remember(packet, frame)
+            frames.append(frame)
+
+    def _remember(self, packet: bytes, frame: InstructionPacket) -> None:
+        """Keep ``frame`` as what ``packet`` makes (the memory is emptied when full: hosts repeat a few packets)."""
+        if len(self._known) >= KNOWN_PACKETS:
+            self._known.clear()
+        self._known[packet] = frame
 
     def _keep_header_prefix(self) -> None:
         """With no header in the buffer, keep only a trailing FF or FF FF that may start one."""

@@ -54,9 +54,11 @@ Physical model (integrated in steps of at most 1 ms of simulated time):
 from __future__ import annotations
 
 import math
+import struct
+from collections.abc import Callable
 from dataclasses import dataclass
 
-from armd.dynamixel.blocks import RegisterBlock, block_span
+from armd.dynamixel.blocks import STRUCT_CODES, RegisterBlock, block_span
 from armd.dynamixel.control_table import (
     BAUD_RATES,
     BUS_WATCHDOG_TRIPPED,
@@ -99,6 +101,8 @@ SETTLED_TICKS = 0.05
 PRESENT_FIRST, PRESENT_LAST = "Realtime Tick", "Present Temperature"
 """The registers the model's state is written into, as one block (the HAL reads the same table)."""
 REALTIME_TICK_WRAP = 32768
+KNOWN_SPANS = 256
+"""How many write ranges a servo remembers the registers of (a host writes a few, again and again)."""
 
 POSITION_MODES = (
     OperatingMode.POSITION,
@@ -111,8 +115,14 @@ REVERSE_BIT, TIME_BASED_BIT, TORQUE_ON_BY_GOAL_BIT = (
     int(DriveMode.REVERSE), int(DriveMode.TIME_BASED_PROFILE), int(DriveMode.TORQUE_ON_BY_GOAL_UPDATE))
 """Drive Mode's bits as plain ints (an IntFlag operation costs a Python call)."""
 GOAL_REGISTERS = ("Goal Position", "Goal Velocity", "Goal Current", "Goal PWM")
+REPLY_REGISTERS = ("ID", "Secondary ID", "Baud Rate", "Return Delay Time", "Status Return Level",
+                   "Hardware Error Status")
+"""What decides whether, under which ID, when and with which alert bit a servo's status packet goes out."""
 GOAL_LIMITS = {"Goal Velocity": "Velocity Limit", "Goal Current": "Current Limit",
                "Goal PWM": "PWM Limit"}
+
+_UNPACKERS = {key: struct.Struct("<" + code).unpack_from for key, code in STRUCT_CODES.items()}
+"""(size, signed) -> the unpack_from of a little-endian register of that width."""
 
 PROFILE_STEP, PROFILE_RECTANGULAR, PROFILE_TRIANGULAR, PROFILE_TRAPEZOIDAL = 0, 1, 2, 3
 MOVING_STATUS_IN_POSITION = 0x01
@@ -140,9 +150,18 @@ class SimServo:
         self.facts = model_facts(model)
         self.table = table_for(model)
         self.memory = bytearray(self.table.size)
-        self._layout = {r.name: (r.address, r.end, r.signed) for r in self.table}
+        self._layout = {r.name: (_UNPACKERS[(r.size, r.signed)], r.address) for r in self.table}
+        """Register name -> (its struct's unpack_from, address): ``_get`` runs on nearly every step."""
         self._address = {r.name: r.address for r in self.table}
         """Register name → address, for the one-byte registers read on every packet."""
+        self._reply_addresses = tuple(self._address[name] for name in REPLY_REGISTERS)
+        motion_flags = (self._address["Moving"], self._address["Moving Status"])
+        goals = [self.table[name] for name in GOAL_REGISTERS if name in self.table]
+        self._goal_footprints = {(reg.address, reg.size): (*range(reg.address, reg.end), *motion_flags)
+                                 for reg in goals}
+        """(address, size) of each goal register -> what a write of it alone can change (goal_write_footprint)."""
+        self._spans: dict[tuple[int, int], tuple[int, tuple[Register, ...]]] = {}
+        """(address, end) of a write -> what ``_registers_written`` found for it."""
         self._dirty = False
         self.goal_limit_policy = goal_limit_policy
         self.boot_time = boot_time
@@ -202,10 +221,10 @@ class SimServo:
     def _get(self, name: str) -> int:
         """Register ``name`` as stored, without bringing the Present registers up to date."""
         try:
-            address, end, signed = self._layout[name]
+            unpack_from, address = self._layout[name]
         except KeyError:
             raise KeyError(f"{self.model} has no register named {name!r}") from None
-        return int.from_bytes(self.memory[address:end], "little", signed=signed)
+        return int(unpack_from(self.memory, address)[0])
 
     def set(self, name: str, value: int) -> None:
         """Store ``value`` in register ``name`` with no checks or side effects (setup, tests)."""
@@ -295,11 +314,53 @@ class SimServo:
 
     def _mapped_address(self, address: int) -> int:
         """The byte an access to ``address`` reaches: an Indirect Data byte's mapped address, else itself."""
+        pointer = self._pointer(address)
+        return address if pointer is None else self._get_register(pointer)
+
+    def _pointer(self, address: int) -> Register | None:
+        """The Indirect Address register that maps ``address``, if it is an Indirect Data byte."""
         for number_base, bank in self._indirect_numbering:
             if bank.data <= address < bank.data + bank.count:
-                pointer = self.table[indirect_address_name(number_base + address - bank.data)]
-                return self._get_register(pointer)
-        return address
+                return self.table[indirect_address_name(number_base + address - bank.data)]
+        return None
+
+    def reply_sources(self, address: int, length: int) -> tuple[int, ...]:
+        """Every memory address the status packet answering a read of [address, address + length) is made from.
+
+        The REPLY_REGISTERS, then each byte read, or for an Indirect Data byte the Indirect
+        Address that maps it and the byte it maps (as the memory stands now).
+        """
+        end = min(address + length, self.table.size)
+        if not self._touches_indirect_data(address, end):
+            return self._reply_addresses + tuple(range(address, end))
+        sources = list(self._reply_addresses)
+        for byte in range(address, end):
+            pointer = self._pointer(byte)
+            if pointer is None:
+                sources.append(byte)
+            else:
+                sources += (*range(pointer.address, pointer.end), self._get_register(pointer))
+        return tuple(sources)
+
+    def reply_state(self, read: Callable[[bytearray], object], now: float) -> tuple[object, dict[str, object], bool]:
+        """What this servo's status packets are made from now, besides the bus: the memory ``read`` picks
+        (Present registers refreshed first), its faults, and whether it is available."""
+        if self._dirty:
+            self._refresh_registers()
+        return read(self.memory), vars(self.faults), self.available(now)
+
+    def goal_write_footprint(self, address: int, length: int) -> tuple[int, ...] | None:
+        """The addresses a host write of exactly one goal register can change: its bytes, Moving and Moving Status.
+
+        Checked or refused, such a write changes no other byte of memory (the goal's planning is
+        model state, seen only through Moving, Moving Status and the physics). None for any other
+        write, and for a goal write that would switch torque on (Drive Mode bit 3), which changes more.
+        """
+        footprint = self._goal_footprints.get((address, length))
+        if footprint is None or (not self.torque_on and not self.latched
+                                 and self._get("Drive Mode") & TORQUE_ON_BY_GOAL_BIT):
+            return None
+        return footprint
 
     def _runs(self, address: int, data: bytes) -> list[tuple[int, bytes]]:
         """A write of ``data`` at ``address`` as runs of consecutive target bytes: (target address, bytes)."""
@@ -329,21 +390,10 @@ class SimServo:
     def _check_direct_write(self, address: int, data: bytes,
                             through_secondary: bool) -> tuple[int, list[tuple[Register, int]]]:
         """Validate a write of ``data`` at ``address`` taken literally (no Indirect Data mapping)."""
-        end = address + len(data)
-        if not data:
-            return ErrorNumber.DATA_LENGTH, []
-        if end > self.table.size:
-            return ErrorNumber.ACCESS, []
-        items: list[tuple[Register, int]] = []
-        cursor = address
-        while cursor < end:
-            reg = self.table.covering(cursor)
-            if reg is None:
-                return ErrorNumber.ACCESS, []
-            if reg.address != cursor or reg.end > end:
-                return ErrorNumber.DATA_LENGTH, []
-            items.append((reg, reg.decode(data[cursor - address : reg.end - address])))
-            cursor = reg.end
+        error, registers = self._registers_written(address, address + len(data))
+        if error != ErrorNumber.NONE:
+            return error, []
+        items = [(reg, reg.decode(data[reg.address - address : reg.end - address])) for reg in registers]
         for reg, _ in items:
             if not reg.writable or (reg.eeprom and (self.torque_on or through_secondary)):
                 return ErrorNumber.ACCESS, []
@@ -360,6 +410,32 @@ class SimServo:
                 return ErrorNumber.DATA_LIMIT, []
             checked.append((reg, limited))
         return ErrorNumber.NONE, checked
+
+    def _registers_written(self, address: int, end: int) -> tuple[int, tuple[Register, ...]]:
+        """The registers a literal write of [address, end) covers, each whole, in order; or the error if it cannot.
+
+        Empty: Data Length Error; past the table or over a gap: Access Error; part of an item:
+        Data Length Error. It depends on the table alone, so it is worked out once per range.
+        """
+        known = self._spans.get((address, end))
+        if known is not None:
+            return known
+        registers: list[Register] = []
+        cursor = address
+        error = ErrorNumber.DATA_LENGTH if end == address else ErrorNumber.ACCESS if end > self.table.size else None
+        while error is None and cursor < end:
+            reg = self.table.covering(cursor)
+            if reg is None:
+                error = ErrorNumber.ACCESS
+            elif reg.address != cursor or reg.end > end:
+                error = ErrorNumber.DATA_LENGTH
+            else:
+                registers.append(reg)
+                cursor = reg.end
+        if len(self._spans) >= KNOWN_SPANS:
+            self._spans.clear()
+        found = self._spans[(address, end)] = (ErrorNumber.NONE if error is None else error, tuple(registers))
+        return found
 
     def _within_goal_limit(self, reg: Register, value: int,
                            items: list[tuple[Register, int]]) -> int | None:

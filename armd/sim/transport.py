@@ -6,9 +6,11 @@ frames instruction packets, lets the ``SimBus`` execute them and writes the repl
 real half-duplex bus at the bus's baud rate (10 bits per byte): instruction bytes, Return Delay
 Time, then the reply bytes, one packet after another. Without it, each reply goes out as soon as
 it is built, so the host parses the first status packet of a sync read while the next is made.
-Either way the servos' physics is brought up to date after the replies are out (``SimBus.catch_up``):
-a frame is served from the last physics tick (``armd.sim.bus.FRESH_S``), where the host loses no
-time to it. Wire timing and the inter-byte timeout use real time, whatever the simulation clock does.
+Either way the servos' physics is brought up to date after the replies are out (``SimBus.catch_up``),
+once its last tick is ``PHYSICS_TICK_S`` old: a frame is served from the last physics tick
+(``armd.sim.bus.FRESH_S``), where the host loses no time to it. A burst of replies (those the bus
+kept for a repeated read) goes out in one write. Wire timing and the inter-byte timeout use real
+time, whatever the simulation clock does.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import tty
 from types import TracebackType
 
 from armd.dynamixel.control_table import BAUD_RATES
-from armd.sim.bus import SimBus
+from armd.sim.bus import FRESH_S, SimBus
 from armd.sim.codec import InstructionReader
 
 BITS_PER_BYTE = 10
@@ -34,6 +36,10 @@ IDLE_TICK_S = 0.005
 SPIN_S = 0.0015
 """Below this much waiting the thread spins instead of sleeping: a sleeping thread wakes late
 on a busy machine, and that would show as lost throughput. Only wire timing ever waits."""
+PHYSICS_TICK_S = FRESH_S / 2
+"""After replies, the physics runs once its last tick is this old [s of simulated time]: a frame
+then finds a tick at most ``FRESH_S`` old unless the host paused, and at thousands of cycles per
+second the physics runs every few cycles rather than after each."""
 READ_CHUNK = 65536
 TERMIOS_RATES = {getattr(termios, f"B{rate}"): rate for rate in BAUD_RATES.values() if hasattr(termios, f"B{rate}")}
 """termios speed constant -> bit/s, for the Dynamixel rates a pty can carry."""
@@ -146,6 +152,7 @@ class PtyBus:
             if now < poll_until:
                 ready, _, _ = select.select([self._master], [], [], 0.0)
             elif timeout > SPIN_S or not outbox:
+                self.bus.settle()  # nothing more is coming at once: the writes deferred for a read take effect
                 ready, _, _ = select.select([self._master, self._wake_r], [], [],
                                             max(0.0, timeout - (SPIN_S if outbox else 0.0)))
             else:
@@ -160,15 +167,23 @@ class PtyBus:
             for frame in frames:
                 start = max(now, wire_free) if self.wire_timing else now
                 at = start + frame.wire_size * self.byte_time if self.wire_timing else now
-                for reply in self.bus.replies_to(frame):
+                for burst in self.bus.replies_to(frame):
                     if self.wire_timing:
-                        at += reply.delay + len(reply.data) * self.byte_time
-                    elif not (outbox or reply.late):  # out at once: the host parses it while the next is built
-                        os.write(self._master, reply.data)
-                        written = True
+                        for reply in burst:
+                            at += reply.delay + len(reply.data) * self.byte_time
+                            heapq.heappush(outbox, (at + reply.late, sequence, reply.data))
+                            sequence += 1
                         continue
-                    heapq.heappush(outbox, (at + reply.late, sequence, reply.data))
-                    sequence += 1
+                    sent = 0
+                    if not outbox:  # out at once: the host parses it while the next is built
+                        while sent < len(burst) and not burst[sent].late:
+                            sent += 1
+                        if sent:
+                            os.write(self._master, b"".join(reply.data for reply in burst[:sent]))
+                            written = True
+                    for reply in burst[sent:]:
+                        heapq.heappush(outbox, (at + reply.late, sequence, reply.data))
+                        sequence += 1
                 wire_free = at
                 owed = True
             if frames:
@@ -177,9 +192,14 @@ class PtyBus:
             if written and self.poll_after_reply:
                 poll_until = time.monotonic() + POLL_AFTER_REPLY_S
             if not outbox and ((owed and written) or (realtime and now >= next_tick)):
-                self.bus.catch_up()  # the physics the frames skipped, now that the host has its replies
-                owed = False
-                next_tick = now + IDLE_TICK_S
+                wait = (PHYSICS_TICK_S - self.bus.physics_age()) / self.bus.clock.scale if realtime else 0.0
+                if wait > 0.0:
+                    next_tick = now + wait  # the tick is still owed: then, unless a frame comes first
+                else:
+                    self.bus.catch_up()  # the physics the frames skipped, now that the host has its replies
+                    self.bus.prepare()  # and the replies to the next identical read
+                    owed = False
+                    next_tick = now + IDLE_TICK_S
 
     def _follow_host_baud(self) -> None:
         """Run the bus at the baud rate the host set on the pty, so servos at another rate hear noise."""

@@ -83,6 +83,28 @@ def test_reader_accepts_packets_split_anywhere() -> None:
         assert [f.dxl_id for f in frames] == [1, 2]
 
 
+def test_reader_frames_a_packet_it_has_seen_as_it_did_the_first_time() -> None:
+    read = build_instruction(0xFE, Instruction.SYNC_READ, bytes([132, 0, 4, 0, 1, 2, 3]))
+    reader = InstructionReader()
+    (first,) = reader.feed(read, 0.0)
+    assert reader.feed(read, 0.0) == [first]
+    assert reader.feed(b"\x00\xff" + read + PING_1, 0.0) == [first, InstructionPacket(1, Instruction.PING, b"", 10)]
+    assert reader.feed(read[:9], 0.0) == [] and reader.feed(read[9:], 0.0) == [first]
+    assert reader.pending == 0
+
+
+def test_reader_rejects_a_corrupted_copy_of_a_packet_it_has_seen() -> None:
+    read = build_instruction(0xFE, Instruction.SYNC_READ, bytes([132, 0, 4, 0, 1, 2, 3]))
+    reader = InstructionReader()
+    (first,) = reader.feed(read, 0.0)
+    for index in (4, 9, len(read) - 1):  # the ID, a parameter, the CRC
+        corrupted = bytearray(read)
+        corrupted[index] ^= 0x10
+        assert not any(isinstance(f, InstructionPacket) for f in reader.feed(bytes(corrupted), 0.0))
+        reader.expire(1.0)
+    assert reader.feed(read, 2.0) == [first]
+
+
 def test_reader_reports_crc_failure_then_resynchronises() -> None:
     bad = bytearray(PING_1)
     bad[-1] ^= 1
