@@ -8,7 +8,8 @@ wire-limited rate counts the exact packets of a cycle at 10 bits per byte.
     python bench/bus_bench.py [--seconds 3] [--repeat 3] [--no-hal]
 
 Then, with wire timing off, the same cycle against ``bench/minimal_responder.py`` (canned
-replies, no parsing: the pty's floor) next to the simulator, measured in the same run; and the
+replies, no parsing: the pty's floor) next to the simulator, measured in the same run, with the
+CPU time each of the two spends per cycle; and the
 HAL's own cycle (read_state + write_positions, bench/hal_bench.py) with and without Indirect
 Data (``--no-hal`` skips it).
 
@@ -23,6 +24,7 @@ runs of the same code differ by a few per cent.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import statistics
 import subprocess
@@ -78,19 +80,33 @@ def wire_limited_hz(baudrate: int, fast: bool) -> float:
 
 @dataclass(frozen=True)
 class Measurement:
-    """Cycle rates of one configuration: overall, at the median and at the 5th-percentile cycle time."""
+    """Cycle rates of one configuration: overall, at the median and at the 5th-percentile cycle time.
+
+    ``peer_cpu_us``: CPU time [µs] the process answering the host (simulator or responder) spent
+    per timed cycle, all its threads.
+    """
 
     overall: float
     median: float
     fastest: float
     failed: int
+    peer_cpu_us: float = math.nan
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time [s] process ``pid`` has used (Linux /proc; NaN elsewhere)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return math.nan
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def measure(baudrate: int, fast: bool, wire_timing: bool, seconds: float) -> Measurement:
     """Time every write + read cycle through the SDK against the simulator for ``seconds``."""
     with start_sim_bus(bench_spec(baudrate), wire_timing=wire_timing, return_delay=0,
                        cpus=SIM_CPUS) as sim:
-        return measure_device(sim.device, baudrate, fast, seconds)
+        return measure_device(sim.device, baudrate, fast, seconds, sim.process.pid)
 
 
 def measure_responder(fast: bool, seconds: float) -> Measurement:
@@ -102,13 +118,13 @@ def measure_responder(fast: bool, seconds: float) -> Measurement:
         assert responder.stdout is not None and responder.stdin is not None
         device = responder.stdout.readline().strip()
         try:
-            return measure_device(device, BAUDS[0], fast, seconds)
+            return measure_device(device, BAUDS[0], fast, seconds, responder.pid)
         finally:
             responder.stdin.close()
 
 
-def measure_device(device: str, baudrate: int, fast: bool, seconds: float) -> Measurement:
-    """Time every write + read cycle through the SDK on ``device`` for ``seconds``."""
+def measure_device(device: str, baudrate: int, fast: bool, seconds: float, peer: int | None = None) -> Measurement:
+    """Time every write + read cycle through the SDK on ``device`` for ``seconds`` (``peer``: the answering pid)."""
     port = PortHandler(device)
     if not (port.openPort() and port.setBaudRate(baudrate)):
         raise RuntimeError(f"cannot open {device} at {baudrate}")
@@ -124,6 +140,7 @@ def measure_device(device: str, baudrate: int, fast: bool, seconds: float) -> Me
         do_read()
     durations = []
     failed = 0
+    peer_cpu = cpu_seconds(peer) if peer is not None else math.nan
     start = time.perf_counter()
     while time.perf_counter() - start < seconds:
         began = time.perf_counter()
@@ -131,10 +148,12 @@ def measure_device(device: str, baudrate: int, fast: bool, seconds: float) -> Me
         if do_read() != COMM_SUCCESS:
             failed += 1
         durations.append(time.perf_counter() - began)
+    if peer is not None:
+        peer_cpu = (cpu_seconds(peer) - peer_cpu) / len(durations) * 1e6
     port.closePort()
     percentiles = statistics.quantiles(durations, n=FASTEST_PERCENTILE_OF)
     return Measurement(len(durations) / sum(durations), 1.0 / statistics.median(durations),
-                       1.0 / percentiles[0], failed)
+                       1.0 / percentiles[0], failed, peer_cpu)
 
 
 def median_run(runs: list[Run], rate: Callable[[Run], float]) -> Run:
@@ -180,13 +199,15 @@ def main() -> None:
 
 def print_floor(seconds: float, repeat: int) -> None:
     """The simulator against the minimal responder, wire timing off: the share of the pty floor it reaches."""
-    print(f"{'floor':>9} {'read':>5} {'responder/s':>12} {'simulator/s':>12} {'share':>6} {'range':>8}")
+    print(f"{'floor':>9} {'read':>5} {'responder/s':>12} {'simulator/s':>12} {'share':>6} {'range':>8} "
+          f"{'CPU/cycle responder':>20} {'simulator':>10}")
     for fast in (False, True):
         pairs = [(measure_responder(fast, seconds), measure(BAUDS[0], fast, False, seconds)) for _ in range(repeat)]
         shares = [sim.overall / floor.overall for floor, sim in pairs]
         floor, sim = median_run(pairs, lambda pair: pair[1].overall / pair[0].overall)
         print(f"{'pty':>9} {'fast' if fast else 'sync':>5} {floor.overall:>12.0f} {sim.overall:>12.0f} "
-              f"{sim.overall / floor.overall:>6.0%} {share_range(shares):>8}", flush=True)
+              f"{sim.overall / floor.overall:>6.0%} {share_range(shares):>8} "
+              f"{floor.peer_cpu_us:>17.0f} µs {sim.peer_cpu_us:>7.0f} µs", flush=True)
 
 
 if __name__ == "__main__":

@@ -118,6 +118,8 @@ class SimBus:
         """Sync writes received but not yet applied, with when they arrived (see ``replies_to``)."""
         self._deferred_footprint: dict[SimServo, set[int]] = {}
         """The memory addresses the deferred writes can change, per servo."""
+        self._deferred_anywhere: set[int] = set()
+        """The addresses the deferred writes can change on any servo."""
         self._now = 0.0
         self._updated_at = -math.inf
         self._handlers: dict[int, Callable[[InstructionPacket], Iterable[Reply]]] = {
@@ -153,6 +155,7 @@ class SimBus:
         with self.lock:
             deferred, self._deferred = self._deferred, []
             self._deferred_footprint.clear()
+            self._deferred_anywhere.clear()
             for frame, now in deferred:  # routed and executed as they would have been when they arrived
                 self._route(now)
                 for servo in self._listening():
@@ -308,10 +311,13 @@ class SimBus:
         self._deferred.append((frame, now))
         for servo, addresses in footprints:
             self._deferred_footprint.setdefault(servo, set()).update(addresses or ())
+            self._deferred_anywhere.update(addresses or ())
         return True
 
     def _unchanged_by_deferred(self, memo: ReplyMemo) -> bool:
         """Whether no deferred write can change what ``memo``'s replies were built from."""
+        if memo.watched_anywhere.isdisjoint(self._deferred_anywhere):
+            return True
         return all(memo.watched.get(servo, frozenset()).isdisjoint(addresses)
                    for servo, addresses in self._deferred_footprint.items())
 

@@ -37,12 +37,15 @@ class ReplyMemo:
         self._options = dict(vars(options))
         self.watched: dict[SimServo, frozenset[int]] = {}
         """Per servo, the memory addresses the replies depend on."""
+        self.watched_anywhere: frozenset[int] = frozenset()
+        """The addresses watched on any servo."""
         self._checks: list[tuple[SimServo, Any, tuple[object, dict[str, object], bool]]] = []
         ranges = tuple(ranges) or ((0, 0),)
         for servo in servos:
             sources = [a for address, length in ranges for a in servo.reply_sources(address, length)]
             read = itemgetter(*sources)
             self.watched[servo] = frozenset(sources)
+            self.watched_anywhere |= self.watched[servo]
             memory, faults, available = servo.reply_state(read, now)
             self._checks.append((servo, read, (memory, dict(faults), available)))
 
