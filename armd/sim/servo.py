@@ -168,12 +168,13 @@ class SimServo:
         self.faults = ServoFaults()
         self.has_current_register = "Current Limit" in self.table
         effort = "Present Current" if self.facts.has_current_sensing else "Present Load"
-        numbering, first = [], 1
+        self._pointers: dict[int, Register] = {}
+        """Indirect Data byte's address -> the Indirect Address register that maps it."""
+        first = 1
         for bank in self.facts.indirect_banks:
-            numbering.append((first, bank))
+            for k in range(bank.count):
+                self._pointers[bank.data + k] = self.table[indirect_address_name(first + k)]
             first += bank.count
-        self._indirect_numbering = tuple(numbering)
-        """(number of the bank's first Indirect Address, bank) per bank."""
         self._indirect_data = bytearray(self.table.size)
         """1 at each Indirect Data byte's address, else 0 (searched in C on every access)."""
         for bank in self.facts.indirect_banks:
@@ -294,7 +295,7 @@ class SimServo:
             self._refresh_registers()
         if not self._touches_indirect_data(address, end):
             return ErrorNumber.NONE, bytes(self.memory[address:end])
-        return ErrorNumber.NONE, bytes(self.memory[self._mapped_address(a)] for a in range(address, end))
+        return ErrorNumber.NONE, bytes(map(self.memory.__getitem__, self._targets(address, end)))
 
     def write(self, address: int, data: bytes, *, through_secondary: bool = False) -> int:
         """A host write: checked, then applied entirely or not at all; returns the error number.
@@ -317,12 +318,25 @@ class SimServo:
         pointer = self._pointer(address)
         return address if pointer is None else self._get_register(pointer)
 
+    def _indirect_runs(self, address: int, end: int) -> list[tuple[int, int, int]]:
+        """The Indirect Data bytes in [address, end) as runs (first, end, address of the first's Indirect Address)."""
+        runs = []
+        for bank in self.facts.indirect_banks:
+            first, last = max(address, bank.data), min(end, bank.data + bank.count)
+            if first < last:
+                runs.append((first, last, bank.address + 2 * (first - bank.data)))
+        return runs
+
+    def _targets(self, address: int, end: int) -> list[int]:
+        """The byte each address of [address, end) stands for: an Indirect Data byte's mapped address, else itself."""
+        targets = list(range(address, end))
+        for first, last, pointers in self._indirect_runs(address, end):
+            targets[first - address : last - address] = struct.unpack_from(f"<{last - first}H", self.memory, pointers)
+        return targets
+
     def _pointer(self, address: int) -> Register | None:
         """The Indirect Address register that maps ``address``, if it is an Indirect Data byte."""
-        for number_base, bank in self._indirect_numbering:
-            if bank.data <= address < bank.data + bank.count:
-                return self.table[indirect_address_name(number_base + address - bank.data)]
-        return None
+        return self._pointers.get(address)
 
     def reply_sources(self, address: int, length: int) -> tuple[int, ...]:
         """Every memory address the status packet answering a read of [address, address + length) is made from.
@@ -333,13 +347,9 @@ class SimServo:
         end = min(address + length, self.table.size)
         if not self._touches_indirect_data(address, end):
             return self._reply_addresses + tuple(range(address, end))
-        sources = list(self._reply_addresses)
-        for byte in range(address, end):
-            pointer = self._pointer(byte)
-            if pointer is None:
-                sources.append(byte)
-            else:
-                sources += (*range(pointer.address, pointer.end), self._get_register(pointer))
+        sources = [*self._reply_addresses, *self._targets(address, end)]
+        for first, last, pointers in self._indirect_runs(address, end):
+            sources += range(pointers, pointers + 2 * (last - first))
         return tuple(sources)
 
     def reply_state(self, read: Callable[[bytearray], object], now: float) -> tuple[object, dict[str, object], bool]:

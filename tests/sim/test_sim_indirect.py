@@ -4,11 +4,15 @@ write and sync read through Indirect Data), fast reads through it, and the e-Man
 
 from __future__ import annotations
 
+import random
+
 import pytest
 from dynamixel_sdk import COMM_SUCCESS, GroupSyncRead, GroupSyncWrite
 
 from armd.dynamixel.control_table import indirect_address_name, indirect_data_name, table_for
+from armd.dynamixel.models import model_facts
 from armd.dynamixel.protocol import ErrorNumber
+from armd.sim.servo import SimServo
 from tests.support.sim_rig import SIX_IDS, Rig, rig
 
 XM = table_for("XM430-W350")
@@ -95,3 +99,24 @@ def test_reboot_resets_the_indirect_addresses() -> None:
         map_items(r, 1, 1, ("Present Position",))
         assert r.ph.reboot(r.port, 1) == (COMM_SUCCESS, 0)
         assert r.ph.read2ByteTxRx(r.port, 1, address_of(1)) == (data_of(1), COMM_SUCCESS, 0)
+
+
+def test_a_read_over_both_banks_returns_each_indirect_data_byte_s_target() -> None:
+    servo = SimServo("XM430-W350", 1)
+    rng = random.Random(11)
+    facts = model_facts("XM430-W350")
+    count = sum(bank.count for bank in facts.indirect_banks)
+    targets = {n: rng.randrange(64, facts.indirect_target_max + 1) for n in range(1, count + 1)}
+    for n, target in targets.items():
+        assert servo.write(address_of(n), target.to_bytes(2, "little")) == ErrorNumber.NONE
+    data_number = {data_of(n): n for n in targets}
+
+    def expected(address: int, length: int) -> bytes:
+        return bytes(servo.memory[targets[data_number[a]]] if a in data_number else servo.memory[a]
+                     for a in range(address, address + length))
+
+    for bank in facts.indirect_banks:
+        for address, length in ((bank.data - 5, 9), (bank.data, bank.count), (bank.data + bank.count - 3, 7),
+                                (bank.data + 7, 17)):
+            length = min(length, servo.table.size - address)
+            assert servo.read(address, length) == (ErrorNumber.NONE, expected(address, length))
