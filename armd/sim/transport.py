@@ -49,7 +49,11 @@ POLL_AFTER_REPLY_S = 0.0003
 """After a reply the thread polls without sleeping this long, since a host's next packet
 usually follows at once; waking from a sleep would delay it by the scheduler's latency
 (alternating runs of bench/bus_bench.py: the same at 1 Mbps, a few per cent faster with wire
-timing off and at 4 Mbps)."""
+timing off and at 4 Mbps). It polls only while the host's last packet after a reply did come
+within this time: on a busy machine, where it does not, polling only burns the CPU share the
+thread then lacks when the packet comes (bench/bus_bench.py's floor at a load of 13, two
+alternating runs each: sync 19-35 % of the responder polling always, 41-48 % polling so; fast
+28-31 %, 34-37 %)."""
 
 
 class PtyBus:
@@ -140,6 +144,8 @@ class PtyBus:
         realtime = not self.bus.clock.stepped
         next_tick = time.monotonic() + IDLE_TICK_S
         poll_until = -math.inf
+        replied_at = -math.inf  # when the last reply went out, until the host's next bytes came
+        host_prompt = True  # the host's next packet after a reply came within POLL_AFTER_REPLY_S
         owed = False  # frames were served from the last physics tick's state
         while not self._stopping.is_set():
             now = time.monotonic()
@@ -159,6 +165,8 @@ class PtyBus:
                 ready, _, _ = select.select([self._master], [], [], 0.0)
             now = time.monotonic()
             if self._master in ready:
+                if replied_at > -math.inf:
+                    host_prompt, replied_at = now - replied_at <= POLL_AFTER_REPLY_S, -math.inf
                 self._follow_host_baud()
                 frames = reader.feed(os.read(self._master, READ_CHUNK), now)
             else:
@@ -189,8 +197,10 @@ class PtyBus:
             if frames:
                 next_tick = now + IDLE_TICK_S
             written = self._emit_due(outbox) or written
-            if written and self.poll_after_reply:
-                poll_until = time.monotonic() + POLL_AFTER_REPLY_S
+            if written:
+                replied_at = time.monotonic()
+                if self.poll_after_reply and host_prompt:
+                    poll_until = replied_at + POLL_AFTER_REPLY_S
             if not outbox and ((owed and written) or (realtime and now >= next_tick)):
                 wait = (PHYSICS_TICK_S - self.bus.physics_age()) / self.bus.clock.scale if realtime else 0.0
                 if wait > 0.0:
