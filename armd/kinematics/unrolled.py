@@ -6,14 +6,24 @@ very same code runs on a batch with one NumPy array (N,) per matrix entry ("stru
 arrays"), which avoids stacks of tiny 3×3 products and is several times faster than them too.
 The constant parts are folded in advance, and the common joint kinds take short cuts: a revolute
 joint about a coordinate axis whose origin has no rotation (nearly every arm's URDF) changes only
-two columns of the running rotation (12 products instead of 27 for a 3×3 product).
+two columns of the running rotation (12 products instead of 27 for a 3×3 product), and an origin
+offset along one axis moves the position by one column (3 products instead of 9).
+
+One configuration's frames alone (the collision check's hot path) go further: the same walk is
+traced once into straight-line Python (``traced``), the loop over the joints and every product
+with a constant zero gone, for a finite configuration.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from functools import cached_property
 
 import numpy as np
+
+from armd.kinematics.frame_columns import FrameColumns
+from armd.kinematics.traced import written_out
 
 Columns = list[tuple[float, float, float, float, float, float]]  # per joint; arrays (N,) for a batch
 _EXACT = 0.0  # constant rotations and axes are matched exactly: a short cut must not change a result
@@ -62,13 +72,18 @@ class UnrolledChain:
             if is_revolute and nonzero.size == 1 and abs(axis[nonzero[0]]) == 1.0:
                 coordinate, sign = int(nonzero[0]), float(axis[nonzero[0]])
             kind = ("x", "y", "z")[coordinate] if coordinate >= 0 else ("axis" if is_revolute else "slide")
+            shift = np.flatnonzero(origin[:3, 3])
+            along = int(shift[0]) if shift.size == 1 else -1  # the offset runs along one axis: one column moves p
             self._steps.append(
-                (kind, constant, tuple(float(v) for v in origin[:3, 3]), tuple(float(v) for v in axis), sign)
+                (kind, constant, tuple(float(v) for v in origin[:3, 3]), along, tuple(float(v) for v in axis), sign)
             )
         self._tool_rotation = (
             None if np.allclose(tool_rotation, np.eye(3), rtol=0, atol=_EXACT) else _matrix9(tool_rotation)
         )
         self._tool_position = tuple(float(v) for v in tool_position)
+        self._columns = FrameColumns(
+            self._base_rotation, self._base_position, self._steps, self._tool_rotation, self._tool_position
+        )
 
     def pose_and_columns(self, q: np.ndarray) -> tuple[tuple[float, ...], tuple[float, float, float], Columns]:
         """Tool rotation (nine floats, row by row), tool position, and the Jacobian's columns of q (dof,).
@@ -78,29 +93,33 @@ class UnrolledChain:
         """
         return self._walk(q.tolist(), math.sin, math.cos)
 
-    def frames(self, q: np.ndarray) -> np.ndarray:
+    def frames(self, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """World frames [R | p] of the base, each joint (after its motion) and the tool for a batch q (N, dof).
 
-        Shape (dof + 2, 3, 4, N): the batch runs last, so each matrix entry is one contiguous row
-        over the configurations (what the collision kernels consume). One configuration (N = 1,
-        the collision check's hot path) walks on floats, a batch on arrays (N,).
+        Shape (dof + 2, 3, 4, N): the batch runs last, so each matrix entry is one row over the
+        configurations (what the collision kernels consume). One configuration (N = 1, the collision
+        check's hot path) walks on floats; a batch walks on column blocks (``FrameColumns``), into
+        ``out`` (dof + 2, 4, 3, N) if given: the frames are then a view of it.
         """
-        count = q.shape[0]
-        if count == 1:
-            one = self.frame_entries(q[0].tolist())
+        if q.shape[0] == 1 and out is None and math.isfinite(sum(row := q[0].tolist())):
+            one = self.frame_entries(row)  # (the written-out walk is for finite floats: NaN and ±inf take the blocks)
             return np.array(one).reshape(len(one), 3, 4, 1)
-        recorded: list[tuple] = []
-        self._walk(list(q.T), np.sin, np.cos, recorded, jacobian=False)
-        frames = np.empty((len(recorded), 12, count))
-        for index, frame in enumerate(recorded):
-            for entry, value in enumerate(frame):
-                frames[index, entry] = value  # an entry may still be a constant float
-        return frames.reshape(len(recorded), 3, 4, count)
+        return self._columns.columns(q, out).transpose(0, 2, 1, 3)
 
     def frame_entries(self, q: list[float]) -> list[tuple[float, ...]]:
-        """``frames`` of one configuration (dof floats) as plain floats: per frame its 12 entries, row by row."""
+        """``frames`` of one finite configuration (dof floats) as plain floats: per frame its 12 entries, row by
+        row (the walk written out once for this chain, ``traced``)."""
+        return self._written_frames(q)
+
+    @cached_property
+    def _written_frames(self) -> Callable[[list[float]], list[tuple[float, ...]]]:
+        """``_frames`` on floats written out, on the first call (most chains never take one configuration's frames)."""
+        return written_out(self._frames, len(self._steps))
+
+    def _frames(self, values, sin, cos) -> list[tuple]:
+        """Every frame's 12 entries (see ``frames``) walked on ``values``: floats, arrays (N,) or traced values."""
         recorded: list[tuple] = []
-        self._walk(q, math.sin, math.cos, recorded, jacobian=False)
+        self._walk(values, sin, cos, recorded, jacobian=False)
         return recorded
 
     def pose_and_jacobian_batch(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -122,7 +141,8 @@ class UnrolledChain:
     def axes_and_origins(self, q: np.ndarray) -> list[tuple[float, float, float, float, float, float]]:
         """Per joint of q (dof,), its world axis and origin: (ax, ay, az, ox, oy, oz); a prismatic
         joint's origin after its own slide, as ``Chain.pose`` gives it."""
-        _, _, joints = self._joints(q.tolist(), math.sin, math.cos)
+        joints: list[tuple] = []
+        self._joints(q.tolist(), math.sin, math.cos, joints=joints)
         return [(zx, zy, zz, *origin) for zx, zy, zz, origin, _ in joints]
 
     def _walk(self, values, sin, cos, frames=None, jacobian=True):
@@ -131,7 +151,10 @@ class UnrolledChain:
         ``frames``: if given, each frame's [R | p] is appended to it as 12 entries, row by row (see ``frames``).
         ``jacobian``: False leaves the Jacobian's columns out (empty), for the frames alone.
         """
-        (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz), joints = self._joints(values, sin, cos, frames)
+        joints: list[tuple] = []
+        (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz) = self._joints(
+            values, sin, cos, frames, joints if jacobian else None
+        )
         tx, ty, tz = self._tool_position
         px, py, pz = (
             px + r00 * tx + r01 * ty + r02 * tz,
@@ -139,35 +162,42 @@ class UnrolledChain:
             pz + r20 * tx + r21 * ty + r22 * tz,
         )
         columns = []
-        for zx, zy, zz, origin, slide in joints if jacobian else ():
+        for zx, zy, zz, origin, slide in joints:
             if slide:
                 zero = 0.0 * zx
                 columns.append((zx, zy, zz, zero, zero, zero))
                 continue
             lx, ly, lz = px - origin[0], py - origin[1], pz - origin[2]
             columns.append((zy * lz - zz * ly, zz * lx - zx * lz, zx * ly - zy * lx, zx, zy, zz))
-        rotation = (r00, r01, r02, r10, r11, r12, r20, r21, r22)
         if self._tool_rotation is not None:
-            rotation = _product(rotation, self._tool_rotation)
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = _product(
+                (r00, r01, r02, r10, r11, r12, r20, r21, r22), self._tool_rotation
+            )
         if frames is not None:
-            frames.append((*rotation[:3], px, *rotation[3:6], py, *rotation[6:], pz))
-        return rotation, (px, py, pz), columns
+            frames.append((r00, r01, r02, px, r10, r11, r12, py, r20, r21, r22, pz))
+        return (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz), columns
 
-    def _joints(self, values, sin, cos, frames=None):
-        """The walk up to the last joint's frame: its rotation (nine entries) and position, and per
-        joint (axis x, y, z, origin, whether it slides); the base's and each joint's frame go to
-        ``frames`` if given (see ``_walk``)."""
+    def _joints(self, values, sin, cos, frames=None, joints=None):
+        """The walk up to the last joint's frame: its rotation (nine entries) and position. Per joint
+        (axis x, y, z, origin, whether it slides) goes to ``joints`` and the base's and each joint's
+        frame to ``frames``, each if given (see ``_walk``)."""
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._base_rotation
         px, py, pz = self._base_position
         if frames is not None:
             frames.append((r00, r01, r02, px, r10, r11, r12, py, r20, r21, r22, pz))
-        joints = []
-        for (kind, constant, offset, axis, sign), value in zip(self._steps, values, strict=True):
+        for (kind, constant, offset, along, axis, sign), value in zip(self._steps, values, strict=True):
             ox, oy, oz = offset
             # New objects, never in-place: for a batch the arrays are kept as the joint origins.
-            px = px + r00 * ox + r01 * oy + r02 * oz
-            py = py + r10 * ox + r11 * oy + r12 * oz
-            pz = pz + r20 * ox + r21 * oy + r22 * oz
+            if along == 0:
+                px, py, pz = px + r00 * ox, py + r10 * ox, pz + r20 * ox
+            elif along == 1:
+                px, py, pz = px + r01 * oy, py + r11 * oy, pz + r21 * oy
+            elif along == 2:
+                px, py, pz = px + r02 * oz, py + r12 * oz, pz + r22 * oz
+            else:
+                px = px + r00 * ox + r01 * oy + r02 * oz
+                py = py + r10 * ox + r11 * oy + r12 * oz
+                pz = pz + r20 * ox + r21 * oy + r22 * oz
             if constant is not None:
                 r00, r01, r02, r10, r11, r12, r20, r21, r22 = _product(
                     (r00, r01, r02, r10, r11, r12, r20, r21, r22), constant
@@ -180,7 +210,8 @@ class UnrolledChain:
                     r20 * ax + r21 * ay + r22 * az,
                 )
                 px, py, pz = px + zx * value, py + zy * value, pz + zz * value
-                joints.append((zx, zy, zz, (px, py, pz), True))
+                if joints is not None:
+                    joints.append((zx, zy, zz, (px, py, pz), True))
                 if frames is not None:
                     frames.append((r00, r01, r02, px, r10, r11, r12, py, r20, r21, r22, pz))
                 continue
@@ -216,10 +247,11 @@ class UnrolledChain:
                 r00, r01, r02, r10, r11, r12, r20, r21, r22 = _product(
                     (r00, r01, r02, r10, r11, r12, r20, r21, r22), motion
                 )
-            joints.append((zx, zy, zz, (px, py, pz), False))
+            if joints is not None:
+                joints.append((zx, zy, zz, (px, py, pz), False))
             if frames is not None:
                 frames.append((r00, r01, r02, px, r10, r11, r12, py, r20, r21, r22, pz))
-        return (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz), joints
+        return (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz)
 
     def pose_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Tool rotation (3, 3), position (3,) and geometric Jacobian (6, dof), linear rows first."""

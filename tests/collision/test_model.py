@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
+import threading
 
 import numpy as np
 import pytest
 
+from armd.collision.layout import CAPSULES, SEGMENT_BOX, SEGMENT_PLANE
 from armd.collision.model import FLOOR, CollisionModel
 from armd.description.yaml_reader import load_spec
 from armd.spec import BoxSpec, ObstacleSpec, Origin, WorkspaceSpec
@@ -131,3 +133,56 @@ def test_a_core_deep_inside_a_box_gets_its_depth_in_a_batch_and_alone() -> None:
     np.testing.assert_allclose(model.clearance(q).value, exact, atol=1e-12)
     np.testing.assert_allclose(model.clearance(np.repeat(q, 10, axis=0)).value[::10], exact, atol=1e-12)
     np.testing.assert_allclose([model.clearance(row[None]).value[0] for row in q], exact, atol=1e-12)
+    # A few configurations go one by one; these fall back to the batched kernels, whose arrays are reused:
+    # each row keeps its own distances.
+    np.testing.assert_array_equal(model.distances(q), np.vstack([model.distances(np.repeat(row[None], 10, 0))[:1]
+                                                                 for row in q]))  # fmt: skip
+
+
+@pytest.mark.parametrize("name", (*BUNDLED, "koch_follower"))
+def test_batched_distances_are_each_columns_exact_contact(name: str) -> None:
+    # The broad phase's flat entries and the segment-box gathers against the contact kernels, column by column.
+    crate = ObstacleSpec("crate", BoxSpec(size=(0.1, 0.2, 0.1), origin=Origin(xyz=(0.25, 0.0, 0.05))))
+    model = CollisionModel(_spec(name)).with_obstacles((crate,))
+    spec, layout = model.spec, model.layout
+    q = np.random.default_rng(21).uniform(spec.lower, spec.upper, (300, spec.dof))
+    world = layout.world(model.chain.unrolled.frames(q))
+    columns, rows = np.tile(np.arange(layout.columns), len(q)), np.repeat(np.arange(len(q)), layout.columns)
+    contact = layout.exact(world, columns, rows).distance.reshape(len(q), -1).T
+    np.testing.assert_allclose(layout.distances(world, np.inf), contact, atol=1e-9)
+    assert {CAPSULES, SEGMENT_BOX, SEGMENT_PLANE} <= set(layout.kind.tolist())  # the crate adds capsule-box pairs
+
+
+def test_a_batch_does_not_depend_on_the_batches_before_it() -> None:
+    spec = _spec("wx250s")
+    model = CollisionModel(spec)  # its arrays are reused from call to call
+    rng = np.random.default_rng(22)
+    for count, cutoff in ((20, None), (3000, None), (9, 0.05), (2500, 0.02), (40, None)):
+        q = rng.uniform(spec.lower, spec.upper, (count, spec.dof))
+        fresh = CollisionModel(spec)
+        found, expected = model.clearance(q), fresh.clearance(q)
+        np.testing.assert_array_equal(found.value, expected.value)
+        np.testing.assert_array_equal(found.pair, expected.pair)
+        if cutoff is not None:
+            np.testing.assert_array_equal(model.distances(q, cutoff), fresh.distances(q, cutoff))
+
+
+def test_a_configuration_with_nan_in_a_batch_is_never_free() -> None:
+    spec = _spec("wx250s")
+    model = CollisionModel(spec)
+    q = np.random.default_rng(23).uniform(spec.lower, spec.upper, (20, spec.dof))
+    q[[3, 11], [1, 4]] = np.nan
+    clearance, layout = model.clearance(q), model.layout
+    assert not np.any(clearance.value[[3, 11]] >= 0.0)
+    exhaustive = layout.distances(layout.world(model.chain.unrolled.frames(q)), np.inf)
+    np.testing.assert_array_equal(clearance.pair, layout.owner[np.argmin(exhaustive, axis=0)])  # NaN rows too
+    np.testing.assert_array_equal(np.isnan(clearance.value), np.isnan(exhaustive).any(axis=0))
+
+
+def test_each_thread_has_its_own_batch_buffers() -> None:
+    model = CollisionModel(_spec("wx250s"))
+    found: list = []
+    worker = threading.Thread(target=lambda: found.append(model._batch_buffers()))
+    worker.start()
+    worker.join()
+    assert found[0] is not model._batch_buffers() and model._batch_buffers() is model._batch_buffers()
