@@ -58,6 +58,9 @@ def test_record_until_ctrl_c_writes_the_measured_motion(service: Service, tmp_pa
     process = start_recording(service, path, "20")
     moved = service.cli("joints", *map(str, POSE), "--speed", "1")
     assert moved.returncode == 0, service.log()[-2000:]
+    # The row written last may hold a state read a period before the move ended: wait for two more.
+    rows = path.read_text().count("\n")
+    wait_for(lambda: path.read_text().count("\n") >= rows + 2, what="two samples after the move")
     process.send_signal(signal.SIGINT)
     out, err = process.communicate(timeout=START_TIMEOUT_S)
     assert process.returncode == 0, err
