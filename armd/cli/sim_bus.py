@@ -91,7 +91,7 @@ def sim_bus_main(spec: ArmSpec, faults: Iterable[FaultCommand], realtime_wire: b
     previous = {sig: signal.signal(sig, lambda signum, _frame: stopping.append(signum))
                 for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        with PtyBus(bus, wire_timing=realtime_wire, poll_after_reply=True) as pty:
+        with PtyBus(bus, wire_timing=realtime_wire) as pty:
             stdout.write(pty.device + "\n")
             stdout.flush()
             reader = threading.Thread(target=_obey_commands, args=(bus, spec, stdin, stdout),

@@ -151,16 +151,33 @@ class SimBus:
         raise KeyError(f"no simulated servo with ID {dxl_id}")
 
     def settle(self) -> None:
-        """Apply the sync writes ``replies_to`` deferred, in the order they arrived."""
+        """Apply the sync writes ``replies_to`` deferred, with the effect of applying them in the order they arrived.
+
+        Each is routed as it was when it arrived. Nothing else happened to the servos in between
+        (anything else settles first), so a goal register's newest write that its servo accepts
+        leaves the state the earlier ones would have been overwritten by: they are skipped, newest first.
+        """
         with self.lock:
+            if not self._deferred:
+                return
             deferred, self._deferred = self._deferred, []
             self._deferred_footprint.clear()
             self._deferred_anywhere.clear()
-            for frame, now in deferred:  # routed and executed as they would have been when they arrived
-                self._route(now)
+            self._route(deferred[0][1])
+            first_listening = self._listening_now
+            self._route(deferred[-1][1])
+            reroute = self._listening_now != first_listening  # else every frame between heard the same servos
+            applied: set[tuple[SimServo, int]] = set()
+            for frame, now in reversed(deferred):
+                if reroute:
+                    self._route(now)
                 for servo in self._listening():
                     servo.note_instruction(now)
-                self._sync_write(frame)
+                for dxl_id, address, data in reversed(_sync_writes(frame)):
+                    for servo in self._addressed(dxl_id):
+                        if (servo, address) not in applied and servo.write(
+                                address, data, through_secondary=servo.id != dxl_id) == ErrorNumber.NONE:
+                            applied.add((servo, address))
 
     def update(self) -> None:
         """Bring every servo's physics up to the clock's present time (deferred writes applied first)."""
@@ -256,7 +273,6 @@ class SimBus:
                 if (kept is not None and self._unchanged_by_deferred(kept)
                         and kept.valid(self.servos, self.options, now)):
                     yield kept.replies
-                    self.settle()
                     for servo in kept.addressed:
                         servo.note_instruction(now)
                     return

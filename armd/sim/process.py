@@ -180,7 +180,7 @@ def _serve_in_child(connection: Connection) -> None:
     raise_priority()
     bus = make_bus(spec, faults=faults, time_scale=time_scale, options=options,
                    return_delay=return_delay)
-    with PtyBus(bus, wire_timing=wire_timing, poll_after_reply=True) as pty:
+    with PtyBus(bus, wire_timing=wire_timing) as pty:
         connection.send(pty.device)
         while True:
             if not connection.poll(HEALTH_CHECK_S):

@@ -558,8 +558,12 @@ class SimServo:
         return ErrorNumber.NONE
 
     def note_instruction(self, now: float) -> None:
-        """Record that an instruction reached this servo (feeds the Bus Watchdog)."""
-        self.last_instruction_at = now
+        """Record that an instruction reached this servo at ``now`` (feeds the Bus Watchdog).
+
+        The latest one counts: a deferred write applied after a later read does not set the clock back.
+        """
+        if now > self.last_instruction_at:
+            self.last_instruction_at = now
 
     def raise_hardware_error(self, bits: int) -> None:
         """Set Hardware Error Status ``bits``; those in the Shutdown mask turn torque off and latch."""

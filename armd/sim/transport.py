@@ -9,15 +9,18 @@ it is built, so the host parses the first status packet of a sync read while the
 Either way the servos' physics is brought up to date after the replies are out (``SimBus.catch_up``),
 once its last tick is ``PHYSICS_TICK_S`` old: a frame is served from the last physics tick
 (``armd.sim.bus.FRESH_S``), where the host loses no time to it. A burst of replies (those the bus
-kept for a repeated read) goes out in one write. Wire timing and the inter-byte timeout use real
-time, whatever the simulation clock does.
+kept for a repeated read) goes out in one write. The sync writes the bus deferred take effect with
+that physics tick, or before the thread sleeps with nothing owed. The thread never polls: after a
+reply it sleeps in ``select``, leaving the CPU to the kernel's hand-over of the reply's bytes
+(bench/bus_bench.py's floor: polling at a higher priority than the kernel worker that moves them
+held each reply back by about 0.2 ms). Wire timing and the inter-byte timeout use real time,
+whatever the simulation clock does.
 """
 
 from __future__ import annotations
 
 import contextlib
 import heapq
-import math
 import os
 import select
 import termios
@@ -45,31 +48,16 @@ TERMIOS_RATES = {getattr(termios, f"B{rate}"): rate for rate in BAUD_RATES.value
 """termios speed constant -> bit/s, for the Dynamixel rates a pty can carry."""
 OSPEED = 5
 """Index of the output speed in ``termios.tcgetattr``'s list."""
-POLL_AFTER_REPLY_S = 0.0003
-"""After a reply the thread polls without sleeping this long, since a host's next packet
-usually follows at once; waking from a sleep would delay it by the scheduler's latency
-(alternating runs of bench/bus_bench.py: the same at 1 Mbps, a few per cent faster with wire
-timing off and at 4 Mbps). It polls only while the host's last packet after a reply did come
-within this time: on a busy machine, where it does not, polling only burns the CPU share the
-thread then lacks when the packet comes (bench/bus_bench.py's floor at a load of 13, two
-alternating runs each: sync 19-35 % of the responder polling always, 41-48 % polling so; fast
-28-31 %, 34-37 %)."""
-
-
 class PtyBus:
     """Serves ``bus`` on a new pty until ``stop``; usable as a context manager.
 
-    ``poll_after_reply`` makes the thread poll briefly after each reply instead of sleeping;
-    use it only when the bus has a process of its own (in the SDK's process the polling thread
-    would take the GIL from the SDK just when it has a reply to parse). ``follow_host_baud`` runs
-    the bus at the baud rate the host sets on the pty, so servos at another rate hear noise.
+    ``follow_host_baud`` runs the bus at the baud rate the host sets on the pty, so servos at
+    another rate hear noise.
     """
 
-    def __init__(self, bus: SimBus, *, wire_timing: bool = False, poll_after_reply: bool = False,
-                 follow_host_baud: bool = True) -> None:
+    def __init__(self, bus: SimBus, *, wire_timing: bool = False, follow_host_baud: bool = True) -> None:
         self.bus = bus
         self.wire_timing = wire_timing
-        self.poll_after_reply = poll_after_reply
         self.follow_host_baud = follow_host_baud
         self.byte_time = BITS_PER_BYTE / bus.options.baudrate
         self._master = -1
@@ -143,9 +131,6 @@ class PtyBus:
         wire_free = 0.0
         realtime = not self.bus.clock.stepped
         next_tick = time.monotonic() + IDLE_TICK_S
-        poll_until = -math.inf
-        replied_at = -math.inf  # when the last reply went out, until the host's next bytes came
-        host_prompt = True  # the host's next packet after a reply came within POLL_AFTER_REPLY_S
         owed = False  # frames were served from the last physics tick's state
         while not self._stopping.is_set():
             now = time.monotonic()
@@ -155,18 +140,15 @@ class PtyBus:
             deadline = reader.deadline()
             if deadline is not None:
                 timeout = min(timeout, deadline - now)
-            if now < poll_until:
-                ready, _, _ = select.select([self._master], [], [], 0.0)
-            elif timeout > SPIN_S or not outbox:
-                self.bus.settle()  # nothing more is coming at once: the writes deferred for a read take effect
+            if timeout > SPIN_S or not outbox:
+                if not (realtime and owed):
+                    self.bus.settle()  # idle: the deferred writes need not wait for the physics tick
                 ready, _, _ = select.select([self._master, self._wake_r], [], [],
                                             max(0.0, timeout - (SPIN_S if outbox else 0.0)))
             else:
                 ready, _, _ = select.select([self._master], [], [], 0.0)
             now = time.monotonic()
             if self._master in ready:
-                if replied_at > -math.inf:
-                    host_prompt, replied_at = now - replied_at <= POLL_AFTER_REPLY_S, -math.inf
                 self._follow_host_baud()
                 frames = reader.feed(os.read(self._master, READ_CHUNK), now)
             else:
@@ -197,10 +179,6 @@ class PtyBus:
             if frames:
                 next_tick = now + IDLE_TICK_S
             written = self._emit_due(outbox) or written
-            if written:
-                replied_at = time.monotonic()
-                if self.poll_after_reply and host_prompt:
-                    poll_until = replied_at + POLL_AFTER_REPLY_S
             if not outbox and ((owed and written) or (realtime and now >= next_tick)):
                 wait = (PHYSICS_TICK_S - self.bus.physics_age()) / self.bus.clock.scale if realtime else 0.0
                 if wait > 0.0:

@@ -120,10 +120,41 @@ def test_a_read_answered_before_a_deferred_goal_write_is_the_one_after_it() -> N
     answered_first = run(deferred, read_present)
     direct.handle(write)
     assert answered_first == direct.handle(read_present)
-    assert [s.get("Goal Position") for s in deferred.servos] == [500, 3500, 2048, 2048, 2048, 2048]
+    assert [deferred.servo(i).get("Goal Position") for i in SIX_IDS] == [500, 3500, 2048, 2048, 2048, 2048]
     for bus in (deferred, direct):
         bus.advance(0.2)
     assert run(deferred, read_present) == direct.handle(read_present)
+
+
+def test_goal_writes_deferred_together_leave_what_applying_each_in_turn_leaves() -> None:
+    """Settled together, newest first, the writes end as applied one by one: refused ones, repeats,
+    a shadow reached by two entries, two goal registers, and a servo that boots between them."""
+    together, one_by_one = stepped_bus(), stepped_bus()
+    velocity = XM["Goal Velocity"].address
+    duplicated_id = frame(Instruction.SYNC_WRITE, GOAL.to_bytes(2, "little") + (4).to_bytes(2, "little")
+                          + bytes([1]) + (800).to_bytes(4, "little") + bytes([1]) + (100_000).to_bytes(4, "little"))
+    writes = [sync_write(GOAL, {1: 500, 2: 3500, 4: 1200, 6: 1000}), sync_write(velocity, {3: 50, 6: 40}),
+              sync_write(GOAL, {1: 600, 2: 100_000}), duplicated_id, sync_write(GOAL, {2: 3000, 5: 900})]
+    read_present = sync_read(PRESENT, 4, fast=True)
+    for bus in (together, one_by_one):
+        bus.servos[5].set("Secondary ID", 2)  # servo 6 also hears what is written to ID 2
+        bus.servos[3].boot_time = 0.0003
+        bus.servos[3].reboot(bus.clock.now())  # servo 4 is still booting when the one write to it comes
+        bus.prepare()
+        run(bus, read_present)
+    for write in writes:
+        for bus in (together, one_by_one):
+            bus.clock.advance(0.0001)
+            run(bus, write)
+        one_by_one.settle()
+    assert run(together, read_present) == run(one_by_one, read_present)
+    together.settle()
+    assert [bytes(s.memory) for s in together.servos] == [bytes(s.memory) for s in one_by_one.servos]
+    assert [s.last_instruction_at for s in together.servos] == [s.last_instruction_at for s in one_by_one.servos]
+    assert together.servo(1).get("Goal Position") == 800 and together.servo(6).get("Goal Position") == 3000
+    for bus in (together, one_by_one):
+        bus.advance(0.2)
+    assert [bytes(s.memory) for s in together.servos] == [bytes(s.memory) for s in one_by_one.servos]
 
 
 def test_a_goal_write_that_switches_torque_on_shows_in_the_next_read() -> None:
