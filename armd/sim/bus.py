@@ -82,6 +82,16 @@ class Reply(NamedTuple):
     late: float = 0.0
 
 
+class _Deferred(NamedTuple):
+    """A sync write of goal registers received but not yet applied: when it came, its entries, what it can change."""
+
+    at: float
+    entries: list[tuple[int, int, bytes]]
+    """(id, address, data), as ``_sync_writes`` found them."""
+    footprints: list[tuple[SimServo, tuple[int, ...]]]
+    """Per servo, the addresses the write can change (``SimServo.goal_write_footprint``)."""
+
+
 @dataclass
 class BusOptions:
     """Behaviour the e-Manual leaves open, and the bus's baud rate."""
@@ -114,10 +124,8 @@ class SimBus:
         self._by_id: dict[int, SimServo] = {}
         self._reached: dict[int, list[SimServo]] = {}
         self._kept: dict[InstructionPacket, ReplyMemo] = {}
-        self._deferred: list[tuple[InstructionPacket, float]] = []
-        """Sync writes received but not yet applied, with when they arrived (see ``replies_to``)."""
-        self._deferred_footprint: dict[SimServo, set[int]] = {}
-        """The memory addresses the deferred writes can change, per servo."""
+        self._deferred: list[_Deferred] = []
+        """Sync writes received but not yet applied (see ``replies_to``)."""
         self._deferred_anywhere: set[int] = set()
         """The addresses the deferred writes can change on any servo."""
         self._now = 0.0
@@ -161,19 +169,18 @@ class SimBus:
             if not self._deferred:
                 return
             deferred, self._deferred = self._deferred, []
-            self._deferred_footprint.clear()
             self._deferred_anywhere.clear()
-            self._route(deferred[0][1])
+            self._route(deferred[0].at)
             first_listening = self._listening_now
-            self._route(deferred[-1][1])
+            self._route(deferred[-1].at)
             reroute = self._listening_now != first_listening  # else every frame between heard the same servos
             applied: set[tuple[SimServo, int]] = set()
-            for frame, now in reversed(deferred):
+            for write in reversed(deferred):
                 if reroute:
-                    self._route(now)
+                    self._route(write.at)
                 for servo in self._listening():
-                    servo.note_instruction(now)
-                for dxl_id, address, data in reversed(_sync_writes(frame)):
+                    servo.note_instruction(write.at)
+                for dxl_id, address, data in reversed(write.entries):
                     for servo in self._addressed(dxl_id):
                         if (servo, address) not in applied and servo.write(
                                 address, data, through_secondary=servo.id != dxl_id) == ErrorNumber.NONE:
@@ -322,12 +329,12 @@ class SimBus:
             return False
         address, length = _address_length(frame.params)
         footprints = [(servo, servo.goal_write_footprint(address, length)) for servo in self.servos]
-        if not _sync_writes(frame) or any(addresses is None for _, addresses in footprints):
+        changes = [(servo, addresses) for servo, addresses in footprints if addresses is not None]
+        entries = _sync_writes(frame)
+        if not entries or len(changes) < len(footprints):
             return False
-        self._deferred.append((frame, now))
-        for servo, addresses in footprints:
-            self._deferred_footprint.setdefault(servo, set()).update(addresses or ())
-            self._deferred_anywhere.update(addresses or ())
+        self._deferred.append(_Deferred(now, entries, changes))
+        self._deferred_anywhere.update(*{addresses for _, addresses in changes})
         return True
 
     def _unchanged_by_deferred(self, memo: ReplyMemo) -> bool:
@@ -335,7 +342,7 @@ class SimBus:
         if memo.watched_anywhere.isdisjoint(self._deferred_anywhere):
             return True
         return all(memo.watched.get(servo, frozenset()).isdisjoint(addresses)
-                   for servo, addresses in self._deferred_footprint.items())
+                   for write in self._deferred for servo, addresses in write.footprints)
 
     # ----- routing ---------------------------------------------------------------------------
 
