@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 from armd.dynamixel.control_table import HardwareError
 
@@ -39,6 +40,14 @@ class ServoFaults:
     late: float = 0.0
     stall: bool = False
     voltage: float | None = None
+    changes: ClassVar[int] = 0
+    """How many times a field of an existing ServoFaults was set, any instance: what ``ReplyMemo`` checks."""
+
+    def __setattr__(self, name: str, value: object) -> None:
+        """Set a field, counting it in ``changes`` unless the instance is being made."""
+        if name in self.__dict__:
+            ServoFaults.changes += 1
+        object.__setattr__(self, name, value)
 
     @property
     def any(self) -> bool:

@@ -12,12 +12,16 @@ comparison, whichever way it came.
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from operator import itemgetter
+from operator import attrgetter, itemgetter
 from typing import TYPE_CHECKING, Any
+
+from armd.sim.injection import ServoFaults
 
 if TYPE_CHECKING:
     from armd.sim.bus import BusOptions, Reply
     from armd.sim.servo import SimServo
+
+_FAULTS = attrgetter("faults")
 
 
 class ReplyMemo:
@@ -39,18 +43,21 @@ class ReplyMemo:
         """Per servo, the memory addresses the replies depend on."""
         self.watched_anywhere: frozenset[int] = frozenset()
         """The addresses watched on any servo."""
-        self._checks: list[tuple[SimServo, Any, tuple[object, dict[str, object], bool]]] = []
+        self._faults = list(map(_FAULTS, servos))
+        self._fault_changes = ServoFaults.changes
+        """The faults objects, and the count of fault changes: a fault set in place counts, a new object is compared."""
+        self._checks: list[tuple[SimServo, Any, tuple[object, bool]]] = []
         ranges = tuple(ranges) or ((0, 0),)
         for servo in servos:
             sources = [a for address, length in ranges for a in servo.reply_sources(address, length)]
             read = itemgetter(*sources)
             self.watched[servo] = frozenset(sources)
             self.watched_anywhere |= self.watched[servo]
-            memory, faults, available = servo.reply_state(read, now)
-            self._checks.append((servo, read, (memory, dict(faults), available)))
+            self._checks.append((servo, read, servo.reply_state(read, now)))
 
     def valid(self, servos: Sequence[SimServo], options: BusOptions, now: float) -> bool:
         """Whether the servos would build the same replies now (their Present registers refreshed first)."""
-        if servos != self._servos or vars(options) != self._options:
+        if (servos != self._servos or ServoFaults.changes != self._fault_changes
+                or list(map(_FAULTS, servos)) != self._faults or vars(options) != self._options):
             return False
         return all(servo.reply_state(read, now) == state for servo, read, state in self._checks)

@@ -352,12 +352,12 @@ class SimServo:
             sources += range(pointers, pointers + 2 * (last - first))
         return tuple(sources)
 
-    def reply_state(self, read: Callable[[bytearray], object], now: float) -> tuple[object, dict[str, object], bool]:
-        """What this servo's status packets are made from now, besides the bus: the memory ``read`` picks
-        (Present registers refreshed first), its faults, and whether it is available."""
+    def reply_state(self, read: Callable[[bytearray], object], now: float) -> tuple[object, bool]:
+        """What this servo's status packets are made from now, besides the bus and its faults: the memory
+        ``read`` picks (Present registers refreshed first), and whether it is available."""
         if self._dirty:
             self._refresh_registers()
-        return read(self.memory), vars(self.faults), self.available(now)
+        return read(self.memory), self.available(now)
 
     def goal_write_footprint(self, address: int, length: int) -> tuple[int, ...] | None:
         """The addresses a host write of exactly one goal register can change: its bytes, Moving and Moving Status.

@@ -30,7 +30,7 @@ import tty
 from types import TracebackType
 
 from armd.dynamixel.control_table import BAUD_RATES
-from armd.sim.bus import FRESH_S, SimBus
+from armd.sim.bus import FRESH_S, Reply, SimBus
 from armd.sim.codec import InstructionReader
 
 BITS_PER_BYTE = 10
@@ -132,6 +132,7 @@ class PtyBus:
         realtime = not self.bus.clock.stepped
         next_tick = time.monotonic() + IDLE_TICK_S
         owed = False  # frames were served from the last physics tick's state
+        prompt: tuple[list[Reply], int, bytes] = ([], 0, b"")  # the last burst's prompt part: kept replies come again
         while not self._stopping.is_set():
             now = time.monotonic()
             timeout = next_tick - now if realtime else IDLE_TICK_S * 20
@@ -166,10 +167,11 @@ class PtyBus:
                         continue
                     sent = 0
                     if not outbox:  # out at once: the host parses it while the next is built
-                        while sent < len(burst) and not burst[sent].late:
-                            sent += 1
+                        if burst is not prompt[0]:
+                            prompt = _prompt_part(burst)
+                        sent = prompt[1]
                         if sent:
-                            os.write(self._master, b"".join(reply.data for reply in burst[:sent]))
+                            os.write(self._master, prompt[2])
                             written = True
                     for reply in burst[sent:]:
                         heapq.heappush(outbox, (at + reply.late, sequence, reply.data))
@@ -214,3 +216,11 @@ class PtyBus:
             os.write(self._master, data)
             written = True
         return written
+
+
+def _prompt_part(burst: list[Reply]) -> tuple[list[Reply], int, bytes]:
+    """``burst``, how many of its first replies have no ``late`` fault, and their bytes joined (sent at once)."""
+    sent = 0
+    while sent < len(burst) and not burst[sent].late:
+        sent += 1
+    return burst, sent, b"".join(reply.data for reply in burst[:sent])

@@ -19,7 +19,7 @@ from armd.dynamixel.protocol import ALERT_BIT, BROADCAST_ID, Instruction, build_
 from armd.sim.bus import BusOptions, Reply, SimBus
 from armd.sim.clock import SimClock
 from armd.sim.codec import InstructionPacket, InstructionReader
-from armd.sim.injection import make_fault, parse_fault_option
+from armd.sim.injection import ServoFaults, make_fault, parse_fault_option
 from armd.sim.process import start_sim_bus
 from tests.support.sim_rig import (
     BAUD,
@@ -198,6 +198,10 @@ def test_faults_set_on_a_servo_directly_show_in_the_very_next_reply() -> None:
     bus.servos[3].faults.late = 0.0
     bus.servos[4].faults.unplugged = True
     assert sorted(statuses(run(bus, read_present))) == [1, 2, 3, 4, 6]
+    bus.servos[4].faults = ServoFaults()  # a new faults object, then another servo's
+    assert sorted(statuses(run(bus, read_present))) == list(SIX_IDS)
+    bus.servos[0].faults = bus.servos[3].faults = ServoFaults(unplugged=True)
+    assert sorted(statuses(run(bus, read_present))) == [2, 3, 5, 6]
 
 
 def test_a_drop_fault_is_drawn_for_every_read() -> None:
