@@ -170,10 +170,9 @@ class SimBus:
                 return
             deferred, self._deferred = self._deferred, []
             self._deferred_anywhere.clear()
-            self._route(deferred[0].at)
-            first_listening = self._listening_now
             self._route(deferred[-1].at)
-            reroute = self._listening_now != first_listening  # else every frame between heard the same servos
+            # who can hear only grows with time (a servo comes up): same at both ends, same for every frame
+            reroute = len(deferred) > 1 and self._find_listening(deferred[0].at) != self._listening_now
             applied: set[tuple[SimServo, int]] = set()
             for write in reversed(deferred):
                 if reroute:

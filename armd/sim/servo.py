@@ -118,6 +118,8 @@ GOAL_REGISTERS = ("Goal Position", "Goal Velocity", "Goal Current", "Goal PWM")
 REPLY_REGISTERS = ("ID", "Secondary ID", "Baud Rate", "Return Delay Time", "Status Return Level",
                    "Hardware Error Status")
 """What decides whether, under which ID, when and with which alert bit a servo's status packet goes out."""
+COMPARED_WITH_OLD = frozenset({"Homing Offset", "Drive Mode", "Torque Enable", "Operating Mode"})
+"""The registers whose write's side effects depend on the value it replaces."""
 GOAL_LIMITS = {"Goal Velocity": "Velocity Limit", "Goal Current": "Current Limit",
                "Goal PWM": "PWM Limit"}
 
@@ -225,7 +227,7 @@ class SimServo:
             unpack_from, address = self._layout[name]
         except KeyError:
             raise KeyError(f"{self.model} has no register named {name!r}") from None
-        return int(unpack_from(self.memory, address)[0])
+        return unpack_from(self.memory, address)[0]
 
     def set(self, name: str, value: int) -> None:
         """Store ``value`` in register ``name`` with no checks or side effects (setup, tests)."""
@@ -475,7 +477,7 @@ class SimServo:
     def _apply(self, reg: Register, value: int) -> None:
         """Store a checked host write and run its side effects."""
         name = reg.name
-        old = self._get(name)
+        old = self._get(name) if name in COMPARED_WITH_OLD else 0
         if name == "Torque Enable" and value == 1 and self.latched:
             return
         self._store(reg, value)
