@@ -8,8 +8,8 @@ wire-limited rate counts the exact packets of a cycle at 10 bits per byte.
     python bench/bus_bench.py [--seconds 3] [--repeat 3] [--no-hal]
 
 Then, with wire timing off, the same cycle against ``bench/minimal_responder.py`` (canned
-replies, no parsing: the pty's floor) next to the simulator, measured in the same run, with the
-CPU time each of the two spends per cycle; and the
+replies, no parsing: the pty's floor; on the simulator's CPU at its priority) next to the simulator,
+measured in the same run, with the CPU time each of the two spends per cycle; and the
 HAL's own cycle (read_state + write_positions, bench/hal_bench.py) with and without Indirect
 Data (``--no-hal`` skips it).
 
@@ -39,7 +39,7 @@ from cpus import HOST_CPUS, SIM_CPUS
 from dynamixel_sdk import COMM_SUCCESS, GroupSyncRead, GroupSyncWrite, PacketHandler, PortHandler
 
 from armd.dynamixel.control_table import table_for
-from armd.sim.process import start_sim_bus
+from armd.sim.process import raise_priority, start_sim_bus
 from armd.spec import ArmSpec, BusSpec, JointSpec, Limits, Origin, ServoSpec
 
 SERVOS = 6
@@ -109,12 +109,21 @@ def measure(baudrate: int, fast: bool, wire_timing: bool, seconds: float) -> Mea
         return measure_device(sim.device, baudrate, fast, seconds, sim.process.pid)
 
 
+def responder_start() -> None:
+    """Run in the responder's process before it starts: the simulator's CPU and priority, so the two are compared alike.
+
+    On a busy machine the priority changes where the other processes run, and so the host's share of its CPU.
+    """
+    if SIM_CPUS:
+        os.sched_setaffinity(0, SIM_CPUS)
+    raise_priority()
+
+
 def measure_responder(fast: bool, seconds: float) -> Measurement:
     """Time the same cycle against the minimal responder (bench/minimal_responder.py)."""
     script = Path(__file__).with_name("minimal_responder.py")
-    pin = (lambda: os.sched_setaffinity(0, SIM_CPUS)) if SIM_CPUS else None
     with subprocess.Popen([sys.executable, str(script), "fast" if fast else "sync"], stdin=subprocess.PIPE,
-                          stdout=subprocess.PIPE, text=True, preexec_fn=pin) as responder:
+                          stdout=subprocess.PIPE, text=True, preexec_fn=responder_start) as responder:
         assert responder.stdout is not None and responder.stdin is not None
         device = responder.stdout.readline().strip()
         try:
