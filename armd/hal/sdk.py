@@ -84,11 +84,11 @@ SDK_BAUD_MAX = 4_000_000
 """The fastest rate dynamixel-sdk 4.1.0 opens (its getCFlagBaud stops there)."""
 USB_LATENCY_SYSFS = "/sys/bus/usb-serial/devices/{name}/latency_timer"
 SLOW_LATENCY_MS = 2
+"""A latency timer above this many ms is reported as a problem (the FTDI default is 16)."""
 DEVICE_GONE = (OSError, serial.SerialException, termios.error)
 """What pyserial raises when the adapter vanishes (termios.error from tcflush is none of the others)."""
 FACTORY_RETURN_DELAY_S = 250 * RETURN_DELAY_UNIT_S
 """Return Delay Time of a servo fresh from the factory (500 µs), assumed until the real one is known."""
-"""A latency timer above this many ms is reported as a problem (the FTDI default is 16)."""
 
 
 @dataclass(frozen=True)
@@ -99,7 +99,10 @@ class Timing:
     reply + 2 × ``latency_s`` (USB adapter) + the servos' Return Delay Time once per expected
     reply + ``margin_s`` (servo turnaround, host scheduling). ``retries`` bounds the extra attempts
     of a unicast read or write; ``startup_retries`` those of start-up's pings and configuration
-    reads, where a transient miss (a USB hiccup, a busy host) must not refuse the whole arm;
+    reads, where a transient miss (a USB hiccup, a busy host) must not refuse the whole arm, and
+    ``startup_patience_s`` is how long start-up keeps retrying after those are spent (a busy host
+    can leave replies late for longer than a few attempts last; see ``retry_for_s``, the time
+    every retried exchange is given, 0 outside start-up);
     ``quiet_s`` is the silence that ends the draining of stray bytes
     after a failure. ``poll_s``: from this long before a reply is due until this long after,
     the HAL polls the port instead of sleeping (see ``ArmdPortHandler.readPort``).
@@ -109,6 +112,8 @@ class Timing:
     latency_s: float = 0.0
     retries: int = 2
     startup_retries: int = 5
+    startup_patience_s: float = 1.0
+    retry_for_s: float = 0.0
     quiet_s: float = 0.002
     drain_max_s: float = 0.05
     poll_s: float = 0.0003
@@ -356,10 +361,11 @@ class SdkLink:
 
     @contextlib.contextmanager
     def patient(self) -> Iterator[None]:
-        """Inside the block, unicast exchanges are retried ``timing.startup_retries`` times (start-up)."""
+        """Inside the block, unicast exchanges are retried ``timing.startup_retries`` times and for at
+        least ``timing.startup_patience_s`` (start-up)."""
         with self.lock:
             everyday = self.timing
-            self.timing = replace(everyday, retries=everyday.startup_retries)
+            self.timing = replace(everyday, retries=everyday.startup_retries, retry_for_s=everyday.startup_patience_s)
             try:
                 yield
             finally:
@@ -563,15 +569,18 @@ class SdkLink:
             raise fault
 
     def _retry(self, attempt: Callable[[], T], retries: int | None) -> T:
-        """Run ``attempt`` under the lock, again on timeout or corruption, at most 1 + retries times."""
-        tries = 1 + (self.timing.retries if retries is None else retries)
-        for remaining in range(tries - 1, -1, -1):
+        """Run ``attempt`` under the lock, again on timeout or corruption: 1 + retries times, and then
+        on until ``timing.retry_for_s`` has passed since the first attempt. An explicit ``retries``
+        (a scan, a reboot's wait) is a count alone."""
+        spare = self.timing.retries if retries is None else retries
+        give_up_at = time.monotonic() + (self.timing.retry_for_s if retries is None else 0.0)
+        while True:
             try:
                 return self._call(attempt)
             except (ServoTimeout, CorruptReply):
-                if remaining == 0:
+                if spare <= 0 and time.monotonic() >= give_up_at:
                     raise
-        raise AssertionError("unreachable")  # pragma: no cover
+                spare -= 1
 
     def _call(self, attempt: Callable[[], T]) -> T:
         """Run one SDK exchange under the lock; never leave the port "in use"; detect a lost adapter."""
