@@ -198,8 +198,10 @@ class ControllerSpec:
 
     rate_hz: float = 100.0
     missing_cycles: int = 5
-    missing_time: float = 0.05
-    """A servo is missing after ``missing_cycles`` silent cycles in a row lasting at least this long [s]."""
+    missing_time: float = 0.5
+    """A servo is missing after ``missing_cycles`` silent cycles in a row lasting at least this long [s]:
+    long enough for a busy host's late replies (silences of 276 ms were measured at a load of 8 on
+    two cores), short enough that a person sees an unplug reported at once."""
     temperature_limit: float = 65.0
     voltage_min: float | None = None
     voltage_max: float | None = None

@@ -329,9 +329,10 @@ def test_clear_faults_reboots_only_the_faulted_servo_keeps_holding_and_motion_wo
 def test_a_fault_that_persists_latches_again_after_clear() -> None:
     controller, bus, clock = make(torque=True)
     bus.silent.add(6)
-    run(controller, clock, 10)
+    cycles_past_missing_time = round(ControllerSpec().missing_time / PERIOD) + 5
+    run(controller, clock, cycles_past_missing_time)
     controller.clear_faults()
-    run(controller, clock, 10)
+    run(controller, clock, cycles_past_missing_time)
     assert controller.state().faults[0].reason == "missing"
 
 
@@ -628,7 +629,7 @@ def loop_log(caplog: pytest.LogCaptureFixture) -> list[str]:
     [
         (lambda bus: bus.temperature.__setitem__(2, 90.0), ["overheating", "shoulder, servo 2", "90 °C", "65 °C"]),
         (lambda bus: bus.hardware_error.__setitem__(7, 0x20), ["hardware_error", "servo 7", "overload"]),
-        (lambda bus: bus.silent.add(6), ["missing", "servo 6", "cycles", "5 silent cycles in a row over 0.05 s"]),
+        (lambda bus: bus.silent.add(6), ["missing", "servo 6", "cycles", "5 silent cycles in a row over 0.5 s"]),
         (lambda bus: bus.stuck.add(0), ["following_error", "waist", "rad from its setpoint", "0.3 rad for 0.5 s"]),
     ],
     ids=["overheating", "hardware_error", "missing", "following_error"],

@@ -48,3 +48,11 @@ def test_missing_is_reported_once_per_outage() -> None:
     monitor = FaultMonitor(SPEC, SETTINGS)
     reports = [f for k in range(20) for f in monitor.check(state(False), None, k * PERIOD_S)]
     assert [f.reason for f in reports] == ["missing"]
+
+
+def test_by_default_a_busy_hosts_quarter_second_of_silence_is_no_missing_servo() -> None:
+    # A run of the suite at a load of 8 on two cores saw a servo silent for 276 ms (5 cycles): with
+    # the old default of 50 ms it was latched missing, though it had never gone.
+    monitor = FaultMonitor(SPEC, ControllerSpec())
+    assert cycles_until_missing(monitor, 28) is None  # 280 ms of silent cycles, 10 ms apart
+    assert cycles_until_missing(monitor, 40, start=0.28) is not None  # still latched once it lasts
