@@ -18,6 +18,7 @@ from armd.spec import PREFER_CHOICES, IKSettings, PlaneSpec
 
 POSITION, POSE, AXIS = "position", "pose", "axis"
 ROTATION_TOLERANCE = 1e-6  # how far from orthonormal a given 3×3 may be and still count as a rotation
+FLOAT64 = np.dtype(np.float64)  # what the arrays of a target are (and a caller's usually are already)
 _POSITIVE_SETTINGS = ("position_tolerance", "rotation_tolerance", "position_weight", "rotation_weight", "time_limit")
 _NON_NEGATIVE_SETTINGS = ("regularization", "limit_margin")
 _COUNT_SETTINGS = {"max_iterations": 1, "restarts": 0}
@@ -51,7 +52,13 @@ class Target:
 
 
 def finite_vector(value: Any, length: int, name: str) -> np.ndarray:
-    """``value`` as a finite float vector of ``length``, or IKInputError naming ``name``."""
+    """``value`` as a finite float vector of ``length``, or IKInputError naming ``name``.
+
+    A float64 array of that shape with a finite sum is accepted at once (a finite sum has finite
+    terms); anything else takes the full conversion and checks, which name what is wrong."""
+    fast = type(value) is np.ndarray and value.dtype is FLOAT64 and value.shape == (length,)
+    if fast and math.isfinite(sum(value.tolist())):
+        return value.copy()
     try:
         array = np.array(value, dtype=float)
     except (TypeError, ValueError) as error:
@@ -64,7 +71,12 @@ def finite_vector(value: Any, length: int, name: str) -> np.ndarray:
 
 
 def rotation_matrix(value: Any, name: str = "rotation") -> np.ndarray:
-    """A 3×3 rotation matrix, or roll/pitch/yaw [rad] (URDF convention) made into one."""
+    """A 3×3 rotation matrix, or roll/pitch/yaw [rad] (URDF convention) made into one.
+
+    A float64 3×3 array that is a rotation is accepted at once (orthonormal rows are finite); anything
+    else takes the full conversion and checks, which name what is wrong."""
+    if type(value) is np.ndarray and value.dtype is FLOAT64 and value.shape == (3, 3) and _is_rotation(value.tolist()):
+        return value.copy()
     try:
         array = np.array(value, dtype=float)
     except (TypeError, ValueError) as error:
@@ -75,22 +87,23 @@ def rotation_matrix(value: Any, name: str = "rotation") -> np.ndarray:
         raise IKInputError(name, f"expected a 3×3 rotation matrix or roll, pitch, yaw, got shape {array.shape}")
     if not np.isfinite(array).all():
         raise IKInputError(name, "contains NaN or infinity")
-    if not _is_rotation(array):
+    if not _is_rotation(array.tolist()):
         raise IKInputError(
             name, f"not a rotation matrix (needs RᵀR = I and det R = +1, got det {np.linalg.det(array):.6g})"
         )
     return array
 
 
-def _is_rotation(matrix: np.ndarray) -> bool:
-    """Rows orthonormal to ROTATION_TOLERANCE, determinant +1 (``transforms.is_rotation`` on floats)."""
-    rows = matrix.tolist()
-    for i in range(3):
-        for j in range(i, 3):
-            dot = rows[i][0] * rows[j][0] + rows[i][1] * rows[j][1] + rows[i][2] * rows[j][2]
-            if abs(dot - (1.0 if i == j else 0.0)) > ROTATION_TOLERANCE:
-                return False
+def _is_rotation(rows: list[list[float]]) -> bool:
+    """Rows (3 × 3 floats) orthonormal to ROTATION_TOLERANCE, determinant +1 (``transforms.is_rotation`` on
+    floats); False for any NaN or infinity (its row's norm is not 1)."""
     (a, b, c), (d, e, f), (g, h, i) = rows
+    off_identity = (
+        a * a + b * b + c * c - 1.0, d * d + e * e + f * f - 1.0, g * g + h * h + i * i - 1.0,
+        a * d + b * e + c * f, a * g + b * h + c * i, d * g + e * h + f * i,
+    )  # fmt: skip
+    if not all(abs(x) <= ROTATION_TOLERANCE for x in off_identity):
+        return False
     return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) > 0.0
 
 

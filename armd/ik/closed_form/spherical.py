@@ -110,23 +110,24 @@ class WristFrame:
             return []
         height = math.sqrt(max(0.0, rest))  # m's component across a4 and a5
         z1, z2, z3 = self.fifth_turn
-        a, b, c = self.sixth_turn
         fifth_base = z1 * p1 + z2 * m2
+        heights = (height, -height) if height > 0.0 else (height,)
+        if across_fourth < DEGENERATE * DEGENERATE:  # so is m's part across a4 (m₂² + m₃² is it, or more)
+            q4 = seed[3]
+            return [(q4, q5, self._sixth_after(q4, q5, (w1, w2, w3), seed[5])) for q5 in
+                    (cmath.phase(fifth_base + z3 * m3) for m3 in heights)]  # fmt: skip
+        a, b, c = self.sixth_turn
         onto = complex(p2, p3)  # the pointing across a4
-        back = complex(w1, p2 * w3 - p3 * w2).conjugate()  # Qᵀ a4 across a6, conjugated
+        back = complex(w1, p3 * w2 - p2 * w3)  # Qᵀ a4 across a6, conjugated
         found = []
-        for m3 in (height, -height) if height > 0.0 else (height,):
+        for m3 in heights:
             turn = fifth_base + z3 * m3
-            q5 = cmath.phase(turn)
-            middle = complex(m2, m3)  # m across a4
-            if across_fourth >= DEGENERATE * DEGENERATE and m2 * m2 + m3 * m3 >= DEGENERATE * DEGENERATE:
-                q4 = cmath.phase(middle.conjugate() * onto)
-                unit = turn / abs(turn)
-                q6 = cmath.phase(back * (a + b * unit.real + c * unit.imag))
-            else:
-                q4 = seed[3]
-                q6 = self._sixth_after(q4, q5, (w1, w2, w3), seed[5])
-            found.append((q4, q5, q6))
+            size = abs(turn)
+            found.append((
+                cmath.phase(complex(m2, -m3) * onto),
+                cmath.phase(turn),
+                cmath.phase(back * (a + (b * turn.real + c * turn.imag) / size)),
+            ))  # fmt: skip
         return found
 
     def _sixth_after(self, q4: float, q5: float, wanted: Vector, default: float) -> float:

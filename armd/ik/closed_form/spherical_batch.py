@@ -5,9 +5,10 @@ targets along the last array axis and the branches (yaw × elbow × wrist) in fr
 products of complex numbers in the arm plane's and the wrist's frames. ``choose`` is
 ``choice.exact_branch`` for every row: per pass (the comfortable ranges, then the limits) the seed
 when it meets its pose near the pass's nearest branch, then the branches nearest the seed first;
-the first a row's FK check settles and the constraints accept answers it. The rows go through their
-candidates in rounds, the k-th candidate of every row still open at once, so each constraint is
-evaluated batched (``values``) on the candidates that need it only. Rows left open (a branch that
+the first a row's FK check settles and the constraints accept answers it. The rows go through a
+pass's candidates in rounds, the k-th candidate of every row still open at once, so each constraint
+is evaluated batched (``values``) on the candidates that need it only; a pass takes only the rows
+the passes before did not settle. Rows left open (a branch that
 needs the polish, a wrist singularity, no branch that qualifies) are for the caller to solve one by one.
 """
 
@@ -35,8 +36,9 @@ def _turned_in(angle: np.ndarray) -> np.ndarray:
 def branches(
     skeleton: SphericalWrist, positions: np.ndarray, rotations: np.ndarray, seeds: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Every branch (N, 8, 6) of N poses, which exist (N, 8), and which rows meet a wrist singularity (N,)
-    (their wrist angles are not ``branches``' there: those rows are the caller's to solve one by one)."""
+    """Every branch of N poses joint by joint (6, 8, N), which exist (8, N), and which rows meet a wrist
+    singularity (N,) (their wrist angles are not ``branches``' there: those rows are the caller's to solve one
+    by one). Joint by joint, so that each joint's limits apply to one long row of angles at a time."""
     to_plane = np.array(skeleton.to_plane).reshape(3, 3)
     in_plane = to_plane @ rotations  # (N, 3, 3)
     sx, sy, sz = (in_plane @ np.array(skeleton.sixth_in_tool)).T
@@ -70,14 +72,10 @@ def branches(
     )
     shape = q4.shape  # (2, 2, 2, N): yaw × elbow × wrist
     arm = [np.broadcast_to(q[..., None, :], shape) for q in (q1[:, None], q2, q3)]
-    found = np.stack([*arm, q4, q5, q6], axis=-1)  # (2, 2, 2, N, 6)
-    exists = arm_exists[:, None, None] & wrist_exists
+    found = np.stack([*arm, q4, q5, q6])  # (6, 2, 2, 2, N)
+    exists = np.broadcast_to(arm_exists[:, None, None] & wrist_exists, shape)
     count = len(positions)
-    return (
-        np.moveaxis(found, 3, 0).reshape(count, 8, 6),
-        np.moveaxis(np.broadcast_to(exists, shape), 3, 0).reshape(count, 8),
-        (singular & exists).reshape(8, count).any(axis=0),
-    )
+    return found.reshape(6, 8, count), exists.reshape(8, count), (singular & exists).reshape(8, count).any(axis=0)
 
 
 def _wrist(skeleton: SphericalWrist, pointing: tuple, wanted: tuple) -> tuple:
@@ -105,44 +103,41 @@ def _wrist(skeleton: SphericalWrist, pointing: tuple, wanted: tuple) -> tuple:
 
 
 def into_limits(q: np.ndarray, lower: np.ndarray, upper: np.ndarray, seeds: np.ndarray):
-    """``geometry.into_limits`` on arrays: q (N, B, dof) moved by whole turns into the limits nearest
-    the seeds (N, dof), clipped by at most GEOMETRY_TOLERANCE; and which branches can be (N, B).
+    """``geometry.into_limits`` on arrays: q (dof, B, N) moved by whole turns into the limits (dof,) nearest
+    the seeds (dof, N), clipped by at most GEOMETRY_TOLERANCE; and which branches can be (B, N).
 
     The turn nearest the seed is the answer when it is within the limits; else the next turn back
     toward them is (a range of at most two turns), or none is.
     """
+    low, high = (lower - GEOMETRY_TOLERANCE)[:, None, None], (upper + GEOMETRY_TOLERANCE)[:, None, None]
     seeds = seeds[:, None, :]
     nearest = q + TURN * np.round((seeds - q) / TURN)
-    nearest = np.where(nearest > upper + GEOMETRY_TOLERANCE, nearest - TURN, nearest)
-    nearest = np.where(nearest < lower - GEOMETRY_TOLERANCE, nearest + TURN, nearest)
-    inside = (nearest >= lower - GEOMETRY_TOLERANCE) & (nearest <= upper + GEOMETRY_TOLERANCE)
-    return np.clip(nearest, lower, upper), inside.all(axis=-1)
+    nearest = np.where(nearest > high, nearest - TURN, nearest)
+    nearest = np.where(nearest < low, nearest + TURN, nearest)
+    inside = ((nearest >= low) & (nearest <= high)).all(axis=0)
+    return np.clip(nearest, lower[:, None, None], upper[:, None, None]), inside
 
 
-def _candidates(found, exists, passes, weights, seeds):
-    """Each row's candidates in the order ``exact_branch`` judges them: per pass the seed (slot 0, where
-    the pass's nearest branch lies within SEED_BAND of it and no pass before judged it), then its branches
-    within the pass's limits, nearest the seed first. Returns the candidate configurations (N, S, dof),
-    each row's slots in that order (N, S), how many it has (N,), and which slots are seeds (S,)."""
-    count, width = len(found), found.shape[1] + 1
-    blocks, orders, valid = [], [], []
-    seed_judged = np.zeros(count, dtype=bool)
-    for index, (lower, upper) in enumerate(passes):
-        placed, fits = into_limits(found, lower, upper, seeds)
-        offset = placed - seeds[:, None]
-        distance = np.where(exists & fits, np.einsum("nbi,i,nbi->nb", offset, weights, offset), np.inf)
-        seed_slot = (distance.min(axis=1) <= SEED_BAND * SEED_BAND) & ~seed_judged
-        seed_judged |= seed_slot
-        keys = np.concatenate([np.where(seed_slot, -1.0, np.inf)[:, None], distance], axis=1)
-        order = np.argsort(keys, axis=1, kind="stable")
-        blocks.append(np.concatenate([seeds[:, None], placed], axis=1))
-        orders.append(order + index * width)
-        valid.append(np.isfinite(np.take_along_axis(keys, order, axis=1)))
-    order, valid_slots = np.concatenate(orders, axis=1), np.concatenate(valid, axis=1)
-    packed = np.argsort(~valid_slots, axis=1, kind="stable")  # the valid slots first, in order
-    is_seed = np.zeros(len(passes) * width, dtype=bool)
-    is_seed[::width] = True
-    return np.concatenate(blocks, axis=1), np.take_along_axis(order, packed, axis=1), valid_slots.sum(axis=1), is_seed
+def _candidates(found, exists, limits, weights, seeds, seed_judged):
+    """One pass's candidates per row, in the order ``exact_branch`` judges them: the seed (slot 0, where the
+    nearest branch within ``limits`` (lower, upper) lies within SEED_BAND of it and no pass before judged it),
+    then the branches within the limits, nearest the seed first.
+
+    Takes the rows' branches (dof, B, n), which exist (B, n), their seeds (n, dof) and which seeds a pass
+    before judged (n,). Returns the candidate configurations joint by joint (dof, B + 1, n), each row's slots
+    in that order (n, B + 1), how many it has (n,), and which rows' seeds are judged in this pass (n,).
+    """
+    dof = found.shape[0]
+    columns = np.ascontiguousarray(seeds.T)  # (dof, n)
+    placed, fits = into_limits(found, *limits, columns)
+    offset = placed - columns[:, None]
+    squared = weights.dot((offset * offset).reshape(dof, -1)).reshape(fits.shape)
+    distance = np.where(exists & fits, squared, np.inf).T  # (n, B)
+    seed_slot = (distance.min(axis=1, initial=np.inf) <= SEED_BAND * SEED_BAND) & ~seed_judged
+    keys = np.concatenate([np.where(seed_slot, -1.0, np.inf)[:, None], distance], axis=1)
+    order = np.argsort(keys, axis=1, kind="stable")  # the candidates (finite keys) first
+    available = np.isfinite(keys).sum(axis=1)
+    return np.concatenate([columns[:, None], placed], axis=1), order, available, seed_slot
 
 
 def choose(
@@ -157,20 +152,41 @@ def choose(
     constraints: Sequence,
 ):
     """The chosen configuration per row (N, dof), which rows have one (N,), and their errors (N,), (N,):
-    ``exact_branch``'s answer for each row (see the module doc); an open row's entries are unset."""
+    ``exact_branch``'s answer for each row (see the module doc); an open row's entries are unset.
+
+    A pass's candidates are placed only for the rows that no pass before answered or left open."""
     count = len(positions)
     found, exists, singular = branches(skeleton, positions, rotations, seeds)
-    configurations, order, available, is_seed = _candidates(found, exists, passes, weights, seeds)
-    q = np.zeros((count, found.shape[2]))
-    position_error, rotation_error = np.zeros(count), np.zeros(count)
-    answered = np.zeros(count, dtype=bool)
-    open_rows = np.flatnonzero(~singular & (available > 0))
+    chosen = np.zeros((count, found.shape[0])), np.zeros(count, dtype=bool), np.zeros(count), np.zeros(count)
+    rows = np.flatnonzero(~singular)  # the rows that a later pass may still answer
+    seed_judged = np.zeros(count, dtype=bool)
+    for limits in passes:
+        if not rows.size:
+            break
+        configurations, order, available, seed_slot = _candidates(
+            found[:, :, rows], exists[:, rows], limits, weights, seeds[rows], seed_judged[rows]
+        )
+        seed_judged[rows] |= seed_slot
+        rows = _judge(chain, settings, constraints, positions, rotations, rows, configurations, order, available,
+                      chosen)  # fmt: skip
+    return chosen
+
+
+def _judge(chain, settings, constraints, positions, rotations, rows, configurations, order, available, chosen):
+    """One pass's rounds: the k-th candidate of every row still open at once, the first that the FK check
+    settles (a seed: meets) and the constraints accept written into ``chosen`` (q, answered, errors).
+    Returns the rows whose candidates ran out (the next pass's); a row whose branch needs the polish is left open.
+    """
+    q, answered, position_error, rotation_error = chosen
+    open_rows = np.flatnonzero(available > 0)  # into ``rows``
+    ran_out = [np.flatnonzero(available == 0)]
     rank = 0
     while open_rows.size:
         slots = order[open_rows, rank]
-        trial = configurations[open_rows, slots]
-        missed_position, missed_rotation = errors(chain, trial, positions[open_rows], rotations[open_rows])
-        seed = is_seed[slots]
+        trial = configurations[:, slots, open_rows].T
+        target_rows = rows[open_rows]
+        missed_position, missed_rotation = errors(chain, trial, positions[target_rows], rotations[target_rows])
+        seed = slots == 0
         met = (missed_position <= settings.position_tolerance) & (missed_rotation <= settings.rotation_tolerance)
         settled = (missed_position <= SETTLED * settings.position_tolerance) & (
             missed_rotation <= SETTLED * settings.rotation_tolerance
@@ -180,13 +196,14 @@ def choose(
         accepted = checked.copy()
         if constraints and checked.any():
             accepted[checked] = ~violating_rows(trial[checked], constraints)
-        done = open_rows[accepted]
+        done = target_rows[accepted]
         q[done], answered[done] = trial[accepted], True
         position_error[done], rotation_error[done] = missed_position[accepted], missed_rotation[accepted]
         rank += 1
-        keep = ~accepted & (seed | settled) & (available[open_rows] > rank)
-        open_rows = open_rows[keep]
-    return q, answered, position_error, rotation_error
+        going_on = ~accepted & (seed | settled)
+        ran_out.append(open_rows[going_on & (available[open_rows] == rank)])
+        open_rows = open_rows[going_on & (available[open_rows] > rank)]
+    return rows[np.sort(np.concatenate(ran_out))]
 
 
 def errors(chain: Chain, q: np.ndarray, positions: np.ndarray, rotations: np.ndarray):
