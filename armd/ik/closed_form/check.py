@@ -3,14 +3,14 @@
 A branch is exact to round-off, so the check is all it needs before it answers: no Gauss–Newton
 step when both errors are well within the tolerances (``settled``, the polish's own criterion in
 ``armd.ik.nearest``). Written on floats for one configuration: the Objective's residual and
-Jacobian arrays cost more than the FK itself, and the errors are the same numbers.
+Jacobian arrays cost more than the FK itself, and the errors are the same numbers. The tool's
+frame comes from the chain's written-out walk (``UnrolledChain.frame_entries``: the same products
+as ``pose_and_columns`` less those by a constant zero, so the same floats), without the Jacobian.
 """
 
 from __future__ import annotations
 
 import math
-
-import numpy as np
 
 from armd.ik.nearest import SETTLED
 from armd.ik.rotations import rotation_vector, times_transposed
@@ -24,15 +24,16 @@ class PoseCheck:
 
     def __init__(self, chain: Chain, target: Target, settings: IKSettings) -> None:
         assert target.kind == POSE and target.rotation is not None  # the check of a full pose
-        self._unrolled = chain.unrolled
+        self._frames = chain.unrolled.frame_entries
         self._position = tuple(target.position.tolist())
         self._rotation = tuple(target.rotation.ravel().tolist())
         self.position_tolerance = settings.position_tolerance
         self.rotation_tolerance = settings.rotation_tolerance
 
-    def errors(self, q: np.ndarray) -> tuple[float, float]:
-        """The position error [m] and the rotation error [rad] of the tool at q (dof,)."""
-        rotation, (px, py, pz), _ = self._unrolled.pose_and_columns(q)
+    def errors(self, q: list[float]) -> tuple[float, float]:
+        """The position error [m] and the rotation error [rad] of the tool at q (dof finite floats)."""
+        r00, r01, r02, px, r10, r11, r12, py, r20, r21, r22, pz = self._frames(q)[-1]
+        rotation = (r00, r01, r02, r10, r11, r12, r20, r21, r22)
         tx, ty, tz = self._position
         dx, dy, dz = tx - px, ty - py, tz - pz
         return math.sqrt(dx * dx + dy * dy + dz * dz), rotation_vector(times_transposed(self._rotation, rotation))[3]

@@ -26,7 +26,7 @@ from operator import itemgetter
 import numpy as np
 
 from armd.ik.closed_form.check import PoseCheck
-from armd.ik.closed_form.geometry import Box, into_limits
+from armd.ik.closed_form.geometry import Box, placed_in
 from armd.ik.closed_form.solutions import Solutions
 from armd.ik.limits import JointLimits
 from armd.ik.nearest import Inequality, feasible, nearest, retract
@@ -57,11 +57,7 @@ def placements(
 ) -> list[tuple[float, list[float]]]:
     """The branches within the box's limits (moved by whole turns) with their squared weighted distances
     to the seed, nearest first."""
-    placed = []
-    for branch in branches:
-        q = into_limits(branch, box, seed)
-        if q is not None:
-            placed.append((sum([wi * (x - x_ref) ** 2 for wi, x, x_ref in zip(weights, q, seed, strict=True)]), q))
+    placed = [found for found in (placed_in(branch, box, seed, weights) for branch in branches) if found is not None]
     placed.sort(key=itemgetter(0))
     return placed
 
@@ -152,17 +148,17 @@ def exact_branch(
         placed = placements(branches, box, seed_list, weights)
         if placed and placed[0][0] <= SEED_BAND * SEED_BAND and not seed_judged:
             seed_judged = True
-            errors = check.errors(seed)
+            errors = check.errors(seed_list)
             if check.met(*errors) and feasible(seed, constraints):
                 return Met(seed, *errors)
         for _, q in placed:
             key = tuple(q)
             if key in refused:
                 continue
-            array = np.array(q)
-            errors = check.errors(array)
+            errors = check.errors(q)
             if not check.settled(*errors):
                 return UNSETTLED
+            array = np.array(q)
             if feasible(array, constraints):
                 return Met(array, *errors)
             refused.add(key)

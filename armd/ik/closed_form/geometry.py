@@ -11,7 +11,6 @@ from __future__ import annotations
 import cmath
 import math
 from dataclasses import dataclass
-from operator import le
 
 import numpy as np
 
@@ -214,18 +213,24 @@ class Box:
         return cls(lower, upper, first, last)
 
 
-def into_limits(q: list[float], box: Box, seed: list[float]) -> list[float] | None:
-    """q with each angle moved by whole turns into the box's limits, nearest the seed; None if one cannot be."""
-    if all(map(le, box.first, q)) and all(map(le, q, box.last)):
-        return q  # every angle within the limits, and no other turn of it: the usual case, at once
-    placed = list(q)
-    for index, (angle, first, last) in enumerate(zip(q, box.first, box.last, strict=True)):
+def placed_in(q: list[float], box: Box, seed: list[float], weights: list[float]) -> tuple[float, list[float]] | None:
+    """q with each angle moved by whole turns into the box's limits, nearest the seed, and its squared
+    weighted distance Σ wᵢ (qᵢ − seedᵢ)² to the seed; None if an angle cannot be.
+
+    One pass over the joints: an angle that is the only turn of itself within the limits (the usual
+    case) stays as it is, and q is copied only when one moves.
+    """
+    distance, moved = 0.0, q
+    for index, (angle, first, last, near, weight) in enumerate(zip(q, box.first, box.last, seed, weights, strict=True)):
         if not first <= angle <= last:
-            turned = _nearest_turn(angle, box.lower[index], box.upper[index], seed[index])
+            turned = _nearest_turn(angle, box.lower[index], box.upper[index], near)
             if turned is None:
                 return None
-            placed[index] = turned
-    return placed
+            if moved is q:
+                moved = list(q)
+            moved[index] = angle = turned
+        distance += weight * (angle - near) ** 2
+    return distance, moved
 
 
 def _nearest_turn(angle: float, low: float, high: float, near: float) -> float | None:
