@@ -107,8 +107,9 @@ def solve_batch(
     settings = make_settings(model.settings, options) if options else model.settings
     per_row = settings.plane is not None or settings.prefer != PREFER_SEED
     vectorised = isinstance(model.closed_form, SphericalWrist) and method == AUTO and rotations is not None
-    if per_row or (method != VECTORISED_LM and not (vectorised and _count(positions) >= VECTORISED_ROWS)):
-        return _one_by_one(model, positions, rotations, seeds, method, constraints, known=known, **options)
+    count = _count(positions)
+    if per_row or (method != VECTORISED_LM and not (vectorised and count >= VECTORISED_ROWS)):
+        return _one_by_one(model, count, positions, rotations, seeds, method, constraints, known=known, **options)
     points, matrices, q_ref = _validate(model, positions, rotations, seeds)
     if method == VECTORISED_LM:
         return solve_lm_batch(model, points, matrices, q_ref, seeds is None, constraints)
@@ -137,10 +138,15 @@ def solve_batch(
 BATCH_NAMES = {"position": "positions", "rotation": "rotations", "seed": "seeds"}  # solve's names → the batch's
 
 
+def _shape(value: Any) -> tuple[int, ...]:
+    """``np.shape(value)``, read straight off an array (``np.shape`` costs a small batch's row a microsecond)."""
+    return value.shape if isinstance(value, np.ndarray) else np.shape(value)
+
+
 def _count(positions: Any) -> int:
     """The number of rows of ``positions`` (N, 3), or IKInputError naming it."""
     try:
-        shape = np.shape(positions)
+        shape = _shape(positions)
     except ValueError as error:  # ragged nesting
         raise IKInputError("positions", "expected shape (N, 3), got a ragged sequence") from error
     if len(shape) != 2 or shape[1] != 3:
@@ -150,6 +156,7 @@ def _count(positions: Any) -> int:
 
 def _one_by_one(
     model: KinematicModel,
+    count: int,
     positions: Any,
     rotations: Any,
     seeds: Any,
@@ -157,15 +164,15 @@ def _one_by_one(
     constraints: Sequence,
     **options: Any,
 ) -> BatchIKResult:
-    """Each row through ``solve`` in turn (with the ``options``, ``known`` among them, as ``solve``'s): its own
-    checks, their errors naming the batch's argument and the row.
+    """Each of the ``count`` rows through ``solve`` in turn (with the ``options``, ``known`` among them, as
+    ``solve``'s): its own checks, their errors naming the batch's argument and the row.
 
     The shapes are checked first; a row's content when its turn comes (nothing is changed by the rows before).
     """
-    count, dof = _count(positions), model.dof
-    if rotations is not None and np.shape(rotations) != (count, 3, 3):
+    dof = model.dof
+    if rotations is not None and _shape(rotations) != (count, 3, 3):
         raise IKInputError("rotations", f"expected shape {(count, 3, 3)}, got {np.shape(rotations)}")
-    seeds_shape = None if seeds is None else np.shape(seeds)
+    seeds_shape = None if seeds is None else _shape(seeds)
     if seeds_shape is not None and seeds_shape not in ((dof,), (count, dof)):
         raise IKInputError("seeds", f"expected shape ({count}, {dof}) or ({dof},), got {seeds_shape}")
     one_seed = seeds_shape is None or seeds_shape == (dof,)
