@@ -177,6 +177,11 @@ def bench_nearest(arm: Arm, kind: str, count: int, rng: np.random.Generator) -> 
     }
 
 
+def load_average() -> str:
+    """The machine's load averages over 1, 5 and 15 minutes (the wall-clock tables' context)."""
+    return ", ".join(f"{value:.2f}" for value in os.getloadavg())
+
+
 BATCH_SIZE_ROWS = (("wx250s", "pose"), ("wx250s", "position"), ("openmanipulator_x", "position"), ("panda", "pose"))
 BATCH_SIZES = (1, 2, 8, 16, 100, 1000)
 
@@ -185,7 +190,8 @@ def print_batch_sizes(repeats: int, solves: int) -> None:
     """``ik_batch`` against ``ik`` in a loop on the same targets from random seeds, at each of BATCH_SIZES:
     solves per second of each (the best of ``repeats`` runs of at least ``solves`` solves). The
     kinematics alone (no clearance), so that the rows time the batch's own work and stay short."""
-    print(f"\n## ik_batch against ik in a loop (method auto, random seeds, no clearance), solves/s, best of {repeats}")
+    print(f"\n## ik_batch against ik in a loop (method auto, random seeds, no clearance), solves/s, best of {repeats}"
+          f" (load average {load_average()})")  # fmt: skip
     print(f"{'arm':<18} {'target':<9} {'N':>6} {'ik loop':>9} {'ik_batch':>9} {'same q':>7}")
     for name, kind in BATCH_SIZE_ROWS:
         arm = load_bench_arm(name)
@@ -226,7 +232,7 @@ def print_closed_form(count: int) -> None:
     arm = load_bench_arm("wx250s")
     skeleton = arm.model.closed_form
     poses, _ = targets(arm, count, np.random.default_rng(TARGET_SEED))
-    print(f"\n## closed form, wx250s full pose, {count} targets from rest (times in µs)")
+    print(f"\n## closed form, wx250s full pose, {count} targets from rest (µs; load average {load_average()})")
     print(f"{'what':<24} {'solved':>8} {'median':>9} {'p99':>9}")
     rows = {
         "auto (closed form)": lambda pose: arm.ik(pose[:3, 3], pose[:3, :3]),
