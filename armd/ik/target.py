@@ -124,10 +124,11 @@ def make_target(position: Any, rotation: Any = None, axis: Any = None) -> Target
 
 
 def make_seed(seed: Any, lower: np.ndarray, upper: np.ndarray, default: np.ndarray) -> np.ndarray:
-    """The start configuration: ``seed`` clipped into the limits, or ``default`` (already within them)."""
+    """The start configuration: ``seed`` clipped into the limits, or ``default`` (already within them).
+    (``np.clip``'s own checks cost more than the two comparisons at this size.)"""
     if seed is None:
         return default
-    return np.clip(finite_vector(seed, lower.size, "seed"), lower, upper)
+    return np.minimum(np.maximum(finite_vector(seed, lower.size, "seed"), lower), upper)
 
 
 def make_settings(base: IKSettings, options: dict[str, Any]) -> IKSettings:

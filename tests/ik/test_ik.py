@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from armd import Arm
 from armd.description.yaml_reader import bundled_configs
 from armd.ik import METHODS
+from armd.ik.target import make_target
 from tests.support.chains import planar_two_link, skewed_six, without_comfort
 from tests.support.kinematic import kinematic_arm
 
@@ -303,6 +304,10 @@ BAD_CALLS = [
     ({"position": [0.2, 0, 0.1], "axis": [0, math.nan, 1]}, "axis"),
     ({"position": [0.2, 0, 0.1], "seed": [0.0] * 5}, "seed"),
     ({"position": [0.2, 0, 0.1], "seed": [math.nan] * 6}, "seed"),
+    ({"position": np.array([0.1, math.nan, 0.2])}, "position"),  # float64 arrays: ``make_target``'s fast path
+    ({"position": np.array([0.1, -math.inf, 0.2])}, "position"),
+    ({"position": [0.2, 0, 0.1], "rotation": np.eye(3) + 1e-5}, "rotation"),
+    ({"position": [0.2, 0, 0.1], "seed": np.full(6, math.inf)}, "seed"),
     ({"position": [0.2, 0, 0.1], "method": "newton"}, "method"),
     ({"position": [0.2, 0, 0.1], "tolerance": 1e-3}, "options"),
     ({"position": [0.2, 0, 0.1], "max_iterations": 0}, "max_iterations"),
@@ -315,6 +320,15 @@ def test_bad_input_is_refused_naming_the_argument(call, named):
     arm = arm_named("wx250s")
     with pytest.raises(ValueError, match=f"^{named}:"):
         arm.ik(**call)
+
+
+def test_a_float64_target_is_copied_and_a_finite_one_accepted_whatever_its_sum():
+    position, rotation = np.array([0.3, 0.0, 0.2]), np.eye(3)
+    target = make_target(position, rotation)
+    position[0] = rotation[0, 0] = 9.0  # the caller's arrays change afterwards: the target does not
+    assert target.position[0] == 0.3 and target.rotation[0, 0] == 1.0
+    huge = make_target(np.array([1e308, 1e308, 0.0]))  # finite, though the fast path's sum overflows
+    assert huge.position.tolist() == [1e308, 1e308, 0.0]
 
 
 BATCH_CASES = [
