@@ -163,9 +163,11 @@ def choose(
     for limits in passes:
         if not rows.size:
             break
-        configurations, order, available, seed_slot = _candidates(
-            found[:, :, rows], exists[:, rows], limits, weights, seeds[rows], seed_judged[rows]
-        )
+        if rows.size == count:  # every row (the first pass, no singular row): the arrays as they are, not a copy
+            subset = found, exists, limits, weights, seeds, seed_judged
+        else:
+            subset = found[:, :, rows], exists[:, rows], limits, weights, seeds[rows], seed_judged[rows]
+        configurations, order, available, seed_slot = _candidates(*subset)
         seed_judged[rows] |= seed_slot
         rows = _judge(chain, settings, constraints, positions, rotations, rows, configurations, order, available,
                       chosen)  # fmt: skip
@@ -207,8 +209,9 @@ def _judge(chain, settings, constraints, positions, rotations, rows, configurati
 
 
 def errors(chain: Chain, q: np.ndarray, positions: np.ndarray, rotations: np.ndarray):
-    """Position [m] and rotation [rad] errors (N,), (N,) of configurations q (N, dof) against the poses."""
-    reached_rotation, reached_position, _ = chain.unrolled.pose_and_jacobian_batch(q)
-    position_error = np.linalg.norm(positions - reached_position, axis=1)
-    _, rotation_error = rotation_vectors(rotations @ np.swapaxes(reached_rotation, 1, 2))
+    """Position [m] and rotation [rad] errors (N,), (N,) of configurations q (N, dof) against the poses
+    (the tool's frames alone, ``UnrolledChain.frames``: no Jacobian)."""
+    tool = chain.unrolled.frames(q)[-1]  # (3, 4, N): [R | p] of each configuration's tool
+    position_error = np.linalg.norm(positions - tool[:, 3].T, axis=1)
+    _, rotation_error = rotation_vectors(rotations @ tool[:, :3].transpose(2, 1, 0))
     return position_error, rotation_error
