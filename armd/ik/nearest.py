@@ -18,14 +18,19 @@ retraction:
    Gauss–Newton steps du = (Jr/√w)⁺ r (quadratic convergence, so one or two suffice).
    Steps are clipped into the limits, never wrapped round (``unwrapped`` undoes, once, a wrap
    a solver made on the way to the first solution).
-3. Accepted if the task is met again well within its tolerances (``_settled``: a point merely
+3. The length: the tangent step is right for flat solutions; where they curve, the distance's
+   curvature along it differs from 1 and the step overshoots or stops short, so it is rescaled by
+   Newton's rule (``curved_step``: the Lagrangian's curvature along it, one more evaluation). A
+   joint's limit met on the way stops the step there, the joint exactly on it (the next step holds it).
+4. Accepted if the task is met again well within its tolerances (``_settled``: a point merely
    within them can lie nearer q_ref than the optimum on the solutions proper, and then no true
    step seems to gain), every constraint holds and q came nearer q_ref; else the step is halved
    (at most MAX_HALVINGS times).
 
 It ends when the projected gradient ‖g‖ falls under GRADIENT_TOLERANCE, or a step gains under
 GAIN_TOLERANCE: a local optimum of the distance on the task's solutions, within the limits and
-the constraints.
+the constraints. The distance has several, and where a slide starts decides which one it reaches:
+``nearest_from_two_starts`` slides from the approach's solution and from LM's, and keeps the nearer.
 
 Constraints (the hook for clearance and the like): any object with ``value(q) -> float``
 (satisfied when ≥ 0, e.g. a clearance minus its margin) and ``gradient(q) -> (dof,)``. A
@@ -36,13 +41,16 @@ violates any constraint is refused like one that misses the task.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 from scipy.linalg.lapack import dposv
 
+from armd.ik.lm import solve_lm
 from armd.ik.objective import MAX_HALVINGS, Evaluation, Objective
+from armd.ik.polish import DIFFERENCE_STEP
 
 GRADIENT_TOLERANCE = 1e-6  # [rad] the projected gradient's norm at which q counts as the nearest,
 GAIN_TOLERANCE = 1e-5  # [rad] or a step gaining under 1 % of the 1e-3 rad that matters (a zig-zag on a limit)
@@ -53,6 +61,9 @@ SETTLED = 1e-2  # until both errors are within this fraction of their tolerances
 MAX_STEPS = 40  # tangent steps at most (a few usually suffice: each goes to the tangent plane's nearest point)
 MAX_STEP = 0.5  # [rad or m] the largest joint move of a tangent step tried first; the curvature is felt beyond it
 ACTIVE_BAND = 1e-3  # a constraint below this value steers the tangent step
+CURVATURE_FLOOR = 1e-2  # a curvature along the tangent step under this (flat solutions: 1) leaves the step as it is
+SAME_OPTIMUM = 1e-2  # [rad] a second slide this near the first's end is heading for the same optimum
+SECOND_START_ITERATIONS = 30  # LM's iterations for the second start at most (from a near seed it needs a few)
 APPROACH_ITERATIONS = 12  # Gauss–Newton steps ``approach`` may take from q_ref to the task: it converges
 APPROACH_HALVINGS = 2  # in a few near the seed; a step shortened more often than this means it is not near
 APPROACH_PROGRESS = 0.5  # a step toward q_ref leaving more than this fraction of the task cost is not converging
@@ -70,16 +81,20 @@ class Inequality(Protocol):
         ...
 
 
-def _shortest(matrix: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """The shortest x with A x ≈ b: Aᵀ (A Aᵀ + ε I)⁻¹ b, ε = GRAM_DAMPING · trace (a rank-deficient
-    A, e.g. more task rows than joints, gets the damped least-squares answer instead of a blow-up).
+def _gram_solve(matrix: np.ndarray, target: np.ndarray) -> np.ndarray | None:
+    """(A Aᵀ + ε I)⁻¹ b, ε = GRAM_DAMPING · trace (a rank-deficient A, e.g. more task rows than
+    joints, gets the damped least-squares answer instead of a blow-up); None for an all-zero A.
     LAPACK's dposv directly: numpy's lstsq and svd cost several times the arithmetic at this size."""
     gram = matrix.dot(matrix.T)
     gram.flat[:: gram.shape[0] + 1] += GRAM_DAMPING * max(float(np.trace(gram)), GRAM_FLOOR)
     _, solved, info = dposv(gram, target)
-    if info != 0:  # not numerically definite: only for an all-zero A, which moves nothing
-        return np.zeros(matrix.shape[1])
-    return matrix.T.dot(solved)
+    return solved if info == 0 else None  # not numerically definite: only for an all-zero A
+
+
+def _shortest(matrix: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """The shortest x with A x ≈ b: Aᵀ (A Aᵀ + ε I)⁻¹ b (zero for an all-zero A, which moves nothing)."""
+    solved = _gram_solve(matrix, target)
+    return np.zeros(matrix.shape[1]) if solved is None else matrix.T.dot(solved)
 
 
 def _minimum_norm(jacobian: np.ndarray, residual: np.ndarray, scale: np.ndarray) -> np.ndarray:
@@ -92,9 +107,16 @@ def feasible(q: np.ndarray, constraints: Sequence[Inequality]) -> bool:
     return all(constraint.value(q) >= 0.0 for constraint in constraints)
 
 
+class Tangent(NamedTuple):
+    """``tangent_step``'s answer: the step, and the rows it keeps (the task's, then blocked constraints'; scaled)."""
+
+    step: np.ndarray
+    felt: np.ndarray
+
+
 def tangent_step(
     objective: Objective, evaluation: Evaluation, scale: np.ndarray, constraints: Sequence[Inequality] = ()
-) -> np.ndarray:
+) -> Tangent:
     """dq = N (u_ref − u) / √w: toward q_ref in the task's tangent plane, limits and active constraints held."""
     q = evaluation.q
     wanted = scale * (objective.q_ref - q)
@@ -110,10 +132,50 @@ def tangent_step(
             if constraint.value(q) < ACTIVE_BAND and float(constraint.gradient(q).dot(step)) < 0.0
         ]
         if not held.any() and not newly_blocked:
-            return step
+            return Tangent(step, felt)
         free &= ~held
         blocked.extend(newly_blocked)
-    return np.zeros_like(q)
+    return Tangent(np.zeros_like(q), felt)
+
+
+def curved_step(objective: Objective, evaluation: Evaluation, scale: np.ndarray, tangent: Tangent) -> np.ndarray:
+    """The tangent step rescaled by Newton's rule for the distance's curvature along it on the task's solutions.
+
+    The tangent step takes the solutions for flat; where they curve, the distance's curvature along
+    a unit tangent z is not 1 but κ = zᵀ(I + Σ μ_i ∇²c_i)z (the Lagrangian's, in the scaled
+    coordinates; μ the multipliers with Aᵀμ = u_ref − u), and the tangent step overshoots by 1/κ
+    (or undershoots) so that the slide crawls on halvings and stops on the gain test short of the
+    optimum. ∇²c_i z is a forward difference of Aᵀμ along z: one evaluation. With κ under
+    CURVATURE_FLOOR (the distance does not curve up along z) the tangent step stands.
+    """
+    q, step = evaluation.q, tangent.step
+    length = float(np.linalg.norm(scale * step))
+    multipliers = _gram_solve(tangent.felt, tangent.felt.dot(scale * (objective.q_ref - q)))  # least-squares μ
+    if multipliers is None or length == 0.0:
+        return step
+    multipliers = multipliers[: evaluation.jacobian.shape[0]]  # the task's (a blocked constraint is taken flat)
+    unit = scale * step / length
+    shifted = objective.evaluate(q + DIFFERENCE_STEP * step / length)
+    change = (shifted.jacobian - evaluation.jacobian).T.dot(multipliers) / (scale * DIFFERENCE_STEP)
+    curvature = 1.0 + float(unit.dot(change))
+    return step / curvature if curvature > CURVATURE_FLOOR else step
+
+
+def _room(objective: Objective, q: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """Per joint, the largest α with q + α·step within its limits (inf for a joint the step does not move)."""
+    lower, upper = objective.limits.lower, objective.limits.upper
+    with np.errstate(all="ignore"):  # a joint the step barely moves has room beyond any float: inf
+        return np.where(step < 0.0, (lower - q) / step, np.where(step > 0.0, (upper - q) / step, np.inf))
+
+
+def _moved(objective: Objective, q: np.ndarray, step: np.ndarray, alpha: float, room: np.ndarray) -> np.ndarray:
+    """q + α·step within the limits; the joints whose room is α end exactly on their limit (the next
+    tangent step holds them there, where round-off would leave them a hair inside)."""
+    moved = _clip(objective, q + alpha * step)
+    landing = room <= alpha
+    if landing.any():
+        moved = np.where(landing, np.where(step < 0.0, objective.limits.lower, objective.limits.upper), moved)
+    return moved
 
 
 def _settled(objective: Objective, evaluation: Evaluation) -> bool:
@@ -245,7 +307,11 @@ def weighted_distance(q: np.ndarray, q_ref: np.ndarray, weights: np.ndarray) -> 
 
 
 def nearest(
-    objective: Objective, solution: Evaluation, weights: np.ndarray, constraints: Sequence[Inequality] = ()
+    objective: Objective,
+    solution: Evaluation,
+    weights: np.ndarray,
+    constraints: Sequence[Inequality] = (),
+    rival: np.ndarray | None = None,
 ) -> Evaluation:
     """The solution nearest q_ref (distance weighted by ``weights``) reached from ``solution``
     (converged) along the task's solutions (``solution`` itself when no step helps).
@@ -255,38 +321,75 @@ def nearest(
     one whose end violates one is redone with them held at every step.
     """
     if constraints:
-        free = _slide(objective, solution, weights, ())
+        free = _slide(objective, solution, weights, (), rival)
         if feasible(free.q, constraints):
             return free
-    return _slide(objective, solution, weights, constraints)
+    return _slide(objective, solution, weights, constraints, rival)
 
 
 def _slide(
-    objective: Objective, solution: Evaluation, weights: np.ndarray, constraints: Sequence[Inequality]
+    objective: Objective,
+    solution: Evaluation,
+    weights: np.ndarray,
+    constraints: Sequence[Inequality],
+    rival: np.ndarray | None = None,
 ) -> Evaluation:
-    """``nearest``'s slide, with the constraints held at every step."""
+    """``nearest``'s slide, with the constraints held at every step; it gives up on coming within
+    SAME_OPTIMUM of ``rival`` (a local optimum already found: this slide is heading for it too)."""
     scale = np.sqrt(weights)
     current = unwrapped(objective, solution, scale)
     current = _settle(objective, current, scale)
     distance = weighted_distance(current.q, objective.q_ref, weights)
     for _ in range(MAX_STEPS):
-        step = tangent_step(objective, current, scale, constraints)
-        length = float(np.linalg.norm(scale * step))
-        if length <= GRADIENT_TOLERANCE:
+        tangent = tangent_step(objective, current, scale, constraints)
+        if float(np.linalg.norm(scale * tangent.step)) <= GRADIENT_TOLERANCE:
             break
-        alpha = min(1.0, MAX_STEP / float(np.max(np.abs(step))))
+        step = curved_step(objective, current, scale, tangent)
+        room = _room(objective, current.q, step)
+        reach = float(np.min(room))
+        alpha = min(1.0, MAX_STEP / float(np.max(np.abs(step))), reach)  # a limit stops the step where it meets it,
+        stopped = alpha == reach  # and the next step holds that joint: no gain test for this one
         accepted = None
         for _ in range(MAX_HALVINGS + 1):
-            trial = retract(objective, _clip(objective, current.q + alpha * step), scale)
+            moved = _moved(objective, current.q, step, alpha, room)
+            trial = retract(objective, moved, scale)
             trial_distance = weighted_distance(trial.q, objective.q_ref, weights)
             if _settled(objective, trial) and trial_distance < distance and feasible(trial.q, constraints):
                 accepted = trial
                 break
             alpha *= 0.5
+            stopped = False
         if accepted is None:
             break
         gain = distance - trial_distance
         current, distance = accepted, trial_distance
-        if gain < GAIN_TOLERANCE:
+        if gain < GAIN_TOLERANCE and not stopped:
+            break
+        if rival is not None and weighted_distance(current.q, rival, weights) < SAME_OPTIMUM:
             break
     return _settle(objective, current, scale)
+
+
+def nearest_from_two_starts(
+    objective: Objective, solution: Evaluation, weights: np.ndarray, constraints: Sequence[Inequality] = ()
+) -> Evaluation:
+    """The nearer to q_ref of two slides' ends (``nearest``): from ``solution`` (the approach's), and
+    from LM's first solution from q_ref, if it converges within SECOND_START_ITERATIONS.
+
+    The distance has several local optima along the solutions, and where the approach lands decides
+    which one a slide reaches; LM's damped, regularised steps from q_ref often land in the basin of
+    a nearer one. An end that misses the task or a constraint does not count.
+    """
+    first = nearest(objective, solution, weights, constraints)
+    deadline = time.perf_counter() + objective.settings.time_limit
+    iterations = min(objective.settings.max_iterations, SECOND_START_ITERATIONS)
+    start = solve_lm(objective, objective.q_ref, iterations, deadline).evaluation
+    if not start.converged:
+        return first
+    second = nearest(objective, start, weights, constraints, rival=first.q)
+    if not (second.converged and feasible(second.q, constraints)):
+        return first
+    if not (first.converged and feasible(first.q, constraints)):
+        return second
+    q_ref = objective.q_ref
+    return second if weighted_distance(second.q, q_ref, weights) < weighted_distance(first.q, q_ref, weights) else first

@@ -11,6 +11,9 @@ import pytest
 
 from armd import Arm, load_arm
 from armd.ik import IKInputError, solve
+from armd.ik.nearest import approach, nearest, tangent_step
+from armd.ik.objective import Objective
+from armd.ik.target import make_target
 from tests.support.chains import without_comfort
 from tests.support.kinematic import without_collisions
 from tests.support.slsqp import slsqp_nearest
@@ -64,24 +67,117 @@ def test_the_answer_is_as_near_the_seed_as_slsqps_local_optimum():
 PANDA_SEED_SPREAD = 0.5  # [rad] the seeds' noise around the target's configuration, as in bench/ik_bench.py
 PANDA_DRAWN = 300  # targets drawn in the bench's way (its generator seed 2024), of which these
 PANDA_OTHER_FAMILY = (114, 144, 211, 291)  # went to another solution family than SLSQP's from the same seed
+PANDA_NEARER_FROM_LM = (17, 34, 76)  # and these reach a nearer one from LM's first solution than from the approach's
 
 
-def test_a_panda_pose_from_a_nearby_seed_keeps_the_seed_s_family_as_slsqp_does():
-    # Gauss–Newton's minimum-norm steps from the seed drifted into another family of solutions
-    # (weighted distances 2.5, 2.2, 2.7 and 2.9 against SLSQP's 0.9, 1.3, 1.3 and 2.1); SLSQP's step,
-    # nearest q_ref among those meeting the linearised task, keeps to the seed's.
-    arm = load_arm(
+@cache
+def panda() -> Arm:
+    return load_arm(
         str(Path(__file__).parents[1] / "support" / "urdf" / "panda.urdf"), base="panda_link0", tip="panda_hand_tcp"
     )
+
+
+def panda_targets(drawn: int) -> tuple[np.ndarray, np.ndarray]:
+    """The tool poses (drawn, 4, 4) of bench/ik_bench.py's Panda nearest row with as many targets, and its seeds."""
+    arm = panda()
     rng = np.random.default_rng(2024)
-    drawn = rng.uniform(arm.lower, arm.upper, size=(PANDA_DRAWN, arm.dof))
-    seeds = np.clip(drawn + rng.normal(0.0, PANDA_SEED_SPREAD, drawn.shape), arm.lower, arm.upper)
-    for index in PANDA_OTHER_FAMILY:
-        pose, seed = arm.fk(drawn[index]), seeds[index]
+    q = rng.uniform(arm.lower, arm.upper, size=(drawn, arm.dof))
+    seeds = np.clip(q + rng.normal(0.0, PANDA_SEED_SPREAD, q.shape), arm.lower, arm.upper)
+    return arm.fk(q), seeds
+
+
+@pytest.mark.parametrize(
+    "indices",
+    [
+        # Gauss–Newton's minimum-norm steps from the seed drifted into another family of solutions
+        # (weighted distances 2.5, 2.2, 2.7 and 2.9 against SLSQP's 0.9, 1.3, 1.3 and 2.1); SLSQP's step,
+        # nearest q_ref among those meeting the linearised task, keeps to the seed's.
+        PANDA_OTHER_FAMILY,
+        # The approach landed in the basin of a farther local optimum of the distance along the
+        # solutions; the slide from LM's first solution reaches SLSQP's.
+        PANDA_NEARER_FROM_LM,
+    ],
+)
+def test_a_panda_pose_from_a_nearby_seed_is_as_near_as_slsqp_s(indices):
+    arm = panda()
+    poses, seeds = panda_targets(PANDA_DRAWN)
+    for index in indices:
+        pose, seed = poses[index], seeds[index]
         reference = slsqp_nearest(arm, pose, "pose", seed)
         result = arm.ik(pose[:3, 3], pose[:3, :3], seed=seed, constraints=())
         assert result.success and reference is not None
         assert weighted_distance(arm, result.q, seed) <= weighted_distance(arm, reference, seed) + SLACK
+
+
+# Targets of bench/ik_bench.py's nearest table (wx250s, position; 400 drawn) whose approach lands in
+# the basin of a farther local optimum than SLSQP's; the slide from LM's first solution reaches it.
+WX250S_NEARER_FROM_LM = (
+    ((-0.2349967129262635, 0.18018752921062103, 0.4391883883176268),
+     (-1.083400040926081, -1.278033342415426, 0.4991442031924155, -2.595902670074852, -0.568464943593787,
+      -0.6101949672133393)),
+    ((-0.21597915278225244, 0.10104388875559381, -0.23117782517253466),
+     (2.5732476352846216, 1.6908732987991828, -1.6559798076208332, 0.6782027964127844, 1.6181938647215306,
+      2.924911141755597)),
+    ((-0.44233015584600227, 0.026000347026340884, -0.012238294092665622),
+     (-2.69370126588704, 0.7077800724318846, -1.19447873000682, 3.139847324337799, -1.7448322767284443,
+      0.2031436026788055)),
+)  # fmt: skip
+
+
+@pytest.mark.parametrize(("position", "seed"), WX250S_NEARER_FROM_LM)
+def test_a_wx250s_position_reaches_the_nearer_optimum_lm_s_solution_leads_to(position, seed):
+    arm = wx250s()
+    seed = np.array(seed)
+    pose = np.eye(4)
+    pose[:3, 3] = position
+    reference = slsqp_nearest(arm, pose, "position", seed)
+    result = arm.ik(position, seed=seed)
+    assert result.success and reference is not None
+    assert weighted_distance(arm, result.q, seed) <= weighted_distance(arm, reference, seed) + SLACK
+
+
+GRADIENT_AT_THE_END = 1e-6  # [rad] the projected gradient's norm (scaled) where the slide ends: a local optimum
+
+
+def slide_from_the_approach(arm: Arm, pose: np.ndarray, kind: str, seed: np.ndarray) -> float:
+    """The projected gradient's norm where ``nearest`` ends, slid from the approach's solution from ``seed``."""
+    model = arm.model
+    settings = model.settings
+    target = make_target(pose[:3, 3], pose[:3, :3] if kind == "pose" else None, None)
+    objective = Objective(model.chain, target, settings, model.limits(settings.limit_margin), seed)
+    scale = np.sqrt(model.distance_weights)
+    found, _ = approach(objective, scale)
+    assert found is not None
+    end = nearest(objective, found, model.distance_weights)
+    assert end.converged
+    return float(np.linalg.norm(scale * tangent_step(objective, end, scale).step))
+
+
+@pytest.mark.parametrize(
+    ("position", "seed"),
+    [
+        # The waist 0.001 rad from its limit: each tangent step pushed it out, was clipped back onto the
+        # limit (far off the tangent plane) and missed the task: the slide stopped at once, ‖g‖ 5.0.
+        ((-0.14429047318113813, -0.06036959613055512, 0.4007049655703575),
+         (-2.6572715123147477, -1.1294715713743924, 1.6057029118347832, 0.9251873744660418, 0.7738818126479504,
+          -2.0773455603268873)),
+        # The solutions curve: the tangent step overshot, halvings gained little, and the gain test
+        # stopped the slide at ‖g‖ 1.1, 0.03 rad farther than SLSQP's optimum.
+        ((0.08074871875344439, -0.07046587556690467, 0.08022392673645064),
+         (1.8420157863898399, -1.1510903033210804, 1.6057029118347832, 1.952069162715612, -1.0296382757973601,
+          3.139847324337799)),
+    ],
+)  # fmt: skip
+def test_the_wx250s_slide_ends_where_the_projected_gradient_vanishes(position, seed):
+    pose = np.eye(4)
+    pose[:3, 3] = position
+    assert slide_from_the_approach(wx250s(), pose, "position", np.array(seed)) <= GRADIENT_AT_THE_END
+
+
+def test_the_panda_slide_ends_where_the_projected_gradient_vanishes():
+    """The solutions curve: the tangent step overshot and the slide stopped on the gain test at ‖g‖ 0.01."""
+    poses, seeds = panda_targets(400)
+    assert slide_from_the_approach(panda(), poses[123], "pose", seeds[123]) <= GRADIENT_AT_THE_END
 
 
 # Targets of bench/ik_bench.py's nearest table (wx250s, position) whose nearest solution has the waist
