@@ -62,8 +62,8 @@ MAX_STEPS = 40  # tangent steps at most (a few usually suffice: each goes to the
 MAX_STEP = 0.5  # [rad or m] the largest joint move of a tangent step tried first; the curvature is felt beyond it
 ACTIVE_BAND = 1e-3  # a constraint below this value steers the tangent step
 CURVATURE_FLOOR = 1e-2  # a curvature along the tangent step under this (flat solutions: 1) leaves the step as it is
-SAME_OPTIMUM = 1e-2  # [rad] a second slide this near the first's end is heading for the same optimum
-SECOND_START_ITERATIONS = 30  # LM's iterations for the second start at most (from a near seed it needs a few)
+SAME_OPTIMUM = 0.1  # [rad] a second slide this near the first's end is heading for the same optimum
+SECOND_START_ITERATIONS = 8  # LM's iterations for the second start at most: 4-7 from a seed 0.5 rad from a solution
 APPROACH_ITERATIONS = 12  # Gauss–Newton steps ``approach`` may take from q_ref to the task: it converges
 APPROACH_HALVINGS = 2  # in a few near the seed; a step shortened more often than this means it is not near
 APPROACH_PROGRESS = 0.5  # a step toward q_ref leaving more than this fraction of the task cost is not converging
@@ -341,6 +341,8 @@ def _slide(
     current = _settle(objective, current, scale)
     distance = weighted_distance(current.q, objective.q_ref, weights)
     for _ in range(MAX_STEPS):
+        if rival is not None and weighted_distance(current.q, rival, weights) < SAME_OPTIMUM:
+            break
         tangent = tangent_step(objective, current, scale, constraints)
         if float(np.linalg.norm(scale * tangent.step)) <= GRADIENT_TOLERANCE:
             break
@@ -364,8 +366,6 @@ def _slide(
         gain = distance - trial_distance
         current, distance = accepted, trial_distance
         if gain < GAIN_TOLERANCE and not stopped:
-            break
-        if rival is not None and weighted_distance(current.q, rival, weights) < SAME_OPTIMUM:
             break
     return _settle(objective, current, scale)
 
