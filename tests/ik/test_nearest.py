@@ -32,6 +32,22 @@ def weighted_distance(arm: Arm, q: np.ndarray, q_ref: np.ndarray) -> float:
     return float(np.sqrt(offset @ (arm.model.distance_weights * offset)))
 
 
+def position_pose(position: tuple[float, float, float]) -> np.ndarray:
+    """The tool pose (4, 4) at ``position``, unrotated (a position target's pose for SLSQP's reference)."""
+    pose = np.eye(4)
+    pose[:3, 3] = position
+    return pose
+
+
+def wx250s_distances(position: tuple[float, float, float], seed: np.ndarray) -> tuple[float, float]:
+    """The weighted distances from ``seed`` of armd's answer to a wx250s position and of SLSQP's local optimum."""
+    arm = wx250s()
+    reference = slsqp_nearest(arm, position_pose(position), "position", seed)
+    result = arm.ik(position, seed=seed)
+    assert result.success and reference is not None
+    return weighted_distance(arm, result.q, seed), weighted_distance(arm, reference, seed)
+
+
 @pytest.mark.parametrize("position", [(-0.3, 0.2, 0.1), (0.0, 0.3, 0.1)])
 def test_the_forearm_stays_untwisted_for_the_readme_targets(position):
     """`armd ik -0.3 0.2 0.1` and `armd ik 0 0.3 0.1` once answered a forearm roll of 105° and 72°."""
@@ -126,14 +142,8 @@ WX250S_NEARER_FROM_LM = (
 
 @pytest.mark.parametrize(("position", "seed"), WX250S_NEARER_FROM_LM)
 def test_a_wx250s_position_reaches_the_nearer_optimum_lm_s_solution_leads_to(position, seed):
-    arm = wx250s()
-    seed = np.array(seed)
-    pose = np.eye(4)
-    pose[:3, 3] = position
-    reference = slsqp_nearest(arm, pose, "position", seed)
-    result = arm.ik(position, seed=seed)
-    assert result.success and reference is not None
-    assert weighted_distance(arm, result.q, seed) <= weighted_distance(arm, reference, seed) + SLACK
+    ours, slsqps = wx250s_distances(position, np.array(seed))
+    assert ours <= slsqps + SLACK
 
 
 GRADIENT_AT_THE_END = 1e-6  # [rad] the projected gradient's norm (scaled) where the slide ends: a local optimum
@@ -169,9 +179,7 @@ def slide_from_the_approach(arm: Arm, pose: np.ndarray, kind: str, seed: np.ndar
     ],
 )  # fmt: skip
 def test_the_wx250s_slide_ends_where_the_projected_gradient_vanishes(position, seed):
-    pose = np.eye(4)
-    pose[:3, 3] = position
-    assert slide_from_the_approach(wx250s(), pose, "position", np.array(seed)) <= GRADIENT_AT_THE_END
+    assert slide_from_the_approach(wx250s(), position_pose(position), "position", np.array(seed)) <= GRADIENT_AT_THE_END
 
 
 def test_the_panda_slide_ends_where_the_projected_gradient_vanishes():
@@ -201,14 +209,9 @@ WAIST_ON_ITS_LIMIT = (
 @pytest.mark.parametrize(("position", "seed"), WAIST_ON_ITS_LIMIT)
 def test_a_wrapping_joint_on_its_limit_is_held_while_sliding_to_the_nearest(position, seed):
     arm = wx250s()
-    seed = np.array(seed)
-    pose = np.eye(4)
-    pose[:3, 3] = position
-    reference = slsqp_nearest(arm, pose, "position", seed)
-    result = arm.ik(position, seed=seed)
-    assert result.success and reference is not None
-    assert result.q[0] <= arm.lower[0] + 1e-3  # on its limit, as SLSQP's
-    assert weighted_distance(arm, result.q, seed) <= weighted_distance(arm, reference, seed) + SLACK
+    ours, slsqps = wx250s_distances(position, np.array(seed))
+    assert arm.ik(position, seed=np.array(seed)).q[0] <= arm.lower[0] + 1e-3  # on its limit, as SLSQP's
+    assert ours <= slsqps + SLACK
 
 
 class KeepWaistBelow:
