@@ -32,8 +32,11 @@ def service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Service]:
 
 @pytest.fixture(autouse=True)
 def unfaulted(service: Service) -> None:
-    """Each test starts without a fault left latched by a test before it."""
+    """Each test starts holding, without a fault latched or joints left limp by a test before it."""
     service.clear_left_faults()
+    with service.client() as client:
+        if client.state()["teaching"]:
+            client.teach_stop()
 
 
 def mode(service: Service) -> str:
