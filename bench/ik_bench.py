@@ -282,8 +282,8 @@ def print_oracle(count: int) -> None:
 
 def print_unreachable(names: list[str], count: int) -> None:
     """Positions 5 % to 100 % beyond each arm's reach bound, in random directions, from rest: time per
-    solve [ms] and restarts, then the same with the full 50 restarts (no early end on agreeing attempts)
-    for the closest-approach check."""
+    solve [ms] and restarts, then the full search for the closest-approach check: 50 restarts from the
+    named and random starts alone (no pooled starts, no early end on agreeing attempts)."""
     import armd.ik.model as model_module
 
     print(f"\n## out of reach: {count} positions per arm beyond its reach bound, from rest (ms; cpu: process time)")
@@ -291,6 +291,8 @@ def print_unreachable(names: list[str], count: int) -> None:
         f"{'arm':<18} {'restarts':<8} {'median':>8} {'p99':>8} {'cpu med':>8} {'cpu p99':>8} "
         f"{'within 1 mm of 50 restarts':>27}"
     )
+    names_of = ("UNREACHABLE_RESTARTS", "UNREACHABLE_AGREEING", "POOLED_STARTS")
+    early = tuple(getattr(model_module, name) for name in names_of)
     for name in names:
         arm = load_bench_arm(name)
         rng = np.random.default_rng(TARGET_SEED)
@@ -298,20 +300,20 @@ def print_unreachable(names: list[str], count: int) -> None:
         directions /= np.linalg.norm(directions, axis=1)[:, None]
         points = arm.model.base_point + directions * arm.model.reach * rng.uniform(1.05, 2.0, size=(count, 1))
         rows = {}
-        early = model_module.UNREACHABLE_RESTARTS, model_module.UNREACHABLE_AGREEING
-        for restarts, agreeing in (early, (arm.model.settings.restarts, 0)):  # early, then the full search
-            saved = model_module.UNREACHABLE_RESTARTS, model_module.UNREACHABLE_AGREEING
-            model_module.UNREACHABLE_RESTARTS, model_module.UNREACHABLE_AGREEING = restarts, agreeing
+        for values in (early, (arm.model.settings.restarts, 0, 0)):  # early, then the full search
+            for constant, value in zip(names_of, values, strict=True):
+                setattr(model_module, constant, value)
             times, cpu, errors = [], [], []
             for point in points:
                 start, start_cpu = time.perf_counter(), time.process_time()
                 errors.append(arm.ik(point).position_error)
                 times.append(time.perf_counter() - start)
                 cpu.append(time.process_time() - start_cpu)
-            model_module.UNREACHABLE_RESTARTS, model_module.UNREACHABLE_AGREEING = saved
-            rows[restarts] = (np.array(times) * MS, np.array(cpu) * MS, np.array(errors))
-        (early_times, _, early), (_, _, full) = rows.values()
-        within = float(np.mean(early <= full + 1e-3)) * 100
+            rows[values[0]] = (np.array(times) * MS, np.array(cpu) * MS, np.array(errors))
+        for constant, value in zip(names_of, early, strict=True):
+            setattr(model_module, constant, value)
+        (early_times, _, early_errors), (_, _, full) = rows.values()
+        within = float(np.mean(early_errors <= full + 1e-3)) * 100
         for restarts, (times_ms, cpu_ms, _) in rows.items():
             print(
                 f"{arm.spec.name:<18} {restarts:<8} {np.median(times_ms):>8.2f} {np.percentile(times_ms, 99):>8.2f} "

@@ -7,6 +7,7 @@ arrays once, not from the spec on each call.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterator
 
@@ -23,8 +24,10 @@ RESTART_SEED = 20_241_212  # the random restarts' generator seed: fixed, so solv
 SPREAD_CHUNK = 64  # restart points made at once
 ROLL_WEIGHT = 100.0  # a roll joint's share of the distance to q_ref: 1° of twist weighs as 10° of a bend
 PARALLEL = 1e-9  # |sin| of the angle under which a joint axis runs along its link
-UNREACHABLE_RESTARTS = 5  # restarts for a position beyond the chain's reach bound: no start can meet it,
-UNREACHABLE_AGREEING = 4  # and attempts ending at the same closest distance that end the search (0: never)
+UNREACHABLE_RESTARTS = 4  # restarts for a position beyond the chain's reach bound: no start can meet it,
+UNREACHABLE_AGREEING = 3  # and attempts ending at the same closest distance that end the search (0: never)
+POOL = 1024  # random configurations (``random_start``) whose tool positions are kept, for ``starts_toward``
+POOLED_STARTS = 2  # starts toward a position out of reach taken from the pool, its tool nearest the target first
 
 
 class KinematicModel:
@@ -47,6 +50,7 @@ class KinematicModel:
         self.inner_reach = inner_reach_bound(spec)
         self._limits: dict[float, JointLimits] = {}
         self._spread = np.empty((0, self.dof))
+        self._pool_tools = np.empty((0, 3))
 
     def out_of_reach(self, position: np.ndarray) -> bool:
         """Whether no configuration can put the tool at ``position``: it lies beyond ``reach`` of
@@ -87,6 +91,22 @@ class KinematicModel:
             shift = np.random.default_rng(RESTART_SEED).random(self.dof)
             spread = self._spread = self.lower + shifted_halton(count, shift) * (self.upper - self.lower)
         return spread[index]
+
+    def starts_toward(self, seed: np.ndarray, position: np.ndarray, restarts: int) -> Iterator[np.ndarray]:
+        """The starts for a position out of reach: the seed, the POOLED_STARTS pooled configurations whose
+        tool lies nearest ``position``, then ``starts``' named and random ones: 1 + restarts.
+
+        The closest pose is the arm stretched toward the target, in whichever basin the limits leave
+        for that direction (on an arm whose waist cannot turn to the target, the one leaning back
+        over the base): the pooled poses already pointing there start in it, random ones seldom do.
+        """
+        if len(self._pool_tools) != POOL:
+            self.random_start(POOL - 1)  # the spread, at least POOL long
+            self._pool_tools = self.chain.fk(self._spread[:POOL])[:, :3, 3]
+        nearest = np.argsort(np.linalg.norm(self._pool_tools - position, axis=1), kind="stable")
+        pooled = (self.random_start(index) for index in nearest[:POOLED_STARTS].tolist())
+        others = itertools.islice(self.starts(seed, restarts), 1, None)
+        return itertools.islice(itertools.chain((seed,), pooled, others), restarts + 1)
 
     def starts(self, seed: np.ndarray, restarts: int) -> Iterator[np.ndarray]:
         """The seed, then the named poses (rest first) not equal to it, then random ones: 1 + restarts."""

@@ -45,6 +45,7 @@ The residual's Jacobian Jr is oriented so that r(q + dq) ≈ r(q) − Jr dq.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -78,7 +79,8 @@ class Evaluation:
     """
 
     __slots__ = (
-        "converged", "cost", "jacobian", "on_limit", "plane_error", "position_error", "q", "residual", "rotation_error",
+        "columns", "converged", "cost", "jacobian", "on_limit", "plane_error", "position_error", "q", "residual",
+        "rotation_error",
     )  # fmt: skip
 
     def __init__(self, q, residual, jacobian, position_error, rotation_error, converged, plane_error=0.0) -> None:
@@ -91,6 +93,13 @@ class Evaluation:
         self.converged = converged
         self.cost = 0.5 * float(residual.dot(residual))
         self.on_limit = True  # whether a joint may sit on a limit; line_search clears it when none does
+        self.columns: list | None = None  # a position target's Jacobian columns (``Objective.task_hessian``)
+
+
+@functools.cache
+def _upper_triangle(size: int) -> np.ndarray:
+    """The mask (size, size) of the entries on and above the diagonal."""
+    return np.triu(np.ones((size, size), dtype=bool))
 
 
 def _matrix(flat: list[float], columns: int, rows: int) -> np.ndarray:
@@ -200,7 +209,9 @@ class Objective:
             residual = np.array((wp * dx, wp * dy, wp * dz))
             flat = [wp * value for column in columns for value in column[:3]]
             converged = position_error <= self.position_tolerance
-            return Evaluation(q, residual, _matrix(flat, len(columns), 3), position_error, 0.0, converged)
+            evaluation = Evaluation(q, residual, _matrix(flat, len(columns), 3), position_error, 0.0, converged)
+            evaluation.columns = columns
+            return evaluation
         wr = self.rotation_weight
         if self.kind == POSE:
             # e = log(R_t Rᵀ); a tool rotation ω changes it by −J_r⁻¹(e) ω (inverse_right_coefficients).
@@ -251,6 +262,24 @@ class Objective:
         k = angle / sin_angle
         kc = k * math.cos(angle)
         return wr * kc, wr * (1.0 - kc), -wr * k, (ex / angle, ey / angle, ez / angle), self._target_axis_xyz
+
+    def task_hessian(self, evaluation: Evaluation) -> np.ndarray | None:
+        """The exact Hessian of ½‖r‖² at an evaluation of a position target (no plane, no active constraint
+        rows), else None.
+
+        JrᵀJr − w_p Σ_k r_k ∇²p_k, with ∂²p/∂q_i∂q_j = ω_i × ∂p/∂q_j for i ≤ j (ω_i the axis of a
+        revolute joint, zero for a prismatic one): from the evaluation's own Jacobian columns, where
+        differences of the gradient take dof more evaluations.
+        """
+        columns = evaluation.columns
+        if columns is None or self.plane is not None or self.rows is not None:
+            return None
+        rx, ry, rz = evaluation.residual.tolist()
+        turned = np.array([(ry * oz - rz * oy, rz * ox - rx * oz, rx * oy - ry * ox) for *_, ox, oy, oz in columns])
+        jacobian = evaluation.jacobian
+        curvature = turned.dot(jacobian)  # [i, j] = w_p (r × ω_i) · l_j = w_p r · (ω_i × l_j), wanted where i ≤ j
+        upper = _upper_triangle(len(columns))
+        return jacobian.T.dot(jacobian) - np.where(upper, curvature, curvature.T)
 
     def soft_cost(self, q: np.ndarray, weight: float) -> float:
         """½ λ_k (‖q − q_ref‖² + G‖v(q)‖² + C‖d(q)‖²) with λ_k = ``weight``."""

@@ -11,8 +11,9 @@ to its maximum and the free joints to q_ref.
 
 The minimised function is f(q) = ½‖r(q)‖² + ½ λ_p (‖q − q_ref‖² + G‖v(q)‖² + C‖d(q)‖²) with λ_p the soft
 weight λ‖r‖² at the start (``armd.ik.objective``), held fixed so that f is one function. Its
-gradient is exact (the chain's Jacobian); its Hessian is the forward difference of the gradient,
-dof extra evaluations per iteration. Curvatures are taken in absolute value and at least λ_p
+gradient is exact (the chain's Jacobian); so is its Hessian for a position target, from the same
+Jacobian's columns (``Objective.task_hessian``), and for the others it is the forward difference of
+the gradient, dof extra evaluations per iteration. Curvatures are taken in absolute value and at least λ_p
 (a saddle-free Newton step, always a descent direction), joints pushed against a limit are held,
 and the step goes through the shared line search.
 """
@@ -54,6 +55,24 @@ def forward_hessian(gradient_at: Callable[[np.ndarray], np.ndarray], q: np.ndarr
     return 0.5 * (hessian + hessian.T)
 
 
+def hessian_at(objective: Objective, evaluation: Evaluation, weight: float, gradient: np.ndarray) -> np.ndarray:
+    """∇²f at the evaluation's q (``gradient``: ∇f there): for a position target the task's exact Hessian
+    (``Objective.task_hessian``) plus the soft terms' diagonal, else forward differences of the gradient."""
+    q = evaluation.q
+    hessian = objective.task_hessian(evaluation)
+    if hessian is None:
+        return forward_hessian(lambda x: _gradient(objective, objective.evaluate(x), weight), q, gradient)
+    soft = np.ones(q.size)
+    violation = objective.violation(q)
+    if violation is not None:
+        soft += LIMIT_GAIN * (violation != 0.0)
+    discomfort = objective.discomfort(q)
+    if discomfort is not None:
+        soft += COMFORT_GAIN * (discomfort != 0.0)
+    hessian.flat[:: q.size + 1] += weight * soft
+    return hessian
+
+
 def newton_step(hessian: np.ndarray, gradient: np.ndarray, floor: float) -> np.ndarray:
     """−|H|⁻¹ g, with |H| the Hessian's eigenvalues in absolute value and at least ``floor``."""
     values, vectors = np.linalg.eigh(hessian)
@@ -70,9 +89,7 @@ def polish(objective: Objective, q0: np.ndarray, max_iterations: int, deadline: 
             return Attempt(evaluation, iterations, timed_out=True)
         iterations += 1
         gradient = _gradient(objective, evaluation, weight)
-        hessian = forward_hessian(
-            lambda q: _gradient(objective, objective.evaluate(q), weight), evaluation.q, gradient
-        )
+        hessian = hessian_at(objective, evaluation, weight, gradient)
         step = newton_step(hessian, gradient, weight)
         held = objective.limits.held(evaluation.q, step)
         if held.any():

@@ -298,7 +298,8 @@ def solve(
         import_least_squares()  # before run_attempts starts the clock
     budget = settings.max_iterations * iteration_factor
     restarts, agreeing = model.restarts_for(target.position, settings.restarts)
-    outcome = run_attempts(objective, model.starts(start, restarts), local, budget, agreeing=agreeing)
+    starts = model.starts(start, restarts) if reachable else model.starts_toward(start, target.position, restarts)
+    outcome = run_attempts(objective, starts, local, budget, agreeing=agreeing)
     best = outcome.best
     if best.converged:
         best = nearest(objective, best, model.distance_weights, constraints)

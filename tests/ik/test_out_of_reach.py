@@ -97,3 +97,18 @@ def test_a_position_nearer_the_shoulder_than_the_inner_reach_bound_is_refused_an
     answer = long_arm.ik(inside)
     assert not answer.success and answer.restarts <= armd.ik.model.UNREACHABLE_RESTARTS
     assert load_arm("wx250s").model.inner_reach == 0.0  # the bundled arms fold onto the shoulder
+
+
+def test_out_of_reach_targets_start_from_poses_already_pointing_at_them(monkeypatch):
+    # The Koch arm's waist turns ±110°: a target behind it is closest leaning back over the base,
+    # a basin few random starts find; the pooled poses whose tool lies nearest the target start in it.
+    arm = kinematic_arm("koch_follower")
+    targets = unreachable_targets(arm, 20, 0)
+    early = [arm.ik(target) for target in targets]
+    monkeypatch.setattr(armd.ik.model, "POOLED_STARTS", 0)
+    monkeypatch.setattr(armd.ik.model, "UNREACHABLE_RESTARTS", arm.model.settings.restarts)
+    monkeypatch.setattr(armd.ik.model, "UNREACHABLE_AGREEING", 0)
+    full = [arm.ik(target) for target in targets]  # every restart, from the named and random starts alone
+    as_close = sum(a.position_error <= f.position_error + CLOSEST_SLACK for a, f in zip(early, full, strict=True))
+    assert as_close >= 19
+    assert all(answer.restarts <= armd.ik.model.UNREACHABLE_RESTARTS for answer in early)
