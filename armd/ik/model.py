@@ -26,8 +26,9 @@ ROLL_WEIGHT = 100.0  # a roll joint's share of the distance to q_ref: 1° of twi
 PARALLEL = 1e-9  # |sin| of the angle under which a joint axis runs along its link
 UNREACHABLE_RESTARTS = 4  # restarts for a position beyond the chain's reach bound: no start can meet it,
 UNREACHABLE_AGREEING = 3  # and attempts ending at the same closest distance that end the search (0: never)
-POOL = 1024  # random configurations (``random_start``) whose tool positions are kept, for ``starts_toward``
+POOL = 1024  # random configurations (``random_start``) whose tool poses are kept: the pool of the starts near a target
 POOLED_STARTS = 2  # starts toward a position out of reach taken from the pool, its tool nearest the target first
+POOL_TURN = 0.5  # [m/rad] what a pooled tool's turn from a full pose's rotation counts beside its distance
 
 
 class KinematicModel:
@@ -50,7 +51,7 @@ class KinematicModel:
         self.inner_reach = inner_reach_bound(spec)
         self._limits: dict[float, JointLimits] = {}
         self._spread = np.empty((0, self.dof))
-        self._pool_tools = np.empty((0, 3))
+        self._pool_tools = np.empty((0, 4, 4))
 
     def out_of_reach(self, position: np.ndarray) -> bool:
         """Whether no configuration can put the tool at ``position``: it lies beyond ``reach`` of
@@ -92,6 +93,13 @@ class KinematicModel:
             spread = self._spread = self.lower + shifted_halton(count, shift) * (self.upper - self.lower)
         return spread[index]
 
+    def pool(self) -> np.ndarray:
+        """The tool poses (POOL, 4, 4) of the first POOL random configurations (``random_start``), made once."""
+        if len(self._pool_tools) != POOL:
+            self.random_start(POOL - 1)  # the spread, at least POOL long
+            self._pool_tools = self.chain.fk(self._spread[:POOL])
+        return self._pool_tools
+
     def starts_toward(self, seed: np.ndarray, position: np.ndarray, restarts: int) -> Iterator[np.ndarray]:
         """The starts for a position out of reach: the seed, the POOLED_STARTS pooled configurations whose
         tool lies nearest ``position``, then ``starts``' named and random ones: 1 + restarts.
@@ -100,13 +108,30 @@ class KinematicModel:
         for that direction (on an arm whose waist cannot turn to the target, the one leaning back
         over the base): the pooled poses already pointing there start in it, random ones seldom do.
         """
-        if len(self._pool_tools) != POOL:
-            self.random_start(POOL - 1)  # the spread, at least POOL long
-            self._pool_tools = self.chain.fk(self._spread[:POOL])[:, :3, 3]
-        nearest = np.argsort(np.linalg.norm(self._pool_tools - position, axis=1), kind="stable")
+        nearest = np.argsort(np.linalg.norm(self.pool()[:, :3, 3] - position, axis=1), kind="stable")
         pooled = (self.random_start(index) for index in nearest[:POOLED_STARTS].tolist())
         others = itertools.islice(self.starts(seed, restarts), 1, None)
         return itertools.islice(itertools.chain((seed,), pooled, others), restarts + 1)
+
+    def starts_near(
+        self, seed: np.ndarray, position: np.ndarray, rotation: np.ndarray, restarts: int
+    ) -> Iterator[np.ndarray]:
+        """The starts for a full pose: the seed, then the pooled configurations whose tool pose lies nearest
+        it (the distance plus POOL_TURN per radian of turn), nearest first: 1 + restarts.
+
+        A pose the seed's attempt misses (a local minimum, a limit in the way) needs a start in another
+        basin; random starts are spread over all of them, the pooled poses already near the target
+        start in its own, so the restarts meet it in fewer attempts (ranked when the first is asked).
+        """
+        yield seed
+        if restarts == 0:
+            return
+        tools = self.pool()
+        distance = np.linalg.norm(tools[:, :3, 3] - position, axis=1)
+        cosine = (np.einsum("nij,ij->n", tools[:, :3, :3], rotation) - 1.0) / 2.0
+        turn = np.arccos(np.clip(cosine, -1.0, 1.0))
+        for index in np.argsort(distance + POOL_TURN * turn, kind="stable")[:restarts].tolist():
+            yield self.random_start(index)
 
     def starts(self, seed: np.ndarray, restarts: int) -> Iterator[np.ndarray]:
         """The seed, then the named poses (rest first) not equal to it, then random ones: 1 + restarts."""

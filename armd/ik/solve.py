@@ -2,7 +2,9 @@
 
 Restarts are what make a local method a solver: a stalled attempt (a local minimum, a singular
 start) is retried from the config's named poses, then from random configurations within the
-limits drawn from a generator with a fixed seed, up to ``restarts`` more attempts; once an attempt's
+limits drawn from a generator with a fixed seed, up to ``restarts`` more attempts (with ``auto``, a
+full pose from the pooled ones whose tool pose lies nearest it, ``KinematicModel.starts_near``; a
+position out of reach from those pointing at it first, ``starts_toward``); once an attempt's
 solution collides (the clearance becomes active, ``armd.ik.clearance``), BLOCKED_RESTARTS more at
 most: a free solution near the target is found in those, and a target whose every solution collides
 does not pay for all the restarts with the clearance's gradient at each step. Everything is
@@ -291,14 +293,20 @@ def solve(
             found = nearest(objective, found, model.distance_weights, constraints)
             if found.converged and feasible(found.q, constraints):  # else lm and its restarts decide
                 return _answer(model, objective, constraints, found, spent, 0, GAUSS_NEWTON, False)
-    if method == AUTO:
+    auto = method == AUTO
+    if auto:
         method = "lm"  # no closed form, no direct approach, or out of reach: lm and its restarts decide
     local, iteration_factor = METHODS[method]
     if local is solve_scipy:
         import_least_squares()  # before run_attempts starts the clock
     budget = settings.max_iterations * iteration_factor
     restarts, agreeing = model.restarts_for(target.position, settings.restarts)
-    starts = model.starts(start, restarts) if reachable else model.starts_toward(start, target.position, restarts)
+    if not reachable:
+        starts = model.starts_toward(start, target.position, restarts)
+    elif auto and target.rotation is not None:  # a full pose: from the poses near it (``lm`` keeps its own order)
+        starts = model.starts_near(start, target.position, target.rotation, restarts)
+    else:
+        starts = model.starts(start, restarts)
     outcome = run_attempts(objective, starts, local, budget, agreeing=agreeing)
     best = outcome.best
     if best.converged:
