@@ -117,11 +117,13 @@ class KinematicModel:
         self, seed: np.ndarray, position: np.ndarray, rotation: np.ndarray, restarts: int
     ) -> Iterator[np.ndarray]:
         """The starts for a full pose: the seed, then the pooled configurations whose tool pose lies nearest
-        it (the distance plus POOL_TURN per radian of turn), nearest first: 1 + restarts.
+        it (the distance plus POOL_TURN per radian of turn), nearest first, in turn with ``starts``' named
+        and random ones: 1 + restarts.
 
         A pose the seed's attempt misses (a local minimum, a limit in the way) needs a start in another
-        basin; random starts are spread over all of them, the pooled poses already near the target
-        start in its own, so the restarts meet it in fewer attempts (ranked when the first is asked).
+        basin; the pooled poses already near the target start in its own, so the restarts meet it in
+        fewer attempts (ranked when the first is asked). The spread ones between them keep the
+        search wide where those basins' solutions all collide.
         """
         yield seed
         if restarts == 0:
@@ -130,8 +132,10 @@ class KinematicModel:
         distance = np.linalg.norm(tools[:, :3, 3] - position, axis=1)
         cosine = (np.einsum("nij,ij->n", tools[:, :3, :3], rotation) - 1.0) / 2.0
         turn = np.arccos(np.clip(cosine, -1.0, 1.0))
-        for index in np.argsort(distance + POOL_TURN * turn, kind="stable")[:restarts].tolist():
-            yield self.random_start(index)
+        ranked = (self.random_start(index) for index in np.argsort(distance + POOL_TURN * turn, kind="stable"))
+        spread = itertools.islice(self.starts(seed, restarts), 1, None)
+        alternating = (start for pair in zip(ranked, spread, strict=False) for start in pair)
+        yield from itertools.islice(alternating, restarts)
 
     def starts(self, seed: np.ndarray, restarts: int) -> Iterator[np.ndarray]:
         """The seed, then the named poses (rest first) not equal to it, then random ones: 1 + restarts."""

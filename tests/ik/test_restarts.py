@@ -16,4 +16,4 @@ def test_full_poses_from_the_middle_of_the_limits_need_few_restarts_on_a_7_dof_a
     answers = [arm.ik(pose[:3, 3], pose[:3, :3], seed=mid, constraints=()) for pose in poses]
     assert all(answer.success for answer in answers)
     restarts = [answer.restarts for answer in answers]
-    assert sum(restarts) <= 35 and max(restarts) <= 8  # from the random starts: 52 in all, 15 for one pose
+    assert sum(restarts) <= 40 and max(restarts) <= 8  # from the spread starts alone: 52 in all, 15 for one pose
