@@ -7,6 +7,7 @@ arrays once, not from the spec on each call.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterator
 
@@ -23,8 +24,11 @@ RESTART_SEED = 20_241_212  # the random restarts' generator seed: fixed, so solv
 SPREAD_CHUNK = 64  # restart points made at once
 ROLL_WEIGHT = 100.0  # a roll joint's share of the distance to q_ref: 1° of twist weighs as 10° of a bend
 PARALLEL = 1e-9  # |sin| of the angle under which a joint axis runs along its link
-UNREACHABLE_RESTARTS = 5  # restarts for a position beyond the chain's reach bound: no start can meet it,
-UNREACHABLE_AGREEING = 4  # and attempts ending at the same closest distance that end the search (0: never)
+UNREACHABLE_RESTARTS = 4  # restarts for a position beyond the chain's reach bound: no start can meet it,
+UNREACHABLE_AGREEING = 3  # and attempts ending at the same closest distance that end the search (0: never)
+POOL = 1024  # random configurations (``random_start``) whose tool poses are kept: the pool of the starts near a target
+POOLED_STARTS = 2  # starts toward a position out of reach taken from the pool, its tool nearest the target first
+POOL_TURN = 0.5  # [m/rad] what a pooled tool's turn from a full pose's rotation counts beside its distance
 
 
 class KinematicModel:
@@ -47,6 +51,7 @@ class KinematicModel:
         self.inner_reach = inner_reach_bound(spec)
         self._limits: dict[float, JointLimits] = {}
         self._spread = np.empty((0, self.dof))
+        self._pool_tools = np.empty((0, 4, 4))
 
     def out_of_reach(self, position: np.ndarray) -> bool:
         """Whether no configuration can put the tool at ``position``: it lies beyond ``reach`` of
@@ -87,6 +92,50 @@ class KinematicModel:
             shift = np.random.default_rng(RESTART_SEED).random(self.dof)
             spread = self._spread = self.lower + shifted_halton(count, shift) * (self.upper - self.lower)
         return spread[index]
+
+    def pool(self) -> np.ndarray:
+        """The tool poses (POOL, 4, 4) of the first POOL random configurations (``random_start``), made once."""
+        if len(self._pool_tools) != POOL:
+            self.random_start(POOL - 1)  # the spread, at least POOL long
+            self._pool_tools = self.chain.fk(self._spread[:POOL])
+        return self._pool_tools
+
+    def starts_toward(self, seed: np.ndarray, position: np.ndarray, restarts: int) -> Iterator[np.ndarray]:
+        """The starts for a position out of reach: the seed, the POOLED_STARTS pooled configurations whose
+        tool lies nearest ``position``, then ``starts``' named and random ones: 1 + restarts.
+
+        The closest pose is the arm stretched toward the target, in whichever basin the limits leave
+        for that direction (on an arm whose waist cannot turn to the target, the one leaning back
+        over the base): the pooled poses already pointing there start in it, random ones seldom do.
+        """
+        nearest = np.argsort(np.linalg.norm(self.pool()[:, :3, 3] - position, axis=1), kind="stable")
+        pooled = (self.random_start(index) for index in nearest[:POOLED_STARTS].tolist())
+        others = itertools.islice(self.starts(seed, restarts), 1, None)
+        return itertools.islice(itertools.chain((seed,), pooled, others), restarts + 1)
+
+    def starts_near(
+        self, seed: np.ndarray, position: np.ndarray, rotation: np.ndarray, restarts: int
+    ) -> Iterator[np.ndarray]:
+        """The starts for a full pose: the seed, then the pooled configurations whose tool pose lies nearest
+        it (the distance plus POOL_TURN per radian of turn), nearest first, in turn with ``starts``' named
+        and random ones: 1 + restarts.
+
+        A pose the seed's attempt misses (a local minimum, a limit in the way) needs a start in another
+        basin; the pooled poses already near the target start in its own, so the restarts meet it in
+        fewer attempts (ranked when the first is asked). The spread ones between them keep the
+        search wide where those basins' solutions all collide.
+        """
+        yield seed
+        if restarts == 0:
+            return
+        tools = self.pool()
+        distance = np.linalg.norm(tools[:, :3, 3] - position, axis=1)
+        cosine = (np.einsum("nij,ij->n", tools[:, :3, :3], rotation) - 1.0) / 2.0
+        turn = np.arccos(np.clip(cosine, -1.0, 1.0))
+        ranked = (self.random_start(index) for index in np.argsort(distance + POOL_TURN * turn, kind="stable"))
+        spread = itertools.islice(self.starts(seed, restarts), 1, None)
+        alternating = (start for pair in zip(ranked, spread, strict=False) for start in pair)
+        yield from itertools.islice(alternating, restarts)
 
     def starts(self, seed: np.ndarray, restarts: int) -> Iterator[np.ndarray]:
         """The seed, then the named poses (rest first) not equal to it, then random ones: 1 + restarts."""
