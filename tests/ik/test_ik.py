@@ -267,11 +267,13 @@ def test_the_wall_clock_cap_cuts_short_and_says_so():
     method=st.sampled_from(["lm", "jt", "ccd"]),
 )
 def test_any_target_from_any_seed_gives_q_within_limits_and_deterministic(position, seed, method):
+    # Deterministic by counts: the wall-clock cap (1 s by default) is lifted far beyond the ~0.05 s
+    # of CPU these solves take, else a loaded machine makes one of the two calls stop early.
     arm = arm_named("wx250s")
-    result = arm.ik(position, seed=seed, method=method, restarts=2, max_iterations=20)
+    result = arm.ik(position, seed=seed, method=method, restarts=2, max_iterations=20, time_limit=60.0)
     assert_within_limits(arm, result.q)
     assert np.all(np.isfinite(result.q))
-    again = arm.ik(position, seed=seed, method=method, restarts=2, max_iterations=20)
+    again = arm.ik(position, seed=seed, method=method, restarts=2, max_iterations=20, time_limit=60.0)
     assert np.array_equal(result.q, again.q)
 
 
