@@ -7,8 +7,11 @@ the other service verbs it imports neither NumPy nor SciPy.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+import signal
 import sys
+from collections.abc import Iterator
 from typing import Any
 
 from armd.cli.common import EXIT_OK, add_service_verb, print_json
@@ -36,31 +39,52 @@ def run_teach(args: argparse.Namespace) -> int:
 
 def _teach(args: argparse.Namespace, client: ArmClient) -> int:
     """The joints limp, then their angles on a terminal until Ctrl-C, then teach_stop on a fresh connection."""
-    started = client.teach(args.joints)
     if args.no_wait:
+        started = client.teach(args.joints)
         if args.json:
             print_json(started)
         else:
             print(f"teaching: {', '.join(started['teaching'])} limp; `armd teach --stop` holds them")
         return EXIT_OK
+    with _ctrl_c_noted() as interrupted:  # the service may be teaching before its answer is here
+        started = client.teach(args.joints)
     live = sys.stderr.isatty() and not args.json
     try:  # from here on a Ctrl-C holds the joints, however early it comes
         if not args.json:
             print(f"teaching: {', '.join(started['teaching'])} limp; move the arm by hand, Ctrl-C to hold it there")
-        names = client.config()["joint_names"]
-        client.subscribe(WATCH_HZ)
-        for state in client.states():
-            if not state.get("teaching"):
-                return _finish(args, started, {"held": [], "ended": "elsewhere"})
-            if live:
-                sys.stderr.write("\r\x1b[K" + _angles(names, state))
-                sys.stderr.flush()
+        if not interrupted and _watch_until_ended_elsewhere(client, live):
+            return _finish(args, started, {"held": [], "ended": "elsewhere"})
     except KeyboardInterrupt:
         pass
     if live:
         sys.stderr.write("\r\x1b[K")
     with ArmClient(str(client.path)) as fresh:  # the interrupted connection may be mid-read
         return _finish(args, started, fresh.teach_stop())
+
+
+@contextlib.contextmanager
+def _ctrl_c_noted() -> Iterator[list[int]]:
+    """Inside the block a Ctrl-C is noted in the yielded list instead of raised: the request that
+    starts teach gets its answer, so a Ctrl-C that came while the service was already teaching ends teach."""
+    noted: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, _frame: noted.append(signum))
+    try:
+        yield noted
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _watch_until_ended_elsewhere(client: ArmClient, live: bool) -> bool:
+    """Show the measured angles until teach ends elsewhere (True) or the state stream ends (False)."""
+    names = client.config()["joint_names"]
+    client.subscribe(WATCH_HZ)
+    for state in client.states():
+        if not state.get("teaching"):
+            return True
+        if live:
+            sys.stderr.write("\r\x1b[K" + _angles(names, state))
+            sys.stderr.flush()
+    return False
 
 
 def _angles(names: list[str], state: dict[str, Any]) -> str:
