@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
+import signal
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING, Any
 
 from armd.service.exit_codes import (  # noqa: F401  (every verb takes its exit codes from here)
@@ -123,3 +125,16 @@ def urdf_config_message(path: Path) -> str:
         f"`armd urdf2yaml {path} --base BASE_LINK --tip TIP_LINK -o arm.yaml` (then add the servos), "
         f"or load it from Python with armd.load_arm({str(path)!r}, base=..., tip=...)"
     )
+
+
+@contextlib.contextmanager
+def ctrl_c_noted() -> Iterator[list[int]]:
+    """Inside the block a Ctrl-C is noted in the yielded list instead of raised: a request that starts
+    something the CLI ends on Ctrl-C (teach, follow) gets its answer, so a Ctrl-C that came while
+    the service had started it already still ends it."""
+    noted: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, _frame: noted.append(signum))
+    try:
+        yield noted
+    finally:
+        signal.signal(signal.SIGINT, previous)

@@ -10,12 +10,21 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import signal
 import sys
 import time
 from collections.abc import Iterator
 from typing import Any
 
-from armd.cli.common import EXIT_FAILURE, EXIT_OK, EXIT_USAGE, add_service_verb, print_json, report_config_error
+from armd.cli.common import (
+    EXIT_FAILURE,
+    EXIT_OK,
+    EXIT_USAGE,
+    add_service_verb,
+    ctrl_c_noted,
+    print_json,
+    report_config_error,
+)
 from armd.cli.service import _guarded
 from armd.client import ArmClient
 
@@ -86,21 +95,24 @@ def _leader_port(args: argparse.Namespace, text: str, name: str) -> Iterator[str
 
 def _follow(args: argparse.Namespace, client: ArmClient, port: str, text: str, name: str) -> int:
     """Start following, then show the counts until following ends; Ctrl-C ends it (on a fresh connection)."""
-    started = client.follow(port, text, leader_name=name)
     if args.no_wait:
-        return _report(args, started)
+        return _report(args, client.follow(port, text, leader_name=name))
+    with ctrl_c_noted() as interrupted:  # the arm may be following before the answer is here
+        started = client.follow(port, text, leader_name=name)
     if not args.json:
         print(f"following the leader on {port} ({', '.join(started['joints'])}); Ctrl-C holds the arm")
     live = sys.stderr.isatty() and not args.json
     status = started
     try:
-        while status["following"]:
+        while status["following"] and not interrupted:
             time.sleep(1.0 / WATCH_HZ)
             status = client.follow_status()
             if live:
                 sys.stderr.write(f"\r\x1b[K{status['setpoints']} setpoints, {status['clamped']} clamped")
                 sys.stderr.flush()
     except KeyboardInterrupt:
+        interrupted.append(signal.SIGINT)
+    if interrupted:
         with ArmClient(str(client.path)) as fresh:  # the interrupted connection may be mid-read
             status = fresh.follow_stop()
     if live:

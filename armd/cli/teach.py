@@ -7,14 +7,11 @@ the other service verbs it imports neither NumPy nor SciPy.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import math
-import signal
 import sys
-from collections.abc import Iterator
 from typing import Any
 
-from armd.cli.common import EXIT_OK, add_service_verb, print_json
+from armd.cli.common import EXIT_OK, add_service_verb, ctrl_c_noted, print_json
 from armd.cli.service import _guarded
 from armd.client import ArmClient
 
@@ -46,7 +43,7 @@ def _teach(args: argparse.Namespace, client: ArmClient) -> int:
         else:
             print(f"teaching: {', '.join(started['teaching'])} limp; `armd teach --stop` holds them")
         return EXIT_OK
-    with _ctrl_c_noted() as interrupted:  # the service may be teaching before its answer is here
+    with ctrl_c_noted() as interrupted:  # the service may be teaching before its answer is here
         started = client.teach(args.joints)
     live = sys.stderr.isatty() and not args.json
     try:  # from here on a Ctrl-C holds the joints, however early it comes
@@ -60,18 +57,6 @@ def _teach(args: argparse.Namespace, client: ArmClient) -> int:
         sys.stderr.write("\r\x1b[K")
     with ArmClient(str(client.path)) as fresh:  # the interrupted connection may be mid-read
         return _finish(args, started, fresh.teach_stop())
-
-
-@contextlib.contextmanager
-def _ctrl_c_noted() -> Iterator[list[int]]:
-    """Inside the block a Ctrl-C is noted in the yielded list instead of raised: the request that
-    starts teach gets its answer, so a Ctrl-C that came while the service was already teaching ends teach."""
-    noted: list[int] = []
-    previous = signal.signal(signal.SIGINT, lambda signum, _frame: noted.append(signum))
-    try:
-        yield noted
-    finally:
-        signal.signal(signal.SIGINT, previous)
 
 
 def _watch_until_ended_elsewhere(client: ArmClient, live: bool) -> bool:
