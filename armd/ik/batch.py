@@ -26,9 +26,10 @@ from armd.ik.batch_lm import solve_lm_batch
 from armd.ik.closed_form import SphericalWrist
 from armd.ik.closed_form.spherical_batch import choose
 from armd.ik.model import KinematicModel
-from armd.ik.result import BatchIKResult
-from armd.ik.solve import AUTO, METHODS, PREFER_SEED, solve
-from armd.ik.target import ROTATION_TOLERANCE, IKInputError, make_settings
+from armd.ik.result import Answer, BatchIKResult
+from armd.ik.solve import AUTO, PREFER_SEED, check_method, solve_answer
+from armd.ik.target import ROTATION_TOLERANCE, IKInputError, make_seed, make_settings, make_target
+from armd.spec import IKSettings
 
 VECTORISED_LM = "lm"  # the method ik_batch runs vectorised over the batch instead of row by row
 VECTORISED_ROWS = 16  # from this many rows the vectorised closed form beats solving them one by one (not at 4)
@@ -100,8 +101,7 @@ def solve_batch(
         IKInputError (a ValueError): naming ``positions``, ``rotations``, ``seeds``, ``method``, ``plane``
             or ``prefer`` when malformed.
     """
-    if method != AUTO and method not in METHODS:
-        raise IKInputError("method", f"unknown {method!r}; expected one of {', '.join([AUTO, *METHODS])}")
+    check_method(method)
     given = (("plane", plane), ("prefer", prefer))
     options: dict[str, Any] = {name: value for name, value in given if value is not None}
     settings = make_settings(model.settings, options) if options else model.settings
@@ -109,7 +109,7 @@ def solve_batch(
     vectorised = isinstance(model.closed_form, SphericalWrist) and method == AUTO and rotations is not None
     count = _count(positions)
     if per_row or (method != VECTORISED_LM and not (vectorised and count >= VECTORISED_ROWS)):
-        return _one_by_one(model, count, positions, rotations, seeds, method, constraints, known=known, **options)
+        return _one_by_one(model, count, positions, rotations, seeds, method, constraints, settings, known)
     points, matrices, q_ref = _validate(model, positions, rotations, seeds)
     if method == VECTORISED_LM:
         return solve_lm_batch(model, points, matrices, q_ref, seeds is None, constraints)
@@ -126,13 +126,11 @@ def solve_batch(
     answered &= (distance <= model.reach) & (distance >= model.inner_reach)  # ``model.out_of_reach``: lm's rows
     success = answered.copy()
     iterations = np.zeros(len(points), dtype=int)
-    for row in np.flatnonzero(~answered):  # out of reach, no branch that qualifies, one to polish: ``solve``'s
-        result = solve(
-            model, points[row], matrices[row], seed=q_ref[row], method=method, constraints=constraints, **options
-        )
-        q[row], success[row], iterations[row] = result.q, result.success, result.iterations
-        position_error[row], rotation_error[row] = result.position_error, result.rotation_error
-    return BatchIKResult(q, success, position_error, rotation_error, iterations)
+    answer = BatchIKResult(q, success, position_error, rotation_error, iterations)
+    for row in np.flatnonzero(~answered).tolist():  # out of reach, no branch that qualifies, one to polish: ``solve``'s
+        target = make_target(points[row], matrices[row])
+        _store(answer, row, solve_answer(model, target, settings, q_ref[row], method, constraints, known))
+    return answer
 
 
 BATCH_NAMES = {"position": "positions", "rotation": "rotations", "seed": "seeds"}  # solve's names → the batch's
@@ -162,10 +160,11 @@ def _one_by_one(
     seeds: Any,
     method: str,
     constraints: Sequence,
-    **options: Any,
+    settings: IKSettings,
+    known: Sequence[np.ndarray] | None,
 ) -> BatchIKResult:
-    """Each of the ``count`` rows through ``solve`` in turn (with the ``options``, ``known`` among them, as
-    ``solve``'s): its own checks, their errors naming the batch's argument and the row.
+    """Each of the ``count`` rows solved in turn as ``solve`` solves it (``solve_answer``, with the method and
+    ``settings`` the batch checked once): its own checks, their errors naming the batch's argument and the row.
 
     The shapes are checked first; a row's content when its turn comes (nothing is changed by the rows before).
     """
@@ -176,7 +175,6 @@ def _one_by_one(
     if seeds_shape is not None and seeds_shape not in ((dof,), (count, dof)):
         raise IKInputError("seeds", f"expected shape ({count}, {dof}) or ({dof},), got {seeds_shape}")
     one_seed = seeds_shape is None or seeds_shape == (dof,)
-    arguments = {"method": method, "constraints": constraints, **options}
     answer = BatchIKResult(
         np.empty((count, dof)),
         np.empty(count, dtype=bool),
@@ -184,13 +182,21 @@ def _one_by_one(
         np.empty(count),
         np.empty(count, dtype=int),
     )  # filled row by row: a few scalar stores per row, where lists of results cost more for small batches
+    start = None
     for row in range(count):
-        rotation = None if rotations is None else rotations[row]
         try:
-            result = solve(model, positions[row], rotation, seed=seeds if one_seed else seeds[row], **arguments)
+            target = make_target(positions[row], None if rotations is None else rotations[row])
+            if start is None or not one_seed:  # one seed for all: checked once, after the first row's target
+                start = make_seed(seeds if one_seed else seeds[row], model.lower, model.upper, model.rest)
+            fields = solve_answer(model, target, settings, start, method, constraints, known)
         except IKInputError as error:
             name = BATCH_NAMES.get(error.argument, error.argument)
             raise IKInputError(name, f"row {row}: {error.reason}") from error
-        answer.q[row], answer.success[row], answer.iterations[row] = result.q, result.success, result.iterations
-        answer.position_error[row], answer.rotation_error[row] = result.position_error, result.rotation_error
+        _store(answer, row, fields)
     return answer
+
+
+def _store(answer: BatchIKResult, row: int, fields: Answer) -> None:
+    """Write one row's answer into the batch's arrays."""
+    answer.q[row], answer.success[row], answer.iterations[row] = fields.q, fields.success, fields.iterations
+    answer.position_error[row], answer.rotation_error[row] = fields.position_error, fields.rotation_error

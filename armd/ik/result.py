@@ -1,10 +1,29 @@
-"""What a solve returns: IKResult for one target, BatchIKResult for many."""
+"""What a solve returns: IKResult for one target, BatchIKResult for many, and Answer, the fields of either's row."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
+
+
+class Answer(NamedTuple):
+    """One target's answer as the solver found it (IKResult's fields but ``uncomfortable``): a batch row
+    stores its first five straight into BatchIKResult's arrays, where building an IKResult costs it more.
+    ``q`` may be the solver's own array (the seed, say): whoever keeps it copies it."""
+
+    q: np.ndarray
+    success: bool
+    position_error: float
+    rotation_error: float
+    iterations: int
+    restarts: int = 0
+    method: str = "lm"
+    timed_out: bool = False
+    plane_error: float = 0.0
+    reason: str | None = None
+    pair: tuple[str, str] | None = None
 
 
 @dataclass(frozen=True)

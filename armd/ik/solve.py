@@ -47,7 +47,7 @@ from armd.ik.nearest import Inequality, approach, feasible, nearest, nearest_fro
 from armd.ik.objective import Attempt, Evaluation, Objective
 from armd.ik.plane import plane_task
 from armd.ik.priority import prioritise
-from armd.ik.result import IKResult
+from armd.ik.result import Answer, IKResult
 from armd.ik.target import POSE, POSITION, IKInputError, Target, make_seed, make_settings, make_target
 from armd.spec import IKSettings
 
@@ -273,11 +273,30 @@ def solve(
         IKInputError (a ValueError): naming the argument that is malformed (shape, NaN/inf, not a rotation, both
             rotation and axis, zero axis, unknown method or option).
     """
-    if method != AUTO and method not in METHODS:
-        raise IKInputError("method", f"unknown {method!r}; expected one of {', '.join([AUTO, *METHODS])}")
+    check_method(method)
     target = make_target(position, rotation, axis)
     settings = make_settings(model.settings, options) if options else model.settings
     start = make_seed(seed, model.lower, model.upper, model.rest)
+    return _result(model, solve_answer(model, target, settings, start, method, constraints, known))
+
+
+def check_method(method: str) -> None:
+    """IKInputError naming ``method`` unless it is ``auto`` or one of METHODS."""
+    if method != AUTO and method not in METHODS:
+        raise IKInputError("method", f"unknown {method!r}; expected one of {', '.join([AUTO, *METHODS])}")
+
+
+def solve_answer(
+    model: KinematicModel,
+    target: Target,
+    settings: IKSettings,
+    start: np.ndarray,
+    method: str,
+    constraints: Sequence[Inequality],
+    known: Sequence[np.ndarray] | None = None,
+) -> Answer:
+    """``solve``'s answer, as fields, to a target, settings, start (clipped) and method already checked: the
+    work of ``solve`` without the checks and the IKResult, which a batch does once or not at all."""
     if settings.prefer == PREFER_KNOWN:
         start = reference(model, target.position, model.named if known is None else known)
     limits = model.limits(settings.limit_margin)
@@ -355,7 +374,7 @@ def closed_form_answer(
     start: np.ndarray,
     limits: JointLimits,
     constraints: Sequence[Inequality],
-) -> IKResult | None:
+) -> Answer | None:
     """The closed form's answer where the arm has one for the target's kind (``armd.ik.closed_form``), else None:
     the best branch within the comfortable ranges when one meets the target, else the best within the limits.
     All branches are enumerated, so a comfortable one is found if any exists.
@@ -377,7 +396,7 @@ def closed_form_answer(
         if met is None:
             return None
         if isinstance(met, Met):
-            return _result(model, met.q, met.position_error, met.rotation_error, CLOSED_FORM)
+            return Answer(met.q, True, met.position_error, met.rotation_error, 0, method=CLOSED_FORM)
     objective = _objective(model, target, settings, limits, start, constraints)
     branch = None
     if model.comfort is not None:
@@ -446,35 +465,33 @@ def _answer(
     method: str,
     timed_out: bool,
     ends: Sequence[Evaluation] = (),
-) -> IKResult:
-    """The IKResult of the solve's answer, made comfortable where it can be (``comfortable``; the closed
-    form's answer already is, see ``closed_form_answer``), then out of contact (``armd.ik.clearance.settle``,
-    with the attempts' ``ends`` to fall back on): which joints are left uncomfortable, and
-    why it fell short if a constraint kept it from the target (an answer in contact: the pair that binds there)."""
+) -> Answer:
+    """The solve's answer, made comfortable where it can be (``comfortable``; the closed form's answer
+    already is, see ``closed_form_answer``), then out of contact (``armd.ik.clearance.settle``, with the
+    attempts' ``ends`` to fall back on), and why it fell short if a constraint kept it from the target
+    (an answer in contact: the pair that binds there)."""
     chosen, spent = (found, 0) if method == CLOSED_FORM else comfortable(model, objective, found, constraints)
     best = settle(objective, chosen, ends)
     reason, pair = (None, None) if best.converged else blocking(best.q, objective.constraints)
     if not best.converged and reason is None and best is not chosen and violated(chosen.q, objective.constraints):
         reason, pair = blocking(chosen.q, objective.constraints)  # moved out of contact, then far from it
-    return _result(
-        model, best.q.copy(), float(best.position_error), float(best.rotation_error), method,
-        success=bool(best.converged), plane_error=float(best.plane_error), iterations=iterations + spent,
-        restarts=restarts, timed_out=timed_out, reason=reason, pair=pair,
+    return Answer(
+        best.q, bool(best.converged), float(best.position_error), float(best.rotation_error), iterations + spent,
+        restarts, method, timed_out, float(best.plane_error), reason, pair,
     )  # fmt: skip
 
 
-def _result(
-    model: KinematicModel, q: np.ndarray, position_error: float, rotation_error: float, method: str, **outcome: Any
-) -> IKResult:
-    """The IKResult of an answer q: a success met by ``method`` unless ``outcome`` (IKResult's other fields)
-    says otherwise; ``uncomfortable`` names the joints q puts outside their comfortable range (as
-    ``outside_comfort``, on floats)."""
+def _result(model: KinematicModel, answer: Answer) -> IKResult:
+    """The IKResult of an answer, with its own copy of q; ``uncomfortable`` names the joints q puts outside
+    their comfortable range (as ``outside_comfort``, on floats)."""
+    q = answer.q
     uncomfortable: tuple[str, ...] = ()
     if model.comfort is not None:
         box = box_of(model.comfort)
         joints = zip(model.joint_names, q.tolist(), box.lower, box.upper, strict=True)
         slack = COMFORT_SLACK
         uncomfortable = tuple(name for name, x, low, high in joints if x < low - slack or x > high + slack)
-    arguments = {"success": True, "iterations": 0, **outcome}
-    return IKResult(q, position_error=position_error, rotation_error=rotation_error, method=method,
-                    uncomfortable=uncomfortable, **arguments)  # fmt: skip
+    return IKResult(
+        q.copy(), answer.success, answer.position_error, answer.rotation_error, answer.iterations, answer.restarts,
+        answer.method, answer.timed_out, uncomfortable, answer.plane_error, answer.reason, answer.pair,
+    )  # fmt: skip

@@ -9,11 +9,13 @@ import numpy as np
 import pytest
 
 from armd import Arm, load_arm
+from armd.description.urdf_reader import load_urdf
 from armd.ik import IKInputError
 from armd.ik.batch import VECTORISED_ROWS
 from armd.spec import PlaneSpec
 from tests.support.chains import without_comfort
 from tests.support.kinematic import kinematic_arm, without_collisions
+from tests.support.urdf_arms import PANDA
 
 ROWS = VECTORISED_ROWS + 6  # enough for the vectorised closed form on full poses
 
@@ -141,3 +143,72 @@ def test_a_bad_batch_plane_or_preference_is_refused_naming_it():
         arm.ik_batch(np.zeros((2, 3)), plane="sideways")
     with pytest.raises(IKInputError, match=r"^prefer:"):
         arm.ik_batch(np.zeros((2, 3)), prefer="nearby")
+
+
+SMALL_SIZES = (1, 2, 5)  # below VECTORISED_ROWS: every row is solved one by one
+SMALL_CASES = [("wx250s", "pose"), ("wx250s", "position"), ("openmanipulator_x", "position"), ("panda", "pose")]
+
+
+@cache
+def uncut_arm(name: str) -> Arm:
+    """A bundled arm, or the Panda's URDF, on its kinematics alone and with no wall-clock cut (``_uncut``)."""
+    if name == "panda":
+        return _uncut(without_collisions(load_urdf(PANDA.path, base=PANDA.base, tip=PANDA.tip)))
+    return _uncut(arm_named(name))
+
+
+@pytest.mark.parametrize("name, kind", SMALL_CASES)
+def test_a_small_batch_gives_each_row_every_field_ik_gives_it(name, kind):
+    arm = uncut_arm(name)
+    poses, seeds = _targets(arm, 37)
+    positions = poses[:5, :3, 3].copy()
+    positions[1] = [3.0, 0.0, 0.5]  # out of reach: the restarts and the end-game, inside the batch
+    rotations = poses[:5, :3, :3] if kind == "pose" else None
+    row_rotations = [None] * 5 if rotations is None else list(rotations)
+    singles = [arm.ik(positions[row], row_rotations[row], seed=seeds[row]) for row in range(5)]
+    for size in SMALL_SIZES:
+        batch = arm.ik_batch(positions[:size], None if rotations is None else rotations[:size], seeds=seeds[:size])
+        for row, single in enumerate(singles[:size]):
+            assert np.array_equal(batch.q[row], single.q)
+            assert batch.success[row] == single.success and batch.iterations[row] == single.iterations
+            assert batch.position_error[row] == single.position_error
+            assert batch.rotation_error[row] == single.rotation_error
+    assert not singles[1].success and all(single.success for single in singles[:1] + singles[2:])
+
+
+def _bad_row(argument: str, positions: np.ndarray, rotations: np.ndarray, seeds: np.ndarray) -> None:
+    """Make row 1 of ``argument`` malformed: a NaN position, a reflection, an infinite seed."""
+    if argument == "positions":
+        positions[1, 1] = np.nan
+    elif argument == "rotations":
+        rotations[1] = np.diag([1.0, 1.0, -1.0])
+    else:
+        seeds[1, 0] = np.inf
+
+
+BATCH_TO_SINGLE = [("positions", "position"), ("rotations", "rotation"), ("seeds", "seed")]
+
+
+@pytest.mark.parametrize("argument, single_name", BATCH_TO_SINGLE)
+def test_a_bad_row_of_a_small_batch_is_refused_as_ik_refuses_it_naming_the_row(argument, single_name):
+    arm = arm_named("wx250s")
+    poses, seeds = _targets(arm, 38)
+    positions, rotations, seeds = poses[:3, :3, 3].copy(), poses[:3, :3, :3].copy(), seeds[:3].copy()
+    _bad_row(argument, positions, rotations, seeds)
+    with pytest.raises(IKInputError) as single:
+        arm.ik(positions[1], rotations[1], seed=seeds[1])
+    with pytest.raises(IKInputError) as batch:
+        arm.ik_batch(positions, rotations, seeds=seeds)
+    assert single.value.argument == single_name
+    assert batch.value.argument == argument and batch.value.reason == f"row 1: {single.value.reason}"
+    assert str(batch.value) == f"{argument}: row 1: {single.value.reason}"
+
+
+def test_one_bad_seed_for_a_small_batch_is_refused_at_its_first_row():
+    arm = arm_named("wx250s")
+    seed = np.full(arm.dof, np.nan)
+    with pytest.raises(IKInputError) as single:
+        arm.ik([0.3, 0.0, 0.2], seed=seed)
+    with pytest.raises(IKInputError) as batch:
+        arm.ik_batch([[0.3, 0.0, 0.2], [0.3, 0.1, 0.2]], seeds=seed)
+    assert str(batch.value) == f"seeds: row 0: {single.value.reason}"

@@ -11,7 +11,7 @@ from armd import Arm, load_arm
 from armd.ik.closed_form import SphericalWrist, best_branch, detect
 from armd.ik.closed_form.spherical_batch import choose
 from armd.ik.objective import Objective
-from armd.ik.solve import closed_form_answer
+from armd.ik.solve import closed_form_answer, outside_comfort
 from armd.ik.target import make_settings, make_target
 from tests.support.chains import changed_joint, skewed_six
 from tests.support.kinematic import kinematic_arm
@@ -146,7 +146,7 @@ def test_the_float_choice_answers_as_the_polishing_choice_does(options):
             assert answer.position_error == reference.position_error
             assert answer.rotation_error == reference.rotation_error
             kinds["seed"] += np.array_equal(answer.q, seed)
-            kinds["uncomfortable"] += bool(answer.uncomfortable)
+            kinds["uncomfortable"] += bool(outside_comfort(model.comfort, answer.q).any())
     assert all(count > 0 for count in kinds.values()), kinds
 
 

@@ -333,6 +333,17 @@ def test_a_float64_target_is_copied_and_a_finite_one_accepted_whatever_its_sum()
     assert huge.position.tolist() == [1e308, 1e308, 0.0]
 
 
+
+def test_a_result_owns_its_q_when_the_default_seed_answers():
+    arm = arm_named("wx250s")
+    rest = arm.model.rest.copy()
+    pose = arm.fk(rest)
+    result = arm.ik(pose[:3, 3], pose[:3, :3])  # no seed: the rest pose meets the target and is the answer
+    assert np.array_equal(result.q, rest) and result.method == "closed_form"
+    result.q[:] = 0.5  # the caller's to change: the model's rest pose, the next solves' default seed, does not
+    assert np.array_equal(arm.model.rest, rest)
+
+
 BATCH_CASES = [
     (name, kind) for name in bundled_configs() for kind in ("position", "pose")
     if kind == "position" or arm_named(name).dof >= 6  # a full pose needs six joints
