@@ -26,7 +26,7 @@ from armd.ik.batch_lm import solve_lm_batch
 from armd.ik.closed_form import SphericalWrist
 from armd.ik.closed_form.spherical_batch import choose
 from armd.ik.model import KinematicModel
-from armd.ik.result import Answer, BatchIKResult
+from armd.ik.result import BatchIKResult
 from armd.ik.solve import AUTO, PREFER_SEED, check_method, solve_answer
 from armd.ik.target import ROTATION_TOLERANCE, IKInputError, make_seed, make_settings, make_target
 from armd.spec import IKSettings
@@ -102,35 +102,50 @@ def solve_batch(
             or ``prefer`` when malformed.
     """
     check_method(method)
-    given = (("plane", plane), ("prefer", prefer))
-    options: dict[str, Any] = {name: value for name, value in given if value is not None}
-    settings = make_settings(model.settings, options) if options else model.settings
-    per_row = settings.plane is not None or settings.prefer != PREFER_SEED
-    vectorised = isinstance(model.closed_form, SphericalWrist) and method == AUTO and rotations is not None
+    settings = model.settings
+    if plane is not None or prefer is not None:
+        given = {"plane": plane, "prefer": prefer}
+        settings = make_settings(settings, {name: value for name, value in given.items() if value is not None})
     count = _count(positions)
-    if per_row or (method != VECTORISED_LM and not (vectorised and count >= VECTORISED_ROWS)):
-        return _one_by_one(model, count, positions, rotations, seeds, method, constraints, settings, known)
+    if settings.plane is None and settings.prefer == PREFER_SEED:  # else each row's task or reference is its own
+        if method == VECTORISED_LM:
+            points, matrices, q_ref = _validate(model, positions, rotations, seeds)
+            return solve_lm_batch(model, points, matrices, q_ref, seeds is None, constraints)
+        vectorised = count >= VECTORISED_ROWS and method == AUTO and rotations is not None  # (the cheap tests first)
+        if vectorised and isinstance(model.closed_form, SphericalWrist):
+            return _closed_form_batch(model, settings, positions, rotations, seeds, constraints)
+    return _one_by_one(model, count, positions, rotations, seeds, method, constraints, settings, known)
+
+
+def _closed_form_batch(
+    model: KinematicModel,
+    settings: IKSettings,
+    positions: Any,
+    rotations: Any,
+    seeds: Any,
+    constraints: Sequence,
+) -> BatchIKResult:
+    """Full poses through the vectorised closed form (``spherical_batch.choose``); the rows it leaves one by one."""
     points, matrices, q_ref = _validate(model, positions, rotations, seeds)
-    if method == VECTORISED_LM:
-        return solve_lm_batch(model, points, matrices, q_ref, seeds is None, constraints)
-    assert matrices is not None and isinstance(model.closed_form, SphericalWrist)  # the vectorised case
+    closed_form = model.closed_form
+    assert matrices is not None and isinstance(closed_form, SphericalWrist)  # the vectorised case
     limits = model.limits(settings.limit_margin)
     passes = [(limits.lower, limits.upper)]
     if model.comfort is not None:  # ``solve`` looks for a comfortable branch first
         passes.insert(0, (model.comfort.lower, model.comfort.upper))
     q, answered, position_error, rotation_error = choose(
-        model.closed_form, model.chain, settings, passes, model.distance_weights, points, matrices, q_ref,
-        constraints,
-    )  # fmt: skip
+        closed_form, model.chain, settings, passes, model.distance_weights, points, matrices, q_ref, constraints
+    )
     distance = np.linalg.norm(points - model.base_point, axis=1)
     answered &= (distance <= model.reach) & (distance >= model.inner_reach)  # ``model.out_of_reach``: lm's rows
     success = answered.copy()
     iterations = np.zeros(len(points), dtype=int)
-    answer = BatchIKResult(q, success, position_error, rotation_error, iterations)
-    for row in np.flatnonzero(~answered).tolist():  # out of reach, no branch that qualifies, one to polish: ``solve``'s
-        target = make_target(points[row], matrices[row])
-        _store(answer, row, solve_answer(model, target, settings, q_ref[row], method, constraints, known))
-    return answer
+    left = np.flatnonzero(~answered)  # out of reach, no branch that qualifies, one to polish: ``solve``'s
+    if left.size:
+        rows = _one_by_one(model, left.size, points[left], matrices[left], q_ref[left], AUTO, constraints, settings)
+        q[left], success[left], iterations[left] = rows.q, rows.success, rows.iterations
+        position_error[left], rotation_error[left] = rows.position_error, rows.rotation_error
+    return BatchIKResult(q, success, position_error, rotation_error, iterations)
 
 
 BATCH_NAMES = {"position": "positions", "rotation": "rotations", "seed": "seeds"}  # solve's names → the batch's
@@ -161,7 +176,7 @@ def _one_by_one(
     method: str,
     constraints: Sequence,
     settings: IKSettings,
-    known: Sequence[np.ndarray] | None,
+    known: Sequence[np.ndarray] | None = None,
 ) -> BatchIKResult:
     """Each of the ``count`` rows solved in turn as ``solve`` solves it (``solve_answer``, with the method and
     ``settings`` the batch checked once): its own checks, their errors naming the batch's argument and the row.
@@ -175,28 +190,18 @@ def _one_by_one(
     if seeds_shape is not None and seeds_shape not in ((dof,), (count, dof)):
         raise IKInputError("seeds", f"expected shape ({count}, {dof}) or ({dof},), got {seeds_shape}")
     one_seed = seeds_shape is None or seeds_shape == (dof,)
-    answer = BatchIKResult(
-        np.empty((count, dof)),
-        np.empty(count, dtype=bool),
-        np.empty(count),
-        np.empty(count),
-        np.empty(count, dtype=int),
-    )  # filled row by row: a few scalar stores per row, where lists of results cost more for small batches
+    lower, upper, rest = model.lower, model.upper, model.rest
+    q, position_error, rotation_error = np.empty((count, dof)), np.empty(count), np.empty(count)
+    success, iterations = np.empty(count, dtype=bool), np.empty(count, dtype=int)
     start = None
     for row in range(count):
         try:
             target = make_target(positions[row], None if rotations is None else rotations[row])
             if start is None or not one_seed:  # one seed for all: checked once, after the first row's target
-                start = make_seed(seeds if one_seed else seeds[row], model.lower, model.upper, model.rest)
-            fields = solve_answer(model, target, settings, start, method, constraints, known)
+                start = make_seed(seeds if one_seed else seeds[row], lower, upper, rest)
+            answer = solve_answer(model, target, settings, start, method, constraints, known)
         except IKInputError as error:
             name = BATCH_NAMES.get(error.argument, error.argument)
             raise IKInputError(name, f"row {row}: {error.reason}") from error
-        _store(answer, row, fields)
-    return answer
-
-
-def _store(answer: BatchIKResult, row: int, fields: Answer) -> None:
-    """Write one row's answer into the batch's arrays."""
-    answer.q[row], answer.success[row], answer.iterations[row] = fields.q, fields.success, fields.iterations
-    answer.position_error[row], answer.rotation_error[row] = fields.position_error, fields.rotation_error
+        q[row], success[row], position_error[row], rotation_error[row], iterations[row] = answer[:5]  # a batch row
+    return BatchIKResult(q, success, position_error, rotation_error, iterations)
