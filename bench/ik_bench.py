@@ -186,42 +186,58 @@ BATCH_SIZE_ROWS = (("wx250s", "pose"), ("wx250s", "position"), ("openmanipulator
 BATCH_SIZES = (1, 2, 8, 16, 100, 1000)
 
 
+Chunks = list[tuple[np.ndarray, np.ndarray]]  # (tool poses (N, 4, 4), seeds (N, dof)) per call
+
+
+def loop_q(arm: Arm, kind: str, chunks: Chunks) -> np.ndarray:
+    """Every chunk's targets through ``ik``, one call per target: the answers' q."""
+    return np.array([
+        arm.ik(pose[:3, 3], seed=seed, constraints=(), **target_arguments(arm, pose, kind)).q
+        for block, block_seeds in chunks
+        for pose, seed in zip(block, block_seeds, strict=True)
+    ])  # fmt: skip
+
+
+def batch_q(arm: Arm, kind: str, chunks: Chunks) -> np.ndarray:
+    """Every chunk through ``ik_batch``, one call per chunk: the answers' q."""
+    return np.concatenate([
+        arm.ik_batch(block[:, :3, 3], block[:, :3, :3] if kind == "pose" else None, seeds=block_seeds, constraints=()).q
+        for block, block_seeds in chunks
+    ])  # fmt: skip
+
+
 def print_batch_sizes(repeats: int, solves: int) -> None:
     """``ik_batch`` against ``ik`` in a loop on the same targets from random seeds, at each of BATCH_SIZES:
-    solves per second of each (the best of ``repeats`` runs of at least ``solves`` solves). The
-    kinematics alone (no clearance), so that the rows time the batch's own work and stay short."""
+    solves per second of each (the best of ``repeats`` runs of at least ``solves`` solves, the two taking
+    turns to go first), their ratio, and the noise: the larger spread of either's runs, (best − worst) / best.
+    The kinematics alone (no clearance), so that the rows time the batch's own work and stay short."""
     print(f"\n## ik_batch against ik in a loop (method auto, random seeds, no clearance), solves/s, best of {repeats}"
           f" (load average {load_average()})")  # fmt: skip
-    print(f"{'arm':<18} {'target':<9} {'N':>6} {'ik loop':>9} {'ik_batch':>9} {'same q':>7}")
+    print(f"{'arm':<18} {'target':<9} {'N':>6} {'ik loop':>9} {'ik_batch':>9} {'batch/loop':>10} {'spread':>7}"
+          f" {'same q':>7}")  # fmt: skip
     for name, kind in BATCH_SIZE_ROWS:
         arm = load_bench_arm(name)
         for size in BATCH_SIZES:
             calls = max(1, solves // size)
             poses, seeds = targets(arm, size * calls, np.random.default_rng(TARGET_SEED))
             chunks = [(poses[i : i + size], seeds[i : i + size]) for i in range(0, size * calls, size)]
-            rotations = (lambda block: block[:, :3, :3]) if kind == "pose" else (lambda block: None)
-            loop_best = batch_best = 0.0
+            runs = [("loop", loop_q), ("batch", batch_q)]
+            rates: dict[str, list[float]] = {"loop": [], "batch": []}
             same = True
             for _ in range(repeats):
-                gc.collect()
-                start = time.perf_counter()
-                looped = [
-                    arm.ik(pose[:3, 3], seed=seed, constraints=(), **target_arguments(arm, pose, kind))
-                    for block, block_seeds in chunks
-                    for pose, seed in zip(block, block_seeds, strict=True)
-                ]
-                loop_best = max(loop_best, size * calls / (time.perf_counter() - start))
-                gc.collect()
-                start = time.perf_counter()
-                batched = [
-                    arm.ik_batch(block[:, :3, 3], rotations(block), seeds=block_seeds, constraints=())
-                    for block, block_seeds in chunks
-                ]
-                batch_best = max(batch_best, size * calls / (time.perf_counter() - start))
-                q_batch = np.concatenate([result.q for result in batched])
-                same &= bool(np.allclose(q_batch, np.array([result.q for result in looped]), atol=1e-9))
+                answers = {}
+                for key, run in runs:
+                    gc.collect()
+                    start = time.perf_counter()
+                    answers[key] = run(arm, kind, chunks)
+                    rates[key].append(size * calls / (time.perf_counter() - start))
+                runs.reverse()  # the other goes first next time
+                same &= bool(np.allclose(answers["batch"], answers["loop"], atol=1e-9))
+            loop_best, batch_best = max(rates["loop"]), max(rates["batch"])
+            spread = max(1.0 - min(values) / max(values) for values in rates.values())
             print(
-                f"{name:<18} {kind:<9} {size:>6} {loop_best:>9.0f} {batch_best:>9.0f} {'yes' if same else 'no':>7}",
+                f"{name:<18} {kind:<9} {size:>6} {loop_best:>9.0f} {batch_best:>9.0f} {batch_best / loop_best:>10.3f}"
+                f" {spread:>7.1%} {'yes' if same else 'no':>7}",
                 flush=True,
             )
 

@@ -187,9 +187,9 @@ def _one_by_one(
     if rotations is not None and _shape(rotations) != (count, 3, 3):
         raise IKInputError("rotations", f"expected shape {(count, 3, 3)}, got {np.shape(rotations)}")
     seeds_shape = None if seeds is None else _shape(seeds)
-    if seeds_shape is not None and seeds_shape not in ((dof,), (count, dof)):
-        raise IKInputError("seeds", f"expected shape ({count}, {dof}) or ({dof},), got {seeds_shape}")
     one_seed = seeds_shape is None or seeds_shape == (dof,)
+    if not one_seed and seeds_shape != (count, dof):
+        raise IKInputError("seeds", f"expected shape ({count}, {dof}) or ({dof},), got {seeds_shape}")
     lower, upper, rest = model.lower, model.upper, model.rest
     q, position_error, rotation_error = np.empty((count, dof)), np.empty(count), np.empty(count)
     success, iterations = np.empty(count, dtype=bool), np.empty(count, dtype=int)
