@@ -228,28 +228,34 @@ def print_batch_sizes(repeats: int, solves: int) -> None:
 
 def print_closed_form(count: int) -> None:
     """The closed-form table: wx250s full poses through ``method="auto"`` (all 8 branches, the choice,
-    the FK check), and the branches alone, from the rest pose; the same targets through lm for scale."""
+    the FK check), and two parts every such solve contains: the branches alone, from the rest pose,
+    and the clearance check of the answer (one configuration, nothing remembered); the same targets
+    through lm for scale."""
     arm = load_bench_arm("wx250s")
     skeleton = arm.model.closed_form
     poses, _ = targets(arm, count, np.random.default_rng(TARGET_SEED))
+    clearance = arm.clearance
+    assert clearance is not None  # the bundled wx250s has collision pairs
+    answers = [arm.ik(pose[:3, 3], pose[:3, :3]).q[None] for pose in poses]
     print(f"\n## closed form, wx250s full pose, {count} targets from rest (µs; load average {load_average()})")
-    print(f"{'what':<24} {'solved':>8} {'median':>9} {'p99':>9}")
+    print(f"{'what':<32} {'solved':>8} {'median':>9} {'p99':>9}")
     rows = {
-        "auto (closed form)": lambda pose: arm.ik(pose[:3, 3], pose[:3, :3]),
-        "branches only": lambda pose: skeleton.branches(pose[:3, 3], pose[:3, :3], arm.rest),
-        "lm": lambda pose: arm.ik(pose[:3, 3], pose[:3, :3], method="lm"),
+        "auto (closed form)": lambda index, pose: arm.ik(pose[:3, 3], pose[:3, :3]),
+        "branches only": lambda index, pose: skeleton.branches(pose[:3, 3], pose[:3, :3], arm.rest),
+        "clearance of the answer": lambda index, pose: clearance.model.clearance(answers[index]),
+        "lm": lambda index, pose: arm.ik(pose[:3, 3], pose[:3, :3], method="lm"),
     }
     for name, call in rows.items():
         times, solved = [], 0
         row_poses = poses[:LM_SCALE_TARGETS] if name == "lm" else poses
-        for pose in row_poses:
+        for index, pose in enumerate(row_poses):
             start = time.perf_counter()
-            answer = call(pose)
+            answer = call(index, pose)
             times.append(time.perf_counter() - start)
             solved += bool(getattr(answer, "success", True))
         micro = np.array(times) * 1e6
         label, rate = f"{name} ({len(row_poses)})", solved / len(row_poses) * 100
-        print(f"{label:<24} {rate:>7.2f}% {np.median(micro):>9.1f} {np.percentile(micro, 99):>9.1f}")
+        print(f"{label:<32} {rate:>7.2f}% {np.median(micro):>9.1f} {np.percentile(micro, 99):>9.1f}")
     for start, seeds in (("rest", None), ("random", targets(arm, count, np.random.default_rng(TARGET_SEED))[1])):
         row = bench_batch(arm, "pose", poses, seeds)
         print(f"ik_batch, from {start}: {row['per_second']:,.0f} solves/s, {row['rate'] * 100:.2f}% solved")
