@@ -266,17 +266,20 @@ ORACLE_ROWS = (("wx250s", "pose"), ("openmanipulator_x", "pose"), ("openmanipula
 
 def print_oracle(count: int) -> None:
     """The closed forms as an oracle: on ``count`` reachable targets per row, the largest FK error of
-    any branch, and how often ``lm`` solves a target the closed form has a branch within the limits for."""
+    any branch, and how often ``lm`` solves a target the closed form has a branch within the limits for:
+    on the kinematics alone (the oracle: the closed form's branches know no collisions), and with the
+    arm's clearance (the targets are the tool poses of collision-free configurations), next to ``auto``."""
     from armd.ik.closed_form.choice import ranked
     from armd.ik.objective import Objective
     from armd.ik.target import make_target
 
     print(f"\n## closed form as an oracle, {count} reachable targets per row, from rest")
-    print(f"{'arm':<18} {'target':<9} {'branches':>9} {'max FK error':>13} {'in limits':>10} {'lm solved':>10}")
+    print(f"{'arm':<18} {'target':<9} {'branches':>9} {'max FK error':>13} {'in limits':>10} {'lm solved':>10} "
+          f"{'with clearance: lm':>19} {'auto':>6}")
     for name, kind in ORACLE_ROWS:
         arm = load_bench_arm(name)
         poses, _ = targets(arm, count, np.random.default_rng(TARGET_SEED))
-        branches, worst, exists, solved = 0, 0.0, 0, 0
+        branches, worst, exists, solved, solved_clear, auto_clear = 0, 0.0, 0, 0, 0, 0
         for pose in poses:
             target = make_target(pose[:3, 3], pose[:3, :3] if kind == "pose" else None)
             solutions = arm.model.closed_form.solutions(target, arm.rest.tolist())
@@ -288,8 +291,11 @@ def print_oracle(count: int) -> None:
             objective = Objective(arm.chain, target, arm.model.settings, arm.model.limits(0.0), arm.rest)
             if ranked(solutions, objective, arm.model.distance_weights):
                 exists += 1
-                solved += arm.ik(pose[:3, 3], target.rotation, method="lm").success
-        print(f"{name:<18} {kind:<9} {branches:>9} {worst:>13.2e} {exists:>10} {solved:>10}", flush=True)
+                solved += arm.ik(pose[:3, 3], target.rotation, method="lm", constraints=()).success
+                solved_clear += arm.ik(pose[:3, 3], target.rotation, method="lm").success
+                auto_clear += arm.ik(pose[:3, 3], target.rotation).success
+        print(f"{name:<18} {kind:<9} {branches:>9} {worst:>13.2e} {exists:>10} {solved:>10} {solved_clear:>19} "
+              f"{auto_clear:>6}", flush=True)
 
 
 def print_unreachable(names: list[str], count: int) -> None:
