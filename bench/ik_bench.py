@@ -244,28 +244,34 @@ def print_batch_sizes(repeats: int, solves: int) -> None:
 
 def print_closed_form(count: int) -> None:
     """The closed-form table: wx250s full poses through ``method="auto"`` (all 8 branches, the choice,
-    the FK check), and the branches alone, from the rest pose; the same targets through lm for scale."""
+    the FK check), and two parts every such solve contains: the branches alone, from the rest pose,
+    and the clearance check of the answer (one configuration, nothing remembered); the same targets
+    through lm for scale."""
     arm = load_bench_arm("wx250s")
     skeleton = arm.model.closed_form
     poses, _ = targets(arm, count, np.random.default_rng(TARGET_SEED))
+    clearance = arm.clearance
+    assert clearance is not None  # the bundled wx250s has collision pairs
+    answers = [arm.ik(pose[:3, 3], pose[:3, :3]).q[None] for pose in poses]
     print(f"\n## closed form, wx250s full pose, {count} targets from rest (µs; load average {load_average()})")
-    print(f"{'what':<24} {'solved':>8} {'median':>9} {'p99':>9}")
+    print(f"{'what':<32} {'solved':>8} {'median':>9} {'p99':>9}")
     rows = {
-        "auto (closed form)": lambda pose: arm.ik(pose[:3, 3], pose[:3, :3]),
-        "branches only": lambda pose: skeleton.branches(pose[:3, 3], pose[:3, :3], arm.rest),
-        "lm": lambda pose: arm.ik(pose[:3, 3], pose[:3, :3], method="lm"),
+        "auto (closed form)": lambda index, pose: arm.ik(pose[:3, 3], pose[:3, :3]),
+        "branches only": lambda index, pose: skeleton.branches(pose[:3, 3], pose[:3, :3], arm.rest),
+        "clearance of the answer": lambda index, pose: clearance.model.clearance(answers[index]),
+        "lm": lambda index, pose: arm.ik(pose[:3, 3], pose[:3, :3], method="lm"),
     }
     for name, call in rows.items():
         times, solved = [], 0
         row_poses = poses[:LM_SCALE_TARGETS] if name == "lm" else poses
-        for pose in row_poses:
+        for index, pose in enumerate(row_poses):
             start = time.perf_counter()
-            answer = call(pose)
+            answer = call(index, pose)
             times.append(time.perf_counter() - start)
             solved += bool(getattr(answer, "success", True))
         micro = np.array(times) * 1e6
         label, rate = f"{name} ({len(row_poses)})", solved / len(row_poses) * 100
-        print(f"{label:<24} {rate:>7.2f}% {np.median(micro):>9.1f} {np.percentile(micro, 99):>9.1f}")
+        print(f"{label:<32} {rate:>7.2f}% {np.median(micro):>9.1f} {np.percentile(micro, 99):>9.1f}")
     for start, seeds in (("rest", None), ("random", targets(arm, count, np.random.default_rng(TARGET_SEED))[1])):
         row = bench_batch(arm, "pose", poses, seeds)
         print(f"ik_batch, from {start}: {row['per_second']:,.0f} solves/s, {row['rate'] * 100:.2f}% solved")
@@ -276,17 +282,20 @@ ORACLE_ROWS = (("wx250s", "pose"), ("openmanipulator_x", "pose"), ("openmanipula
 
 def print_oracle(count: int) -> None:
     """The closed forms as an oracle: on ``count`` reachable targets per row, the largest FK error of
-    any branch, and how often ``lm`` solves a target the closed form has a branch within the limits for."""
+    any branch, and how often ``lm`` solves a target the closed form has a branch within the limits for:
+    on the kinematics alone (the oracle: the closed form's branches know no collisions), and with the
+    arm's clearance (the targets are the tool poses of collision-free configurations), next to ``auto``."""
     from armd.ik.closed_form.choice import ranked
     from armd.ik.objective import Objective
     from armd.ik.target import make_target
 
     print(f"\n## closed form as an oracle, {count} reachable targets per row, from rest")
-    print(f"{'arm':<18} {'target':<9} {'branches':>9} {'max FK error':>13} {'in limits':>10} {'lm solved':>10}")
+    print(f"{'arm':<18} {'target':<9} {'branches':>9} {'max FK error':>13} {'in limits':>10} {'lm solved':>10} "
+          f"{'with clearance: lm':>19} {'auto':>6}")
     for name, kind in ORACLE_ROWS:
         arm = load_bench_arm(name)
         poses, _ = targets(arm, count, np.random.default_rng(TARGET_SEED))
-        branches, worst, exists, solved = 0, 0.0, 0, 0
+        branches, worst, exists, solved, solved_clear, auto_clear = 0, 0.0, 0, 0, 0, 0
         for pose in poses:
             target = make_target(pose[:3, 3], pose[:3, :3] if kind == "pose" else None)
             solutions = arm.model.closed_form.solutions(target, arm.rest.tolist())
@@ -298,8 +307,11 @@ def print_oracle(count: int) -> None:
             objective = Objective(arm.chain, target, arm.model.settings, arm.model.limits(0.0), arm.rest)
             if ranked(solutions, objective, arm.model.distance_weights):
                 exists += 1
-                solved += arm.ik(pose[:3, 3], target.rotation, method="lm").success
-        print(f"{name:<18} {kind:<9} {branches:>9} {worst:>13.2e} {exists:>10} {solved:>10}", flush=True)
+                solved += arm.ik(pose[:3, 3], target.rotation, method="lm", constraints=()).success
+                solved_clear += arm.ik(pose[:3, 3], target.rotation, method="lm").success
+                auto_clear += arm.ik(pose[:3, 3], target.rotation).success
+        print(f"{name:<18} {kind:<9} {branches:>9} {worst:>13.2e} {exists:>10} {solved:>10} {solved_clear:>19} "
+              f"{auto_clear:>6}", flush=True)
 
 
 def print_unreachable(names: list[str], count: int) -> None:
