@@ -3,27 +3,23 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
 
 class Answer(NamedTuple):
-    """One target's answer as the solver found it (IKResult's fields but ``uncomfortable``): a batch row
-    stores its first five straight into BatchIKResult's arrays, where building an IKResult costs it more.
-    ``q`` may be the solver's own array (the seed, say): whoever keeps it copies it."""
+    """One target's answer as the solver found it: the fields a batch row keeps (BatchIKResult's, in its
+    order), stored straight into its arrays where building an IKResult costs a small batch more, and
+    ``outcome``, IKResult's other fields but ``uncomfortable`` (``method``, ``restarts``, ...). ``q`` may be
+    the solver's own array (the seed, say): whoever keeps it copies it."""
 
     q: np.ndarray
     success: bool
     position_error: float
     rotation_error: float
     iterations: int
-    restarts: int = 0
-    method: str = "lm"
-    timed_out: bool = False
-    plane_error: float = 0.0
-    reason: str | None = None
-    pair: tuple[str, str] | None = None
+    outcome: dict[str, Any]
 
 
 @dataclass(frozen=True)

@@ -396,7 +396,7 @@ def closed_form_answer(
         if met is None:
             return None
         if isinstance(met, Met):
-            return Answer(met.q, True, met.position_error, met.rotation_error, 0, method=CLOSED_FORM)
+            return Answer(met.q, True, met.position_error, met.rotation_error, 0, {"method": CLOSED_FORM})
     objective = _objective(model, target, settings, limits, start, constraints)
     branch = None
     if model.comfort is not None:
@@ -475,10 +475,10 @@ def _answer(
     reason, pair = (None, None) if best.converged else blocking(best.q, objective.constraints)
     if not best.converged and reason is None and best is not chosen and violated(chosen.q, objective.constraints):
         reason, pair = blocking(chosen.q, objective.constraints)  # moved out of contact, then far from it
-    return Answer(
-        best.q, bool(best.converged), float(best.position_error), float(best.rotation_error), iterations + spent,
-        restarts, method, timed_out, float(best.plane_error), reason, pair,
-    )  # fmt: skip
+    outcome = {"restarts": restarts, "method": method, "timed_out": timed_out, "plane_error": float(best.plane_error),
+               "reason": reason, "pair": pair}  # fmt: skip
+    errors = float(best.position_error), float(best.rotation_error)
+    return Answer(best.q, bool(best.converged), *errors, iterations + spent, outcome)
 
 
 def _result(model: KinematicModel, answer: Answer) -> IKResult:
@@ -491,7 +491,5 @@ def _result(model: KinematicModel, answer: Answer) -> IKResult:
         joints = zip(model.joint_names, q.tolist(), box.lower, box.upper, strict=True)
         slack = COMFORT_SLACK
         uncomfortable = tuple(name for name, x, low, high in joints if x < low - slack or x > high + slack)
-    return IKResult(
-        q.copy(), answer.success, answer.position_error, answer.rotation_error, answer.iterations, answer.restarts,
-        answer.method, answer.timed_out, uncomfortable, answer.plane_error, answer.reason, answer.pair,
-    )  # fmt: skip
+    return IKResult(q.copy(), answer.success, answer.position_error, answer.rotation_error, answer.iterations,
+                    uncomfortable=uncomfortable, **answer.outcome)  # fmt: skip
