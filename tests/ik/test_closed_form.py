@@ -141,7 +141,7 @@ def test_the_float_choice_answers_as_the_polishing_choice_does(options):
                 assert answer is None
                 kinds["none"] += 1
                 continue
-            assert answer is not None and answer.method == "closed_form" and answer.success
+            assert answer is not None and answer.outcome["method"] == "closed_form" and answer.success
             assert np.array_equal(answer.q, reference.q)
             assert answer.position_error == reference.position_error
             assert answer.rotation_error == reference.rotation_error
