@@ -6,13 +6,14 @@ over the batch (``armd.ik.closed_form.spherical_batch``: the same branches, the 
 comfortable ranges first and the constraints checked batched) from VECTORISED_ROWS rows on (below,
 its fixed cost exceeds the solves'); the rows it leaves (out of reach, no branch that qualifies, a
 branch that needs the polish, a wrist singularity) and every row on other arms or target kinds go
-through ``solve`` one by one, so a batch is never slower than the same solves in a loop, and gives
-the same answers.
+one by one through ``solve``'s own work (``armd.ik.solve.solve_answer``, the method and settings
+checked once per batch), their fields stored straight into the batch's arrays where a loop of
+``solve`` builds an IKResult per row: the same answers, and a batch is no slower than the loop.
 ``method="lm"`` instead runs LM vectorised over the batch (``armd.ik.batch_lm``: the rows are LM's
 first solutions, without the slide to the nearest), for large workspace maps. Targets are positions
 only (``rotations=None``) or full poses. A plane (the call's ``plane`` or the config's ``ik.plane``)
 or ``prefer="known"`` changes each row's task or reference in ways neither vectorised path models,
-so then every row goes through ``solve`` with them, whatever the method.
+so then every row goes one by one with them, whatever the method.
 """
 
 from __future__ import annotations
