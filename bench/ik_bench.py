@@ -32,6 +32,7 @@ import os
 import platform
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -186,31 +187,28 @@ BATCH_SIZE_ROWS = (("wx250s", "pose"), ("wx250s", "position"), ("openmanipulator
 BATCH_SIZES = (1, 2, 8, 16, 100, 1000)
 
 
-Chunks = list[tuple[np.ndarray, np.ndarray]]  # (tool poses (N, 4, 4), seeds (N, dof)) per call
+Run = Callable[[Arm, str, np.ndarray, np.ndarray], "list[np.ndarray] | np.ndarray"]  # the targets' q, timed
 
 
-def loop_q(arm: Arm, kind: str, chunks: Chunks) -> np.ndarray:
-    """Every chunk's targets through ``ik``, one call per target: the answers' q."""
-    return np.array([
+def loop_q(arm: Arm, kind: str, poses: np.ndarray, seeds: np.ndarray) -> list[np.ndarray]:
+    """The targets through ``ik``, one call each: the answers' q (a list: its array is made after the clock)."""
+    return [
         arm.ik(pose[:3, 3], seed=seed, constraints=(), **target_arguments(arm, pose, kind)).q
-        for block, block_seeds in chunks
-        for pose, seed in zip(block, block_seeds, strict=True)
-    ])  # fmt: skip
+        for pose, seed in zip(poses, seeds, strict=True)
+    ]
 
 
-def batch_q(arm: Arm, kind: str, chunks: Chunks) -> np.ndarray:
-    """Every chunk through ``ik_batch``, one call per chunk: the answers' q."""
-    return np.concatenate([
-        arm.ik_batch(block[:, :3, 3], block[:, :3, :3] if kind == "pose" else None, seeds=block_seeds, constraints=()).q
-        for block, block_seeds in chunks
-    ])  # fmt: skip
+def batch_q(arm: Arm, kind: str, poses: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+    """The targets through one ``ik_batch`` call: the answers' q (N, dof)."""
+    return arm.ik_batch(poses[:, :3, 3], poses[:, :3, :3] if kind == "pose" else None, seeds=seeds, constraints=()).q
 
 
 def print_batch_sizes(repeats: int, solves: int) -> None:
     """``ik_batch`` against ``ik`` in a loop on the same targets from random seeds, at each of BATCH_SIZES:
-    solves per second of each (the best of ``repeats`` runs of at least ``solves`` solves, the two taking
-    turns to go first), their ratio, and the noise: the larger spread of either's runs, (best − worst) / best.
-    The kinematics alone (no clearance), so that the rows time the batch's own work and stay short."""
+    solves per second of each (the best of ``repeats`` runs over at least ``solves`` targets), their ratio,
+    and the noise: the larger spread of either's runs, (best − worst) / best. The two take turns on each
+    chunk of N targets, which goes first alternating, so that a change of load weighs on both alike. The
+    kinematics alone (no clearance), so that the rows time the batch's own work and stay short."""
     print(f"\n## ik_batch against ik in a loop (method auto, random seeds, no clearance), solves/s, best of {repeats}"
           f" (load average {load_average()})")  # fmt: skip
     print(f"{'arm':<18} {'target':<9} {'N':>6} {'ik loop':>9} {'ik_batch':>9} {'batch/loop':>10} {'spread':>7}"
@@ -221,18 +219,22 @@ def print_batch_sizes(repeats: int, solves: int) -> None:
             calls = max(1, solves // size)
             poses, seeds = targets(arm, size * calls, np.random.default_rng(TARGET_SEED))
             chunks = [(poses[i : i + size], seeds[i : i + size]) for i in range(0, size * calls, size)]
-            runs = [("loop", loop_q), ("batch", batch_q)]
+            runs: list[tuple[str, Run]] = [("loop", loop_q), ("batch", batch_q)]
             rates: dict[str, list[float]] = {"loop": [], "batch": []}
             same = True
             for _ in range(repeats):
-                answers = {}
-                for key, run in runs:
-                    gc.collect()
-                    start = time.perf_counter()
-                    answers[key] = run(arm, kind, chunks)
-                    rates[key].append(size * calls / (time.perf_counter() - start))
-                runs.reverse()  # the other goes first next time
-                same &= bool(np.allclose(answers["batch"], answers["loop"], atol=1e-9))
+                spent = {"loop": 0.0, "batch": 0.0}
+                gc.collect()
+                for block, block_seeds in chunks:
+                    answers: dict[str, list[np.ndarray] | np.ndarray] = {}
+                    for key, run in runs:
+                        start = time.perf_counter()
+                        answers[key] = run(arm, kind, block, block_seeds)
+                        spent[key] += time.perf_counter() - start
+                    runs.reverse()  # the other goes first next time
+                    same &= bool(np.allclose(answers["batch"], answers["loop"], atol=1e-9))
+                for key, seconds in spent.items():
+                    rates[key].append(size * calls / seconds)
             loop_best, batch_best = max(rates["loop"]), max(rates["batch"])
             spread = max(1.0 - min(values) / max(values) for values in rates.values())
             print(
