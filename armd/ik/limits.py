@@ -34,6 +34,12 @@ class JointLimits:
         self.band_lower = lower + margin
         self.band_upper = upper - margin
 
+    def holding(self, q: np.ndarray, held: np.ndarray) -> JointLimits:
+        """These limits with the ``held`` joints pinned at their value in q (lower = upper): a solve
+        that must not move them. A pinned range leaves no room for a margin band, so it has none."""
+        lower, upper = np.where(held, q, self.lower), np.where(held, q, self.upper)
+        return JointLimits(lower, upper, self.wraps, 0.0)
+
     def project(self, q: np.ndarray) -> np.ndarray:
         """q brought into the limits (the hard constraint): clipped, or wrapped by a turn.
 

@@ -30,7 +30,8 @@ retraction:
 It ends when the projected gradient ‖g‖ falls under GRADIENT_TOLERANCE, or a step gains under
 GAIN_TOLERANCE: a local optimum of the distance on the task's solutions, within the limits and
 the constraints. The distance has several, and where a slide starts decides which one it reaches:
-``nearest_from_two_starts`` slides from the approach's solution and from LM's, and keeps the nearer.
+``nearest_from_starts`` slides from the approach's solution, from LM's and from LM's with the
+heavily weighted joints held at q_ref, and keeps the nearest end.
 
 Constraints (the hook for clearance and the like): any object with ``value(q) -> float``
 (satisfied when ≥ 0, e.g. a clearance minus its margin) and ``gradient(q) -> (dof,)``. A
@@ -62,8 +63,10 @@ MAX_STEPS = 40  # tangent steps at most (a few usually suffice: each goes to the
 MAX_STEP = 0.5  # [rad or m] the largest joint move of a tangent step tried first; the curvature is felt beyond it
 ACTIVE_BAND = 1e-3  # a constraint below this value steers the tangent step
 CURVATURE_FLOOR = 1e-2  # a curvature along the tangent step under this (flat solutions: 1) leaves the step as it is
-SAME_OPTIMUM = 0.1  # [rad] a second slide this near the first's end is heading for the same optimum
+SAME_OPTIMUM = 0.1  # [rad] a later slide this near an earlier one's start or end is heading for the same optimum
 SECOND_START_ITERATIONS = 8  # LM's iterations for the second start at most: 4-7 from a seed 0.5 rad from a solution
+HELD_START_ITERATIONS = 12  # and for the held start (3-6 when it converges; a stall ends a hopeless one at 5-8),
+HELD_SHARE = 0.5  # tried where the held joints carry over this share of the best end's squared distance
 APPROACH_ITERATIONS = 12  # Gauss–Newton steps ``approach`` may take from q_ref to the task: it converges
 APPROACH_HALVINGS = 2  # in a few near the seed; a step shortened more often than this means it is not near
 APPROACH_PROGRESS = 0.5  # a step toward q_ref leaving more than this fraction of the task cost is not converging
@@ -311,7 +314,7 @@ def nearest(
     solution: Evaluation,
     weights: np.ndarray,
     constraints: Sequence[Inequality] = (),
-    rival: np.ndarray | None = None,
+    rivals: Sequence[np.ndarray] = (),
 ) -> Evaluation:
     """The solution nearest q_ref (distance weighted by ``weights``) reached from ``solution``
     (converged) along the task's solutions (``solution`` itself when no step helps).
@@ -321,10 +324,10 @@ def nearest(
     one whose end violates one is redone with them held at every step.
     """
     if constraints:
-        free = _slide(objective, solution, weights, (), rival)
+        free = _slide(objective, solution, weights, (), rivals)
         if feasible(free.q, constraints):
             return free
-    return _slide(objective, solution, weights, constraints, rival)
+    return _slide(objective, solution, weights, constraints, rivals)
 
 
 def _slide(
@@ -332,16 +335,16 @@ def _slide(
     solution: Evaluation,
     weights: np.ndarray,
     constraints: Sequence[Inequality],
-    rival: np.ndarray | None = None,
+    rivals: Sequence[np.ndarray] = (),
 ) -> Evaluation:
     """``nearest``'s slide, with the constraints held at every step; it gives up on coming within
-    SAME_OPTIMUM of ``rival`` (a local optimum already found: this slide is heading for it too)."""
+    SAME_OPTIMUM of any of ``rivals`` (where an earlier slide passed: it is heading for that one's optimum)."""
     scale = np.sqrt(weights)
     current = unwrapped(objective, solution, scale)
     current = _settle(objective, current, scale)
     distance = weighted_distance(current.q, objective.q_ref, weights)
     for _ in range(MAX_STEPS):
-        if rival is not None and weighted_distance(current.q, rival, weights) < SAME_OPTIMUM:
+        if any(weighted_distance(current.q, rival, weights) < SAME_OPTIMUM for rival in rivals):
             break
         tangent = tangent_step(objective, current, scale, constraints)
         if float(np.linalg.norm(scale * tangent.step)) <= GRADIENT_TOLERANCE:
@@ -370,26 +373,62 @@ def _slide(
     return _settle(objective, current, scale)
 
 
-def nearest_from_two_starts(
+def nearest_from_starts(
     objective: Objective, solution: Evaluation, weights: np.ndarray, constraints: Sequence[Inequality] = ()
 ) -> Evaluation:
-    """The nearer to q_ref of two slides' ends (``nearest``): from ``solution`` (the approach's), and
-    from LM's first solution from q_ref, if it converges within SECOND_START_ITERATIONS.
+    """The nearest to q_ref of the slides' ends (``nearest``) from ``solution`` (the approach's or
+    the restarts'), from ``lm_start``'s and from ``held_start``'s, where they converge.
 
-    The distance has several local optima along the solutions, and where the approach lands decides
-    which one a slide reaches; LM's damped, regularised steps from q_ref often land in the basin of
-    a nearer one. An end that misses the task or a constraint does not count.
+    The distance has several local optima along the solutions, and where a start lands decides which
+    one a slide reaches. A slide that comes within SAME_OPTIMUM of where an earlier one started or
+    ended gives up (it follows that one). An end that misses the task or a constraint does not count.
     """
-    first = nearest(objective, solution, weights, constraints)
-    deadline = time.perf_counter() + objective.settings.time_limit
+    best = nearest(objective, solution, weights, constraints)
+    passed = [solution.q, best.q]
+    for start_from in (lm_start, held_start):
+        start = start_from(objective, weights, best)
+        if start is None:
+            continue
+        end = nearest(objective, start, weights, constraints, rivals=passed)
+        passed += [start.q, end.q]
+        if _counts(end, constraints) and (
+            not _counts(best, constraints)
+            or weighted_distance(end.q, objective.q_ref, weights) < weighted_distance(best.q, objective.q_ref, weights)
+        ):
+            best = end
+    return best
+
+
+def _counts(end: Evaluation, constraints: Sequence[Inequality]) -> bool:
+    """Whether a slide's end is an answer: the task met and every constraint held."""
+    return end.converged and feasible(end.q, constraints)
+
+
+def lm_start(objective: Objective, weights: np.ndarray, best: Evaluation) -> Evaluation | None:
+    """LM's first solution from q_ref (at most SECOND_START_ITERATIONS), or None: its damped,
+    regularised steps often land in the basin of a nearer optimum than the approach's."""
     iterations = min(objective.settings.max_iterations, SECOND_START_ITERATIONS)
+    deadline = time.perf_counter() + objective.settings.time_limit
     start = solve_lm(objective, objective.q_ref, iterations, deadline).evaluation
-    if not start.converged:
-        return first
-    second = nearest(objective, start, weights, constraints, rival=first.q)
-    if not (second.converged and feasible(second.q, constraints)):
-        return first
-    if not (first.converged and feasible(first.q, constraints)):
-        return second
+    return start if start.converged else None
+
+
+def held_start(objective: Objective, weights: np.ndarray, best: Evaluation) -> Evaluation | None:
+    """LM's first solution from q_ref with the joints the distance weighs above the least (the rolls)
+    held at q_ref (at most HELD_START_ITERATIONS), or None.
+
+    Such a solution lies in the basin of an optimum that moves them little, which starts moving
+    every joint alike often miss. It is a bet worth its cost only where they carry over HELD_SHARE
+    of ``best``'s squared distance, and possible only where the other joints are as many as the
+    task's rows.
+    """
     q_ref = objective.q_ref
-    return second if weighted_distance(second.q, q_ref, weights) < weighted_distance(first.q, q_ref, weights) else first
+    heavy = weights > np.min(weights)
+    offset = best.q - q_ref
+    squares = weights * offset * offset
+    if np.count_nonzero(~heavy) < best.residual.size or squares[heavy].sum() <= HELD_SHARE * squares.sum():
+        return None
+    held = objective.within(objective.limits.holding(q_ref, heavy))
+    iterations = min(objective.settings.max_iterations, HELD_START_ITERATIONS)
+    start = solve_lm(held, q_ref, iterations, time.perf_counter() + objective.settings.time_limit).evaluation
+    return objective.evaluate(start.q) if start.converged else None

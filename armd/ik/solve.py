@@ -43,7 +43,7 @@ from armd.ik.least_squares import import_least_squares, solve_scipy
 from armd.ik.limits import JointLimits
 from armd.ik.lm import solve_lm
 from armd.ik.model import KinematicModel
-from armd.ik.nearest import Inequality, approach, feasible, nearest, nearest_from_two_starts
+from armd.ik.nearest import Inequality, approach, feasible, nearest, nearest_from_starts
 from armd.ik.objective import Attempt, Evaluation, Objective
 from armd.ik.plane import plane_task
 from armd.ik.priority import prioritise
@@ -290,7 +290,7 @@ def solve(
     if method == AUTO and reachable:
         found, spent = approach(objective, np.sqrt(model.distance_weights))
         if found is not None:
-            found = nearest_from_two_starts(objective, found, model.distance_weights, constraints)
+            found = nearest_from_starts(objective, found, model.distance_weights, constraints)
             if found.converged and feasible(found.q, constraints):  # else lm and its restarts decide
                 return _answer(model, objective, constraints, found, spent, 0, GAUSS_NEWTON, False)
     auto = method == AUTO
@@ -310,7 +310,8 @@ def solve(
     outcome = run_attempts(objective, starts, local, budget, agreeing=agreeing)
     best = outcome.best
     if best.converged:
-        best = nearest(objective, best, model.distance_weights, constraints)
+        slide = nearest_from_starts if auto else nearest  # a method asked for by name slides from its own answer
+        best = slide(objective, best, model.distance_weights, constraints)
     restarts_made = outcome.attempts - 1
     return _answer(
         model, objective, constraints, best, outcome.iterations, restarts_made, method, outcome.timed_out, outcome.ends

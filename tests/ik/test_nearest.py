@@ -12,7 +12,7 @@ import pytest
 from armd import Arm, load_arm
 from armd.ik import IKInputError, solve
 from armd.ik.nearest import approach, nearest, tangent_step
-from armd.ik.objective import Objective
+from armd.ik.objective import Evaluation, Objective
 from armd.ik.target import make_target
 from tests.support.chains import without_comfort
 from tests.support.kinematic import without_collisions
@@ -84,6 +84,8 @@ PANDA_SEED_SPREAD = 0.5  # [rad] the seeds' noise around the target's configurat
 PANDA_DRAWN = 300  # targets drawn in the bench's way (its generator seed 2024), of which these
 PANDA_OTHER_FAMILY = (114, 144, 211, 291)  # went to another solution family than SLSQP's from the same seed
 PANDA_NEARER_FROM_LM = (17, 34, 76)  # and these reach a nearer one from LM's first solution than from the approach's
+PANDA_BENCH_DRAWN = 2000  # the bench's own count: of its targets, these
+PANDA_UNTWISTED = (871, 902, 1014, 1088, 1781)  # reach SLSQP's optimum only from a start with the roll held
 
 
 @cache
@@ -103,20 +105,24 @@ def panda_targets(drawn: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 @pytest.mark.parametrize(
-    "indices",
+    ("drawn", "indices"),
     [
         # Gauss–Newton's minimum-norm steps from the seed drifted into another family of solutions
         # (weighted distances 2.5, 2.2, 2.7 and 2.9 against SLSQP's 0.9, 1.3, 1.3 and 2.1); SLSQP's step,
         # nearest q_ref among those meeting the linearised task, keeps to the seed's.
-        PANDA_OTHER_FAMILY,
+        (PANDA_DRAWN, PANDA_OTHER_FAMILY),
         # The approach landed in the basin of a farther local optimum of the distance along the
         # solutions; the slide from LM's first solution reaches SLSQP's.
-        PANDA_NEARER_FROM_LM,
+        (PANDA_DRAWN, PANDA_NEARER_FROM_LM),
+        # The approach's and LM's solutions both twisted panda_joint3 (a roll: weight 100) by 0.3 to
+        # 1 rad, into the basins of optima 1.3 to 7.5 rad farther than SLSQP's, which leaves it within
+        # 0.02 rad of the seed; LM's solution with the roll held at the seed lies in that one's basin.
+        (PANDA_BENCH_DRAWN, PANDA_UNTWISTED),
     ],
 )
-def test_a_panda_pose_from_a_nearby_seed_is_as_near_as_slsqp_s(indices):
+def test_a_panda_pose_from_a_nearby_seed_is_as_near_as_slsqp_s(drawn, indices):
     arm = panda()
-    poses, seeds = panda_targets(PANDA_DRAWN)
+    poses, seeds = panda_targets(drawn)
     for index in indices:
         pose, seed = poses[index], seeds[index]
         reference = slsqp_nearest(arm, pose, "pose", seed)
@@ -149,18 +155,33 @@ def test_a_wx250s_position_reaches_the_nearer_optimum_lm_s_solution_leads_to(pos
 GRADIENT_AT_THE_END = 1e-6  # [rad] the projected gradient's norm (scaled) where the slide ends: a local optimum
 
 
-def slide_from_the_approach(arm: Arm, pose: np.ndarray, kind: str, seed: np.ndarray) -> float:
-    """The projected gradient's norm where ``nearest`` ends, slid from the approach's solution from ``seed``."""
+def objective_for(arm: Arm, pose: np.ndarray, kind: str, seed: np.ndarray) -> Objective:
+    """The solve's objective for ``pose`` as a target of ``kind`` from ``seed`` (q_ref)."""
     model = arm.model
     settings = model.settings
     target = make_target(pose[:3, 3], pose[:3, :3] if kind == "pose" else None, None)
-    objective = Objective(model.chain, target, settings, model.limits(settings.limit_margin), seed)
-    scale = np.sqrt(model.distance_weights)
-    found, _ = approach(objective, scale)
+    return Objective(model.chain, target, settings, model.limits(settings.limit_margin), seed)
+
+
+def end_of_the_approach_slide(arm: Arm, objective: Objective) -> Evaluation:
+    """Where ``nearest`` ends, slid from the approach's solution (the first of the solve's starts)."""
+    found, _ = approach(objective, np.sqrt(arm.model.distance_weights))
     assert found is not None
-    end = nearest(objective, found, model.distance_weights)
+    end = nearest(objective, found, arm.model.distance_weights)
     assert end.converged
+    return end
+
+
+def projected_gradient(arm: Arm, objective: Objective, end: Evaluation) -> float:
+    """The projected gradient's norm (scaled) at ``end``: zero at a local optimum of the distance."""
+    scale = np.sqrt(arm.model.distance_weights)
     return float(np.linalg.norm(scale * tangent_step(objective, end, scale).step))
+
+
+def slide_from_the_approach(arm: Arm, pose: np.ndarray, kind: str, seed: np.ndarray) -> float:
+    """The projected gradient's norm where ``nearest`` ends, slid from the approach's solution from ``seed``."""
+    objective = objective_for(arm, pose, kind, seed)
+    return projected_gradient(arm, objective, end_of_the_approach_slide(arm, objective))
 
 
 @pytest.mark.parametrize(
@@ -208,10 +229,13 @@ WAIST_ON_ITS_LIMIT = (
 
 @pytest.mark.parametrize(("position", "seed"), WAIST_ON_ITS_LIMIT)
 def test_a_wrapping_joint_on_its_limit_is_held_while_sliding_to_the_nearest(position, seed):
-    arm = wx250s()
-    ours, slsqps = wx250s_distances(position, np.array(seed))
-    assert arm.ik(position, seed=np.array(seed)).q[0] <= arm.lower[0] + 1e-3  # on its limit, as SLSQP's
-    assert ours <= slsqps + SLACK
+    """The slide from the approach's solution (the solve's other starts may find a nearer optimum elsewhere)."""
+    arm, pose = wx250s(), position_pose(position)
+    end = end_of_the_approach_slide(arm, objective_for(arm, pose, "position", np.array(seed)))
+    reference = slsqp_nearest(arm, pose, "position", np.array(seed))
+    assert reference is not None
+    assert end.q[0] <= arm.lower[0] + 1e-3  # on its limit, as SLSQP's
+    assert weighted_distance(arm, end.q, np.array(seed)) <= weighted_distance(arm, reference, np.array(seed)) + SLACK
 
 
 class KeepWaistBelow:
