@@ -373,11 +373,23 @@ def _slide(
     return _settle(objective, current, scale)
 
 
+class StartFrom(Protocol):
+    """A start for another slide (``lm_start``, ``held_start``): a converged solution, or None."""
+
+    def __call__(self, objective: Objective, weights: np.ndarray, best: Evaluation) -> Evaluation | None:
+        """A solution of ``objective``'s task (``best``: the nearest end so far), or None."""
+        ...
+
+
 def nearest_from_starts(
-    objective: Objective, solution: Evaluation, weights: np.ndarray, constraints: Sequence[Inequality] = ()
+    objective: Objective,
+    solution: Evaluation,
+    weights: np.ndarray,
+    constraints: Sequence[Inequality] = (),
+    starts: Sequence[StartFrom] | None = None,
 ) -> Evaluation:
     """The nearest to q_ref of the slides' ends (``nearest``) from ``solution`` (the approach's or
-    the restarts'), from ``lm_start``'s and from ``held_start``'s, where they converge.
+    the restarts') and from each of ``starts`` that converges (default ``lm_start``, ``held_start``).
 
     The distance has several local optima along the solutions, and where a start lands decides which
     one a slide reaches. A slide that comes within SAME_OPTIMUM of where an earlier one started or
@@ -385,7 +397,7 @@ def nearest_from_starts(
     """
     best = nearest(objective, solution, weights, constraints)
     passed = [solution.q, best.q]
-    for start_from in (lm_start, held_start):
+    for start_from in (lm_start, held_start) if starts is None else starts:
         start = start_from(objective, weights, best)
         if start is None:
             continue

@@ -43,7 +43,7 @@ from armd.ik.least_squares import import_least_squares, solve_scipy
 from armd.ik.limits import JointLimits
 from armd.ik.lm import solve_lm
 from armd.ik.model import KinematicModel
-from armd.ik.nearest import Inequality, approach, feasible, nearest, nearest_from_starts
+from armd.ik.nearest import Inequality, approach, feasible, held_start, nearest, nearest_from_starts
 from armd.ik.objective import Attempt, Evaluation, Objective
 from armd.ik.plane import plane_task
 from armd.ik.priority import prioritise
@@ -310,8 +310,10 @@ def solve(
     outcome = run_attempts(objective, starts, local, budget, agreeing=agreeing)
     best = outcome.best
     if best.converged:
-        slide = nearest_from_starts if auto else nearest  # a method asked for by name slides from its own answer
-        best = slide(objective, best, model.distance_weights, constraints)
+        if auto:  # the first attempt was LM's from q_ref: ``lm_start``'s, run to the end
+            best = nearest_from_starts(objective, best, model.distance_weights, constraints, (held_start,))
+        else:  # a method asked for by name slides from its own answer
+            best = nearest(objective, best, model.distance_weights, constraints)
     restarts_made = outcome.attempts - 1
     return _answer(
         model, objective, constraints, best, outcome.iterations, restarts_made, method, outcome.timed_out, outcome.ends
