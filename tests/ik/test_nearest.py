@@ -11,7 +11,7 @@ import pytest
 
 from armd import Arm, load_arm
 from armd.ik import IKInputError, solve
-from armd.ik.nearest import approach, nearest, tangent_step
+from armd.ik.nearest import approach, held_start, nearest, tangent_step
 from armd.ik.objective import Evaluation, Objective
 from armd.ik.target import make_target
 from tests.support.chains import without_comfort
@@ -129,6 +129,37 @@ def test_a_panda_pose_from_a_nearby_seed_is_as_near_as_slsqp_s(drawn, indices):
         result = arm.ik(pose[:3, 3], pose[:3, :3], seed=seed, constraints=())
         assert result.success and reference is not None
         assert weighted_distance(arm, result.q, seed) <= weighted_distance(arm, reference, seed) + SLACK
+
+
+# Of the bench's Panda targets, these the approach does not meet (LM's restarts decide); the slide
+# from their solution ends where SLSQP's does, 3.3 to 4.6 rad from the seed, and the one from LM's
+# solution with the roll held at the seed 0.7 to 1.8 rad nearer.
+PANDA_AFTER_RESTARTS = (123, 417, 978)
+
+
+def test_after_the_restarts_a_panda_pose_slides_from_the_held_start_too():
+    arm = panda()
+    poses, seeds = panda_targets(PANDA_BENCH_DRAWN)
+    for index in PANDA_AFTER_RESTARTS:
+        pose, seed = poses[index], seeds[index]
+        reference = slsqp_nearest(arm, pose, "pose", seed)
+        result = arm.ik(pose[:3, 3], pose[:3, :3], seed=seed, constraints=())
+        assert result.success and reference is not None and result.method == "lm"
+        assert weighted_distance(arm, result.q, seed) < weighted_distance(arm, reference, seed) - SLACK
+
+
+def test_the_held_start_leaves_the_rolls_at_the_seed():
+    """On a target whose approach twisted panda_joint3 by 1 rad, the held start meets it with the roll untouched."""
+    arm = panda()
+    poses, seeds = panda_targets(PANDA_BENCH_DRAWN)
+    pose, seed = poses[PANDA_UNTWISTED[0]], seeds[PANDA_UNTWISTED[0]]
+    objective = objective_for(arm, pose, "pose", seed)
+    twisted = end_of_the_approach_slide(arm, objective)
+    start = held_start(objective, arm.model.distance_weights, twisted)
+    rolls = arm.model.distance_weights > 1.0
+    assert abs(twisted.q[rolls] - seed[rolls]).max() > 0.5
+    assert start is not None and start.converged
+    assert np.array_equal(start.q[rolls], seed[rolls])
 
 
 # Targets of bench/ik_bench.py's nearest table (wx250s, position; 400 drawn) whose approach lands in
