@@ -104,6 +104,17 @@ def panda_targets(drawn: int) -> tuple[np.ndarray, np.ndarray]:
     return arm.fk(q), seeds
 
 
+def panda_distances(poses: np.ndarray, seeds: np.ndarray, index: int) -> tuple[str, float, float]:
+    """armd's method and the weighted distances from the seed of its answer and of SLSQP's local
+    optimum, for one of ``panda_targets``' full poses."""
+    arm = panda()
+    pose, seed = poses[index], seeds[index]
+    reference = slsqp_nearest(arm, pose, "pose", seed)
+    result = arm.ik(pose[:3, 3], pose[:3, :3], seed=seed, constraints=())
+    assert result.success and reference is not None
+    return result.method, weighted_distance(arm, result.q, seed), weighted_distance(arm, reference, seed)
+
+
 @pytest.mark.parametrize(
     ("drawn", "indices"),
     [
@@ -121,14 +132,10 @@ def panda_targets(drawn: int) -> tuple[np.ndarray, np.ndarray]:
     ],
 )
 def test_a_panda_pose_from_a_nearby_seed_is_as_near_as_slsqp_s(drawn, indices):
-    arm = panda()
     poses, seeds = panda_targets(drawn)
     for index in indices:
-        pose, seed = poses[index], seeds[index]
-        reference = slsqp_nearest(arm, pose, "pose", seed)
-        result = arm.ik(pose[:3, 3], pose[:3, :3], seed=seed, constraints=())
-        assert result.success and reference is not None
-        assert weighted_distance(arm, result.q, seed) <= weighted_distance(arm, reference, seed) + SLACK
+        _, ours, slsqps = panda_distances(poses, seeds, index)
+        assert ours <= slsqps + SLACK
 
 
 # Of the bench's Panda targets, these the approach does not meet (LM's restarts decide); the slide
@@ -138,14 +145,10 @@ PANDA_AFTER_RESTARTS = (123, 417, 978)
 
 
 def test_after_the_restarts_a_panda_pose_slides_from_the_held_start_too():
-    arm = panda()
     poses, seeds = panda_targets(PANDA_BENCH_DRAWN)
     for index in PANDA_AFTER_RESTARTS:
-        pose, seed = poses[index], seeds[index]
-        reference = slsqp_nearest(arm, pose, "pose", seed)
-        result = arm.ik(pose[:3, 3], pose[:3, :3], seed=seed, constraints=())
-        assert result.success and reference is not None and result.method == "lm"
-        assert weighted_distance(arm, result.q, seed) < weighted_distance(arm, reference, seed) - SLACK
+        method, ours, slsqps = panda_distances(poses, seeds, index)
+        assert method == "lm" and ours < slsqps - SLACK
 
 
 def test_the_held_start_leaves_the_rolls_at_the_seed():
