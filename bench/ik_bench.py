@@ -32,7 +32,7 @@ import os
 import platform
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -316,15 +316,16 @@ def print_oracle(count: int) -> None:
               f"{auto_clear:>6}", flush=True)
 
 
-def print_unreachable(names: list[str], count: int) -> None:
-    """Positions 5 % to 100 % beyond each arm's reach bound, in random directions, from rest: time per
-    solve [ms] and restarts, then the full search for the closest-approach check: 50 restarts from the
-    named and random starts alone (no pooled starts, no early end on agreeing attempts)."""
+def print_unreachable(names: list[str], count: int, kinds: Sequence[str] = ("position", "pose")) -> None:
+    """Positions 5 % to 100 % beyond each arm's reach bound, in random directions, from rest, alone or
+    with the tool rotation of a random configuration (``pose``): time per solve [ms], then the full
+    search for the closest-approach check: 50 restarts from the named and random starts alone (no pooled
+    starts, no early end on agreeing attempts); "within 1 mm" compares the position errors."""
     import armd.ik.model as model_module
 
-    print(f"\n## out of reach: {count} positions per arm beyond its reach bound, from rest (ms; cpu: process time)")
+    print(f"\n## out of reach: {count} targets per arm beyond its reach bound, from rest (ms; cpu: process time)")
     print(
-        f"{'arm':<18} {'restarts':<8} {'median':>8} {'p99':>8} {'cpu med':>8} {'cpu p99':>8} "
+        f"{'arm':<18} {'target':<9} {'restarts':<8} {'median':>8} {'p99':>8} {'cpu med':>8} {'cpu p99':>8} "
         f"{'within 1 mm of 50 restarts':>27}"
     )
     names_of = ("UNREACHABLE_RESTARTS", "UNREACHABLE_AGREEING", "POOLED_STARTS")
@@ -335,28 +336,30 @@ def print_unreachable(names: list[str], count: int) -> None:
         directions = rng.normal(size=(count, 3))
         directions /= np.linalg.norm(directions, axis=1)[:, None]
         points = arm.model.base_point + directions * arm.model.reach * rng.uniform(1.05, 2.0, size=(count, 1))
-        rows = {}
-        for values in (early, (arm.model.settings.restarts, 0, 0)):  # early, then the full search
-            for constant, value in zip(names_of, values, strict=True):
+        rotations = arm.fk(rng.uniform(arm.lower, arm.upper, size=(count, arm.dof)))[:, :3, :3]
+        for kind in kinds:
+            rows = {}
+            for values in (early, (arm.model.settings.restarts, 0, 0)):  # early, then the full search
+                for constant, value in zip(names_of, values, strict=True):
+                    setattr(model_module, constant, value)
+                times, cpu, errors = [], [], []
+                for point, rotation in zip(points, rotations, strict=True):
+                    start, start_cpu = time.perf_counter(), time.process_time()
+                    errors.append(arm.ik(point, rotation if kind == "pose" else None).position_error)
+                    times.append(time.perf_counter() - start)
+                    cpu.append(time.process_time() - start_cpu)
+                rows[values[0]] = (np.array(times) * MS, np.array(cpu) * MS, np.array(errors))
+            for constant, value in zip(names_of, early, strict=True):
                 setattr(model_module, constant, value)
-            times, cpu, errors = [], [], []
-            for point in points:
-                start, start_cpu = time.perf_counter(), time.process_time()
-                errors.append(arm.ik(point).position_error)
-                times.append(time.perf_counter() - start)
-                cpu.append(time.process_time() - start_cpu)
-            rows[values[0]] = (np.array(times) * MS, np.array(cpu) * MS, np.array(errors))
-        for constant, value in zip(names_of, early, strict=True):
-            setattr(model_module, constant, value)
-        (early_times, _, early_errors), (_, _, full) = rows.values()
-        within = float(np.mean(early_errors <= full + 1e-3)) * 100
-        for restarts, (times_ms, cpu_ms, _) in rows.items():
-            print(
-                f"{arm.spec.name:<18} {restarts:<8} {np.median(times_ms):>8.2f} {np.percentile(times_ms, 99):>8.2f} "
-                f"{np.median(cpu_ms):>8.2f} {np.percentile(cpu_ms, 99):>8.2f} "
-                f"{(f'{within:.1f} %' if times_ms is early_times else ''):>27}",
-                flush=True,
-            )
+            (early_times, _, early_errors), (_, _, full) = rows.values()
+            within = float(np.mean(early_errors <= full + 1e-3)) * 100
+            for restarts, (times_ms, cpu_ms, _) in rows.items():
+                print(
+                    f"{arm.spec.name:<18} {kind:<9} {restarts:<8} {np.median(times_ms):>8.2f} "
+                    f"{np.percentile(times_ms, 99):>8.2f} {np.median(cpu_ms):>8.2f} {np.percentile(cpu_ms, 99):>8.2f} "
+                    f"{(f'{within:.1f} %' if times_ms is early_times else ''):>27}",
+                    flush=True,
+                )
 
 
 TAIL_ROWS = ("panda", "ur5")  # a 7-DOF arm and a 6-DOF industrial one, from their URDFs
