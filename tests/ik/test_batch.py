@@ -176,6 +176,21 @@ def test_a_small_batch_gives_each_row_every_field_ik_gives_it(name, kind):
     assert not singles[1].success and all(single.success for single in singles[:1] + singles[2:])
 
 
+@pytest.mark.parametrize("name, kind", SMALL_CASES)
+def test_one_seed_for_every_row_of_a_small_batch_gives_each_row_what_ik_gives_it_from_that_seed(name, kind):
+    arm = uncut_arm(name)
+    poses, seeds = _targets(arm, 41)
+    positions = poses[:5, :3, 3]
+    rotations = poses[:5, :3, :3] if kind == "pose" else None
+    seed = seeds[0].copy()  # the batch checks it once and starts every row from it
+    batch = arm.ik_batch(positions, rotations, seeds=seed)
+    for row in range(5):
+        single = arm.ik(positions[row], None if rotations is None else rotations[row], seed=seed)
+        assert np.array_equal(batch.q[row], single.q)
+        assert batch.iterations[row] == single.iterations
+    assert np.array_equal(seed, seeds[0])  # no row changed the seed it was given
+
+
 def _bad_row(argument: str, positions: np.ndarray, rotations: np.ndarray, seeds: np.ndarray) -> None:
     """Make row 1 of ``argument`` malformed: a NaN position, a reflection, an infinite seed."""
     if argument == "positions":
